@@ -1,0 +1,576 @@
+"""The Go-Explore archive: one row per cell, columns as numpy arrays, trajectories as a log.
+
+Per cell it keeps the simulator snapshot (bytes, trimmed of padding), the score and the
+trajectory length of the best way found to reach it, the seen / chosen / chosen-since-new
+counters and a link into :class:`TrajectoryLog`, a pointer-linked log of
+``(parent, action, reward)`` entries in which every step is stored once, however many cells
+share it as a prefix.
+
+``ISBETTER`` (Supplementary Algorithm 1, line 23): a higher score, or an equal score and a
+shorter trajectory. The virtual end-of-episode cell (:data:`~torchrl_goexplore.cells.DONE_CELL`,
+SI 16) follows the same rule, keeps the best finished score and is never selected.
+
+Selection weights (Methods, "Exploration phase"): ``sum_k w_k / sqrt(n_k + 1)`` over the
+counters ``seen``, ``chosen`` and ``chosen_since_new``; with ``domain="montezuma"`` the
+domain-knowledge weights of SI 3.6 are used: ``(pos + counts) * level_factor ** (max_level -
+level)`` with ``pos = 0.1 * (missing horizontal neighbours) + [no cell at the same place with
+more keys]``.
+
+Save / load write one ``.npz`` file atomically (temporary file then rename), versioned, with
+snapshots as bytes, so a run resumes on another process or machine.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from torchrl_goexplore.cells.base import DONE_CELL
+
+__all__ = ["Archive", "SelectionWeights", "TrajectoryLog", "is_better"]
+
+FORMAT_VERSION = 1
+
+
+def is_better(score: float, length: int, old_score: float, old_length: int) -> bool:
+    """ISBETTER: a higher score, or the same score reached in fewer steps.
+
+    Examples:
+        >>> is_better(10, 50, 0, 10), is_better(10, 5, 10, 8), is_better(10, 8, 10, 8)
+        (True, True, False)
+    """
+    return score > old_score or (score == old_score and length < old_length)
+
+
+class _Growable:
+    """A numpy array with amortised O(1) append along the first axis."""
+
+    def __init__(self, dtype: Any, shape: tuple[int, ...] = (), capacity: int = 1024) -> None:
+        self.data = np.zeros((capacity, *shape), dtype=dtype)
+        self.size = 0
+
+    def extend(self, values: np.ndarray) -> int:
+        n = len(values)
+        start = self.size
+        if start + n > len(self.data):
+            new = max(2 * len(self.data), start + n)
+            grown = np.zeros((new, *self.data.shape[1:]), dtype=self.data.dtype)
+            grown[:start] = self.data[:start]
+            self.data = grown
+        self.data[start : start + n] = values
+        self.size += n
+        return start
+
+    def view(self) -> np.ndarray:
+        return self.data[: self.size]
+
+    def nbytes(self) -> int:
+        return self.size * self.data[:1].nbytes
+
+
+class TrajectoryLog:
+    """Pointer-linked log of transitions: entry ``i`` is ``(parent[i], action[i], reward[i])``.
+
+    Entry ``-1`` is the start of the episode. A cell points at the entry of the step that
+    reached it; following parents back to ``-1`` gives its trajectory.
+
+    Examples:
+        >>> log = TrajectoryLog()
+        >>> a = log.append_chain(-1, np.array([1, 2]), np.array([0.0, 1.0]))
+        >>> b = log.append_chain(a, np.array([3]), np.array([5.0]))
+        >>> log.trajectory(b)[0].tolist(), log.trajectory(b)[1].tolist()
+        ([1, 2, 3], [0.0, 1.0, 5.0])
+    """
+
+    def __init__(self, action_shape: tuple[int, ...] = (), action_dtype: Any = np.int64) -> None:
+        self.action_shape = tuple(action_shape)
+        self.parent = _Growable(np.int64)
+        self.action = _Growable(action_dtype, self.action_shape)
+        self.reward = _Growable(np.float32)
+
+    def __len__(self) -> int:
+        return self.parent.size
+
+    def append_chain(self, parent: int, actions: np.ndarray, rewards: np.ndarray) -> int:
+        """Appends consecutive steps after ``parent``; returns the entry of the last one."""
+        n = len(actions)
+        if n == 0:
+            return parent
+        start = self.parent.size
+        parents = np.arange(start - 1, start + n - 1, dtype=np.int64)
+        parents[0] = parent
+        self.parent.extend(parents)
+        self.action.extend(np.asarray(actions).reshape(n, *self.action_shape))
+        self.reward.extend(np.asarray(rewards, dtype=np.float32))
+        return start + n - 1
+
+    def trajectory(self, entry: int) -> tuple[np.ndarray, np.ndarray]:
+        """Actions and rewards from the episode start to ``entry`` (inclusive)."""
+        idx = []
+        parent = self.parent.view()
+        while entry >= 0:
+            idx.append(entry)
+            entry = int(parent[entry])
+        idx = np.array(idx[::-1], dtype=np.int64)
+        return self.action.view()[idx], self.reward.view()[idx]
+
+    def nbytes(self) -> int:
+        return self.parent.nbytes() + self.action.nbytes() + self.reward.nbytes()
+
+
+@dataclass
+class SelectionWeights:
+    """Weights of the cell-selection rule.
+
+    Attributes:
+        seen, chosen, chosen_since_new: ``w_k`` of ``sum_k w_k / sqrt(n_k + 1)``.
+        domain: ``None`` for the generic rule or ``"montezuma"`` for SI 3.6.
+        neighbour_weight: weight of each missing horizontal neighbour (domain rule).
+        more_keys_weight: bonus when no cell at the same place holds more keys.
+        level_factor: multiplier per level below the highest one reached.
+        reset_on_improve: reset a cell's counters when its entry is improved.
+    """
+
+    seen: float = 1.0
+    chosen: float = 0.0
+    chosen_since_new: float = 0.0
+    domain: str | None = None
+    neighbour_weight: float = 0.1
+    more_keys_weight: float = 1.0
+    level_factor: float = 0.1
+    reset_on_improve: bool = False
+
+    def __post_init__(self) -> None:
+        if self.domain not in (None, "montezuma"):
+            raise ValueError(f"domain must be None or 'montezuma', got {self.domain!r}")
+        for name in ("seen", "chosen", "chosen_since_new"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} weight must be >= 0, got {getattr(self, name)}")
+
+
+class Archive:
+    """Cells -> (snapshot, score, length, counters, trajectory link).
+
+    Args:
+        weights: the selection rule (:class:`SelectionWeights`).
+        max_cells: cap on the number of cells; new cells beyond it are refused (counted in
+            ``stats()["refused_cells"]``), improvements of known cells still apply.
+        max_snapshot_bytes: cap on the bytes of stored snapshots, same policy.
+        action_shape, action_dtype: layout of actions in the trajectory log.
+        fields_fn: decodes keys into named fields (``CellRepresentation.decode``), used by
+            the domain weights and the statistics.
+
+    Examples:
+        >>> import numpy as np
+        >>> archive = Archive()
+        >>> archive.add_start(cell=7, snapshot=b"s0")
+        0
+        >>> archive.offer(cell=8, score=1.0, length=3, snapshot=b"s1", traj_entry=2)
+        True
+        >>> archive.offer(cell=8, score=1.0, length=5, snapshot=b"s2", traj_entry=4)
+        False
+        >>> len(archive), archive.score[archive.row(8)]
+        (2, 1.0)
+        >>> archive.sample(4, np.random.default_rng(0)).shape
+        (4,)
+    """
+
+    def __init__(
+        self,
+        weights: SelectionWeights | None = None,
+        max_cells: int | None = None,
+        max_snapshot_bytes: int | None = None,
+        action_shape: tuple[int, ...] = (),
+        action_dtype: Any = np.int64,
+        fields_fn: Any = None,
+    ) -> None:
+        if max_cells is not None and max_cells < 1:
+            raise ValueError(f"max_cells must be >= 1 or None, got {max_cells}")
+        if max_snapshot_bytes is not None and max_snapshot_bytes < 1:
+            raise ValueError(f"max_snapshot_bytes must be >= 1 or None, got {max_snapshot_bytes}")
+        self.weights = weights or SelectionWeights()
+        self.max_cells = max_cells
+        self.max_snapshot_bytes = max_snapshot_bytes
+        self.fields_fn = fields_fn
+        self.log = TrajectoryLog(action_shape, action_dtype)
+        self._index: dict[int, int] = {}
+        self.keys = _Growable(np.int64)
+        self._score = _Growable(np.float64)
+        self._length = _Growable(np.int64)
+        self._seen = _Growable(np.int64)
+        self._chosen = _Growable(np.int64)
+        self._since_new = _Growable(np.int64)
+        self._traj = _Growable(np.int64)
+        self._found_at = _Growable(np.int64)
+        self.snapshots: list[bytes] = []
+        self.snapshot_bytes = 0
+        self.refused_cells = 0
+        self.improvements = 0
+        self._warned_cap = False
+
+    # -- columns ---------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.keys.size
+
+    def __contains__(self, cell: int) -> bool:
+        return int(cell) in self._index
+
+    def row(self, cell: int) -> int:
+        return self._index[int(cell)]
+
+    @property
+    def score(self) -> np.ndarray:
+        return self._score.view()
+
+    @property
+    def length(self) -> np.ndarray:
+        return self._length.view()
+
+    @property
+    def seen(self) -> np.ndarray:
+        return self._seen.view()
+
+    @property
+    def chosen(self) -> np.ndarray:
+        return self._chosen.view()
+
+    @property
+    def chosen_since_new(self) -> np.ndarray:
+        return self._since_new.view()
+
+    @property
+    def traj_entry(self) -> np.ndarray:
+        return self._traj.view()
+
+    @property
+    def found_at(self) -> np.ndarray:
+        return self._found_at.view()
+
+    @property
+    def cells(self) -> np.ndarray:
+        return self.keys.view()
+
+    # -- building --------------------------------------------------------------------
+    def _append(self, cell: int, score: float, length: int, snapshot: bytes, traj: int, t: int):
+        row = self.keys.size
+        self._index[int(cell)] = row
+        self.keys.extend(np.array([cell], dtype=np.int64))
+        self._score.extend(np.array([score], dtype=np.float64))
+        self._length.extend(np.array([length], dtype=np.int64))
+        for col in (self._seen, self._chosen, self._since_new):
+            col.extend(np.zeros(1, dtype=np.int64))
+        self._traj.extend(np.array([traj], dtype=np.int64))
+        self._found_at.extend(np.array([t], dtype=np.int64))
+        self.snapshots.append(snapshot)
+        self.snapshot_bytes += len(snapshot)
+        return row
+
+    def add_start(self, cell: int, snapshot: bytes) -> int:
+        """Adds the starting cell (score 0, length 0, empty trajectory)."""
+        if int(cell) in self._index:
+            raise ValueError(f"cell {cell} already in the archive")
+        return self._append(cell, 0.0, 0, snapshot, -1, 0)
+
+    def would_accept(self, cell: int, score: float, length: int) -> bool:
+        """Whether :meth:`offer` would store this (new, or ISBETTER than the stored entry)."""
+        row = self._index.get(int(cell))
+        if row is None:
+            return True
+        return is_better(score, length, self._score.data[row], self._length.data[row])
+
+    def offer(
+        self,
+        cell: int,
+        score: float,
+        length: int,
+        snapshot: bytes,
+        traj_entry: int,
+        found_at: int = 0,
+    ) -> bool:
+        """Stores the state if the cell is new or the state ISBETTER; returns whether stored."""
+        cell = int(cell)
+        row = self._index.get(cell)
+        if row is None:
+            full = self.max_cells is not None and len(self) >= self.max_cells
+            over = (
+                self.max_snapshot_bytes is not None
+                and self.snapshot_bytes + len(snapshot) > self.max_snapshot_bytes
+            )
+            if full or over:
+                self.refused_cells += 1
+                if not self._warned_cap:
+                    warnings.warn(
+                        "archive cap reached (max_cells / max_snapshot_bytes): new cells are "
+                        "refused from now on, see stats()['refused_cells']",
+                        stacklevel=2,
+                    )
+                    self._warned_cap = True
+                return False
+            self._append(cell, score, length, snapshot, traj_entry, found_at)
+            return True
+        if not is_better(score, length, self._score.data[row], self._length.data[row]):
+            return False
+        self._score.data[row] = score
+        self._length.data[row] = length
+        self._traj.data[row] = traj_entry
+        self.snapshot_bytes += len(snapshot) - len(self.snapshots[row])
+        self.snapshots[row] = snapshot
+        self.improvements += 1
+        if self.weights.reset_on_improve:
+            self._seen.data[row] = 0
+            self._chosen.data[row] = 0
+            self._since_new.data[row] = 0
+        return True
+
+    def add_seen(self, cells: np.ndarray, counts: np.ndarray | None = None) -> None:
+        """Adds to the seen counters (``cells`` must be in the archive)."""
+        rows = np.fromiter((self._index[int(c)] for c in cells), dtype=np.int64, count=len(cells))
+        if counts is None:
+            counts = np.ones(len(rows), dtype=np.int64)
+        np.add.at(self._seen.data, rows, counts)
+
+    # -- selection -------------------------------------------------------------------
+    def fields(self) -> dict[str, np.ndarray]:
+        if self.fields_fn is None:
+            return {}
+        return self.fields_fn(self.cells)
+
+    def selection_weights(self) -> np.ndarray:
+        """Unnormalised selection weight of every row (0 for the end-of-episode cell)."""
+        w = self.weights
+        weight = (
+            w.seen / np.sqrt(self.seen + 1.0)
+            + w.chosen / np.sqrt(self.chosen + 1.0)
+            + w.chosen_since_new / np.sqrt(self.chosen_since_new + 1.0)
+        )
+        if w.domain == "montezuma":
+            weight = weight + self._montezuma_pos()
+            level = self.fields()["level"]
+            valid = self.cells != DONE_CELL
+            top = level[valid].max() if valid.any() else 0
+            weight = weight * np.power(w.level_factor, (top - level).clip(min=0))
+        weight = np.where(self.cells == DONE_CELL, 0.0, weight)
+        return weight
+
+    def _montezuma_pos(self) -> np.ndarray:
+        keys = self.cells
+        f = self.fields()
+        valid = keys != DONE_CELL
+        present = np.sort(keys[valid])
+
+        def has(k: np.ndarray) -> np.ndarray:
+            i = np.searchsorted(present, k).clip(max=max(len(present) - 1, 0))
+            return (present[i] == k) if len(present) else np.zeros(len(k), dtype=bool)
+
+        x = f["x"]
+        # the x field is the second lowest byte of the packed key
+        left = np.where(x > 0, has(keys - 256), True)
+        right = np.where(x < 255, has(keys + 256), True)
+        missing = (~left).astype(np.float64) + (~right).astype(np.float64)
+        place = keys & ~np.int64(0xFF << 16)  # key without the keys field
+        order = np.argsort(place, kind="stable")
+        uniq, inverse = np.unique(place[order], return_inverse=True)
+        most = np.full(len(uniq), -1, dtype=np.int64)
+        np.maximum.at(most, inverse, f["keys"][order])
+        most_keys = np.empty_like(most, shape=len(keys))
+        most_keys[order] = most[inverse]
+        no_more_keys = (f["keys"] >= most_keys).astype(np.float64)
+        pos = self.weights.neighbour_weight * missing + self.weights.more_keys_weight * no_more_keys
+        return np.where(valid, pos, 0.0)
+
+    def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
+        """Draws ``k`` rows with replacement, proportionally to the selection weights."""
+        if k < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        w = self.selection_weights()
+        total = w.sum()
+        if not total > 0:
+            raise RuntimeError("no selectable cell in the archive (only the end-of-episode cell)")
+        return rng.choice(len(w), size=k, p=w / total)
+
+    def mark_chosen(self, rows: np.ndarray, found_new: np.ndarray | None = None) -> None:
+        """Counts a selection of ``rows``; rows whose rollout found a new cell reset
+        ``chosen_since_new``."""
+        np.add.at(self._chosen.data, rows, 1)
+        np.add.at(self._since_new.data, rows, 1)
+        if found_new is not None:
+            self._since_new.data[rows[found_new]] = 0
+
+    # -- queries ---------------------------------------------------------------------
+    def trajectory(self, cell: int) -> tuple[np.ndarray, np.ndarray]:
+        """Actions and rewards of the best known trajectory to ``cell``."""
+        return self.log.trajectory(int(self.traj_entry[self.row(cell)]))
+
+    def nbytes(self) -> int:
+        """Approximate memory: snapshots, columns, index and trajectory log."""
+        columns = sum(
+            c.nbytes()
+            for c in (
+                self.keys,
+                self._score,
+                self._length,
+                self._seen,
+                self._chosen,
+                self._since_new,
+                self._traj,
+                self._found_at,
+            )
+        )
+        per_object = 33 + 8  # bytes object header + list slot
+        index = len(self._index) * 100  # dict entry with two ints
+        return self.snapshot_bytes + per_object * len(self) + columns + index + self.log.nbytes()
+
+    def stats(self) -> dict[str, Any]:
+        """Cells, best scores, refused cells, and rooms / levels when the cells know them."""
+        keys = self.cells
+        valid = keys != DONE_CELL
+        done = ~valid
+        out: dict[str, Any] = {
+            "cells": int(valid.sum()),
+            "max_score": float(self.score[done].max()) if done.any() else None,
+            "max_cell_score": float(self.score[valid].max()) if valid.any() else None,
+            "refused_cells": self.refused_cells,
+            "archive_bytes": int(self.nbytes()),
+        }
+        f = self.fields()
+        if f:
+            if "room" in f:
+                rooms = f["room"][valid]
+                out["rooms"] = int(len(np.unique(rooms)))
+                if "level" in f:
+                    levels = f["level"][valid]
+                    out["levels"] = int(levels.max()) + 1 if len(levels) else 0
+                    out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
+        return out
+
+    # -- persistence -----------------------------------------------------------------
+    def state(self) -> dict[str, np.ndarray]:
+        lengths = np.array([len(s) for s in self.snapshots], dtype=np.int64)
+        blob = np.frombuffer(b"".join(self.snapshots), dtype=np.uint8)
+        return {
+            "keys": self.cells.copy(),
+            "score": self.score.copy(),
+            "length": self.length.copy(),
+            "seen": self.seen.copy(),
+            "chosen": self.chosen.copy(),
+            "chosen_since_new": self.chosen_since_new.copy(),
+            "traj_entry": self.traj_entry.copy(),
+            "found_at": self.found_at.copy(),
+            "snapshot_lengths": lengths,
+            "snapshot_blob": blob,
+            "log_parent": self.log.parent.view().copy(),
+            "log_action": self.log.action.view().copy(),
+            "log_reward": self.log.reward.view().copy(),
+        }
+
+    def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
+        """Writes the archive to ``path`` (``.npz``) atomically."""
+        path = Path(path)
+        meta = {
+            "format_version": FORMAT_VERSION,
+            "weights": asdict(self.weights),
+            "max_cells": self.max_cells,
+            "max_snapshot_bytes": self.max_snapshot_bytes,
+            "refused_cells": self.refused_cells,
+            "improvements": self.improvements,
+            "action_shape": list(self.log.action_shape),
+            "action_dtype": str(self.log.action.data.dtype),
+            "user": metadata or {},
+        }
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), **self.state())
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, fields_fn: Any = None) -> Archive:
+        """Reads an archive written by :meth:`save`.
+
+        Raises:
+            FileNotFoundError: no file at ``path``.
+            ValueError: not an archive, or a format version this library cannot read.
+        """
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no archive at {path}")
+        try:
+            data = np.load(path, allow_pickle=False)
+            meta = json.loads(str(data["meta"]))
+        except (KeyError, ValueError, OSError) as err:
+            raise ValueError(f"{path} is not an archive written by torchrl-goexplore") from err
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise ValueError(
+                f"archive format version {meta.get('format_version')} at {path}; "
+                f"this library reads version {FORMAT_VERSION}"
+            )
+        archive = cls(
+            weights=SelectionWeights(**meta["weights"]),
+            max_cells=meta["max_cells"],
+            max_snapshot_bytes=meta["max_snapshot_bytes"],
+            action_shape=tuple(meta["action_shape"]),
+            action_dtype=np.dtype(meta["action_dtype"]),
+            fields_fn=fields_fn,
+        )
+        archive.refused_cells = meta["refused_cells"]
+        archive.improvements = meta["improvements"]
+        for name, col in (
+            ("keys", archive.keys),
+            ("score", archive._score),
+            ("length", archive._length),
+            ("seen", archive._seen),
+            ("chosen", archive._chosen),
+            ("chosen_since_new", archive._since_new),
+            ("traj_entry", archive._traj),
+            ("found_at", archive._found_at),
+            ("log_parent", archive.log.parent),
+            ("log_action", archive.log.action),
+            ("log_reward", archive.log.reward),
+        ):
+            col.extend(data[name])
+        blob = data["snapshot_blob"].tobytes()
+        offsets = np.concatenate([[0], np.cumsum(data["snapshot_lengths"])])
+        archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
+        archive.snapshot_bytes = int(offsets[-1])
+        archive._index = {int(k): i for i, k in enumerate(archive.cells)}
+        archive.user_metadata = meta["user"]
+        return archive
+
+    def rebuild(self, new_keys: np.ndarray) -> Archive:
+        """A new archive where row ``i`` is re-keyed to ``new_keys[i]`` (the best entry wins
+        among rows that merge; counters add up). Used when the representation changes."""
+        if len(new_keys) != len(self):
+            raise ValueError(f"new_keys has {len(new_keys)} entries for {len(self)} cells")
+        out = Archive(
+            self.weights,
+            self.max_cells,
+            self.max_snapshot_bytes,
+            self.log.action_shape,
+            self.log.action.data.dtype,
+            self.fields_fn,
+        )
+        out.log = self.log
+        order = np.lexsort((self.length, -self.score))  # best first
+        for i in order:
+            key = int(new_keys[i])
+            row = out._index.get(key)
+            if row is None:
+                row = out._append(
+                    key,
+                    self.score[i],
+                    self.length[i],
+                    self.snapshots[i],
+                    self.traj_entry[i],
+                    self.found_at[i],
+                )
+            out._seen.data[row] += self.seen[i]
+            out._chosen.data[row] += self.chosen[i]
+            out._since_new.data[row] += self.chosen_since_new[i]
+        return out

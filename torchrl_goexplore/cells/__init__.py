@@ -1,0 +1,29 @@
+"""Cell representations: domain knowledge (Montezuma, Pitfall, Fetch) and downscaled frames."""
+
+from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
+from torchrl_goexplore.cells.domain import FetchCells, MontezumaCells, PackedCells, PitfallCells
+from torchrl_goexplore.cells.downscale import (
+    DownscaleCells,
+    DynamicDownscaleSearch,
+    FramePool,
+    area_downscale,
+    downscale_objective,
+    quantised_keys,
+    summed_area_table,
+)
+
+__all__ = [
+    "DONE_CELL",
+    "CellRepresentation",
+    "DownscaleCells",
+    "DynamicDownscaleSearch",
+    "FetchCells",
+    "FramePool",
+    "MontezumaCells",
+    "PackedCells",
+    "PitfallCells",
+    "area_downscale",
+    "downscale_objective",
+    "quantised_keys",
+    "summed_area_table",
+]

@@ -1,0 +1,57 @@
+"""The cell-representation interface: a tensordict in, one integer cell key per batch entry out.
+
+A representation maps the observation of a batch of states to ``int64`` keys (``>= 0``).
+:data:`DONE_CELL` is reserved for the virtual end-of-episode cell (SI 16). Representations
+that know the game (Montezuma's Revenge, Pitfall) can also decode keys into named fields
+(``level``, ``room``, ...) used for statistics and selection weights.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+__all__ = ["DONE_CELL", "CellRepresentation"]
+
+DONE_CELL = -1
+"""Key of the virtual end-of-episode cell; never produced by a representation."""
+
+
+class CellRepresentation:
+    """Base class of cell representations.
+
+    Subclasses implement :meth:`cells` on the observation tensor named by :attr:`in_key`;
+    the default ``__call__`` reads it from a tensordict (its ``"next"`` entry when present).
+
+    Attributes:
+        in_key: the observation key the representation reads.
+        fields: names of the decoded fields, empty when keys are opaque hashes.
+    """
+
+    in_key: str = "observation"
+    fields: tuple[str, ...] = ()
+
+    def __call__(self, tensordict: TensorDictBase) -> torch.Tensor:
+        if ("next", self.in_key) in tensordict.keys(True):
+            obs = tensordict.get(("next", self.in_key))
+        else:
+            obs = tensordict.get(self.in_key)
+        return self.cells(obs)
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        """Maps a batch of observations ``[B, ...]`` to cell keys ``[B]`` (int64)."""
+        raise NotImplementedError
+
+    def decode(self, keys: np.ndarray) -> dict[str, np.ndarray]:
+        """Named integer fields of each key (empty for opaque keys)."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Parameters that change during a run (saved in checkpoints)."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores :meth:`state_dict`."""

@@ -1,0 +1,171 @@
+"""Domain-knowledge cell representations: Montezuma's Revenge, Pitfall, Fetch.
+
+Atari representations read the console RAM (``obs_type="ram"``):
+
+* Montezuma's Revenge: level ``ram[57]``, room ``ram[3]``, keys held (bits ``0x0E`` of the
+  inventory ``ram[65]``), x ``ram[42]`` and y ``ram[43]`` on a 16-pixel grid.
+* Pitfall: room ``ram[1]``, x ``ram[97]`` and y ``ram[105]`` on a 16-pixel grid.
+
+Keys pack the fields into one int64, so they decode back (for rooms / levels statistics and
+the Montezuma selection weights of SI 3.6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from torchrl_goexplore.cells.base import CellRepresentation
+
+__all__ = ["FetchCells", "MontezumaCells", "PackedCells", "PitfallCells"]
+
+
+class PackedCells(CellRepresentation):
+    """Cells whose key packs several small integer fields, 8 bits each (last field lowest)."""
+
+    fields: tuple[str, ...] = ()
+
+    def _pack(self, values: list[torch.Tensor]) -> torch.Tensor:
+        key = torch.zeros_like(values[0], dtype=torch.int64)
+        for v in values:
+            key = key * 256 + v.to(torch.int64).clamp(0, 255)
+        return key
+
+    def decode(self, keys: np.ndarray) -> dict[str, np.ndarray]:
+        keys = np.asarray(keys, dtype=np.int64)
+        out = {}
+        for i, name in enumerate(reversed(self.fields)):
+            out[name] = (keys >> (8 * i)) & 0xFF
+        return {k: out[k] for k in self.fields}
+
+
+class MontezumaCells(PackedCells):
+    """Montezuma's Revenge: (level, room, keys, x // grid, y // grid) from the RAM.
+
+    Args:
+        grid: pixel size of the position grid (16 in the paper).
+        in_key: key of the RAM observation.
+
+    Examples:
+        >>> import torch
+        >>> ram = torch.zeros(2, 128, dtype=torch.uint8)
+        >>> ram[:, 3] = torch.tensor([1, 2]); ram[:, 42] = 77; ram[:, 43] = 235
+        >>> ram[1, 65] = 0x02
+        >>> cells = MontezumaCells()
+        >>> cells.decode(cells.cells(ram).numpy())["room"].tolist()
+        [1, 2]
+        >>> cells.decode(cells.cells(ram).numpy())["keys"].tolist()
+        [0, 1]
+    """
+
+    fields = ("level", "room", "keys", "x", "y")
+
+    def __init__(self, grid: int = 16, in_key: str = "observation") -> None:
+        if grid < 1:
+            raise ValueError(f"grid must be >= 1 pixel, got {grid}")
+        self.grid = grid
+        self.in_key = in_key
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        ram = obs.to(torch.int64)
+        inv = ram[..., 65] & 0x0E
+        keys = ((inv >> 1) & 1) + ((inv >> 2) & 1) + ((inv >> 3) & 1)
+        return self._pack(
+            [ram[..., 57], ram[..., 3], keys, ram[..., 42] // self.grid, ram[..., 43] // self.grid]
+        )
+
+
+class PitfallCells(PackedCells):
+    """Pitfall: (room, x // grid, y // grid) from the RAM.
+
+    Examples:
+        >>> import torch
+        >>> ram = torch.zeros(1, 128, dtype=torch.uint8); ram[0, 1] = 196; ram[0, 97] = 40
+        >>> PitfallCells().decode(PitfallCells().cells(ram).numpy())
+        {'room': array([196]), 'x': array([2]), 'y': array([0])}
+    """
+
+    fields = ("room", "x", "y")
+
+    def __init__(self, grid: int = 16, in_key: str = "observation") -> None:
+        if grid < 1:
+            raise ValueError(f"grid must be >= 1 pixel, got {grid}")
+        self.grid = grid
+        self.in_key = in_key
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        ram = obs.to(torch.int64)
+        return self._pack([ram[..., 1], ram[..., 97] // self.grid, ram[..., 105] // self.grid])
+
+
+class FetchCells(PackedCells):
+    """Fetch pick-and-place: an object-centred cell.
+
+    Fields: the object position on a ``grid`` (metres) lattice, the object-to-goal distance
+    bin, whether the object is near the gripper (touching / grasped), whether it is lifted
+    off the table and whether it is at the target (``distance_threshold``).
+
+    Args:
+        grid: object position resolution in metres (0.04).
+        goal_bins: upper edges of the distance-to-goal bins in metres.
+        near: gripper-object distance below which the object counts as touched (metres).
+        lift: height above the object's resting height that counts as lifted (metres).
+        table_height: the object's resting height (0.42470 in FetchPickAndPlace).
+        distance_threshold: the env's success distance (0.05).
+
+    Examples:
+        >>> import torch
+        >>> obs = torch.zeros(1, 25); obs[0, 3:6] = torch.tensor([1.3, 0.75, 0.4247])
+        >>> goal = torch.tensor([[1.3, 0.75, 0.4247]])
+        >>> c = FetchCells()
+        >>> c.decode(c.cells_from(obs, goal).numpy())["at_target"].tolist()
+        [1]
+    """
+
+    fields = ("ox", "oy", "oz", "goal_bin", "near", "lifted", "at_target")
+
+    def __init__(
+        self,
+        grid: float = 0.04,
+        goal_bins: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3),
+        near: float = 0.03,
+        lift: float = 0.02,
+        table_height: float = 0.42470,
+        distance_threshold: float = 0.05,
+        in_key: str = "observation",
+        goal_key: str = "desired_goal",
+    ) -> None:
+        if grid <= 0:
+            raise ValueError(f"grid must be > 0 metres, got {grid}")
+        self.grid = grid
+        self.goal_bins = torch.tensor(goal_bins, dtype=torch.float64)
+        self.near = near
+        self.lift = lift
+        self.table_height = table_height
+        self.distance_threshold = distance_threshold
+        self.in_key = in_key
+        self.goal_key = goal_key
+
+    def __call__(self, tensordict):
+        prefix = ("next",) if ("next", self.in_key) in tensordict.keys(True) else ()
+        return self.cells_from(
+            tensordict.get((*prefix, self.in_key)), tensordict.get((*prefix, self.goal_key))
+        )
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        raise TypeError("FetchCells needs the goal too: call cells_from(obs, goal)")
+
+    def cells_from(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        obs = obs.to(torch.float64)
+        goal = goal.to(torch.float64)
+        obj = obs[..., 3:6]
+        rel = obs[..., 6:9]
+        grid = torch.floor(obj / self.grid).to(torch.int64) + 128
+        dist = (obj - goal).norm(dim=-1)
+        goal_bin = torch.bucketize(dist, self.goal_bins)
+        near = (rel.norm(dim=-1) < self.near).to(torch.int64)
+        lifted = (obj[..., 2] > self.table_height + self.lift).to(torch.int64)
+        at_target = (dist < self.distance_threshold).to(torch.int64)
+        return self._pack(
+            [grid[..., 0], grid[..., 1], grid[..., 2], goal_bin, near, lifted, at_target]
+        )

@@ -1,0 +1,255 @@
+"""Generic cells from downscaled frames, and the dynamic representation search.
+
+A grey frame (``obs_type="grayscale"``, 210x160) is resized to ``w x h`` with area
+interpolation and quantised to ``d`` levels as ``floor(p / 255 * d)``; the cell key is a
+64-bit hash of the quantised image (Methods "Downscaling on Atari").
+
+Area interpolation is computed from the summed-area table: the integral of a piecewise
+constant image over ``[0, y) x [0, x)`` is bilinear inside each pixel, so bilinear
+interpolation of the summed-area table at fractional cell borders gives the exact area
+average (what OpenCV's ``INTER_AREA`` computes when shrinking). The same routine serves the
+per-step cells and the search, which evaluates 3,000 candidates on a pool of 10,000 frames
+from one summed-area table.
+
+The search (SI 3.3-3.5): each candidate ``(w, h, d)`` draws every parameter from a geometric
+distribution whose mean is the current best value, floored at the minimum means (8, 10.5,
+12) and clipped to the bounds (w 1-159, h 1-209, d 2-255). The objective is the normalised
+entropy of the frame-to-cell distribution over the pool, divided by
+``sqrt(|n - T| / T + 1)`` with ``n`` the number of cells and ``T = 0.125 * len(pool)``; a
+candidate is kept when its objective is at least the best.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from torchrl_goexplore.cells.base import CellRepresentation
+
+__all__ = [
+    "DownscaleCells",
+    "DynamicDownscaleSearch",
+    "FramePool",
+    "area_downscale",
+    "downscale_objective",
+    "summed_area_table",
+]
+
+_MASK63 = (1 << 63) - 1
+
+
+def summed_area_table(frames: torch.Tensor) -> torch.Tensor:
+    """``[N, H, W]`` uint8 frames -> ``[N, H + 1, W + 1]`` float64 summed-area tables."""
+    f = frames.to(torch.float64)
+    sat = torch.zeros((f.shape[0], f.shape[1] + 1, f.shape[2] + 1), dtype=torch.float64)
+    sat[:, 1:, 1:] = f.cumsum(1).cumsum(2)
+    return sat
+
+
+def _edges(n_in: int, n_out: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    pos = torch.arange(n_out + 1, dtype=torch.float64) * (n_in / n_out)
+    lo = pos.floor().clamp(max=n_in - 1).to(torch.int64)
+    return pos, lo, pos - lo.to(torch.float64)
+
+
+def area_downscale(sat: torch.Tensor, w: int, h: int) -> torch.Tensor:
+    """Area-interpolated ``[N, h, w]`` mean intensities from summed-area tables.
+
+    Examples:
+        >>> frames = torch.arange(16, dtype=torch.uint8).reshape(1, 4, 4)
+        >>> area_downscale(summed_area_table(frames), 2, 2)
+        tensor([[[ 2.5000,  4.5000],
+                 [10.5000, 12.5000]]], dtype=torch.float64)
+    """
+    n_h, n_w = sat.shape[1] - 1, sat.shape[2] - 1
+    py, ly, fy = _edges(n_h, h)
+    px, lx, fx = _edges(n_w, w)
+    # bilinear interpolation of the SAT at every (y edge, x edge)
+    rows0 = sat[:, ly, :]
+    rows1 = sat[:, ly + 1, :]
+    rows = rows0 + (rows1 - rows0) * fy.view(1, -1, 1)
+    c0 = rows[:, :, lx]
+    c1 = rows[:, :, lx + 1]
+    grid = c0 + (c1 - c0) * fx.view(1, 1, -1)
+    area = (py[1:] - py[:-1]).view(-1, 1) * (px[1:] - px[:-1]).view(1, -1)
+    sums = grid[:, 1:, 1:] - grid[:, :-1, 1:] - grid[:, 1:, :-1] + grid[:, :-1, :-1]
+    return sums / area
+
+
+def _hash_coefficients(n: int) -> torch.Tensor:
+    gen = np.random.default_rng(0x60E7)
+    coeffs = gen.integers(1, 2**62, size=n, dtype=np.int64) * 2 + 1
+    return torch.from_numpy(coeffs)
+
+
+def quantised_keys(means: torch.Tensor, d: int) -> torch.Tensor:
+    """Quantises ``[N, h, w]`` means to ``d`` levels and hashes each image to an int64 key."""
+    q = torch.floor(means * (d / 255.0)).clamp_(0, d - 1).to(torch.int64).flatten(1)
+    coeffs = _hash_coefficients(q.shape[1])
+    key = (q * coeffs).sum(1)  # int64 arithmetic wraps: a linear hash mod 2^64
+    key = key ^ (key >> 29)
+    return key & _MASK63
+
+
+def downscale_objective(keys: torch.Tensor, target_fraction: float = 0.125) -> tuple[float, int]:
+    """Objective of SI 3.4: normalised entropy / sqrt(|n - T| / T + 1), and ``n``.
+
+    Examples:
+        >>> keys = torch.arange(8).repeat(8)   # 64 frames, 8 equally likely cells
+        >>> downscale_objective(keys)
+        (1.0, 8)
+    """
+    _, counts = torch.unique(keys, return_counts=True)
+    n = int(counts.numel())
+    target = target_fraction * keys.numel()
+    if n <= 1:
+        return 0.0, n
+    p = counts.to(torch.float64) / keys.numel()
+    entropy = float(-(p * p.log()).sum() / math.log(n))
+    return entropy / math.sqrt(abs(n - target) / target + 1.0), n
+
+
+class DownscaleCells(CellRepresentation):
+    """Cells from grey frames downscaled to ``w x h`` with ``d`` intensity levels.
+
+    Args:
+        w, h, d: the representation parameters (changed by the dynamic search).
+        in_key: key of the grey frames ``[B, 210, 160]``.
+
+    Examples:
+        >>> frames = torch.randint(0, 256, (4, 210, 160), dtype=torch.uint8)
+        >>> cells = DownscaleCells(w=11, h=8, d=8)
+        >>> keys = cells.cells(frames)
+        >>> keys.shape, bool((keys >= 0).all())
+        (torch.Size([4]), True)
+        >>> torch.equal(keys, cells.cells(frames.clone()))
+        True
+    """
+
+    def __init__(self, w: int = 1, h: int = 1, d: int = 2, in_key: str = "observation") -> None:
+        self.set_params(w, h, d)
+        self.in_key = in_key
+
+    def set_params(self, w: int, h: int, d: int) -> None:
+        if not 1 <= w <= 160:
+            raise ValueError(f"w must be in 1..160, got {w}")
+        if not 1 <= h <= 210:
+            raise ValueError(f"h must be in 1..210, got {h}")
+        if not 1 <= d <= 256:
+            raise ValueError(f"d must be in 1..256, got {d}")
+        self.w, self.h, self.d = int(w), int(h), int(d)
+
+    @property
+    def params(self) -> tuple[int, int, int]:
+        return self.w, self.h, self.d
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        if obs.dim() == 4:  # [B, H, W, C] RGB: use the mean channel
+            obs = obs.to(torch.float64).mean(-1)
+        return quantised_keys(area_downscale(summed_area_table(obs), self.w, self.h), self.d)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"w": self.w, "h": self.h, "d": self.d}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.set_params(state["w"], state["h"], state["d"])
+
+
+class FramePool:
+    """Ring buffer of recent grey frames, each offered frame kept with probability ``p``.
+
+    Args:
+        capacity: frames kept (10,000); the oldest is evicted first.
+        p: probability of keeping an offered frame (0.01).
+        frame_shape: shape of one frame.
+    """
+
+    def __init__(
+        self, capacity: int = 10_000, p: float = 0.01, frame_shape: tuple[int, int] = (210, 160)
+    ) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"p must be in [0, 1], got {p}")
+        self.capacity, self.p = capacity, p
+        self.frames = np.zeros((capacity, *frame_shape), dtype=np.uint8)
+        self.size = 0
+        self.cursor = 0
+
+    def add(self, frames: np.ndarray) -> None:
+        """Adds already-sampled frames (``[n, H, W]``)."""
+        for f in frames:
+            self.frames[self.cursor] = f
+            self.cursor = (self.cursor + 1) % self.capacity
+            self.size = min(self.size + 1, self.capacity)
+
+    def clear(self) -> None:
+        self.size = 0
+        self.cursor = 0
+
+    def data(self) -> np.ndarray:
+        return self.frames[: self.size]
+
+
+@dataclass
+class DynamicDownscaleSearch:
+    """The randomised search for downscaling parameters (RECOMPUTEREPRESENTATION).
+
+    Attributes:
+        proposals: candidates evaluated per search (3,000).
+        target_fraction: target number of cells as a fraction of the pool (0.125).
+        min_means: minimum means of the geometric proposals for (w, h, d).
+        bounds: inclusive bounds of (w, h, d).
+    """
+
+    proposals: int = 3000
+    target_fraction: float = 0.125
+    min_means: tuple[float, float, float] = (8.0, 10.5, 12.0)
+    bounds: tuple[tuple[int, int], ...] = ((1, 159), (1, 209), (2, 255))
+
+    def __post_init__(self) -> None:
+        if self.proposals < 1:
+            raise ValueError(f"proposals must be >= 1, got {self.proposals}")
+        if not 0.0 < self.target_fraction <= 1.0:
+            raise ValueError(f"target_fraction must be in (0, 1], got {self.target_fraction}")
+
+    def _propose(self, best: tuple[int, int, int], rng: np.random.Generator) -> tuple[int, ...]:
+        out = []
+        for value, min_mean, (lo, hi) in zip(best, self.min_means, self.bounds):
+            mean = max(float(value), min_mean)
+            out.append(int(np.clip(rng.geometric(1.0 / mean), lo, hi)))
+        return tuple(out)
+
+    def search(
+        self,
+        frames: np.ndarray | torch.Tensor,
+        start: tuple[int, int, int],
+        rng: np.random.Generator,
+    ) -> tuple[tuple[int, int, int], dict[str, float]]:
+        """Returns the best ``(w, h, d)`` for the pool and a summary of the search."""
+        frames = torch.as_tensor(np.asarray(frames))
+        if frames.shape[0] < 2:
+            raise ValueError("the frame pool needs at least 2 frames to search a representation")
+        sat = summed_area_table(frames)
+        cache: dict[tuple[int, int], torch.Tensor] = {}
+
+        def evaluate(params: tuple[int, int, int]) -> tuple[float, int]:
+            w, h, d = params
+            if (w, h) not in cache:
+                if len(cache) > 64:
+                    cache.clear()
+                cache[(w, h)] = area_downscale(sat, w, h)
+            return downscale_objective(quantised_keys(cache[(w, h)], d), self.target_fraction)
+
+        best = tuple(int(np.clip(v, lo, hi)) for v, (lo, hi) in zip(start, self.bounds))
+        best_score, best_n = evaluate(best)
+        for _ in range(self.proposals):
+            cand = self._propose(best, rng)
+            score, n = evaluate(cand)
+            if score >= best_score:
+                best, best_score, best_n = cand, score, n
+        return best, {"objective": best_score, "cells_in_pool": best_n, "pool": len(frames)}

@@ -1,0 +1,261 @@
+"""The ``goexplore`` command line.
+
+``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000 --seed 0
+--out runs/mr0 [--workers W]`` runs the exploration phase and leaves in ``--out``: the
+checkpoint (``archive.npz``, ``collector.json``), TorchRL CSV logs (``logs/``),
+``summary.json``, ``progress.png`` and, for Atari domain cells, ``rooms.png``.
+``goexplore explore --resume runs/mr0 --frames N`` continues a stopped run up to N frames.
+``goexplore plot runs/mr0`` redraws the pictures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from torchrl_goexplore.archive import SelectionWeights
+from torchrl_goexplore.cells import (
+    DONE_CELL,
+    CellRepresentation,
+    DownscaleCells,
+    FetchCells,
+    MontezumaCells,
+    PitfallCells,
+)
+from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
+from torchrl_goexplore.envs import (
+    AtariExploreEnvFactory,
+    FetchExploreEnvFactory,
+    is_atari,
+    is_robotics,
+)
+
+CELLS = ("montezuma", "pitfall", "downscaled", "fetch")
+
+
+def build_collector(config: dict[str, Any]) -> GoExploreCollector:
+    """Builds the collector that a run configuration describes (also used to resume)."""
+    env_id, cells = config["env"], config["cells"]
+    if cells not in CELLS:
+        raise ValueError(f"--cells must be one of {CELLS}, got {cells!r}")
+    dynamic = None
+    cell_repr: CellRepresentation
+    if cells == "fetch":
+        if not is_robotics(env_id):
+            raise ValueError(f"--cells fetch needs a Fetch env (FetchPickAndPlace-v4), got {env_id}")
+        env_fn: Any = FetchExploreEnvFactory(
+            env_id, seed=config["seed"], max_episode_steps=config["max_episode_steps"]
+        )
+        cell_repr = FetchCells()
+        weights = SelectionWeights()
+        frames_per_step = 1
+    else:
+        if not is_atari(env_id):
+            raise ValueError(f"--cells {cells} needs an ALE env (ALE/...-v5), got {env_id}")
+        obs_type = "grayscale" if cells == "downscaled" else "ram"
+        env_fn = AtariExploreEnvFactory(
+            env_id, obs_type=obs_type, end_on_life_loss=config["end_on_life_loss"]
+        )
+        frames_per_step = 4
+        if cells == "montezuma":
+            cell_repr = MontezumaCells()
+            weights = SelectionWeights(
+                domain=None if config["generic_weights"] else "montezuma", reset_on_improve=True
+            )
+        elif cells == "pitfall":
+            cell_repr = PitfallCells()
+            weights = SelectionWeights()
+        else:
+            cell_repr = DownscaleCells(1, 1, 2)
+            weights = SelectionWeights()
+            dynamic = DynamicRepresentationConfig()
+    return GoExploreCollector(
+        env_fn,
+        cell_repr,
+        num_cells=config["cells_per_iteration"],
+        steps=config["steps"],
+        total_frames=config["frames"],
+        frames_per_step=frames_per_step,
+        num_workers=config["workers"],
+        weights=weights,
+        max_cells=config.get("max_cells"),
+        dynamic=dynamic,
+        seed=config["seed"],
+    )
+
+
+def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str, Any]:
+    """The figures of ``summary.json``."""
+    stats = collector.stats()
+    summary = {k: stats[k] for k in ("frames", "seconds", "frames_per_second", "cells")}
+    summary.update(
+        env=config["env"],
+        cells_kind=config["cells"],
+        seed=config["seed"],
+        workers=config["workers"],
+        max_score=stats["max_score"],
+        max_cell_score=stats["max_cell_score"],
+        archive_bytes=stats["archive_bytes"],
+    )
+    for key in ("rooms", "levels", "level_rooms", "representation"):
+        if key in stats:
+            summary[key] = stats[key]
+    if collector.representation_history:
+        summary["representation_history"] = collector.representation_history
+    if config["cells"] == "fetch":
+        archive = collector.archive
+        done = archive.cells == DONE_CELL
+        success = bool(done.any() and archive.score[done].max() >= 1)
+        summary["success"] = success
+        if success:
+            row = archive.row(DONE_CELL)
+            summary["success_length"] = int(archive.length[row])
+            summary["success_found_at_steps"] = int(archive.found_at[row])
+    return summary
+
+
+def _write_outputs(collector: GoExploreCollector, config: dict[str, Any], out: Path) -> dict:
+    from torchrl_goexplore.plot import plot_progress, plot_rooms
+
+    collector.save(out, config)
+    summary = summarize(collector, config)
+    if collector.history:
+        plot_progress(collector.history, out / "progress.png")
+    if config["cells"] in ("montezuma", "pitfall") and len(collector.archive) > 0:
+        plot_rooms(collector.archive, config["env"], out / "rooms.png", config["cells"] == "montezuma")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def explore(args: argparse.Namespace) -> dict[str, Any]:
+    from torchrl.record.loggers import CSVLogger
+
+    if args.resume:
+        out = Path(args.resume)
+        state_file = out / "collector.json"
+        if not state_file.exists():
+            raise SystemExit(f"--resume {out}: no checkpoint (collector.json) there")
+        config = json.loads(state_file.read_text())["config"]
+        if args.frames is not None:
+            config["frames"] = args.frames
+        if args.workers is not None:
+            config["workers"] = args.workers
+        collector = build_collector(config)
+        collector.restore_from(out)
+        collector.history = json.loads((out / "history.json").read_text())
+    else:
+        if not (args.env and args.cells and args.out and args.frames):
+            raise SystemExit("explore needs --env, --cells, --frames and --out (or --resume DIR)")
+        out = Path(args.out)
+        config = {
+            "env": args.env,
+            "cells": args.cells,
+            "frames": args.frames,
+            "seed": args.seed,
+            "workers": args.workers or 1,
+            "cells_per_iteration": args.cells_per_iteration,
+            "steps": args.steps,
+            "end_on_life_loss": not args.keep_lives,
+            "generic_weights": args.generic_weights,
+            "max_episode_steps": args.max_episode_steps,
+            "max_cells": args.max_cells,
+        }
+        collector = build_collector(config)
+    out.mkdir(parents=True, exist_ok=True)
+    logger = CSVLogger(exp_name="logs", log_dir=str(out))
+    bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
+    try:
+        for _ in collector:
+            bar.update(collector.frames - bar.n)
+            stats = collector.stats()
+            bar.set_postfix(
+                cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
+            )
+            if collector.iterations % args.log_every == 0:
+                _log(logger, collector, stats)
+            if collector.iterations % args.checkpoint_every == 0:
+                collector.save(out, config)
+                (out / "history.json").write_text(json.dumps(collector.history))
+        _log(logger, collector, collector.stats())
+        (out / "history.json").write_text(json.dumps(collector.history))
+        summary = _write_outputs(collector, config, out)
+    finally:
+        bar.close()
+        collector.close()
+    print(json.dumps(summary))
+    return summary
+
+
+def _log(logger: Any, collector: GoExploreCollector, stats: dict[str, Any]) -> None:
+    record = {
+        k: stats[k]
+        for k in ("frames", "cells", "max_score", "max_cell_score", "rooms", "levels")
+        if k in stats
+    }
+    record["frames_per_second"] = stats["frames_per_second"]
+    if "representation" in stats:
+        record["w"], record["h"], record["d"] = stats["representation"]
+    collector.history.append(record)
+    for key, value in record.items():
+        if value is not None and key != "frames":
+            logger.log_scalar(key, float(value), step=collector.frames)
+
+
+def plot(args: argparse.Namespace) -> None:
+    from torchrl_goexplore.archive import Archive
+    from torchrl_goexplore.plot import plot_progress, plot_rooms
+
+    out = Path(args.run)
+    config = json.loads((out / "collector.json").read_text())["config"]
+    cells = {"montezuma": MontezumaCells(), "pitfall": PitfallCells()}.get(config["cells"])
+    history = json.loads((out / "history.json").read_text())
+    plot_progress(history, out / "progress.png")
+    if cells is not None:
+        archive = Archive.load(out / "archive.npz", fields_fn=cells.decode)
+        plot_rooms(archive, config["env"], out / "rooms.png", config["cells"] == "montezuma")
+    print(f"wrote pictures under {out}")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="goexplore", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    ex = sub.add_parser("explore", help="run (or resume) the exploration phase")
+    ex.add_argument("--env", help="ALE/<Game>-v5 or FetchPickAndPlace-v4")
+    ex.add_argument("--cells", choices=CELLS)
+    ex.add_argument("--frames", type=int, help="frames to run (env steps for robotics)")
+    ex.add_argument("--seed", type=int, default=0)
+    ex.add_argument("--out", help="output folder")
+    ex.add_argument("--workers", type=int, default=None, help="exploration processes (1)")
+    ex.add_argument("--resume", help="continue the run saved in this folder")
+    ex.add_argument("--cells-per-iteration", type=int, default=100)
+    ex.add_argument("--steps", type=int, default=100, help="exploration steps per rollout")
+    ex.add_argument("--keep-lives", action="store_true", help="do not end episodes on death")
+    ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
+    ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
+    ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
+    ex.add_argument("--log-every", type=int, default=5, help="iterations between log lines")
+    ex.add_argument("--checkpoint-every", type=int, default=100, help="iterations between saves")
+    ex.set_defaults(func=explore)
+    pl = sub.add_parser("plot", help="redraw the pictures of a run")
+    pl.add_argument("run")
+    pl.set_defaults(func=plot)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    if getattr(args, "frames", None) is not None and args.frames < 1:
+        raise SystemExit(f"--frames must be >= 1, got {args.frames}")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise SystemExit(f"--workers must be >= 1, got {args.workers}")
+    args.func(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

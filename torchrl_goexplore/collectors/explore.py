@@ -1,0 +1,717 @@
+"""GoExploreCollector: Supplementary Algorithm 1 as an iterable TorchRL-style collector.
+
+Each iteration:
+
+1. samples ``num_cells`` rows of the :class:`~torchrl_goexplore.archive.Archive` by weight;
+2. restores a batch of envs to them (``reset`` with the ``sim_state`` of
+   :class:`~torchrl_goexplore.envs.StateRestoreTransform`);
+3. explores ``steps`` steps (or to the episode's end) with a repeated-random policy, maps
+   every new state to its cell, and snapshots a state only where its cell is new or better
+   (ISBETTER) than what is known;
+4. merges the candidates into the archive, extends the trajectory log with the steps that
+   lead to stored cells, updates the seen / chosen counters;
+5. yields a ``TensorDict[num_cells, steps]`` of the transitions (``action``, ``reward``,
+   ``done``, ``cell``, ``mask``, ``score``) with the archive statistics in its ``"stats"``
+   non-tensor entry.
+
+With ``num_workers > 1`` the batch is split across worker processes, each with its own
+batched env; the archive stays in the collector's process and workers receive the archive
+changes of the previous iteration, so they snapshot only what may be new or better.
+The dynamic downscaling representation (SI 3.2-3.5) is recomputed in the collector's
+process from a pool of frames that the workers sample.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.envs import TransformedEnv
+
+from torchrl_goexplore.archive import Archive, SelectionWeights
+from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
+from torchrl_goexplore.cells.domain import FetchCells
+from torchrl_goexplore.cells.downscale import (
+    DownscaleCells,
+    DynamicDownscaleSearch,
+    FramePool,
+)
+from torchrl_goexplore.collectors.policies import (
+    RepeatedRandomContinuousPolicy,
+    RepeatedRandomDiscretePolicy,
+)
+from torchrl_goexplore.envs.batched import BatchedGymEnv
+from torchrl_goexplore.envs.restore import StateRestoreTransform
+from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot, snapshot_length
+
+__all__ = ["DynamicRepresentationConfig", "ExplorationKernel", "GoExploreCollector"]
+
+
+@dataclass
+class DynamicRepresentationConfig:
+    """When and how the downscaling representation is recomputed (Algorithm 1, line 9).
+
+    Attributes:
+        first_recompute_steps: steps before the first search (F, 10,000).
+        recompute_interval_steps: steps between searches (I, 10 million).
+        max_cells: recompute when the archive outgrows this (M, 50,000).
+        pool_size: frames in the pool (10,000).
+        sample_prob: probability that a visited frame enters the pool (p_s, 0.01).
+        proposals, target_fraction, min_means: see
+            :class:`~torchrl_goexplore.cells.downscale.DynamicDownscaleSearch`.
+    """
+
+    first_recompute_steps: int = 10_000
+    recompute_interval_steps: int = 10_000_000
+    max_cells: int = 50_000
+    pool_size: int = 10_000
+    sample_prob: float = 0.01
+    proposals: int = 3000
+    target_fraction: float = 0.125
+    min_means: tuple[float, float, float] = (8.0, 10.5, 12.0)
+
+
+def _cells_of(cell_repr: CellRepresentation, td: TensorDictBase) -> torch.Tensor:
+    return cell_repr(td)
+
+
+class ExplorationKernel:
+    """Restores, explores and finds candidate cells for one batch of envs.
+
+    It runs in the collector's process (one worker) or inside a worker process. It keeps
+    a local view ``cell -> (score, length)`` of the archive to decide where to snapshot.
+
+    Args:
+        env_fn: picklable factory of one gymnasium env.
+        cell_repr: the cell representation.
+        num_envs: batch size of this kernel.
+        repeat_prob: action-repeat probability of the exploration policy.
+        seed: seed of the policy and the pool sampling.
+        continuous_std: std of the continuous exploration policy.
+        snapshot_size: fixed size of snapshots.
+    """
+
+    def __init__(
+        self,
+        env_fn: Callable[[], Any],
+        cell_repr: CellRepresentation,
+        num_envs: int,
+        repeat_prob: float | None = None,
+        seed: int = 0,
+        continuous_std: float = 2.0,
+        snapshot_size: int | None = None,
+        env_seed: int | None = None,
+    ) -> None:
+        self.cell_repr = cell_repr
+        self.num_envs = num_envs
+        base = BatchedGymEnv(env_fn, num_envs, seed=env_seed)
+        self.env = TransformedEnv(base, StateRestoreTransform(snapshot_size=snapshot_size))
+        self.restore = self.env.transform
+        gen = torch.Generator().manual_seed(seed)
+        if base._discrete:
+            n = int(base.action_spec.space.n)
+            self.policy = RepeatedRandomDiscretePolicy(
+                n, 0.95 if repeat_prob is None else repeat_prob, num_envs, gen
+            )
+            self.action_shape: tuple[int, ...] = ()
+            self.action_dtype = np.int64
+        else:
+            dim = int(base.action_spec.shape[-1])
+            self.policy = RepeatedRandomContinuousPolicy(
+                dim, 0.9 if repeat_prob is None else repeat_prob, continuous_std, num_envs, gen
+            )
+            self.action_shape = (dim,)
+            self.action_dtype = np.float32
+        self.rng = np.random.default_rng(seed + 7919)
+        self.view: dict[int, tuple[float, int]] = {}
+        self.is_fetch = isinstance(cell_repr, FetchCells)
+
+    # -- initial state --------------------------------------------------------------
+    def start(self) -> tuple[int, bytes, TensorDictBase]:
+        """Resets all envs; returns the start cell, its snapshot and the reset tensordict."""
+        td = self.env.reset()
+        cell = int(_cells_of(self.cell_repr, td[:1])[0])
+        snap = self.restore.snapshot(0).numpy()
+        return cell, snap[: snapshot_length(snap)].tobytes(), td
+
+    def sync(self, changes: list[tuple[int, float, int]], reset: bool = False) -> None:
+        """Applies archive changes ``(cell, score, length)`` to the local view."""
+        if reset:
+            self.view = {}
+        for cell, score, length in changes:
+            self.view[int(cell)] = (float(score), int(length))
+
+    def set_params(self, state: dict[str, Any]) -> None:
+        self.cell_repr.load_state_dict(state)
+
+    # -- one iteration --------------------------------------------------------------
+    def run(
+        self,
+        snapshots: list[bytes],
+        scores: np.ndarray,
+        lengths: np.ndarray,
+        steps: int,
+        pool_prob: float = 0.0,
+    ) -> dict[str, Any]:
+        """Restores to ``snapshots`` and explores ``steps`` steps; returns numpy results."""
+        b = self.num_envs
+        size = self.restore.snapshot_size
+        padded = np.zeros((b, size), dtype=np.uint8)
+        for i, s in enumerate(snapshots):
+            padded[i, : len(s)] = np.frombuffer(s, dtype=np.uint8)
+        td = self._reset_to(padded).exclude("sim_state")
+
+        actions = np.zeros((b, steps, *self.action_shape), dtype=self.action_dtype)
+        rewards = np.zeros((b, steps), dtype=np.float32)
+        cells = np.full((b, steps), DONE_CELL, dtype=np.int64)
+        valid = np.zeros((b, steps), dtype=bool)
+        done_steps = np.zeros((b, steps), dtype=bool)
+        score = np.asarray(scores, dtype=np.float64).copy()
+        length = np.asarray(lengths, dtype=np.int64).copy()
+        active = np.ones(b, dtype=bool)
+        cand: list[tuple[int, int, int, float, int]] = []
+        cand_snaps: list[bytes] = []
+        pool: list[np.ndarray] = []
+        view = self.view
+        obs_key = self.cell_repr.in_key
+
+        for t in range(steps):
+            if not active.any():
+                break
+            self.policy(td)
+            out = self.env.step(td)
+            nxt = out.get("next")
+            act = td.get("action").numpy()
+            r = nxt.get("reward").view(b).numpy()
+            done = nxt.get("done").view(b).numpy()
+            keys = _cells_of(self.cell_repr, out).numpy()
+            keys = np.where(done, DONE_CELL, keys)
+
+            idx = np.flatnonzero(active)
+            actions[idx, t] = act[idx]
+            rewards[idx, t] = r[idx]
+            cells[idx, t] = keys[idx]
+            valid[idx, t] = True
+            done_steps[idx, t] = done[idx]
+            score[idx] += r[idx]
+            length[idx] += 1
+
+            snap_idx = []
+            for i in idx:
+                key = int(keys[i])
+                known = view.get(key)
+                s, n = score[i], int(length[i])
+                if known is None or s > known[0] or (s == known[0] and n < known[1]):
+                    view[key] = (s, n)
+                    cand.append((int(i), t, key, float(s), n))
+                    if key == DONE_CELL:
+                        cand_snaps.append(b"")
+                    else:
+                        snap_idx.append(len(cand_snaps))
+                        cand_snaps.append(int(i))  # placeholder, filled below
+            if snap_idx:
+                envs = [cand_snaps[j] for j in snap_idx]
+                arr = self.restore.snapshot(envs).numpy()
+                for j, a in zip(snap_idx, arr):
+                    cand_snaps[j] = a[: snapshot_length(a)].tobytes()
+            if pool_prob > 0:
+                take = idx[self.rng.random(len(idx)) < pool_prob]
+                if len(take):
+                    frames = nxt.get(obs_key).numpy()[take]
+                    pool.append(frames.copy())
+            active &= ~done
+            td = nxt.exclude("reward", "done", "terminated", "truncated")
+            td.set("prev_action", torch.from_numpy(act))
+
+        if cand:
+            arr = np.array(cand, dtype=np.float64)
+            cand_env = arr[:, 0].astype(np.int64)
+            cand_step = arr[:, 1].astype(np.int64)
+            cand_cell = np.array([c[2] for c in cand], dtype=np.int64)
+            cand_score = arr[:, 3]
+            cand_length = arr[:, 4].astype(np.int64)
+        else:
+            cand_env = cand_step = cand_cell = cand_length = np.zeros(0, dtype=np.int64)
+            cand_score = np.zeros(0, dtype=np.float64)
+        return {
+            "actions": actions,
+            "rewards": rewards,
+            "cells": cells,
+            "valid": valid,
+            "done": done_steps,
+            "cand_env": cand_env,
+            "cand_step": cand_step,
+            "cand_cell": cand_cell,
+            "cand_score": cand_score,
+            "cand_length": cand_length,
+            "cand_snapshots": cand_snaps,
+            "pool": np.concatenate(pool) if pool else None,
+            "steps": int(valid.sum()),
+        }
+
+    def _reset_to(self, padded: np.ndarray) -> TensorDictBase:
+        b = self.num_envs
+        reset = torch.ones(b, 1, dtype=torch.bool)
+        return self.env.reset(
+            TensorDict(
+                {"sim_state": torch.from_numpy(padded), "_reset": reset}, batch_size=[b]
+            )
+        )
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _worker_main(conn: Any, kwargs: dict[str, Any]) -> None:
+    torch.set_num_threads(1)
+    kernel = ExplorationKernel(**kwargs)
+    try:
+        while True:
+            cmd, payload = conn.recv()
+            if cmd == "run":
+                changes, reset_view, params, args = payload
+                if params is not None:
+                    kernel.set_params(params)
+                kernel.sync(changes, reset=reset_view)
+                conn.send(kernel.run(*args))
+            elif cmd == "start":
+                cell, snap, _ = kernel.start()
+                conn.send((cell, snap))
+            elif cmd == "close":
+                break
+    finally:
+        kernel.close()
+        conn.close()
+
+
+class _RemoteKernel:
+    def __init__(self, kwargs: dict[str, Any]) -> None:
+        ctx = mp.get_context("spawn")
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_main, args=(child, kwargs), daemon=True)
+        self.proc.start()
+        child.close()
+
+    def send(self, cmd: str, payload: Any = None) -> None:
+        self.conn.send((cmd, payload))
+
+    def recv(self) -> Any:
+        if not self.conn.poll(600):
+            raise RuntimeError("exploration worker did not answer within 600 s")
+        return self.conn.recv()
+
+    def close(self) -> None:
+        try:
+            self.send("close")
+        except (BrokenPipeError, OSError):
+            pass
+        self.proc.join(timeout=10)
+        if self.proc.is_alive():
+            self.proc.terminate()
+
+
+class GoExploreCollector:
+    """The exploration phase of Go-Explore with simulator restoration.
+
+    Args:
+        env_fn: picklable factory of one gymnasium env (deterministic: e.g.
+            :class:`~torchrl_goexplore.envs.AtariExploreEnvFactory`).
+        cell_repr: the cell representation.
+        num_cells: cells sampled per iteration (K, 100); also the number of envs.
+        steps: exploration steps per rollout (L, 100).
+        total_frames: stop after this many frames (``-1`` for no limit).
+        frames_per_step: emulator frames per env step (4 for Atari with frame skip 4, 1 for
+            robotics).
+        num_workers: exploration processes; the batch is split among them.
+        weights: the cell-selection rule.
+        archive: continue from an existing archive (resume).
+        max_cells, max_snapshot_bytes: archive caps.
+        dynamic: recompute the downscaling representation (needs :class:`DownscaleCells`).
+        repeat_prob: action-repeat probability (0.95 discrete, 0.9 continuous if None).
+        seed: seed of selection, policies and envs.
+
+    Examples:
+        >>> from torchrl_goexplore.envs import AtariExploreEnvFactory
+        >>> from torchrl_goexplore.cells import MontezumaCells
+        >>> collector = GoExploreCollector(
+        ...     AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells(),
+        ...     num_cells=4, steps=10, total_frames=400)
+        >>> for batch in collector:
+        ...     print(batch.shape)
+        torch.Size([4, 10])
+        torch.Size([4, 10])
+        torch.Size([4, 10])
+        >>> collector.frames
+        480
+        >>> collector.close()
+    """
+
+    def __init__(
+        self,
+        env_fn: Callable[[], Any],
+        cell_repr: CellRepresentation,
+        num_cells: int = 100,
+        steps: int = 100,
+        total_frames: int = -1,
+        frames_per_step: int = 4,
+        num_workers: int = 1,
+        weights: SelectionWeights | None = None,
+        archive: Archive | None = None,
+        max_cells: int | None = None,
+        max_snapshot_bytes: int | None = None,
+        dynamic: DynamicRepresentationConfig | None = None,
+        repeat_prob: float | None = None,
+        continuous_std: float = 2.0,
+        snapshot_size: int | None = None,
+        seed: int = 0,
+    ) -> None:
+        if num_cells < 1:
+            raise ValueError(f"num_cells must be >= 1, got {num_cells}")
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        if num_workers < 1 or num_workers > num_cells:
+            raise ValueError(f"num_workers must be in 1..num_cells ({num_cells}), got {num_workers}")
+        if frames_per_step < 1:
+            raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
+        if dynamic is not None and not isinstance(cell_repr, DownscaleCells):
+            raise ValueError("dynamic representations need cell_repr=DownscaleCells(...)")
+        self.cell_repr = cell_repr
+        self.num_cells, self.steps = num_cells, steps
+        self.total_frames = total_frames
+        self.frames_per_step = frames_per_step
+        self.dynamic = dynamic
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.frames = 0
+        self.env_steps = 0
+        self.iterations = 0
+        self.seconds = 0.0
+        self.history: list[dict[str, Any]] = []
+        self.representation_history: list[dict[str, Any]] = []
+        split = np.array_split(np.arange(num_cells), num_workers)
+        self._splits = [(int(s[0]), int(s[-1]) + 1) for s in split]
+        base_kwargs = dict(
+            env_fn=env_fn,
+            cell_repr=cell_repr,
+            repeat_prob=repeat_prob,
+            continuous_std=continuous_std,
+            snapshot_size=snapshot_size,
+        )
+        self._kernels: list[Any] = []
+        for w, (a, b) in enumerate(self._splits):
+            kwargs = dict(base_kwargs, num_envs=b - a, seed=seed * 1000 + w, env_seed=seed)
+            if num_workers == 1:
+                self._kernels.append(ExplorationKernel(**kwargs))
+            else:
+                self._kernels.append(_RemoteKernel(kwargs))
+        self.num_workers = num_workers
+        self._local = num_workers == 1
+        if dynamic is not None:
+            self.pool = FramePool(dynamic.pool_size, dynamic.sample_prob)
+            self.search = DynamicDownscaleSearch(
+                dynamic.proposals, dynamic.target_fraction, dynamic.min_means
+            )
+            self.next_recompute = dynamic.first_recompute_steps
+        first = self._kernels[0]
+        if self._local:
+            start_cell, start_snap, _ = first.start()
+            action_shape, action_dtype = first.action_shape, first.action_dtype
+        else:
+            for k in self._kernels:
+                k.send("start")
+            start_cell, start_snap = [k.recv() for k in self._kernels][0]
+            probe = ExplorationKernel(**dict(base_kwargs, num_envs=1, seed=0))
+            action_shape, action_dtype = probe.action_shape, probe.action_dtype
+            probe.close()
+        self.start_snapshot = start_snap
+        if archive is None:
+            archive = Archive(
+                weights,
+                max_cells=max_cells,
+                max_snapshot_bytes=max_snapshot_bytes,
+                action_shape=action_shape,
+                action_dtype=action_dtype,
+                fields_fn=cell_repr.decode,
+            )
+            archive.add_start(start_cell, start_snap)
+            self._pending_reset = True
+        else:
+            archive.fields_fn = cell_repr.decode
+            self._pending_reset = True
+        self.archive = archive
+        self._pending_changes: list[tuple[int, float, int]] = []
+        self._pending_params: dict[str, Any] | None = None
+
+    # -- iteration ------------------------------------------------------------------
+    def __iter__(self) -> Iterator[TensorDictBase]:
+        while self.total_frames < 0 or self.frames < self.total_frames:
+            yield self.step()
+
+    def _full_view(self) -> list[tuple[int, float, int]]:
+        a = self.archive
+        return list(zip(a.cells.tolist(), a.score.tolist(), a.length.tolist()))
+
+    def step(self) -> TensorDictBase:
+        """Runs one iteration and returns its transitions."""
+        t0 = time.perf_counter()
+        self._maybe_recompute()
+        archive = self.archive
+        rows = archive.sample(self.num_cells, self.rng)
+        snaps = [archive.snapshots[r] for r in rows]
+        scores = archive.score[rows]
+        lengths = archive.length[rows]
+        changes = self._full_view() if self._pending_reset else self._pending_changes
+        reset, params = self._pending_reset, self._pending_params
+        pool_prob = self.dynamic.sample_prob if self.dynamic is not None else 0.0
+        results = []
+        for kernel, (a, b) in zip(self._kernels, self._splits):
+            args = (snaps[a:b], scores[a:b], lengths[a:b], self.steps, pool_prob)
+            if self._local:
+                if params is not None:
+                    kernel.set_params(params)
+                kernel.sync(changes, reset=reset)
+                results.append(kernel.run(*args))
+            else:
+                kernel.send("run", (changes, reset, params, args))
+        if not self._local:
+            results = [k.recv() for k in self._kernels]
+        self._pending_reset, self._pending_params = False, None
+        batch = self._merge(results)
+        self._pending_changes = self._update(rows, batch)
+        steps = int(batch["valid"].sum())
+        self.env_steps += steps
+        self.frames += steps * self.frames_per_step
+        self.iterations += 1
+        self.seconds += time.perf_counter() - t0
+        return self._to_tensordict(batch, rows)
+
+    @staticmethod
+    def _merge(results: list[dict[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        offset = 0
+        for name in ("actions", "rewards", "cells", "valid", "done"):
+            out[name] = np.concatenate([r[name] for r in results])
+        envs, snaps, pools = [], [], []
+        for r in results:
+            envs.append(r["cand_env"] + offset)
+            snaps.extend(r["cand_snapshots"])
+            offset += len(r["rewards"])
+            if r["pool"] is not None:
+                pools.append(r["pool"])
+        out["cand_env"] = np.concatenate(envs)
+        for name in ("cand_step", "cand_cell", "cand_score", "cand_length"):
+            out[name] = np.concatenate([r[name] for r in results])
+        out["cand_snapshots"] = snaps
+        out["pool"] = np.concatenate(pools) if pools else None
+        return out
+
+    def _update(self, rows: np.ndarray, batch: dict[str, Any]) -> list[tuple[int, float, int]]:
+        archive = self.archive
+        log = archive.log
+        b = len(rows)
+        start_entry = archive.traj_entry[rows].copy()
+        last_entry = start_entry.copy()
+        appended = np.full(b, -1, dtype=np.int64)  # last rollout step already in the log
+        found_new = np.zeros(b, dtype=bool)
+        changes: list[tuple[int, float, int]] = []
+        actions, rewards = batch["actions"], batch["rewards"]
+        order = np.lexsort((batch["cand_step"], batch["cand_env"]))
+        for j in order:
+            env, t = int(batch["cand_env"][j]), int(batch["cand_step"][j])
+            cell = int(batch["cand_cell"][j])
+            score, length = float(batch["cand_score"][j]), int(batch["cand_length"][j])
+            if not archive.would_accept(cell, score, length):
+                continue
+            if t > appended[env]:
+                lo = appended[env] + 1
+                last_entry[env] = log.append_chain(
+                    int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
+                )
+                appended[env] = t
+            is_new = cell not in archive
+            stored = archive.offer(
+                cell, score, length, batch["cand_snapshots"][j], int(last_entry[env]), self.frames
+            )
+            if stored:
+                changes.append((cell, score, length))
+                found_new[env] |= is_new
+        archive.mark_chosen(rows, found_new)
+        self._add_seen(batch["cells"], batch["valid"])
+        if batch["pool"] is not None and self.dynamic is not None:
+            self.pool.add(batch["pool"])
+        return changes
+
+    def _add_seen(self, cells: np.ndarray, valid: np.ndarray) -> None:
+        sentinel = np.iinfo(np.int64).min
+        s = np.sort(np.where(valid, cells, sentinel), axis=1)
+        first = np.ones_like(s, dtype=bool)
+        first[:, 1:] = s[:, 1:] != s[:, :-1]
+        first &= s != sentinel
+        keys, counts = np.unique(s[first], return_counts=True)
+        present = np.fromiter((int(k) in self.archive for k in keys), dtype=bool, count=len(keys))
+        self.archive.add_seen(keys[present], counts[present])
+
+    def _to_tensordict(self, batch: dict[str, Any], rows: np.ndarray) -> TensorDictBase:
+        b, steps = batch["rewards"].shape
+        start_scores = self.archive.score[rows][:, None]
+        td = TensorDict(
+            {
+                "action": torch.from_numpy(batch["actions"]),
+                "reward": torch.from_numpy(batch["rewards"]).unsqueeze(-1),
+                "done": torch.from_numpy(batch["done"]).unsqueeze(-1),
+                "cell": torch.from_numpy(batch["cells"]),
+                "mask": torch.from_numpy(batch["valid"]),
+                "score": torch.from_numpy(
+                    start_scores + np.cumsum(batch["rewards"], axis=1, dtype=np.float64)
+                ),
+                "start_cell": torch.from_numpy(self.archive.cells[rows]).unsqueeze(-1).expand(
+                    b, steps
+                ),
+            },
+            batch_size=[b, steps],
+        )
+        td.set_non_tensor("stats", self.stats())
+        return td
+
+    # -- dynamic representation ------------------------------------------------------
+    def _maybe_recompute(self) -> None:
+        dyn = self.dynamic
+        if dyn is None:
+            return
+        if not (self.env_steps >= self.next_recompute or len(self.archive) > dyn.max_cells):
+            return
+        if self.pool.size < 2:
+            self.next_recompute = self.env_steps + dyn.first_recompute_steps
+            return
+        self.recompute_representation()
+
+    def recompute_representation(self) -> tuple[int, int, int]:
+        """Searches new (w, h, d) on the pool, re-keys the archive, clears the pool."""
+        dyn = self.dynamic
+        old = self.cell_repr.params
+        params, info = self.search.search(self.pool.data(), old, self.rng)
+        self.cell_repr.set_params(*params)
+        keys = self._rekey_archive()
+        self.archive = self.archive.rebuild(keys)
+        self.pool.clear()
+        self.next_recompute = self.env_steps + dyn.recompute_interval_steps
+        self._pending_reset = True
+        self._pending_params = self.cell_repr.state_dict()
+        record = {
+            "frames": self.frames,
+            "steps": self.env_steps,
+            "w": params[0],
+            "h": params[1],
+            "d": params[2],
+            "cells_after": len(self.archive) - int((self.archive.cells == DONE_CELL).sum()),
+            **info,
+        }
+        self.representation_history.append(record)
+        return params
+
+    def _rekey_archive(self) -> np.ndarray:
+        archive = self.archive
+        keys = archive.cells.copy()
+        rows = np.flatnonzero(keys != DONE_CELL)
+        shape = (210, 160)
+        for chunk in np.array_split(rows, max(1, len(rows) // 512)):
+            if len(chunk) == 0:
+                continue
+            frames = np.stack(
+                [
+                    ALEBackend.screen_of(decode_snapshot(archive.snapshots[r]), shape)
+                    for r in chunk
+                ]
+            )
+            keys[chunk] = self.cell_repr.cells(torch.from_numpy(frames)).numpy()
+        return keys
+
+    # -- reporting / persistence -----------------------------------------------------
+    def stats(self) -> dict[str, Any]:
+        out = {
+            "frames": self.frames,
+            "env_steps": self.env_steps,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "frames_per_second": self.frames / self.seconds if self.seconds > 0 else 0.0,
+            **self.archive.stats(),
+        }
+        if isinstance(self.cell_repr, DownscaleCells):
+            out["representation"] = list(self.cell_repr.params)
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "frames": self.frames,
+            "env_steps": self.env_steps,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "rng": self.rng.bit_generator.state,
+            "cell_repr": self.cell_repr.state_dict(),
+            "representation_history": self.representation_history,
+            "next_recompute": getattr(self, "next_recompute", None),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.frames = state["frames"]
+        self.env_steps = state["env_steps"]
+        self.iterations = state["iterations"]
+        self.seconds = state["seconds"]
+        self.rng.bit_generator.state = state["rng"]
+        self.cell_repr.load_state_dict(state["cell_repr"])
+        self._pending_params = self.cell_repr.state_dict()
+        self._pending_reset = True
+        self.representation_history = state.get("representation_history", [])
+        if state.get("next_recompute") is not None:
+            self.next_recompute = state["next_recompute"]
+
+    def save(self, out_dir: str | os.PathLike, config: dict[str, Any] | None = None) -> None:
+        """Writes ``archive.npz``, ``collector.json`` (and the frame pool) under ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        if self.dynamic is not None:
+            tmp = out / "pool.npz.tmp"
+            with open(tmp, "wb") as fh:
+                np.savez(fh, frames=self.pool.data())
+            os.replace(tmp, out / "pool.npz")
+        self.archive.save(out / "archive.npz")
+        state = {"collector": self.state_dict(), "config": config or {}}
+        if self.dynamic is not None:
+            state["dynamic"] = asdict(self.dynamic)
+        tmp = out / "collector.json.tmp"
+        tmp.write_text(json.dumps(state, indent=1, default=_json_default))
+        os.replace(tmp, out / "collector.json")
+
+    def restore_from(self, out_dir: str | os.PathLike) -> None:
+        """Loads the archive and counters saved by :meth:`save` (resume)."""
+        out = Path(out_dir)
+        state = json.loads((out / "collector.json").read_text())
+        self.archive = Archive.load(out / "archive.npz", fields_fn=self.cell_repr.decode)
+        self.load_state_dict(state["collector"])
+        if self.dynamic is not None and (out / "pool.npz").exists():
+            self.pool.clear()
+            self.pool.add(np.load(out / "pool.npz")["frames"])
+
+    def close(self) -> None:
+        for k in self._kernels:
+            k.close()
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj)}")
+

@@ -1,0 +1,125 @@
+"""Exploration policies: random actions held for a geometric number of steps (SI 3.1).
+
+Both are ``TensorDictModuleBase`` modules: they read the previous action from
+``prev_action_key`` (absent at the start of a rollout) and write ``action_key`` and
+``prev_action_key``, so the repetition state travels in the tensordict, not in the module.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+__all__ = ["RepeatedRandomContinuousPolicy", "RepeatedRandomDiscretePolicy"]
+
+
+def _check_prob(repeat_prob: float) -> None:
+    if not 0.0 <= repeat_prob < 1.0:
+        raise ValueError(f"repeat_prob must be in [0, 1), got {repeat_prob}")
+
+
+class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
+    """Uniform random discrete actions, each repeated with probability ``repeat_prob``.
+
+    With ``repeat_prob=0.95`` an action is held for Geom(1/20) steps (mean 20).
+
+    Args:
+        num_actions: size of the discrete action space.
+        repeat_prob: probability of repeating the previous action.
+        batch_size: number of envs.
+        generator: optional ``torch.Generator`` for reproducible draws.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> policy = RepeatedRandomDiscretePolicy(18, batch_size=4,
+        ...     generator=torch.Generator().manual_seed(0))
+        >>> td = policy(TensorDict({}, [4]))
+        >>> td["action"].shape, td["action"].dtype
+        (torch.Size([4]), torch.int64)
+        >>> bool(((td["action"] >= 0) & (td["action"] < 18)).all())
+        True
+    """
+
+    def __init__(
+        self,
+        num_actions: int,
+        repeat_prob: float = 0.95,
+        batch_size: int = 1,
+        generator: torch.Generator | None = None,
+        action_key: str = "action",
+        prev_action_key: str = "prev_action",
+    ) -> None:
+        super().__init__()
+        if num_actions < 1:
+            raise ValueError(f"num_actions must be >= 1, got {num_actions}")
+        _check_prob(repeat_prob)
+        self.num_actions = num_actions
+        self.repeat_prob = repeat_prob
+        self.batch_size = batch_size
+        self.generator = generator
+        self.action_key, self.prev_action_key = action_key, prev_action_key
+        self.in_keys = [prev_action_key]
+        self.out_keys = [action_key, prev_action_key]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = tensordict.batch_size[0] if tensordict.batch_dims else 1
+        fresh = torch.randint(0, self.num_actions, (n,), generator=self.generator)
+        prev = tensordict.get(self.prev_action_key, None)
+        if prev is not None:
+            keep = torch.rand(n, generator=self.generator) < self.repeat_prob
+            fresh = torch.where(keep, prev.view(n), fresh)
+        fresh = fresh.view(tensordict.batch_size)
+        tensordict.set(self.action_key, fresh)
+        tensordict.set(self.prev_action_key, fresh)
+        return tensordict
+
+
+class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
+    """Continuous analogue: ``tanh(N(0, std^2))`` actions held with probability ``repeat_prob``.
+
+    ``repeat_prob=0.9`` holds an action a mean of 10 steps (the Fetch setting).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> policy = RepeatedRandomContinuousPolicy(4, batch_size=2)
+        >>> td = policy(TensorDict({}, [2]))
+        >>> td["action"].shape, bool(td["action"].abs().max() <= 1)
+        (torch.Size([2, 4]), True)
+    """
+
+    def __init__(
+        self,
+        action_dim: int,
+        repeat_prob: float = 0.9,
+        std: float = 2.0,
+        batch_size: int = 1,
+        generator: torch.Generator | None = None,
+        action_key: str = "action",
+        prev_action_key: str = "prev_action",
+    ) -> None:
+        super().__init__()
+        if action_dim < 1:
+            raise ValueError(f"action_dim must be >= 1, got {action_dim}")
+        if std <= 0:
+            raise ValueError(f"std must be > 0, got {std}")
+        _check_prob(repeat_prob)
+        self.action_dim, self.repeat_prob, self.std = action_dim, repeat_prob, std
+        self.batch_size = batch_size
+        self.generator = generator
+        self.action_key, self.prev_action_key = action_key, prev_action_key
+        self.in_keys = [prev_action_key]
+        self.out_keys = [action_key, prev_action_key]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = tensordict.batch_size[0] if tensordict.batch_dims else 1
+        noise = torch.randn(n, self.action_dim, generator=self.generator) * self.std
+        fresh = torch.tanh(noise)
+        prev = tensordict.get(self.prev_action_key, None)
+        if prev is not None:
+            keep = torch.rand(n, 1, generator=self.generator) < self.repeat_prob
+            fresh = torch.where(keep, prev.view(n, self.action_dim), fresh)
+        fresh = fresh.view(*tensordict.batch_size, self.action_dim)
+        tensordict.set(self.action_key, fresh)
+        tensordict.set(self.prev_action_key, fresh)
+        return tensordict

@@ -1,0 +1,33 @@
+"""Environments: snapshot backends, the state-restoring transform, batched envs, factories."""
+
+from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
+from torchrl_goexplore.envs.batched import BatchedGymEnv
+from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, FetchSuccessWrapper, is_robotics
+from torchrl_goexplore.envs.restore import StateRestoreTransform
+from torchrl_goexplore.envs.snapshot import (
+    ALEBackend,
+    MujocoBackend,
+    SnapshotBackend,
+    SnapshotError,
+    decode_snapshot,
+    encode_snapshot,
+    find_backend,
+)
+
+__all__ = [
+    "ALEBackend",
+    "AtariExploreEnvFactory",
+    "BatchedGymEnv",
+    "FetchExploreEnvFactory",
+    "FetchSuccessWrapper",
+    "MujocoBackend",
+    "SnapshotBackend",
+    "SnapshotError",
+    "StateRestoreTransform",
+    "decode_snapshot",
+    "encode_snapshot",
+    "find_backend",
+    "is_atari",
+    "is_robotics",
+    "make_atari",
+]

@@ -1,0 +1,106 @@
+"""Atari env factories for exploration (deterministic) and evaluation (sticky actions, no-ops).
+
+Exploration restores states and replays trajectories, so it needs a deterministic emulator:
+``repeat_action_probability=0.0`` and ``frameskip=4`` (``GymEnv("ALE/...-v5")`` defaults to
+sticky actions 0.25, which make restored replays diverge).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+
+__all__ = ["AtariExploreEnvFactory", "EndOnLifeLoss", "is_atari", "make_atari"]
+
+_OBS_TYPES = ("ram", "rgb", "grayscale")
+
+
+def is_atari(env_id: str) -> bool:
+    """Whether ``env_id`` names an ALE game (``"ALE/MontezumaRevenge-v5"``)."""
+    return env_id.startswith("ALE/")
+
+
+def make_atari(
+    env_id: str,
+    *,
+    obs_type: str = "ram",
+    frameskip: int = 4,
+    repeat_action_probability: float = 0.0,
+    full_action_space: bool = False,
+    max_num_frames_per_episode: int | None = None,
+) -> gym.Env:
+    """Builds an ale-py ``AtariEnv`` without gymnasium's checker wrappers.
+
+    Examples:
+        >>> env = make_atari("ALE/MontezumaRevenge-v5")
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape, info["lives"]
+        ((128,), 6)
+    """
+    import ale_py
+
+    gym.register_envs(ale_py)
+    if not is_atari(env_id):
+        raise ValueError(f"env_id must name an ALE game such as 'ALE/Pong-v5', got {env_id!r}")
+    if obs_type not in _OBS_TYPES:
+        raise ValueError(f"obs_type must be one of {_OBS_TYPES}, got {obs_type!r}")
+    if frameskip < 1:
+        raise ValueError(f"frameskip must be >= 1, got {frameskip}")
+    if not 0.0 <= repeat_action_probability <= 1.0:
+        raise ValueError(
+            f"repeat_action_probability must be in [0, 1], got {repeat_action_probability}"
+        )
+    kwargs = dict(
+        obs_type=obs_type,
+        frameskip=frameskip,
+        repeat_action_probability=repeat_action_probability,
+        full_action_space=full_action_space,
+    )
+    if max_num_frames_per_episode is not None:
+        kwargs["max_num_frames_per_episode"] = max_num_frames_per_episode
+    try:
+        env = gym.make(env_id, disable_env_checker=True, **kwargs)
+    except gym.error.Error as err:
+        raise ValueError(f"unknown ALE env_id {env_id!r}: {err}") from err
+    return env.unwrapped
+
+
+class EndOnLifeLoss(gym.Wrapper):
+    """Ends the episode (``terminated=True``) when a life is lost.
+
+    During exploration a state that is about to die is a poor cell to return to; ending the
+    episode on the first death sends those transitions to the end-of-episode cell.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self._ale = env.unwrapped.ale
+
+    def step(self, action):
+        lives = self._ale.lives()
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if self._ale.lives() < lives:
+            terminated = True
+        return obs, reward, terminated, truncated, info
+
+
+@dataclass
+class AtariExploreEnvFactory:
+    """Picklable factory of deterministic Atari envs (for worker processes)."""
+
+    env_id: str
+    obs_type: str = "ram"
+    frameskip: int = 4
+    max_num_frames_per_episode: int | None = None
+    end_on_life_loss: bool = True
+
+    def __call__(self) -> gym.Env:
+        env = make_atari(
+            self.env_id,
+            obs_type=self.obs_type,
+            frameskip=self.frameskip,
+            repeat_action_probability=0.0,
+            max_num_frames_per_episode=self.max_num_frames_per_episode,
+        )
+        return EndOnLifeLoss(env) if self.end_on_life_loss else env

@@ -1,0 +1,67 @@
+"""Fetch env factory for exploration: fixed goal, success reward, episode ends on success."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["FetchExploreEnvFactory", "FetchSuccessWrapper", "is_robotics"]
+
+
+def is_robotics(env_id: str) -> bool:
+    """Whether ``env_id`` names a gymnasium-robotics Fetch task."""
+    return env_id.startswith("Fetch")
+
+
+class FetchSuccessWrapper(gym.Wrapper):
+    """Reward 1 and ``terminated=True`` when the object reaches the goal, else reward 0.
+
+    Every reset uses the same ``seed``, so every env of a run shares one object start and
+    one goal (the goal is fixed for the run). The info dict keeps ``is_success``.
+    """
+
+    def __init__(self, env: gym.Env, seed: int) -> None:
+        super().__init__(env)
+        self.fixed_seed = seed
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=self.fixed_seed, options=options)
+
+    def step(self, action):
+        obs, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
+        success = bool(info.get("is_success", 0.0) > 0.5)
+        return obs, float(success), success, truncated, info
+
+
+@dataclass
+class FetchExploreEnvFactory:
+    """Picklable factory of Fetch envs for exploration.
+
+    Attributes:
+        env_id: a gymnasium-robotics Fetch id (``"FetchPickAndPlace-v4"``).
+        seed: the reset seed that fixes object start and goal for the run.
+        max_episode_steps: time limit of an exploration episode.
+
+    Examples:
+        >>> env = FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0)()
+        >>> obs, _ = env.reset()
+        >>> sorted(obs)
+        ['achieved_goal', 'desired_goal', 'observation']
+    """
+
+    env_id: str = "FetchPickAndPlace-v4"
+    seed: int = 0
+    max_episode_steps: int = 300
+
+    def __call__(self) -> gym.Env:
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+        if not is_robotics(self.env_id):
+            raise ValueError(f"env_id must name a Fetch task, got {self.env_id!r}")
+        env = gym.make(
+            self.env_id, max_episode_steps=self.max_episode_steps, disable_env_checker=True
+        )
+        return FetchSuccessWrapper(env, self.seed)

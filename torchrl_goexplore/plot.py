@@ -1,0 +1,114 @@
+"""Pictures of an exploration run: progress curves and the rooms visited."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from torchrl_goexplore.archive import Archive  # noqa: E402
+from torchrl_goexplore.cells.base import DONE_CELL  # noqa: E402
+from torchrl_goexplore.envs.snapshot import decode_snapshot  # noqa: E402
+
+__all__ = ["plot_progress", "plot_rooms", "room_screens"]
+
+# Level 1 of Montezuma's Revenge is a pyramid of 24 rooms: (row, column) of each room.
+_MONTEZUMA_LAYOUT = {
+    **{r: (0, 3 + r) for r in range(0, 3)},
+    **{r: (1, 2 + r - 3) for r in range(3, 8)},
+    **{r: (2, 1 + r - 8) for r in range(8, 15)},
+    **{r: (3, r - 15) for r in range(15, 24)},
+}
+
+
+def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
+    """Cells, rooms (when known) and best score against frames, one panel each."""
+    frames = np.array([h["frames"] for h in history], dtype=np.float64)
+    panels = [("cells", "cells"), ("max_cell_score", "best cell score")]
+    if history and history[-1].get("rooms") is not None:
+        panels.insert(1, ("rooms", "rooms"))
+    if history and history[-1].get("max_score") is not None:
+        panels.append(("max_score", "best end-of-episode score"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
+    for ax, (key, label) in zip(np.atleast_1d(axes), panels):
+        values = [np.nan if h.get(key) is None else h[key] for h in history]
+        ax.plot(frames, values)
+        ax.set_xlabel("frames")
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def room_screens(archive: Archive, env_id: str) -> dict[tuple[int, int], np.ndarray]:
+    """One RGB screen per (level, room): the highest-scoring cell of the room, restored.
+
+    ALE does not restore the screen with the state, so one NOOP frame is emulated after the
+    restore to draw it.
+    """
+    import ale_py
+
+    from torchrl_goexplore.envs.atari import make_atari
+
+    fields = archive.fields()
+    if "room" not in fields:
+        raise ValueError("room pictures need cells that know rooms (montezuma or pitfall)")
+    env = make_atari(env_id, obs_type="rgb", frameskip=1)
+    env.reset(seed=0)
+    ale = env.unwrapped.ale
+    levels = fields.get("level", np.zeros(len(archive), dtype=np.int64))
+    valid = archive.cells != DONE_CELL
+    screens = {}
+    for level, room in sorted(set(zip(levels[valid].tolist(), fields["room"][valid].tolist()))):
+        rows = np.flatnonzero(valid & (levels == level) & (fields["room"] == room))
+        best = rows[np.argmax(archive.score[rows])]
+        payload = decode_snapshot(archive.snapshots[best])
+        (n,) = struct.unpack_from("<I", payload)
+        ale.restoreState(ale_py.ALEState(payload[4 : 4 + n]))
+        ale.act(0)
+        screens[(level, room)] = ale.getScreenRGB().copy()
+    env.close()
+    return screens
+
+
+def plot_rooms(archive: Archive, env_id: str, path: str | Path, montezuma: bool) -> int:
+    """Draws the rooms found (Montezuma's pyramid layout per level, else a grid).
+
+    Returns:
+        the number of (level, room) pairs drawn.
+    """
+    screens = room_screens(archive, env_id)
+    keys = sorted(screens)
+    if montezuma:
+        levels = sorted({lv for lv, _ in keys})
+        fig, axes = plt.subplots(
+            4 * len(levels), 9, figsize=(9 * 1.6, 4 * len(levels) * 2.1), squeeze=False
+        )
+        for ax in axes.ravel():
+            ax.axis("off")
+        for (level, room) in keys:
+            r, c = _MONTEZUMA_LAYOUT.get(room, (3, room % 9))
+            ax = axes[4 * levels.index(level) + r, c]
+            ax.imshow(screens[(level, room)])
+            ax.set_title(f"L{level + 1} room {room}", fontsize=7)
+    else:
+        cols = min(8, max(1, len(keys)))
+        rows = int(np.ceil(len(keys) / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.6, rows * 2.1), squeeze=False)
+        for ax in axes.ravel():
+            ax.axis("off")
+        for ax, key in zip(axes.ravel(), keys):
+            ax.imshow(screens[key])
+            ax.set_title(f"room {key[1]}", fontsize=7)
+    fig.suptitle(f"{len(keys)} rooms found")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return len(keys)
