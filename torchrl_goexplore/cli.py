@@ -47,7 +47,9 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
     cell_repr: CellRepresentation
     if cells == "fetch":
         if not is_robotics(env_id):
-            raise ValueError(f"--cells fetch needs a Fetch env (FetchPickAndPlace-v4), got {env_id}")
+            raise ValueError(
+                f"--cells fetch needs a Fetch env (FetchPickAndPlace-v4), got {env_id}"
+            )
         env_fn: Any = FetchExploreEnvFactory(
             env_id, seed=config["seed"], max_episode_steps=config["max_episode_steps"]
         )
@@ -127,7 +129,9 @@ def _write_outputs(collector: GoExploreCollector, config: dict[str, Any], out: P
     if collector.history:
         plot_progress(collector.history, out / "progress.png")
     if config["cells"] in ("montezuma", "pitfall") and len(collector.archive) > 0:
-        plot_rooms(collector.archive, config["env"], out / "rooms.png", config["cells"] == "montezuma")
+        plot_rooms(
+            collector.archive, config["env"], out / "rooms.png", config["cells"] == "montezuma"
+        )
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -158,8 +162,9 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             "frames": args.frames,
             "seed": args.seed,
             "workers": args.workers or 1,
-            "cells_per_iteration": args.cells_per_iteration,
-            "steps": args.steps,
+            "cells_per_iteration": args.cells_per_iteration
+            or (16 if args.cells == "fetch" else 100),
+            "steps": args.steps or (30 if args.cells == "fetch" else 100),
             "end_on_life_loss": not args.keep_lives,
             "generic_weights": args.generic_weights,
             "max_episode_steps": args.max_episode_steps,
@@ -232,8 +237,10 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", help="output folder")
     ex.add_argument("--workers", type=int, default=None, help="exploration processes (1)")
     ex.add_argument("--resume", help="continue the run saved in this folder")
-    ex.add_argument("--cells-per-iteration", type=int, default=100)
-    ex.add_argument("--steps", type=int, default=100, help="exploration steps per rollout")
+    ex.add_argument(
+        "--cells-per-iteration", type=int, default=None, help="K (100 Atari, 16 robotics)"
+    )
+    ex.add_argument("--steps", type=int, default=None, help="L (100 Atari, 30 robotics)")
     ex.add_argument("--keep-lives", action="store_true", help="do not end episodes on death")
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")

@@ -93,7 +93,7 @@ def plot_rooms(archive: Archive, env_id: str, path: str | Path, montezuma: bool)
         )
         for ax in axes.ravel():
             ax.axis("off")
-        for (level, room) in keys:
+        for level, room in keys:
             r, c = _MONTEZUMA_LAYOUT.get(room, (3, room % 9))
             ax = axes[4 * levels.index(level) + r, c]
             ax.imshow(screens[(level, room)])

@@ -262,9 +262,7 @@ class ExplorationKernel:
         b = self.num_envs
         reset = torch.ones(b, 1, dtype=torch.bool)
         return self.env.reset(
-            TensorDict(
-                {"sim_state": torch.from_numpy(padded), "_reset": reset}, batch_size=[b]
-            )
+            TensorDict({"sim_state": torch.from_numpy(padded), "_reset": reset}, batch_size=[b])
         )
 
     def close(self) -> None:
@@ -379,7 +377,9 @@ class GoExploreCollector:
         if steps < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
         if num_workers < 1 or num_workers > num_cells:
-            raise ValueError(f"num_workers must be in 1..num_cells ({num_cells}), got {num_workers}")
+            raise ValueError(
+                f"num_workers must be in 1..num_cells ({num_cells}), got {num_workers}"
+            )
         if frames_per_step < 1:
             raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
         if dynamic is not None and not isinstance(cell_repr, DownscaleCells):
@@ -573,9 +573,9 @@ class GoExploreCollector:
                 "score": torch.from_numpy(
                     start_scores + np.cumsum(batch["rewards"], axis=1, dtype=np.float64)
                 ),
-                "start_cell": torch.from_numpy(self.archive.cells[rows]).unsqueeze(-1).expand(
-                    b, steps
-                ),
+                "start_cell": torch.from_numpy(self.archive.cells[rows])
+                .unsqueeze(-1)
+                .expand(b, steps),
             },
             batch_size=[b, steps],
         )
@@ -627,10 +627,7 @@ class GoExploreCollector:
             if len(chunk) == 0:
                 continue
             frames = np.stack(
-                [
-                    ALEBackend.screen_of(decode_snapshot(archive.snapshots[r]), shape)
-                    for r in chunk
-                ]
+                [ALEBackend.screen_of(decode_snapshot(archive.snapshots[r]), shape) for r in chunk]
             )
             keys[chunk] = self.cell_repr.cells(torch.from_numpy(frames)).numpy()
         return keys
@@ -714,4 +711,3 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     raise TypeError(f"not JSON serialisable: {type(obj)}")
-

@@ -2,8 +2,8 @@
 
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
 from torchrl_goexplore.envs.batched import BatchedGymEnv
-from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, FetchSuccessWrapper, is_robotics
 from torchrl_goexplore.envs.restore import StateRestoreTransform
+from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, FetchSuccessWrapper, is_robotics
 from torchrl_goexplore.envs.snapshot import (
     ALEBackend,
     MujocoBackend,

@@ -70,7 +70,9 @@ def encode_snapshot(
         )
     crc = zlib.crc32(payload) & 0xFFFFFFFF
     out = np.zeros(size, dtype=np.uint8)
-    header = _HEADER.pack(MAGIC, VERSION, backend_id, 0, fingerprint & 0xFFFFFFFF, len(payload), crc)
+    header = _HEADER.pack(
+        MAGIC, VERSION, backend_id, 0, fingerprint & 0xFFFFFFFF, len(payload), crc
+    )
     out[:HEADER_SIZE] = np.frombuffer(header, dtype=np.uint8)
     out[HEADER_SIZE:total] = np.frombuffer(payload, dtype=np.uint8)
     return out
@@ -303,9 +305,7 @@ class MujocoBackend(SnapshotBackend):
         goal = np.asarray(getattr(u, "goal", np.zeros(0)), dtype=np.float64).ravel()
         limit = _find_time_limit(env)
         steps = int(limit._elapsed_steps or 0) if limit is not None else -1
-        return (
-            struct.pack("<IIq", state.size, goal.size, steps) + state.tobytes() + goal.tobytes()
-        )
+        return struct.pack("<IIq", state.size, goal.size, steps) + state.tobytes() + goal.tobytes()
 
     def restore(self, env: Any, payload: bytes) -> Any:
         import mujoco
@@ -313,7 +313,7 @@ class MujocoBackend(SnapshotBackend):
         u = _unwrapped(env)
         n_state, n_goal, steps = struct.unpack_from("<IIq", payload)
         offset = struct.calcsize("<IIq")
-        state = np.frombuffer(payload, dtype=np.float64, count=n_state, offset=offset)
+        state = np.frombuffer(payload, dtype=np.float64, count=n_state, offset=offset).copy()
         offset += 8 * n_state
         goal = np.frombuffer(payload, dtype=np.float64, count=n_goal, offset=offset)
         spec = mujoco.mjtState.mjSTATE_INTEGRATION

@@ -1,0 +1,38 @@
+# torchrl-goexplore: `make demo` and `make test` set up .venv themselves.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+TORCH_SPEC := torch==2.13.0
+
+.PHONY: demo test lint docs bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	# CPU torch first: an unpinned resolve would pull a multi-GB CUDA build
+	$(PY) -m pip install --quiet $(TORCH_SPEC)
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma \
+		--frames 1500000 --seed 0 --out runs/demo
+	@echo "demo outputs in runs/demo: summary.json, progress.png, rooms.png, logs/, archive.npz"
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check torchrl_goexplore tests benchmarks examples
+	$(VENV)/bin/ruff format --check torchrl_goexplore tests benchmarks examples
+
+docs: $(STAMP)
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+
+test: $(STAMP) lint docs
+	$(PY) -m pytest -q --doctest-modules torchrl_goexplore tests
+
+bench: $(STAMP)
+	$(PY) benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 --workers 1
+
+clean:
+	rm -rf $(VENV) docs/_build runs

@@ -1,0 +1,130 @@
+"""Exploration throughput: GoExploreCollector against a plain Python loop over one ALE.
+
+Both do the same work on the same game: pick start cells by count weight, restore each,
+act with repeated random actions (frame skip 4) for up to 100 steps or the episode's end,
+read the RAM cell, and clone the state where a cell is new or better. Prints one JSON line.
+
+    python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
+        --workers 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from torchrl_goexplore.cells import MontezumaCells, PitfallCells
+from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.envs import AtariExploreEnvFactory
+
+
+def ram_cell(ram: np.ndarray, game: str) -> tuple[int, ...]:
+    if "Pitfall" in game:
+        return (int(ram[1]), int(ram[97]) // 16, int(ram[105]) // 16)
+    keys = bin(int(ram[65]) & 0x0E).count("1")
+    return (int(ram[57]), int(ram[3]), keys, int(ram[42]) // 16, int(ram[43]) // 16)
+
+
+def plain_loop(env_id: str, frames: int, seed: int, cells_per_iteration: int = 100) -> dict:
+    """The reference: one ALE instance, no TorchRL, no tensordicts."""
+    env = AtariExploreEnvFactory(env_id)()
+    ale = env.unwrapped.ale
+    rng = np.random.default_rng(seed)
+    n_actions = env.action_space.n
+    env.reset(seed=seed)
+    start = ale.cloneState()
+    archive = {ram_cell(ale.getRAM(), env_id): [start, 0.0, 0, 0]}  # state, score, len, seen
+    done_best = None
+    done_frames = 0
+    t0 = time.perf_counter()
+    while done_frames < frames:
+        keys = list(archive)
+        seen = np.array([archive[k][3] for k in keys], dtype=np.float64)
+        w = 1.0 / np.sqrt(seen + 1.0)
+        chosen = rng.choice(len(keys), size=cells_per_iteration, p=w / w.sum())
+        for c in chosen:
+            state, score, length, _ = archive[keys[c]]
+            ale.restoreState(state)
+            action = int(rng.integers(n_actions))
+            visited = set()
+            for _ in range(100):
+                if rng.random() >= 0.95:
+                    action = int(rng.integers(n_actions))
+                _, r, term, trunc, _ = env.step(action)
+                done_frames += 4
+                score += r
+                length += 1
+                if term or trunc:
+                    if done_best is None or score > done_best:
+                        done_best = score
+                    break
+                cell = ram_cell(ale.getRAM(), env_id)
+                entry = archive.get(cell)
+                if entry is None or score > entry[1] or (score == entry[1] and length < entry[2]):
+                    archive[cell] = [
+                        ale.cloneState(),
+                        score,
+                        length,
+                        0 if entry is None else entry[3],
+                    ]
+                if cell not in visited:
+                    visited.add(cell)
+                    archive[cell][3] += 1
+    seconds = time.perf_counter() - t0
+    return {
+        "frames": done_frames,
+        "seconds": seconds,
+        "frames_per_second": done_frames / seconds,
+        "cells": len(archive),
+    }
+
+
+def collector_run(env_id: str, frames: int, seed: int, workers: int) -> dict:
+    cells = PitfallCells() if "Pitfall" in env_id else MontezumaCells()
+    collector = GoExploreCollector(
+        AtariExploreEnvFactory(env_id),
+        cells,
+        num_cells=100,
+        steps=100,
+        total_frames=frames,
+        num_workers=workers,
+        seed=seed,
+    )
+    t0 = time.perf_counter()
+    for _ in collector:
+        pass
+    seconds = time.perf_counter() - t0
+    stats = collector.stats()
+    collector.close()
+    return {
+        "frames": collector.frames,
+        "seconds": seconds,
+        "frames_per_second": collector.frames / seconds,
+        "cells": stats["cells"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="ALE/MontezumaRevenge-v5")
+    parser.add_argument("--frames", type=int, default=400_000)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-plain", action="store_true")
+    args = parser.parse_args()
+    result = {"env": args.env, "workers": args.workers, "frames_requested": args.frames}
+    if not args.skip_plain:
+        result["plain_loop"] = plain_loop(args.env, args.frames, args.seed)
+    result["collector"] = collector_run(args.env, args.frames, args.seed, args.workers)
+    if not args.skip_plain:
+        result["ratio"] = (
+            result["collector"]["frames_per_second"] / result["plain_loop"]["frames_per_second"]
+        )
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
