@@ -20,6 +20,7 @@ every step, since Go-Explore needs one only where a cell is new or improved. Set
 
 from __future__ import annotations
 
+import zlib
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,14 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
-from torchrl_goexplore.envs.snapshot import MAGIC, SnapshotBackend, find_backend
+from torchrl_goexplore.envs.snapshot import (
+    MAGIC,
+    SnapshotBackend,
+    SnapshotError,
+    decode_snapshot,
+    encode_snapshot,
+    find_backend,
+)
 
 __all__ = ["StateRestoreTransform"]
 
@@ -44,6 +52,58 @@ def _sim_envs(base_env: Any) -> list[Any]:
         f"StateRestoreTransform needs an env wrapping gymnasium envs (GymEnv, GymWrapper or "
         f"BatchedGymEnv); got {type(base_env).__name__}"
     )
+
+
+def _is_tensor_state_env(base_env: Any) -> bool:
+    gym_backed = hasattr(base_env, "sim_envs") or hasattr(base_env, "_env")
+    return not gym_backed and bool(getattr(base_env, "_supports_set_state", False))
+
+
+class TensorStateBackend:
+    """Snapshots of TorchRL envs that implement ``set_state`` (``_supports_set_state``).
+
+    The snapshot holds the env's state-spec entries, as last seen in a reset or step
+    output, in raw bytes; restoring writes them back into the reset tensordict and lets
+    the env's own ``_reset(..., set_state=True)`` honour them.
+    """
+
+    backend_id = 3
+    name = "tensor_state"
+
+    def __init__(self, base_env: Any, exclude: str) -> None:
+        self.specs = {
+            k: v
+            for k, v in base_env.state_spec.items(True, True)
+            if k != exclude and not isinstance(v, Composite)
+        }
+        if not self.specs:
+            raise TypeError(
+                f"{type(base_env).__name__} supports set_state but declares no state spec entry"
+            )
+        desc = [(str(k), tuple(v.shape), str(v.dtype)) for k, v in self.specs.items()]
+        self.fingerprint = zlib.crc32(repr(desc).encode())
+
+    def snapshot(self, state: TensorDictBase, size: int) -> np.ndarray:
+        parts = []
+        for key in self.specs:
+            if key not in state.keys(True):
+                raise SnapshotError(f"state entry {key!r} missing: take snapshots after reset")
+            parts.append(state.get(key).detach().cpu().contiguous().numpy().tobytes())
+        return encode_snapshot(self.backend_id, self.fingerprint, b"".join(parts), size)
+
+    def load(self, snapshot: np.ndarray, tensordict: TensorDictBase) -> None:
+        payload = decode_snapshot(snapshot, self.backend_id, self.fingerprint)
+        offset = 0
+        for key, spec in self.specs.items():
+            zero = spec.zero()
+            n = zero.numel() * zero.element_size()
+            arr = np.frombuffer(
+                payload, dtype=zero.numpy().dtype, count=zero.numel(), offset=offset
+            )
+            tensordict.set(key, torch.from_numpy(arr.copy()).reshape(zero.shape))
+            offset += n
+        if offset != len(payload):
+            raise SnapshotError("snapshot size does not match this env's state spec")
 
 
 def _has_snapshot(arr: np.ndarray) -> np.ndarray:
@@ -93,21 +153,33 @@ class StateRestoreTransform(Transform):
         self._backend = backend
         self.snapshot_on_step = snapshot_on_step
         self._restored_in_preprocess = False
+        self._last_state: TensorDictBase | None = None
 
     # -- helpers -----------------------------------------------------------------------
     @property
-    def backend(self) -> SnapshotBackend:
+    def backend(self) -> SnapshotBackend | TensorStateBackend:
         if self._backend is None:
-            self._backend = find_backend(_sim_envs(self.parent.base_env)[0])
+            base = self.parent.base_env
+            if _is_tensor_state_env(base):
+                self._backend = TensorStateBackend(base, self.snapshot_key)
+            else:
+                self._backend = find_backend(_sim_envs(base)[0])
         return self._backend
+
+    @property
+    def _tensor_mode(self) -> bool:
+        return isinstance(self.backend, TensorStateBackend)
 
     @property
     def snapshot_size(self) -> int:
         if self._snapshot_size is None:
             size = _DEFAULT_SIZES.get(self.backend.name, 16384)
-            env = _sim_envs(self.parent.base_env)[0]
-            if self.backend.name == "ale" and getattr(env.unwrapped, "_obs_type", "") != "ram":
-                size = 65536
+            if self._tensor_mode:
+                size = 4096
+            elif self.backend.name == "ale":
+                env = _sim_envs(self.parent.base_env)[0]
+                if getattr(env.unwrapped, "_obs_type", "") != "ram":
+                    size = 65536
             self._snapshot_size = size
         return self._snapshot_size
 
@@ -121,6 +193,12 @@ class StateRestoreTransform(Transform):
             ``[*batch, snapshot_size]`` for ``index=None``, ``[len(index), snapshot_size]``
             for a list of indices, ``[snapshot_size]`` for an int.
         """
+        if self._tensor_mode:
+            if self._base().batch_size != torch.Size([]):
+                raise TypeError("tensor-state snapshots support unbatched envs only")
+            if self._last_state is None:
+                raise SnapshotError("no state seen yet: reset the env before taking a snapshot")
+            return torch.from_numpy(self.backend.snapshot(self._last_state, self.snapshot_size))
         envs = _sim_envs(self._base())
         backend, size = self.backend, self.snapshot_size
         if index is None:
@@ -158,6 +236,12 @@ class StateRestoreTransform(Transform):
         self._restored_in_preprocess = False
         base = self._base()
         found = self._restore_mask(tensordict)
+        if found is not None and self._tensor_mode:
+            snaps, mask = found
+            if mask.any():
+                tensordict = tensordict.clone(False)
+                self.backend.load(snaps[0], tensordict)
+            return tensordict
         if found is None or not hasattr(base, "write_observation"):
             return tensordict
         snaps, mask = found
@@ -180,7 +264,9 @@ class StateRestoreTransform(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        if not self._restored_in_preprocess:
+        if self._tensor_mode:
+            self._remember_state(tensordict_reset)
+        elif not self._restored_in_preprocess:
             found = self._restore_mask(tensordict)
             if found is not None:
                 snaps, mask = found
@@ -202,7 +288,15 @@ class StateRestoreTransform(Transform):
         out = base.read_obs(obs)
         return {k: v for k, v in out.items()}
 
+    def _remember_state(self, tensordict: TensorDictBase) -> None:
+        keys = list(self.backend.specs)
+        self._last_state = tensordict.select(*keys, strict=False).clone()
+
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        if self._tensor_mode:
+            state = tensordict.select(*self.backend.specs, strict=False)
+            state.update(next_tensordict.select(*self.backend.specs, strict=False))
+            self._last_state = state.clone()
         if self.snapshot_on_step:
             next_tensordict.set(self.snapshot_key, self.snapshot())
         return next_tensordict
