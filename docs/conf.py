@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
+
+from sphinx.util.inspect import stringify_signature
+
 import torchrl_goexplore
 
 project = "torchrl-goexplore"
@@ -32,7 +36,6 @@ autodoc_default_options = {
 autodoc_default_options = {k: v for k, v in autodoc_default_options.items() if v is not False}
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
-autodoc_class_signature = "separated"
 
 # -- napoleon (Google style docstrings) ---------------------------------------------------
 napoleon_google_docstring = True
@@ -42,7 +45,7 @@ napoleon_use_rtype = False
 
 # -- general ------------------------------------------------------------------------------
 templates_path: list[str] = []
-exclude_patterns = ["_build", "Thumbs.db", ".DS_Store", "results.inc"]
+exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
 root_doc = "index"
 default_role = "code"
 
@@ -80,5 +83,65 @@ def _fix_docstrings(app, what, name, obj, options, lines):
     lines[:] = [line.replace(old, new) if "``" + old not in line else line for line in lines]
 
 
+# -- cross-references to re-exported names -------------------------------------------------
+# Docstrings refer to objects through the packages that re-export them
+# (``torchrl_goexplore.envs.BatchedGymEnv``) or by bare name (``DownscaleCells``), while the
+# API page describes each object once, under its defining module. Resolve such references
+# to that description. Only references that Sphinx could not resolve reach this handler,
+# and a target that matches no object, or several, stays unresolved.
+_PACKAGE = "torchrl_goexplore"
+
+
+def _resolve_reexport(app, env, node, contnode):
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "")
+    domain = env.get_domain("py")
+    last = target.rsplit(".", 1)[-1]
+    if target.startswith(_PACKAGE + "."):
+        # package.Name -> package.module.Name (one module level deeper, same name)
+        prefix = target.rsplit(".", 1)[0] + "."
+        depth = target.count(".") + 1
+        matches = [
+            n
+            for n in domain.objects
+            if n.startswith(prefix) and n.endswith("." + last) and n.count(".") == depth
+        ]
+    elif "." not in target:
+        # a bare name must name a module-level object of the package (not a member)
+        matches = [
+            n
+            for n, obj in domain.objects.items()
+            if n.startswith(_PACKAGE + ".")
+            and n.endswith("." + last)
+            and obj.objtype in ("class", "function", "data", "exception")
+        ]
+    else:
+        return None
+    if len(matches) != 1:
+        return None
+    return domain.resolve_xref(
+        env, node["refdoc"], app.builder, node["reftype"], matches[0], node, contnode
+    )
+
+
+# -- signatures hidden by metaclasses -----------------------------------------------------
+# TorchRL's ``EnvBase`` and tensordict's ``TensorDictModuleBase`` have metaclasses whose
+# ``__call__(*args, **kwargs)`` autodoc reports as the class signature. For the package's
+# classes, show the signature of their own ``__init__`` instead.
+def _init_signature(app, what, name, obj, options, signature, return_annotation):
+    if what != "class" or signature != "(*args, **kwargs)":
+        return None
+    init = obj.__dict__.get("__init__")
+    if init is None or not getattr(obj, "__module__", "").startswith(_PACKAGE + "."):
+        return None
+    sig = inspect.signature(init)
+    params = list(sig.parameters.values())[1:]  # drop self
+    text = stringify_signature(sig.replace(parameters=params), show_annotation=False)
+    return text, return_annotation
+
+
 def setup(app):
     app.connect("autodoc-process-docstring", _fix_docstrings)
+    app.connect("autodoc-process-signature", _init_signature)
+    app.connect("missing-reference", _resolve_reexport)

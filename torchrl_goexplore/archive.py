@@ -222,38 +222,47 @@ class Archive:
         return int(cell) in self._index
 
     def row(self, cell: int) -> int:
+        """Row index of ``cell`` (KeyError if absent)."""
         return self._index[int(cell)]
 
     @property
     def score(self) -> np.ndarray:
+        """Best score reached in each cell."""
         return self._score.view()
 
     @property
     def length(self) -> np.ndarray:
+        """Trajectory length (steps) of the best entry of each cell."""
         return self._length.view()
 
     @property
     def seen(self) -> np.ndarray:
+        """Number of rollouts in which each cell was seen."""
         return self._seen.view()
 
     @property
     def chosen(self) -> np.ndarray:
+        """Number of times each cell was selected."""
         return self._chosen.view()
 
     @property
     def chosen_since_new(self) -> np.ndarray:
+        """Selections since the cell last led to a new cell."""
         return self._since_new.view()
 
     @property
     def traj_entry(self) -> np.ndarray:
+        """Trajectory-log entry of the step that reached each cell (-1: start)."""
         return self._traj.view()
 
     @property
     def found_at(self) -> np.ndarray:
+        """Frame count at which each cell was first found."""
         return self._found_at.view()
 
     @property
     def cells(self) -> np.ndarray:
+        """Cell key of each row."""
         return self.keys.view()
 
     # -- building --------------------------------------------------------------------
@@ -337,6 +346,7 @@ class Archive:
 
     # -- selection -------------------------------------------------------------------
     def fields(self) -> dict[str, np.ndarray]:
+        """Decoded fields of every row (``{}`` without ``fields_fn``)."""
         if self.fields_fn is None:
             return {}
         return self.fields_fn(self.cells)
@@ -403,6 +413,12 @@ class Archive:
             self._since_new.data[rows[found_new]] = 0
 
     # -- queries ---------------------------------------------------------------------
+    @property
+    def done_score(self) -> float | None:
+        """Best score at the end of an episode (the end-of-episode cell), None if none yet."""
+        row = self._index.get(DONE_CELL)
+        return None if row is None else float(self._score.data[row])
+
     def trajectory(self, cell: int) -> tuple[np.ndarray, np.ndarray]:
         """Actions and rewards of the best known trajectory to ``cell``."""
         return self.log.trajectory(int(self.traj_entry[self.row(cell)]))
@@ -451,6 +467,7 @@ class Archive:
 
     # -- persistence -----------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
+        """All columns, the snapshots and the trajectory log as numpy arrays."""
         lengths = np.array([len(s) for s in self.snapshots], dtype=np.int64)
         blob = np.frombuffer(b"".join(self.snapshots), dtype=np.uint8)
         return {

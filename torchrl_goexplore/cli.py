@@ -107,6 +107,7 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
     for key in ("rooms", "levels", "level_rooms", "representation"):
         if key in stats:
             summary[key] = stats[key]
+    summary["score_milestones"] = collector.score_milestones
     if collector.representation_history:
         summary["representation_history"] = collector.representation_history
     if config["cells"] == "fetch":
@@ -117,7 +118,9 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
         if success:
             row = archive.row(DONE_CELL)
             summary["success_length"] = int(archive.length[row])
-            summary["success_found_at_steps"] = int(archive.found_at[row])
+            summary["success_found_at_steps"] = next(
+                frames for frames, score in collector.score_milestones if score >= 1
+            )
     return summary
 
 
@@ -137,7 +140,12 @@ def _write_outputs(collector: GoExploreCollector, config: dict[str, Any], out: P
 
 
 def explore(args: argparse.Namespace) -> dict[str, Any]:
+    import torch
     from torchrl.record.loggers import CSVLogger
+
+    # the emulators are single-threaded and the tensors small: extra torch threads only
+    # compete with the emulator (and with other workers) for the cores
+    torch.set_num_threads(1)
 
     if args.resume:
         out = Path(args.resume)

@@ -156,6 +156,7 @@ class FetchCells(PackedCells):
         raise TypeError("FetchCells needs the goal too: call cells_from(obs, goal)")
 
     def cells_from(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Cell keys from Fetch observations ``[B, 25]`` and goals ``[B, 3]``."""
         obs = obs.to(torch.float64)
         goal = goal.to(torch.float64)
         obj = obs[..., 3:6]

@@ -4,12 +4,12 @@ A grey frame (``obs_type="grayscale"``, 210x160) is resized to ``w x h`` with ar
 interpolation and quantised to ``d`` levels as ``floor(p / 255 * d)``; the cell key is a
 64-bit hash of the quantised image (Methods "Downscaling on Atari").
 
-Area interpolation is computed from the summed-area table: the integral of a piecewise
-constant image over ``[0, y) x [0, x)`` is bilinear inside each pixel, so bilinear
-interpolation of the summed-area table at fractional cell borders gives the exact area
-average (what OpenCV's ``INTER_AREA`` computes when shrinking). The same routine serves the
-per-step cells and the search, which evaluates 3,000 candidates on a pool of 10,000 frames
-from one summed-area table.
+Per-step cells use two small matrix products with area-interpolation weights
+(:func:`area_weights`). The search, which evaluates 3,000 candidates on a pool of 10,000
+frames, computes the same area averages from one summed-area table: the integral of a
+piecewise constant image over ``[0, y) x [0, x)`` is bilinear inside each pixel, so
+bilinear interpolation of the table at fractional cell borders gives the exact area average
+(what OpenCV's ``INTER_AREA`` computes when shrinking).
 
 The search (SI 3.3-3.5): each candidate ``(w, h, d)`` draws every parameter from a geometric
 distribution whose mean is the current best value, floored at the minimum means (8, 10.5,
@@ -35,19 +35,43 @@ __all__ = [
     "DynamicDownscaleSearch",
     "FramePool",
     "area_downscale",
+    "area_weights",
     "downscale_objective",
+    "quantised_keys",
     "summed_area_table",
 ]
 
 _MASK63 = (1 << 63) - 1
 
 
-def summed_area_table(frames: torch.Tensor) -> torch.Tensor:
-    """``[N, H, W]`` uint8 frames -> ``[N, H + 1, W + 1]`` float64 summed-area tables."""
-    f = frames.to(torch.float64)
-    sat = torch.zeros((f.shape[0], f.shape[1] + 1, f.shape[2] + 1), dtype=torch.float64)
+def summed_area_table(frames: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """``[N, H, W]`` uint8 frames -> ``[N, H + 1, W + 1]`` summed-area tables.
+
+    ``float32`` is exact here: a 210x160 sum of bytes stays below 2**24.
+    """
+    f = frames.to(dtype)
+    sat = torch.zeros((f.shape[0], f.shape[1] + 1, f.shape[2] + 1), dtype=dtype)
     sat[:, 1:, 1:] = f.cumsum(1).cumsum(2)
     return sat
+
+
+def area_weights(n_in: int, n_out: int) -> torch.Tensor:
+    """``[n_out, n_in]`` matrix of area interpolation along one axis.
+
+    Row ``i`` averages the input over ``[i * n_in / n_out, (i + 1) * n_in / n_out)``, each
+    input pixel weighted by the fraction of it that the interval covers.
+
+    Examples:
+        >>> area_weights(3, 2)
+        tensor([[0.6667, 0.3333, 0.0000],
+                [0.0000, 0.3333, 0.6667]])
+    """
+    scale = n_in / n_out
+    lo = torch.arange(n_out, dtype=torch.float64).unsqueeze(1) * scale
+    hi = lo + scale
+    j = torch.arange(n_in, dtype=torch.float64).unsqueeze(0)
+    overlap = (torch.minimum(hi, j + 1) - torch.maximum(lo, j)).clamp(min=0)
+    return (overlap / scale).to(torch.float32)
 
 
 def _edges(n_in: int, n_out: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -96,7 +120,7 @@ def quantised_keys(means: torch.Tensor, d: int) -> torch.Tensor:
 
 
 def downscale_objective(keys: torch.Tensor, target_fraction: float = 0.125) -> tuple[float, int]:
-    """Objective of SI 3.4: normalised entropy / sqrt(|n - T| / T + 1), and ``n``.
+    """Objective of SI 3.4: normalised entropy over ``sqrt(abs(n - T) / T + 1)``, and ``n``.
 
     Examples:
         >>> keys = torch.arange(8).repeat(8)   # 64 frames, 8 equally likely cells
@@ -135,6 +159,7 @@ class DownscaleCells(CellRepresentation):
         self.in_key = in_key
 
     def set_params(self, w: int, h: int, d: int) -> None:
+        """Changes the representation (validated against the frame size)."""
         if not 1 <= w <= 160:
             raise ValueError(f"w must be in 1..160, got {w}")
         if not 1 <= h <= 210:
@@ -145,12 +170,26 @@ class DownscaleCells(CellRepresentation):
 
     @property
     def params(self) -> tuple[int, int, int]:
+        """The current ``(w, h, d)``."""
         return self.w, self.h, self.d
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
-        if obs.dim() == 4:  # [B, H, W, C] RGB: use the mean channel
-            obs = obs.to(torch.float64).mean(-1)
-        return quantised_keys(area_downscale(summed_area_table(obs), self.w, self.h), self.d)
+        frames = obs.to(torch.float32)
+        if frames.dim() == 4:  # [B, H, W, C] RGB: use the mean channel
+            frames = frames.mean(-1)
+        n, n_h, n_w = frames.shape
+        rows, cols = self._weights(n_h, n_w)
+        # one 2-D product (a batched one is several times slower for these shapes)
+        narrow = (frames.reshape(n * n_h, n_w) @ cols.T).reshape(n, n_h, self.w)
+        means = torch.einsum("hr,brw->bhw", rows, narrow)
+        return quantised_keys(means, self.d)
+
+    def _weights(self, n_h: int, n_w: int) -> tuple[torch.Tensor, torch.Tensor]:
+        key = (n_h, n_w, self.h, self.w)
+        if getattr(self, "_cache_key", None) != key:
+            self._cache = (area_weights(n_h, self.h), area_weights(n_w, self.w))
+            self._cache_key = key
+        return self._cache
 
     def state_dict(self) -> dict[str, Any]:
         return {"w": self.w, "h": self.h, "d": self.d}
@@ -188,10 +227,12 @@ class FramePool:
             self.size = min(self.size + 1, self.capacity)
 
     def clear(self) -> None:
+        """Empties the pool."""
         self.size = 0
         self.cursor = 0
 
     def data(self) -> np.ndarray:
+        """The frames held, ``[size, H, W]``."""
         return self.frames[: self.size]
 
 
@@ -234,7 +275,7 @@ class DynamicDownscaleSearch:
         frames = torch.as_tensor(np.asarray(frames))
         if frames.shape[0] < 2:
             raise ValueError("the frame pool needs at least 2 frames to search a representation")
-        sat = summed_area_table(frames)
+        sat = summed_area_table(frames, torch.float32)
         cache: dict[tuple[int, int], torch.Tensor] = {}
 
         def evaluate(params: tuple[int, int, int]) -> tuple[float, int]:

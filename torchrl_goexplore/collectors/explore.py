@@ -98,6 +98,7 @@ class ExplorationKernel:
         seed: seed of the policy and the pool sampling.
         continuous_std: std of the continuous exploration policy.
         snapshot_size: fixed size of snapshots.
+        env_seed: seed of the first reset of the envs.
     """
 
     def __init__(
@@ -335,6 +336,8 @@ class GoExploreCollector:
         max_cells, max_snapshot_bytes: archive caps.
         dynamic: recompute the downscaling representation (needs :class:`DownscaleCells`).
         repeat_prob: action-repeat probability (0.95 discrete, 0.9 continuous if None).
+        continuous_std: std of the Gaussian before ``tanh`` for continuous actions.
+        snapshot_size: fixed snapshot size in bytes (a default per backend if None).
         seed: seed of selection, policies and envs.
 
     Examples:
@@ -396,6 +399,7 @@ class GoExploreCollector:
         self.iterations = 0
         self.seconds = 0.0
         self.history: list[dict[str, Any]] = []
+        self.score_milestones: list[tuple[int, float]] = []
         self.representation_history: list[dict[str, Any]] = []
         split = np.array_split(np.arange(num_cells), num_workers)
         self._splits = [(int(s[0]), int(s[-1]) + 1) for s in split]
@@ -490,9 +494,16 @@ class GoExploreCollector:
         steps = int(batch["valid"].sum())
         self.env_steps += steps
         self.frames += steps * self.frames_per_step
+        self._track_milestones()
         self.iterations += 1
         self.seconds += time.perf_counter() - t0
         return self._to_tensordict(batch, rows)
+
+    def _track_milestones(self) -> None:
+        """Records the frame count at which the best finished score first reached a value."""
+        best = self.archive.done_score
+        if best is not None and (not self.score_milestones or best > self.score_milestones[-1][1]):
+            self.score_milestones.append((self.frames, best))
 
     @staticmethod
     def _merge(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -634,6 +645,7 @@ class GoExploreCollector:
 
     # -- reporting / persistence -----------------------------------------------------
     def stats(self) -> dict[str, Any]:
+        """Frames, time, throughput and the archive statistics."""
         out = {
             "frames": self.frames,
             "env_steps": self.env_steps,
@@ -647,6 +659,7 @@ class GoExploreCollector:
         return out
 
     def state_dict(self) -> dict[str, Any]:
+        """Counters, RNG state and representation parameters (JSON-serialisable)."""
         return {
             "frames": self.frames,
             "env_steps": self.env_steps,
@@ -655,10 +668,12 @@ class GoExploreCollector:
             "rng": self.rng.bit_generator.state,
             "cell_repr": self.cell_repr.state_dict(),
             "representation_history": self.representation_history,
+            "score_milestones": self.score_milestones,
             "next_recompute": getattr(self, "next_recompute", None),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores :meth:`state_dict`."""
         self.frames = state["frames"]
         self.env_steps = state["env_steps"]
         self.iterations = state["iterations"]
@@ -668,6 +683,7 @@ class GoExploreCollector:
         self._pending_params = self.cell_repr.state_dict()
         self._pending_reset = True
         self.representation_history = state.get("representation_history", [])
+        self.score_milestones = [tuple(m) for m in state.get("score_milestones", [])]
         if state.get("next_recompute") is not None:
             self.next_recompute = state["next_recompute"]
 
@@ -699,6 +715,7 @@ class GoExploreCollector:
             self.pool.add(np.load(out / "pool.npz")["frames"])
 
     def close(self) -> None:
+        """Stops the worker processes and closes the envs."""
         for k in self._kernels:
             k.close()
 

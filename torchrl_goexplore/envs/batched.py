@@ -48,9 +48,10 @@ class BatchedGymEnv(EnvBase):
     Args:
         env_fn: a picklable callable that builds one gymnasium env.
         num_envs: the batch size ``B``.
-        pixels_key: the key for a ``Box`` observation (``"observation"`` by default); dict
-            observation spaces keep their own keys.
+        observation_key: the key for a ``Box`` observation; dict observation spaces keep
+            their own keys.
         seed: seeds sub-env ``i`` with ``seed + i`` on the first reset.
+        device: device of the output tensordicts.
 
     Examples:
         >>> import gymnasium as gym

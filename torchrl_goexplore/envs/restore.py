@@ -38,7 +38,7 @@ from torchrl_goexplore.envs.snapshot import (
     find_backend,
 )
 
-__all__ = ["StateRestoreTransform"]
+__all__ = ["StateRestoreTransform", "TensorStateBackend"]
 
 _DEFAULT_SIZES = {"ale": 16384, "mujoco": 8192}
 

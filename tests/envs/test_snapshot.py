@@ -1,0 +1,300 @@
+"""Snapshot format (encode / decode) and the ALE / MuJoCo backends."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from torchrl_goexplore.envs import (
+    ALEBackend,
+    FetchExploreEnvFactory,
+    MujocoBackend,
+    SnapshotError,
+    decode_snapshot,
+    encode_snapshot,
+    find_backend,
+    make_atari,
+)
+from torchrl_goexplore.envs.snapshot import HEADER_SIZE, MAGIC, VERSION, snapshot_length
+
+PAYLOAD = bytes(range(256)) * 3 + b"tail"
+
+
+# -- format ------------------------------------------------------------------------------
+def test_header_layout():
+    arr = encode_snapshot(2, 0xDEADBEEF, PAYLOAD, size=2048)
+    magic, version, backend, flags, fp, length, crc = struct.unpack_from(
+        "<4sBBHIII", arr.tobytes()
+    )
+    assert (magic, version, backend, flags) == (MAGIC, VERSION, 2, 0)
+    assert fp == 0xDEADBEEF
+    assert length == len(PAYLOAD)
+    assert crc == zlib.crc32(PAYLOAD)
+    assert HEADER_SIZE == 20
+
+
+@pytest.mark.parametrize("size", [None, HEADER_SIZE + len(PAYLOAD), 4096])
+def test_round_trip(size):
+    arr = encode_snapshot(1, 42, PAYLOAD, size=size)
+    assert arr.dtype == np.uint8
+    assert arr.shape == (size if size is not None else HEADER_SIZE + len(PAYLOAD),)
+    assert not arr[HEADER_SIZE + len(PAYLOAD) :].any()  # zero padding
+    assert snapshot_length(arr) == HEADER_SIZE + len(PAYLOAD)
+    assert decode_snapshot(arr, backend_id=1, fingerprint=42) == PAYLOAD
+    # bytes, torch tensors and no expectations are accepted too
+    assert decode_snapshot(arr.tobytes()) == PAYLOAD
+    assert decode_snapshot(torch.from_numpy(arr), 1, 42) == PAYLOAD
+    # a fingerprint wider than 32 bits is compared modulo 2**32
+    assert decode_snapshot(encode_snapshot(1, 42 + 2**32, PAYLOAD), 1, 42) == PAYLOAD
+
+
+def test_empty_payload_round_trip():
+    arr = encode_snapshot(1, 7, b"", size=64)
+    assert decode_snapshot(arr, 1, 7) == b""
+
+
+def test_bad_magic():
+    arr = encode_snapshot(1, 42, PAYLOAD, size=1024)
+    arr[0] ^= 0xFF
+    with pytest.raises(SnapshotError, match="bad magic"):
+        decode_snapshot(arr, 1, 42)
+    with pytest.raises(SnapshotError, match="bad magic"):
+        decode_snapshot(np.zeros(1024, dtype=np.uint8))
+
+
+def test_bad_version():
+    arr = encode_snapshot(1, 42, PAYLOAD)
+    arr[4] = VERSION + 1
+    with pytest.raises(SnapshotError, match="version"):
+        decode_snapshot(arr)
+
+
+def test_truncated_payload():
+    arr = encode_snapshot(1, 42, PAYLOAD)
+    with pytest.raises(SnapshotError, match="truncated"):
+        decode_snapshot(arr[:-1], 1, 42)
+    with pytest.raises(SnapshotError, match="truncated"):
+        decode_snapshot(arr[: HEADER_SIZE + 3], 1, 42)
+
+
+def test_truncated_header():
+    arr = encode_snapshot(1, 42, PAYLOAD)
+    with pytest.raises(SnapshotError, match="truncated"):
+        decode_snapshot(arr[: HEADER_SIZE - 1])
+    with pytest.raises(SnapshotError, match="truncated"):
+        snapshot_length(arr[:5])
+
+
+@pytest.mark.parametrize("offset", [0, 100, len(PAYLOAD) - 1])
+def test_corrupt_payload(offset):
+    arr = encode_snapshot(1, 42, PAYLOAD, size=2048)
+    arr[HEADER_SIZE + offset] ^= 0x01
+    with pytest.raises(SnapshotError, match="corrupt"):
+        decode_snapshot(arr, 1, 42)
+
+
+def test_corrupt_crc_field():
+    arr = encode_snapshot(1, 42, PAYLOAD)
+    arr[HEADER_SIZE - 1] ^= 0x80  # last byte of the crc32 field
+    with pytest.raises(SnapshotError, match="corrupt"):
+        decode_snapshot(arr)
+
+
+def test_wrong_backend_id():
+    arr = encode_snapshot(ALEBackend.backend_id, 42, PAYLOAD)
+    with pytest.raises(SnapshotError, match="backend 'ale'.*'mujoco'"):
+        decode_snapshot(arr, backend_id=MujocoBackend.backend_id, fingerprint=42)
+
+
+def test_wrong_fingerprint():
+    arr = encode_snapshot(1, 42, PAYLOAD)
+    with pytest.raises(SnapshotError, match="another environment"):
+        decode_snapshot(arr, backend_id=1, fingerprint=43)
+
+
+def test_non_uint8_array_refused():
+    arr = encode_snapshot(1, 42, PAYLOAD).astype(np.int16)
+    with pytest.raises(SnapshotError, match="uint8"):
+        decode_snapshot(arr)
+
+
+def test_snapshot_size_too_small():
+    with pytest.raises(SnapshotError, match=f"at least {HEADER_SIZE + len(PAYLOAD)}"):
+        encode_snapshot(1, 42, PAYLOAD, size=HEADER_SIZE + len(PAYLOAD) - 1)
+    # exactly fitting is fine
+    encode_snapshot(1, 42, PAYLOAD, size=HEADER_SIZE + len(PAYLOAD))
+
+
+def test_snapshot_error_is_value_error():
+    assert issubclass(SnapshotError, ValueError)
+
+
+# -- find_backend ------------------------------------------------------------------------
+def test_find_backend_ale_and_mujoco():
+    assert isinstance(find_backend(make_atari("ALE/Pong-v5")), ALEBackend)
+    # through gymnasium's wrappers too
+    import ale_py
+
+    gym.register_envs(ale_py)
+    assert isinstance(find_backend(gym.make("ALE/Pong-v5")), ALEBackend)
+    assert isinstance(find_backend(FetchExploreEnvFactory("FetchReach-v4")()), MujocoBackend)
+
+
+def test_find_backend_type_error_for_cartpole():
+    env = gym.make("CartPole-v1")
+    with pytest.raises(TypeError, match="no snapshot backend for CartPoleEnv"):
+        find_backend(env)
+    assert not ALEBackend.supports(env)
+    assert not MujocoBackend.supports(env)
+
+
+# -- ALE backend -------------------------------------------------------------------------
+def _stepped(env, actions):
+    env.reset(seed=0)
+    for a in actions:
+        env.step(a)
+    return env
+
+
+def test_ale_backend_round_trip_ram():
+    env = _stepped(make_atari("ALE/Pong-v5"), [0, 2, 3] * 10)
+    backend = ALEBackend()
+    snap = backend.snapshot(env, size=16384)
+    ram = env.unwrapped.ale.getRAM().copy()
+    for _ in range(20):
+        env.step(2)
+    assert not np.array_equal(env.unwrapped.ale.getRAM(), ram)
+    obs = backend.load(env, snap)
+    np.testing.assert_array_equal(obs, ram)
+    np.testing.assert_array_equal(env.unwrapped.ale.getRAM(), ram)
+    np.testing.assert_array_equal(backend.observation(env), ram)
+
+
+def test_ale_fingerprint_distinguishes_games():
+    backend = ALEBackend()
+    pong, mr = make_atari("ALE/Pong-v5"), make_atari("ALE/MontezumaRevenge-v5")
+    assert backend.fingerprint(pong) == backend.fingerprint(make_atari("ALE/Pong-v5"))
+    assert backend.fingerprint(pong) != backend.fingerprint(mr)
+
+
+def test_ale_snapshot_refused_by_other_game():
+    backend = ALEBackend()
+    pong = _stepped(make_atari("ALE/Pong-v5"), [0] * 5)
+    mr = make_atari("ALE/MontezumaRevenge-v5")
+    mr.reset(seed=0)
+    snap = backend.snapshot(pong)
+    ram = mr.unwrapped.ale.getRAM().copy()
+    with pytest.raises(SnapshotError, match="another environment"):
+        backend.load(mr, snap)
+    # the refused snapshot left the env untouched
+    np.testing.assert_array_equal(mr.unwrapped.ale.getRAM(), ram)
+
+
+def test_ale_snapshot_refused_by_mujoco_backend():
+    snap = ALEBackend().snapshot(_stepped(make_atari("ALE/Pong-v5"), [0]))
+    fetch = FetchExploreEnvFactory("FetchReach-v4")()
+    fetch.reset()
+    with pytest.raises(SnapshotError, match="backend"):
+        MujocoBackend().load(fetch, snap)
+
+
+def test_ale_backend_too_small_size():
+    env = _stepped(make_atari("ALE/Pong-v5"), [0])
+    with pytest.raises(SnapshotError, match="does not fit snapshot_size=256"):
+        ALEBackend().snapshot(env, size=256)
+
+
+def test_ale_grayscale_snapshot_holds_screen():
+    env = _stepped(make_atari("ALE/Pong-v5", obs_type="grayscale"), [0, 2, 3] * 10)
+    backend = ALEBackend()
+    screen = env.unwrapped.ale.getScreenGrayscale().copy()
+    snap = backend.snapshot(env)
+    payload = decode_snapshot(snap)
+    np.testing.assert_array_equal(ALEBackend.screen_of(payload, (210, 160)), screen)
+    for _ in range(30):
+        env.step(3)
+    assert not np.array_equal(env.unwrapped.ale.getScreenGrayscale(), screen)
+    np.testing.assert_array_equal(backend.load(env, snap), screen)
+
+
+def test_ale_rgb_snapshot_holds_screen():
+    env = _stepped(make_atari("ALE/Pong-v5", obs_type="rgb"), [0, 2] * 10)
+    backend = ALEBackend()
+    screen = env.unwrapped.ale.getScreenRGB().copy()
+    snap = backend.snapshot(env)
+    for _ in range(30):
+        env.step(3)
+    obs = backend.load(env, snap)
+    assert obs.shape == (210, 160, 3)
+    np.testing.assert_array_equal(obs, screen)
+
+
+def test_ale_screen_of_ram_snapshot_raises():
+    env = _stepped(make_atari("ALE/Pong-v5"), [0])
+    payload = decode_snapshot(ALEBackend().snapshot(env))
+    with pytest.raises(SnapshotError, match="no screen"):
+        ALEBackend.screen_of(payload, (210, 160))
+
+
+def test_ale_ram_snapshot_into_pixel_env_raises():
+    snap = ALEBackend().snapshot(_stepped(make_atari("ALE/Pong-v5"), [0]))
+    pix = make_atari("ALE/Pong-v5", obs_type="grayscale")
+    pix.reset(seed=0)
+    with pytest.raises(SnapshotError, match="no screen"):
+        ALEBackend().load(pix, snap)
+
+
+# -- MuJoCo backend ----------------------------------------------------------------------
+def test_mujoco_backend_restores_state_goal_and_time_limit():
+    env = FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0)()
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        env.step(rng.uniform(-1, 1, 4))
+    backend = MujocoBackend()
+    u = env.unwrapped
+    qpos, qvel, goal = u.data.qpos.copy(), u.data.qvel.copy(), u.goal.copy()
+    time_limit = env.env
+    assert time_limit._elapsed_steps == 7
+    snap = backend.snapshot(env, size=8192)
+    for _ in range(5):
+        env.step(rng.uniform(-1, 1, 4))
+    u.goal = goal + 0.1
+    assert time_limit._elapsed_steps == 12
+    obs = backend.load(env, snap)
+    np.testing.assert_array_equal(u.data.qpos, qpos)
+    np.testing.assert_array_equal(u.data.qvel, qvel)
+    np.testing.assert_array_equal(u.goal, goal)
+    np.testing.assert_array_equal(obs["desired_goal"], goal)
+    assert time_limit._elapsed_steps == 7
+
+
+def test_mujoco_restored_time_limit_truncates_on_time():
+    env = FetchExploreEnvFactory("FetchReach-v4", max_episode_steps=12)()
+    env.reset()
+    zero = np.zeros(4)
+    for _ in range(8):
+        env.step(zero)
+    snap = MujocoBackend().snapshot(env)
+    for _ in range(4):
+        *_, truncated, _ = env.step(zero)
+    assert truncated
+    MujocoBackend().load(env, snap)
+    flags = [env.step(zero)[3] for _ in range(4)]
+    assert flags == [False, False, False, True]
+
+
+def test_mujoco_fingerprint_distinguishes_models():
+    backend = MujocoBackend()
+    reach = FetchExploreEnvFactory("FetchReach-v4")()
+    pick = FetchExploreEnvFactory("FetchPickAndPlace-v4")()
+    reach.reset()
+    pick.reset()
+    assert backend.fingerprint(reach) != backend.fingerprint(pick)
+    with pytest.raises(SnapshotError, match="another environment"):
+        backend.load(reach, backend.snapshot(pick))
