@@ -194,6 +194,10 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             if collector.iterations % args.checkpoint_every == 0:
                 collector.save(out, config)
                 (out / "history.json").write_text(json.dumps(collector.history))
+            done_score = collector.archive.done_score
+            if args.stop_score is not None and done_score is not None:
+                if done_score >= args.stop_score:
+                    break
         _log(logger, collector, collector.stats())
         (out / "history.json").write_text(json.dumps(collector.history))
         summary = _write_outputs(collector, config, out)
@@ -253,6 +257,12 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
+    ex.add_argument(
+        "--stop-score",
+        type=float,
+        default=None,
+        help="stop once an episode ends with this score (1 = first success on Fetch)",
+    )
     ex.add_argument("--log-every", type=int, default=5, help="iterations between log lines")
     ex.add_argument("--checkpoint-every", type=int, default=100, help="iterations between saves")
     ex.set_defaults(func=explore)

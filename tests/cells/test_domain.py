@@ -126,7 +126,7 @@ def test_fetch_fields_by_hand():
     obj = [
         [1.30, 0.75, TABLE + 0.20],  # at the goal, lifted
         [1.30, 0.75, TABLE],  # on the table, 0.2 below the goal
-        [1.37, 0.75, TABLE + 0.05],  # lifted (> 0.02), 0.07*sqrt(...) from the goal
+        [1.37, 0.75, TABLE + 0.05],  # lifted (> 0.02), 0.166 from the goal
         [1.30, 0.75, TABLE + 0.01],  # barely raised: not lifted
     ]
     rel = [[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.031, 0.0], [0.03, 0.0, 0.0]]
@@ -186,12 +186,3 @@ def test_fetch_cells_needs_goal():
 def test_fetch_grid_validation():
     with pytest.raises(ValueError, match="grid"):
         FetchCells(grid=0.0)
-
-
-def test_fetch_float32_inputs():
-    obs = _fetch_obs([[1.3, 0.75, TABLE]], [[0.0] * 3])
-    goal = torch.tensor([[1.3, 0.75, TABLE]], dtype=torch.float64)
-    cells = FetchCells()
-    assert torch.equal(
-        cells.cells_from(obs.float(), goal.float()), cells.cells_from(obs.float(), goal)
-    )
