@@ -210,6 +210,10 @@ class Archive:
         self._found_at = _Growable(np.int64)
         self.snapshots: list[bytes] = []
         self.snapshot_bytes = 0
+        # finished episodes kept beside the end-of-episode cell: (log entry, score, length)
+        self._fin_entry = _Growable(np.int64)
+        self._fin_score = _Growable(np.float64)
+        self._fin_length = _Growable(np.int64)
         self.refused_cells = 0
         self.improvements = 0
         self._warned_cap = False
@@ -337,6 +341,21 @@ class Archive:
             self._since_new.data[row] = 0
         return True
 
+    def add_finished(self, traj_entry: int, score: float, length: int) -> None:
+        """Keeps a finished episode (e.g. every success on robotics) for demonstrations."""
+        self._fin_entry.extend(np.array([traj_entry], dtype=np.int64))
+        self._fin_score.extend(np.array([score], dtype=np.float64))
+        self._fin_length.extend(np.array([length], dtype=np.int64))
+
+    @property
+    def finished(self) -> dict[str, np.ndarray]:
+        """Finished episodes kept by :meth:`add_finished`: ``entry``, ``score``, ``length``."""
+        return {
+            "entry": self._fin_entry.view(),
+            "score": self._fin_score.view(),
+            "length": self._fin_length.view(),
+        }
+
     def add_seen(self, cells: np.ndarray, counts: np.ndarray | None = None) -> None:
         """Adds to the seen counters (``cells`` must be in the archive)."""
         rows = np.fromiter((self._index[int(c)] for c in cells), dtype=np.int64, count=len(cells))
@@ -440,7 +459,15 @@ class Archive:
         )
         per_object = 33 + 8  # bytes object header + list slot
         index = len(self._index) * 100  # dict entry with two ints
-        return self.snapshot_bytes + per_object * len(self) + columns + index + self.log.nbytes()
+        finished = self._fin_entry.nbytes() + self._fin_score.nbytes() + self._fin_length.nbytes()
+        return (
+            self.snapshot_bytes
+            + per_object * len(self)
+            + columns
+            + index
+            + self.log.nbytes()
+            + finished
+        )
 
     def stats(self) -> dict[str, Any]:
         """Cells, best scores, refused cells, and rooms / levels when the cells know them."""
@@ -484,6 +511,9 @@ class Archive:
             "log_parent": self.log.parent.view().copy(),
             "log_action": self.log.action.view().copy(),
             "log_reward": self.log.reward.view().copy(),
+            "finished_entry": self._fin_entry.view().copy(),
+            "finished_score": self._fin_score.view().copy(),
+            "finished_length": self._fin_length.view().copy(),
         }
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
@@ -550,6 +580,9 @@ class Archive:
             ("log_parent", archive.log.parent),
             ("log_action", archive.log.action),
             ("log_reward", archive.log.reward),
+            ("finished_entry", archive._fin_entry),
+            ("finished_score", archive._fin_score),
+            ("finished_length", archive._fin_length),
         ):
             col.extend(data[name])
         blob = data["snapshot_blob"].tobytes()
@@ -574,6 +607,8 @@ class Archive:
             self.fields_fn,
         )
         out.log = self.log
+        out._fin_entry, out._fin_score = self._fin_entry, self._fin_score
+        out._fin_length = self._fin_length
         order = np.lexsort((self.length, -self.score))  # best first
         for i in order:
             key = int(new_keys[i])

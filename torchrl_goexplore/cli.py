@@ -87,6 +87,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         weights=weights,
         max_cells=config.get("max_cells"),
         dynamic=dynamic,
+        record_finished_min_score=1.0 if cells == "fetch" else None,
         seed=config["seed"],
     )
 
@@ -115,6 +116,7 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
         done = archive.cells == DONE_CELL
         success = bool(done.any() and archive.score[done].max() >= 1)
         summary["success"] = success
+        summary["successful_trajectories"] = int(len(archive.finished["entry"]))
         if success:
             row = archive.row(DONE_CELL)
             summary["success_length"] = int(archive.length[row])

@@ -51,7 +51,9 @@ def test_summed_area_table():
     assert torch.equal(sat[:, -1, -1], f.sum((1, 2)))
 
 
-@pytest.mark.parametrize(("w", "h", "fx", "fy"), [(40, 42, 4, 5), (16, 21, 10, 10), (1, 1, 160, 210)])
+@pytest.mark.parametrize(
+    ("w", "h", "fx", "fy"), [(40, 42, 4, 5), (16, 21, 10, 10), (1, 1, 160, 210)]
+)
 def test_area_downscale_integer_factor_is_block_mean(w, h, fx, fy):
     rng = np.random.default_rng(0)
     frames = rng.integers(0, 256, (2, 210, 160), dtype=np.uint8)
@@ -136,7 +138,7 @@ def _exact_level_mismatches():
         # an image of one pixel per p, compared with the key of an unambiguous probe
         probes = ((exact.double() + 0.5) * 255.0 / d).view(256, 1, 1)
         same = quantised_keys(p, d) == quantised_keys(probes, d)
-        bad += [(int(i), d) for i in torch.flatnonzero(~same)]
+        bad += [(int(i), d) for i in (~same).nonzero().flatten()]
     return bad
 
 
@@ -239,17 +241,20 @@ def _objective(frames, params, target_fraction=0.125):
     return downscale_objective(quantised_keys(area_downscale(sat, w, h), d), target_fraction)
 
 
-def test_dynamic_search_improves_on_start():
-    frames = _synthetic_frames(200)
+@pytest.mark.parametrize(
+    ("n_frames", "proposals"), [(200, 60), pytest.param(400, 200, marks=pytest.mark.slow)]
+)
+def test_dynamic_search_improves_on_start(n_frames, proposals):
+    frames = _synthetic_frames(n_frames)
     start = (1, 1, 2)
     target = 0.125 * len(frames)
     start_obj, start_n = _objective(frames, start)
-    search = DynamicDownscaleSearch(proposals=60)
+    search = DynamicDownscaleSearch(proposals=proposals)
     params, info = search.search(frames, start, np.random.default_rng(0))
     w, h, d = params
     assert 1 <= w <= 159 and 1 <= h <= 209 and 2 <= d <= 255
     obj, n = _objective(frames, params)
-    assert info == {"objective": obj, "cells_in_pool": n, "pool": 200}
+    assert info == {"objective": obj, "cells_in_pool": n, "pool": n_frames}
     assert obj >= start_obj and obj > 0.5
     assert abs(n - target) < abs(start_n - target)
     assert abs(n - target) / target < 0.5

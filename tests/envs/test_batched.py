@@ -6,7 +6,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Unbounded
 
 from torchrl_goexplore.envs import AtariExploreEnvFactory, BatchedGymEnv, FetchExploreEnvFactory

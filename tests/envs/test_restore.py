@@ -336,9 +336,7 @@ def test_no_backend_gymenv_raises_type_error():
 
 
 def test_no_backend_batched_raises_type_error():
-    env = TransformedEnv(
-        BatchedGymEnv(lambda: gym.make("CartPole-v1"), 2), StateRestoreTransform()
-    )
+    env = TransformedEnv(BatchedGymEnv(lambda: gym.make("CartPole-v1"), 2), StateRestoreTransform())
     with pytest.raises(TypeError, match="no snapshot backend"):
         env.reset()
         env.transform.snapshot()

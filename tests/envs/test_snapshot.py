@@ -28,9 +28,7 @@ PAYLOAD = bytes(range(256)) * 3 + b"tail"
 # -- format ------------------------------------------------------------------------------
 def test_header_layout():
     arr = encode_snapshot(2, 0xDEADBEEF, PAYLOAD, size=2048)
-    magic, version, backend, flags, fp, length, crc = struct.unpack_from(
-        "<4sBBHIII", arr.tobytes()
-    )
+    magic, version, backend, flags, fp, length, crc = struct.unpack_from("<4sBBHIII", arr.tobytes())
     assert (magic, version, backend, flags) == (MAGIC, VERSION, 2, 0)
     assert fp == 0xDEADBEEF
     assert length == len(PAYLOAD)

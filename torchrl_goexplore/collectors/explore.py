@@ -338,6 +338,9 @@ class GoExploreCollector:
         repeat_prob: action-repeat probability (0.95 discrete, 0.9 continuous if None).
         continuous_std: std of the Gaussian before ``tanh`` for continuous actions.
         snapshot_size: fixed snapshot size in bytes (a default per backend if None).
+        record_finished_min_score: also keep every finished episode scoring at least this
+            (all successes on robotics, for diverse demonstrations); ``None`` keeps only the
+            best one, in the end-of-episode cell.
         seed: seed of selection, policies and envs.
 
     Examples:
@@ -373,6 +376,7 @@ class GoExploreCollector:
         repeat_prob: float | None = None,
         continuous_std: float = 2.0,
         snapshot_size: int | None = None,
+        record_finished_min_score: float | None = None,
         seed: int = 0,
     ) -> None:
         if num_cells < 1:
@@ -392,6 +396,7 @@ class GoExploreCollector:
         self.total_frames = total_frames
         self.frames_per_step = frames_per_step
         self.dynamic = dynamic
+        self.record_finished_min_score = record_finished_min_score
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.frames = 0
@@ -530,6 +535,8 @@ class GoExploreCollector:
         log = archive.log
         b = len(rows)
         start_entry = archive.traj_entry[rows].copy()
+        start_score = archive.score[rows].copy()
+        start_length = archive.length[rows].copy()
         last_entry = start_entry.copy()
         appended = np.full(b, -1, dtype=np.int64)  # last rollout step already in the log
         found_new = np.zeros(b, dtype=bool)
@@ -555,6 +562,18 @@ class GoExploreCollector:
             if stored:
                 changes.append((cell, score, length))
                 found_new[env] |= is_new
+        if self.record_finished_min_score is not None:
+            for env, t in zip(*np.nonzero(batch["done"])):
+                score = float(start_score[env] + rewards[env, : t + 1].sum(dtype=np.float64))
+                if score < self.record_finished_min_score:
+                    continue
+                if t > appended[env]:
+                    lo = appended[env] + 1
+                    last_entry[env] = log.append_chain(
+                        int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
+                    )
+                    appended[env] = t
+                archive.add_finished(int(last_entry[env]), score, int(start_length[env] + t + 1))
         archive.mark_chosen(rows, found_new)
         self._add_seen(batch["cells"], batch["valid"])
         if batch["pool"] is not None and self.dynamic is not None:

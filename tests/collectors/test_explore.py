@@ -1,0 +1,424 @@
+"""GoExploreCollector end to end on Montezuma's Revenge (RAM and downscaled) and Fetch."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells import DONE_CELL, DownscaleCells, FetchCells, MontezumaCells
+from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
+from torchrl_goexplore.envs import (
+    ALEBackend,
+    AtariExploreEnvFactory,
+    FetchExploreEnvFactory,
+    decode_snapshot,
+)
+
+MR = "ALE/MontezumaRevenge-v5"
+COLUMNS = ("cells", "score", "length", "seen", "chosen", "chosen_since_new", "traj_entry")
+
+
+def _replay_mismatches(factory, cell_of, archive):
+    """Replays every stored trajectory from ``reset(seed=0)``; lists the cells that differ."""
+    env = factory()
+    bad = []
+    for row, cell in enumerate(archive.cells.tolist()):
+        actions, rewards = archive.trajectory(cell)
+        obs, _ = env.reset(seed=0)
+        score, terminated = 0.0, False
+        for a in actions:
+            obs, r, terminated, truncated, _ = env.step(a if a.ndim else int(a))
+            score += r
+        reached = DONE_CELL if terminated else cell_of(obs)
+        ok = (
+            reached == cell
+            and score == archive.score[row]
+            and len(actions) == archive.length[row]
+            and float(rewards.sum()) == score
+        )
+        if not ok:
+            bad.append(cell)
+    env.close()
+    return bad
+
+
+def _ram_cell(cells):
+    return lambda obs: int(cells.cells(torch.from_numpy(obs)[None])[0])
+
+
+def _fetch_cell(cells):
+    def cell_of(obs):
+        o = torch.from_numpy(obs["observation"])[None]
+        g = torch.from_numpy(obs["desired_goal"])[None]
+        return int(cells.cells_from(o, g)[0])
+
+    return cell_of
+
+
+def _assert_valid_archive(archive):
+    assert len(np.unique(archive.cells)) == len(archive)
+    assert all(archive.row(c) == i for i, c in enumerate(archive.cells))
+    assert (archive.length >= 0).all()
+    for c in archive.cells:
+        assert len(archive.trajectory(c)[0]) == archive.length[archive.row(c)]
+
+
+# -- Montezuma, one process --------------------------------------------------------------
+@pytest.fixture
+def mr_collector():
+    collector = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0
+    )
+    yield collector
+    collector.close()
+
+
+def test_montezuma_collector_iterations(mr_collector):
+    c = mr_collector
+    sizes = [len(c.archive)]
+    assert sizes == [1]
+    for it in range(4):
+        frames_before = c.frames
+        batch = c.step()
+        assert batch.batch_size == (8, 20)
+        assert batch["action"].shape == (8, 20) and batch["action"].dtype == torch.int64
+        assert batch["reward"].shape == (8, 20, 1) and batch["done"].shape == (8, 20, 1)
+        assert batch["cell"].shape == (8, 20) and batch["mask"].dtype == torch.bool
+        mask = batch["mask"]
+        # frames = 4 x valid steps; a rollout stops at its episode's end
+        assert c.frames - frames_before == 4 * int(mask.sum())
+        done = batch["done"].squeeze(-1)
+        for row in range(8):
+            valid = mask[row].nonzero().flatten()
+            n = len(valid)
+            assert torch.equal(valid, torch.arange(n))
+            if n < 20:
+                assert done[row, n - 1] and batch["cell"][row, n - 1] == DONE_CELL
+            assert not done[row, : max(n - 1, 0)].any()
+        # every visited cell is in the archive
+        for cell in batch["cell"][mask].unique().tolist():
+            assert cell in c.archive
+        stats = batch["stats"]
+        assert stats["frames"] == c.frames and stats["iterations"] == it + 1
+        assert stats["cells"] == len(c.archive) - int(DONE_CELL in c.archive)
+        sizes.append(len(c.archive))
+    assert sizes == sorted(sizes) and sizes[-1] > 5
+    assert c.iterations == 4 and c.env_steps * 4 == c.frames
+    a = c.archive
+    assert a.chosen.sum() == 4 * 8
+    start_row = 0
+    assert (np.delete(a.seen, start_row) > 0).all()
+    assert a.found_at[start_row] == 0
+    _assert_valid_archive(a)
+    assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
+
+
+def test_iterating_stops_at_total_frames():
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, total_frames=300
+    )
+    batches = list(c)
+    c.close()
+    assert c.frames >= 300 and c.frames - 4 * 4 * 10 < 300
+    assert len(batches) == c.iterations
+
+
+def test_save_restore_from(mr_collector, tmp_path):
+    c = mr_collector
+    for _ in range(3):
+        c.step()
+    c.save(tmp_path, config={"run": "test"})
+    assert (tmp_path / "archive.npz").exists() and (tmp_path / "collector.json").exists()
+    fresh = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0
+    )
+    try:
+        fresh.restore_from(tmp_path)
+        for col in COLUMNS:
+            np.testing.assert_array_equal(getattr(fresh.archive, col), getattr(c.archive, col))
+        assert fresh.archive.snapshots == c.archive.snapshots
+        np.testing.assert_array_equal(fresh.archive.log.action.view(), c.archive.log.action.view())
+        np.testing.assert_array_equal(fresh.archive.log.parent.view(), c.archive.log.parent.view())
+        assert (fresh.frames, fresh.env_steps, fresh.iterations) == (
+            c.frames,
+            c.env_steps,
+            c.iterations,
+        )
+        assert fresh.stats()["cells"] == c.stats()["cells"]
+        # the selection rng was restored: both pick the same cells next
+        size = len(c.archive)
+        a, b = c.step(), fresh.step()
+        assert torch.equal(a["start_cell"], b["start_cell"])
+        assert fresh.iterations == 4 and fresh.frames > c.frames - int(a["mask"].sum()) * 4
+        assert len(fresh.archive) >= size
+        for _ in range(2):
+            fresh.step()
+        assert fresh.archive.chosen.sum() == 6 * 8
+        _assert_valid_archive(fresh.archive)
+        bad = _replay_mismatches(
+            AtariExploreEnvFactory(MR), _ram_cell(fresh.cell_repr), fresh.archive
+        )
+        assert bad == []
+    finally:
+        fresh.close()
+
+
+def test_resume_via_archive_argument(mr_collector, tmp_path):
+    c = mr_collector
+    c.step()
+    c.archive.save(tmp_path / "a.npz")
+    loaded = Archive.load(tmp_path / "a.npz")
+    d = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, archive=loaded
+    )
+    try:
+        assert d.archive is loaded and loaded.fields_fn is not None
+        d.step()
+        assert len(d.archive) >= len(c.archive)
+        assert d.archive.stats()["rooms"] >= 1
+    finally:
+        d.close()
+
+
+def test_max_cells_cap_in_collector():
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, max_cells=4
+    )
+    try:
+        with pytest.warns(UserWarning, match="archive cap"):
+            for _ in range(3):
+                c.step()
+        assert len(c.archive) <= 4
+        assert c.stats()["refused_cells"] > 0
+        _assert_valid_archive(c.archive)
+    finally:
+        c.close()
+
+
+@pytest.mark.xfail(
+    reason="BUG: GoExploreCollector._to_tensordict reads the start scores after _update, so "
+    "a rollout whose start cell was improved in the same iteration reports a wrong 'score'",
+    strict=True,
+)
+def test_batch_score_uses_score_at_selection_time(mr_collector):
+    c = mr_collector
+    start = int(c.archive.cells[0])
+    # a second cell holding the start state with a higher score: rollouts from it reach
+    # the start cell with that score, improving it during the iteration
+    c.archive.offer(start + 1, 5.0, 0, c.archive.snapshots[0], -1)
+    scores_before = {int(k): float(s) for k, s in zip(c.archive.cells, c.archive.score)}
+    batch = c.step()
+    first = batch["start_cell"][:, 0].tolist()
+    assert set(first) == {start, start + 1}
+    for row, cell in enumerate(first):
+        expected = scores_before[cell] + batch["reward"][row, :, 0].double().cumsum(0)
+        assert torch.equal(batch["score"][row], expected)
+
+
+# -- several workers ---------------------------------------------------------------------
+def test_two_workers():
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, num_workers=2
+    )
+    try:
+        assert c.num_workers == 2 and c._splits == [(0, 2), (2, 4)]
+        for _ in range(3):
+            before = c.frames
+            batch = c.step()
+            assert batch.batch_size == (4, 10)
+            assert c.frames - before == 4 * int(batch["mask"].sum())
+        a = c.archive
+        assert len(a) > 1 and a.chosen.sum() == 12
+        _assert_valid_archive(a)
+        assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
+    finally:
+        c.close()
+    assert all(not k.proc.is_alive() for k in c._kernels)
+
+
+# -- argument checks ---------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"num_cells": 0}, "num_cells"),
+        ({"num_cells": 2, "num_workers": 3}, "num_workers"),
+        ({"num_workers": 0}, "num_workers"),
+        ({"steps": 0}, "steps"),
+        ({"frames_per_step": 0}, "frames_per_step"),
+        ({"dynamic": DynamicRepresentationConfig()}, "DownscaleCells"),
+    ],
+)
+def test_invalid_args(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        GoExploreCollector(AtariExploreEnvFactory(MR), MontezumaCells(), **kwargs)
+
+
+# -- dynamic downscaled representation ---------------------------------------------------
+def _gray_factory():
+    return AtariExploreEnvFactory(MR, obs_type="grayscale")
+
+
+def _assert_keys_match_screens(collector):
+    archive, cells = collector.archive, collector.cell_repr
+    for row, cell in enumerate(archive.cells.tolist()):
+        if cell == DONE_CELL:
+            continue
+        screen = ALEBackend.screen_of(decode_snapshot(archive.snapshots[row]), (210, 160))
+        assert int(cells.cells(torch.from_numpy(screen.copy())[None])[0]) == cell
+
+
+def test_dynamic_representation_recomputes():
+    dyn = DynamicRepresentationConfig(
+        first_recompute_steps=200, pool_size=500, sample_prob=0.5, proposals=50
+    )
+    c = GoExploreCollector(
+        _gray_factory(), DownscaleCells(8, 10, 8), num_cells=8, steps=20, dynamic=dyn
+    )
+    try:
+        for _ in range(6):
+            c.step()
+            if c.representation_history:
+                break
+        assert len(c.representation_history) == 1
+        record = c.representation_history[0]
+        assert record["steps"] >= 200
+        assert (record["w"], record["h"], record["d"]) == c.cell_repr.params
+        assert 1 <= record["w"] <= 159 and 1 <= record["h"] <= 209 and 2 <= record["d"] <= 255
+        assert c.next_recompute == record["steps"] + dyn.recompute_interval_steps
+        assert c.stats()["representation"] == list(c.cell_repr.params)
+        c.step()  # exploring goes on with the new representation
+        _assert_keys_match_screens(c)
+        _assert_valid_archive(c.archive)
+    finally:
+        c.close()
+
+
+def test_recompute_representation_rekeys_archive():
+    dyn = DynamicRepresentationConfig(
+        first_recompute_steps=10**9, pool_size=300, sample_prob=0.5, proposals=20
+    )
+    c = GoExploreCollector(
+        _gray_factory(), DownscaleCells(8, 10, 8), num_cells=8, steps=20, dynamic=dyn
+    )
+    try:
+        for _ in range(2):
+            c.step()
+        assert c.representation_history == [] and c.pool.size > 2
+        old = c.archive
+        n_old = len(old)
+        sums = (old.seen.sum(), old.chosen.sum(), old.chosen_since_new.sum())
+        best = old.score.max()
+        params = c.recompute_representation()
+        assert params == c.cell_repr.params
+        new = c.archive
+        assert new is not old and len(new) <= n_old
+        assert (new.seen.sum(), new.chosen.sum(), new.chosen_since_new.sum()) == sums
+        assert new.score.max() == best
+        assert c.pool.size == 0
+        assert c.representation_history[0]["cells_after"] == len(new) - int(DONE_CELL in new)
+        _assert_keys_match_screens(c)
+        # every old row went to the new cell of its screen, whose entry is at least as good
+        for row, cell in enumerate(old.cells.tolist()):
+            if cell == DONE_CELL:
+                continue
+            screen = ALEBackend.screen_of(decode_snapshot(old.snapshots[row]), (210, 160))
+            key = int(c.cell_repr.cells(torch.from_numpy(screen.copy())[None])[0])
+            r = new.row(key)
+            assert (new.score[r], -new.length[r]) >= (old.score[row], -old.length[row])
+        batch = c.step()
+        assert batch["mask"].any()
+        _assert_keys_match_screens(c)
+    finally:
+        c.close()
+
+
+def test_dynamic_state_saved_and_restored(tmp_path):
+    dyn = DynamicRepresentationConfig(
+        first_recompute_steps=10**9, pool_size=300, sample_prob=0.5, proposals=5
+    )
+    c = GoExploreCollector(_gray_factory(), DownscaleCells(8, 10, 8), num_cells=4, steps=10,
+                           dynamic=dyn)  # fmt: skip
+    try:
+        c.step()
+        c.recompute_representation()
+        c.step()
+        c.save(tmp_path)
+        assert (tmp_path / "pool.npz").exists()
+        d = GoExploreCollector(_gray_factory(), DownscaleCells(), num_cells=4, steps=10,
+                               dynamic=dyn)  # fmt: skip
+        try:
+            d.restore_from(tmp_path)
+            assert d.cell_repr.params == c.cell_repr.params
+            assert d.representation_history == c.representation_history
+            assert d.pool.size == c.pool.size
+            np.testing.assert_array_equal(d.pool.data(), c.pool.data())
+            np.testing.assert_array_equal(d.archive.cells, c.archive.cells)
+            d.step()
+            _assert_keys_match_screens(d)
+        finally:
+            d.close()
+    finally:
+        c.close()
+
+
+# -- Fetch -------------------------------------------------------------------------------
+def _fetch_collector(**kwargs):
+    return GoExploreCollector(
+        FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0),
+        FetchCells(),
+        num_cells=4,
+        steps=10,
+        frames_per_step=1,
+        seed=0,
+        **kwargs,
+    )
+
+
+def test_fetch_collector():
+    c = _fetch_collector()
+    try:
+        for _ in range(2):
+            before = c.frames
+            batch = c.step()
+            assert batch.batch_size == (4, 10)
+            assert batch["action"].shape == (4, 10, 4)
+            assert batch["action"].dtype == torch.float32
+            valid = batch["action"][batch["mask"]]
+            assert valid.abs().max() <= 1.0
+            assert c.frames - before == int(batch["mask"].sum())
+        a = c.archive
+        assert len(a) > 1 and a.chosen.sum() == 8
+        assert a.log.action_shape == (4,) and a.log.action.view().dtype == np.float32
+        fields = FetchCells().decode(a.cells[a.cells != DONE_CELL])
+        assert set(fields) >= {"ox", "oy", "oz", "at_target"}
+        _assert_valid_archive(a)
+        assert c.stats()["cells"] >= 1
+    finally:
+        c.close()
+
+
+@pytest.mark.xfail(
+    reason="BUG: MuJoCo restores are not faithful (MujocoBackend.restore runs mj_forward on a "
+    "state whose derived quantities were stale after mj_step), so Fetch trajectories in the "
+    "archive do not replay from reset to their cells",
+    strict=True,
+)
+def test_fetch_trajectories_replay():
+    c = _fetch_collector()
+    try:
+        for _ in range(3):
+            c.step()
+        factory = FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0)
+        assert _replay_mismatches(factory, _fetch_cell(c.cell_repr), c.archive) == []
+    finally:
+        c.close()
+
+
+def test_no_warnings_in_plain_run(mr_collector):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        mr_collector.step()

@@ -1,0 +1,171 @@
+"""The goexplore command line: explore, resume, plot, argument errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
+from torchrl_goexplore.cli import build_collector, main
+
+MR = "ALE/MontezumaRevenge-v5"
+SMALL = ["--cells-per-iteration", "10", "--steps", "20"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "mr"
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "20000", "--out", str(out)]
+    assert main(argv + SMALL) == 0
+    return out
+
+
+def _summary(path):
+    return json.loads((path / "summary.json").read_text())
+
+
+def test_explore_outputs(run_dir, capsys):
+    for name in ("summary.json", "progress.png", "rooms.png", "archive.npz", "collector.json"):
+        assert (run_dir / name).is_file(), name
+        assert (run_dir / name).stat().st_size > 0
+    assert (run_dir / "history.json").is_file()
+    assert (run_dir / "logs").is_dir()
+    assert (run_dir / "progress.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    s = _summary(run_dir)
+    for key in ("frames", "seconds", "frames_per_second", "cells", "max_score",
+                "max_cell_score", "rooms", "levels"):  # fmt: skip
+        assert key in s, key
+    # 10 cells x 20 steps x 4 frames at most per iteration
+    assert 20000 <= s["frames"] < 20000 + 10 * 20 * 4
+    assert s["seconds"] > 0
+    assert s["frames_per_second"] == pytest.approx(s["frames"] / s["seconds"])
+    assert s["env"] == MR and s["cells_kind"] == "montezuma" and s["workers"] == 1
+    assert s["rooms"] >= 1 and s["levels"] >= 1
+    assert s["max_cell_score"] >= 0
+    archive = Archive.load(run_dir / "archive.npz", fields_fn=MontezumaCells().decode)
+    assert s["cells"] == int((archive.cells != DONE_CELL).sum()) > 1
+    assert s["rooms"] == archive.stats()["rooms"]
+    if s["max_score"] is not None:
+        assert s["max_score"] == archive.score[archive.row(DONE_CELL)]
+    state = json.loads((run_dir / "collector.json").read_text())
+    assert state["config"]["frames"] == 20000
+    assert state["config"]["cells_per_iteration"] == 10 and state["config"]["steps"] == 20
+    assert state["collector"]["frames"] == s["frames"]
+    history = json.loads((run_dir / "history.json").read_text())
+    frames = [h["frames"] for h in history]
+    assert frames == sorted(frames) and frames[-1] == s["frames"]
+
+
+def test_resume_continues(run_dir, tmp_path):
+    run = tmp_path / "resumed"
+    shutil.copytree(run_dir, run)
+    before = _summary(run)
+    cells_before = len(Archive.load(run / "archive.npz"))
+    history_before = json.loads((run / "history.json").read_text())
+    assert main(["explore", "--resume", str(run), "--frames", "26000"]) == 0
+    after = _summary(run)
+    assert after["frames"] >= 26000 > before["frames"]
+    assert after["cells"] >= before["cells"]
+    assert len(Archive.load(run / "archive.npz")) >= cells_before
+    state = json.loads((run / "collector.json").read_text())
+    assert state["config"]["frames"] == 26000
+    assert (
+        state["collector"]["iterations"]
+        > json.loads((run_dir / "collector.json").read_text())["collector"]["iterations"]
+    )
+    history = json.loads((run / "history.json").read_text())
+    assert history[: len(history_before)] == history_before
+    assert len(history) > len(history_before)
+
+
+def test_plot_redraws(run_dir, tmp_path, capsys):
+    run = tmp_path / "plot"
+    shutil.copytree(run_dir, run)
+    (run / "progress.png").unlink()
+    (run / "rooms.png").unlink()
+    assert main(["plot", str(run)]) == 0
+    assert (run / "progress.png").is_file() and (run / "rooms.png").is_file()
+    assert "wrote pictures" in capsys.readouterr().out
+
+
+def test_bad_cells_choice(tmp_path, capsys):
+    with pytest.raises(SystemExit) as err:
+        main(
+            ["explore", "--env", MR, "--cells", "pixels", "--frames", "10", "--out", str(tmp_path)]
+        )
+    assert err.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("env", "cells", "match"),
+    [
+        ("FetchPickAndPlace-v4", "montezuma", "needs an ALE env"),
+        ("ALE/Pong-v5", "fetch", "needs a Fetch env"),
+        ("CartPole-v1", "downscaled", "needs an ALE env"),
+    ],
+)
+def test_env_cells_mismatch(tmp_path, env, cells, match):
+    argv = ["explore", "--env", env, "--cells", cells, "--frames", "10", "--out", str(tmp_path)]
+    with pytest.raises(ValueError, match=match):
+        main(argv)
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["explore", "--env", MR, "--cells", "montezuma", "--frames", "0", "--out", "x"],
+         "--frames must be >= 1"),
+        (["explore", "--env", MR, "--cells", "montezuma", "--frames", "10", "--out", "x",
+          "--workers", "0"], "--workers must be >= 1"),
+        (["explore", "--env", MR, "--cells", "montezuma", "--frames", "10"], "explore needs"),
+    ],
+)  # fmt: skip
+def test_bad_arguments_exit(argv, match):
+    with pytest.raises(SystemExit, match=match):
+        main(argv)
+
+
+def test_resume_without_checkpoint(tmp_path):
+    with pytest.raises(SystemExit, match="no checkpoint"):
+        main(["explore", "--resume", str(tmp_path), "--frames", "100"])
+
+
+def test_build_collector_bad_cells():
+    config = {"env": MR, "cells": "bogus"}
+    with pytest.raises(ValueError, match="--cells must be one of"):
+        build_collector(config)
+
+
+def test_build_collector_kinds():
+    base = {
+        "seed": 0,
+        "workers": 1,
+        "cells_per_iteration": 2,
+        "steps": 3,
+        "frames": 100,
+        "end_on_life_loss": True,
+        "generic_weights": False,
+        "max_episode_steps": 50,
+    }
+    c = build_collector(dict(base, env=MR, cells="montezuma"))
+    try:
+        assert c.archive.weights.domain == "montezuma" and c.frames_per_step == 4
+    finally:
+        c.close()
+    c = build_collector(dict(base, env=MR, cells="montezuma", generic_weights=True))
+    try:
+        assert c.archive.weights.domain is None
+    finally:
+        c.close()
+    c = build_collector(dict(base, env="FetchPickAndPlace-v4", cells="fetch"))
+    try:
+        assert c.frames_per_step == 1 and c._kernels[0].action_shape == (4,)
+        c.step()
+        assert np.isfinite(c.archive.score).all()
+    finally:
+        c.close()
