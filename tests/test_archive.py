@@ -294,6 +294,18 @@ def test_archive_trajectory():
 
 
 # -- stats -------------------------------------------------------------------------------
+def test_done_score():
+    a = Archive()
+    a.add_start(1, b"s")
+    assert a.done_score is None
+    a.offer(DONE_CELL, 3.0, 10, b"", -1)
+    assert a.done_score == 3.0
+    a.offer(DONE_CELL, 2.0, 1, b"", -1)  # lower: not kept
+    assert a.done_score == 3.0
+    a.offer(DONE_CELL, 4.5, 20, b"", -1)
+    assert a.done_score == 4.5 == a.stats()["max_score"]
+
+
 def test_stats():
     cells = MontezumaCells()
     a = Archive(fields_fn=cells.decode)

@@ -24,6 +24,10 @@ def run_dir(tmp_path_factory):
     return out
 
 
+def state_milestones(path):
+    return json.loads((path / "collector.json").read_text())["collector"]["score_milestones"]
+
+
 def _summary(path):
     return json.loads((path / "summary.json").read_text())
 
@@ -51,6 +55,7 @@ def test_explore_outputs(run_dir, capsys):
     assert s["rooms"] == archive.stats()["rooms"]
     if s["max_score"] is not None:
         assert s["max_score"] == archive.score[archive.row(DONE_CELL)]
+    assert s["score_milestones"] == [list(m) for m in state_milestones(run_dir)]
     state = json.loads((run_dir / "collector.json").read_text())
     assert state["config"]["frames"] == 20000
     assert state["config"]["cells_per_iteration"] == 10 and state["config"]["steps"] == 20
@@ -80,6 +85,16 @@ def test_resume_continues(run_dir, tmp_path):
     history = json.loads((run / "history.json").read_text())
     assert history[: len(history_before)] == history_before
     assert len(history) > len(history_before)
+
+
+def test_stop_score(tmp_path):
+    out = tmp_path / "stop"
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "20000"]
+    assert main(argv + ["--out", str(out), "--stop-score", "0", *SMALL]) == 0
+    s = _summary(out)
+    # the first finished episode (score >= 0) stops the run long before 20000 frames
+    assert s["frames"] < 20000 and s["max_score"] is not None and s["max_score"] >= 0
+    assert s["score_milestones"] and s["score_milestones"][0][0] <= s["frames"]
 
 
 def test_plot_redraws(run_dir, tmp_path, capsys):

@@ -580,11 +580,12 @@ class Archive:
             ("log_parent", archive.log.parent),
             ("log_action", archive.log.action),
             ("log_reward", archive.log.reward),
-            ("finished_entry", archive._fin_entry),
-            ("finished_score", archive._fin_score),
-            ("finished_length", archive._fin_length),
         ):
             col.extend(data[name])
+        if "finished_entry" in data.files:  # absent in archives written before 0.1.0
+            archive._fin_entry.extend(data["finished_entry"])
+            archive._fin_score.extend(data["finished_score"])
+            archive._fin_length.extend(data["finished_length"])
         blob = data["snapshot_blob"].tobytes()
         offsets = np.concatenate([[0], np.cumsum(data["snapshot_lengths"])])
         archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:])]

@@ -240,6 +240,90 @@ def plot(args: argparse.Namespace) -> None:
     print(f"wrote pictures under {out}")
 
 
+def _replay_env_factory(config: dict[str, Any], obs_type: str) -> Any:
+    if config["cells"] == "fetch":
+        return FetchExploreEnvFactory(
+            config["env"], seed=config["seed"], max_episode_steps=config["max_episode_steps"]
+        )
+    return AtariExploreEnvFactory(
+        config["env"], obs_type=obs_type, end_on_life_loss=config["end_on_life_loss"]
+    )
+
+
+def _disk_bytes(path: Path) -> int:
+    """Bytes actually allocated on disk under ``path`` (sparse files count what they use)."""
+    return sum(f.stat().st_blocks * 512 for f in path.rglob("*") if f.is_file())
+
+
+def demos(args: argparse.Namespace) -> dict[str, Any]:
+    """Extracts demonstrations from exploration runs into a demonstration buffer."""
+    import torch
+
+    from torchrl_goexplore.archive import Archive
+    from torchrl_goexplore.data import (
+        DemoBuffer,
+        extract_atari_demo,
+        extract_robotics_demos,
+        replay_demonstration,
+        reward_multiplier,
+    )
+
+    torch.set_num_threads(1)
+    out = Path(args.out)
+    trajectories, factories = [], []
+    for run in args.archive:
+        run = Path(run)
+        if not (run / "collector.json").exists():
+            raise SystemExit(f"--archive {run}: not an exploration run (no collector.json)")
+        config = json.loads((run / "collector.json").read_text())["config"]
+        archive = Archive.load(run / "archive.npz")
+        if config["cells"] == "fetch":
+            found = extract_robotics_demos(archive, args.count, source=str(run))
+        else:
+            found = [extract_atari_demo(archive, source=str(run))]
+        trajectories += found
+        factories += [_replay_env_factory(config, args.obs_type)] * len(found)
+    built = []
+    for traj, env_fn in tqdm(list(zip(trajectories, factories)), desc="replaying", unit="demo"):
+        demo = replay_demonstration(
+            env_fn,
+            traj,
+            gamma=args.gamma or (0.99 if isinstance(env_fn, FetchExploreEnvFactory) else 0.999),
+            snapshot_every=args.snapshot_every
+            or (10 if isinstance(env_fn, FetchExploreEnvFactory) else 100),
+            until_score=args.until_score,
+        )
+        built.append((demo, traj.source))
+    total = sum(d.batch_size[0] for d, _ in built)
+    out.mkdir(parents=True, exist_ok=True)
+    buffer = DemoBuffer(total, scratch_dir=out / "scratch")
+    for demo, source in built:
+        buffer.add_demo(demo, source)
+    buffer.save(out / "buffer")
+    lengths = buffer.lengths()
+    report = {
+        "demos": [
+            {"length": n, "score": float(d["score"][-1]), "source": src}
+            for n, (d, src) in zip(lengths, built)
+        ],
+        "reward_multiplier": reward_multiplier(buffer, c=args.reward_c),
+        "gamma": args.gamma or (0.99 if config["cells"] == "fetch" else 0.999),
+        "obs_type": args.obs_type,
+        "steps": total,
+        "disk_bytes_per_1000_steps": 1000 * _disk_bytes(out / "buffer") / total,
+    }
+    if args.minari:
+        from torchrl_goexplore.data.minari_export import export_minari
+
+        report["minari"] = export_minari(buffer, args.minari, factories[0], out / "minari")
+    (out / "report.json").write_text(json.dumps(report, indent=1))
+    import shutil
+
+    shutil.rmtree(out / "scratch", ignore_errors=True)
+    print(json.dumps(report))
+    return report
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="goexplore", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -268,6 +352,23 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--log-every", type=int, default=5, help="iterations between log lines")
     ex.add_argument("--checkpoint-every", type=int, default=100, help="iterations between saves")
     ex.set_defaults(func=explore)
+    de = sub.add_parser("demos", help="extract demonstrations from exploration runs")
+    de.add_argument("--archive", action="append", required=True, help="an exploration run")
+    de.add_argument("--out", required=True, help="output folder (buffer/, report.json)")
+    de.add_argument("--count", type=int, default=10, help="demos per robotics run")
+    de.add_argument("--until-score", type=float, default=None, help="cut demos at this score")
+    de.add_argument(
+        "--gamma", type=float, default=None, help="discount of returns (0.999 Atari, 0.99 Fetch)"
+    )
+    de.add_argument(
+        "--snapshot-every", type=int, default=None, help="steps between snapshots (100 / 10)"
+    )
+    de.add_argument(
+        "--obs-type", choices=("rgb", "grayscale", "ram"), default="rgb", help="Atari obs"
+    )
+    de.add_argument("--reward-c", type=float, default=10.0, help="C of the reward scaling")
+    de.add_argument("--minari", default=None, help="also export a Minari dataset of this id")
+    de.set_defaults(func=demos)
     pl = sub.add_parser("plot", help="redraw the pictures of a run")
     pl.add_argument("run")
     pl.set_defaults(func=plot)

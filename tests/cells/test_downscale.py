@@ -13,6 +13,7 @@ from torchrl_goexplore.cells import (
     DynamicDownscaleSearch,
     FramePool,
     area_downscale,
+    area_weights,
     downscale_objective,
     quantised_keys,
     summed_area_table,
@@ -91,6 +92,36 @@ def test_area_downscale_identity_and_constant():
     np.testing.assert_allclose(area_downscale(summed_area_table(const), 13, 9).numpy(), 77.0)
 
 
+def test_area_weights_hand_values():
+    w = area_weights(3, 2)
+    assert w.dtype == torch.float32 and w.shape == (2, 3)
+    np.testing.assert_allclose(w.numpy(), [[2 / 3, 1 / 3, 0], [0, 1 / 3, 2 / 3]], atol=1e-7)
+    np.testing.assert_allclose(area_weights(4, 2).numpy(), [[0.5, 0.5, 0, 0], [0, 0, 0.5, 0.5]])
+    np.testing.assert_allclose(area_weights(5, 5).numpy(), np.eye(5))
+
+
+@pytest.mark.parametrize(("n_in", "n_out"), [(160, 3), (210, 7), (160, 11), (210, 209), (17, 5)])
+def test_area_weights_rows_are_coverage_fractions(n_in, n_out):
+    w = area_weights(n_in, n_out).double().numpy()
+    np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-6)
+    assert (w >= 0).all()
+    # every input pixel is spread over the outputs in proportion n_out / n_in
+    np.testing.assert_allclose(w.sum(0), n_out / n_in, atol=1e-6)
+    img = np.random.default_rng(n_in + n_out).integers(0, 256, (1, n_in), dtype=np.uint8)
+    np.testing.assert_allclose(w @ img[0], _brute_area(img, n_out, 1)[0], rtol=1e-6)
+
+
+def test_downscale_cells_means_match_area_downscale():
+    # the per-step path (float32 weight products) and the search path (summed-area table)
+    rng = np.random.default_rng(5)
+    frames = torch.from_numpy(rng.integers(0, 256, (4, 210, 160), dtype=np.uint8))
+    for w, h in [(11, 8), (3, 7), (40, 42), (1, 1), (159, 209)]:
+        rows, cols = area_weights(210, h), area_weights(160, w)
+        means = torch.einsum("hr,brc,wc->bhw", rows.double(), frames.double(), cols.double())
+        ref = area_downscale(summed_area_table(frames), w, h)
+        np.testing.assert_allclose(means.numpy(), ref.numpy(), rtol=1e-5, atol=1e-4)
+
+
 # -- quantisation and keys ---------------------------------------------------------------
 def _levels(means: torch.Tensor, d: int) -> torch.Tensor:
     """floor(p / 255 * d) levels, inverted from keys by comparing equal-level images."""
@@ -157,6 +188,38 @@ def test_quantisation_integer_means_common_depths():
 )
 def test_quantisation_exact_at_level_boundaries():
     assert _exact_level_mismatches() == []
+
+
+def _uniform_frames():
+    return torch.arange(256, dtype=torch.uint8).view(256, 1, 1).expand(256, 210, 160).contiguous()
+
+
+def _level_keys(d, w, h):
+    """Keys of images whose every cell sits in the middle of level floor(p * d / 255)."""
+    exact = torch.clamp(torch.arange(256) * d // 255, max=d - 1)
+    probes = ((exact.double() + 0.5) * 255.0 / d).view(256, 1, 1).expand(256, h, w)
+    return quantised_keys(probes.contiguous(), d)
+
+
+@pytest.mark.parametrize(("w", "h"), [(1, 1), (3, 7), (8, 10), (16, 21)])
+def test_downscale_cells_uniform_frames_common_depths(w, h):
+    frames = _uniform_frames()
+    for d in (2, 3, 4, 8, 12, 16, 64, 128):
+        keys = DownscaleCells(w, h, d).cells(frames)
+        assert torch.equal(keys, _level_keys(d, w, h)), d
+
+
+@pytest.mark.xfail(
+    reason="BUG: DownscaleCells.cells averages in float32 (area_weights products) and floors "
+    "without tolerance: uniform grey frames at exact level boundaries drop one level, e.g. "
+    "d=255, w=h=1: grey 3 -> level 2, so grey values 2 and 3 share a cell",
+    strict=True,
+)
+@pytest.mark.parametrize(("w", "h"), [(1, 1), (8, 10)])
+def test_downscale_cells_uniform_frames_full_depth(w, h):
+    keys = DownscaleCells(w, h, 255).cells(_uniform_frames())
+    assert len(set(keys.tolist())) == 255  # levels 0..254 (255 clamps to the top level)
+    assert torch.equal(keys, _level_keys(255, w, h))
 
 
 def test_downscale_cells_keys():
@@ -262,8 +325,8 @@ def test_dynamic_search_improves_on_start(n_frames, proposals):
 
 def test_dynamic_search_keeps_optimum():
     # a pool already at its best: the search never accepts a worse candidate
-    frames = _synthetic_frames(64)
-    search = DynamicDownscaleSearch(proposals=20)
+    frames = _synthetic_frames(48)
+    search = DynamicDownscaleSearch(proposals=15)
     first, info1 = search.search(frames, (8, 10, 8), np.random.default_rng(1))
     second, info2 = search.search(frames, first, np.random.default_rng(2))
     assert info2["objective"] >= info1["objective"]

@@ -115,6 +115,14 @@ def test_montezuma_collector_iterations(mr_collector):
     assert a.found_at[start_row] == 0
     _assert_valid_archive(a)
     assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
+    # score milestones: (frames, best finished score), both increasing
+    ms = c.score_milestones
+    if DONE_CELL in a:
+        assert ms and ms[-1][1] == a.done_score
+        assert all(f0 < f1 and s0 < s1 for (f0, s0), (f1, s1) in zip(ms, ms[1:]))
+        assert all(0 < f <= c.frames for f, _ in ms)
+    else:
+        assert ms == []
 
 
 def test_iterating_stops_at_total_frames():
@@ -149,6 +157,7 @@ def test_save_restore_from(mr_collector, tmp_path):
             c.iterations,
         )
         assert fresh.stats()["cells"] == c.stats()["cells"]
+        assert fresh.score_milestones == c.score_milestones
         # the selection rng was restored: both pick the same cells next
         size = len(c.archive)
         a, b = c.step(), fresh.step()

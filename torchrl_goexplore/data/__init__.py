@@ -1,0 +1,29 @@
+"""Demonstrations from exploration archives."""
+
+from torchrl_goexplore.data.buffer import DemoBuffer, DemoSampler, reward_multiplier
+from torchrl_goexplore.data.demos import (
+    DemoReplayError,
+    discounted_returns,
+    replay_demonstration,
+    restore_demo,
+)
+from torchrl_goexplore.data.extract import (
+    ArchiveTrajectory,
+    action_difference,
+    extract_atari_demo,
+    extract_robotics_demos,
+)
+
+__all__ = [
+    "ArchiveTrajectory",
+    "DemoBuffer",
+    "DemoSampler",
+    "reward_multiplier",
+    "DemoReplayError",
+    "action_difference",
+    "discounted_returns",
+    "extract_atari_demo",
+    "extract_robotics_demos",
+    "replay_demonstration",
+    "restore_demo",
+]

@@ -1,0 +1,187 @@
+"""Demonstrations: archive trajectories replayed into TensorDicts, and RESTOREDEMO.
+
+A demonstration is rebuilt by replaying the archive's actions from the start in a fresh env,
+so what is stored is what the env really produces. Each step ``i`` holds the observation
+``s_i`` (every observation key of the env), the action ``a_i``, the reward ``r_i``, ``done``,
+the score after the step, the discounted return ``R_i = sum_k gamma^k r_{i+k}`` (the ``R``
+of the SIL loss) and a slice ``sim_chunk`` of a simulator snapshot: the snapshot of
+``s_j``, for every ``j`` multiple of ``snapshot_every`` (``N``) with ``j + N <= T``, is cut into
+``N`` chunks stored in steps ``j .. j + N - 1``. A snapshot every ``N`` steps thus costs
+``snapshot_size / N`` bytes per step, in the same storage as everything else.
+
+:func:`restore_demo` is ``RESTOREDEMO(demo, i)`` of Supplementary Algorithm 2: restore the
+nearest snapshot at or before ``i`` and replay the demonstration's actions up to ``i``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from torchrl_goexplore.data.extract import ArchiveTrajectory
+from torchrl_goexplore.envs.snapshot import find_backend
+
+__all__ = ["DemoReplayError", "discounted_returns", "replay_demonstration", "restore_demo"]
+
+
+class DemoReplayError(RuntimeError):
+    """A trajectory that does not reproduce the archive's score when replayed."""
+
+
+def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """``R_t = r_t + gamma * R_{t+1}`` for every step.
+
+    Examples:
+        >>> discounted_returns(np.array([0.0, 0.0, 1.0]), 0.5).tolist()
+        [0.25, 0.5, 1.0]
+    """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+    out = np.zeros(len(rewards), dtype=np.float64)
+    acc = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        acc = float(rewards[t]) + gamma * acc
+        out[t] = acc
+    return out
+
+
+def _obs_dict(obs: Any) -> dict[str, np.ndarray]:
+    if isinstance(obs, dict):
+        return {k: np.asarray(v) for k, v in obs.items()}
+    return {"observation": np.asarray(obs)}
+
+
+def replay_demonstration(
+    env_fn: Callable[[], Any],
+    trajectory: ArchiveTrajectory,
+    *,
+    gamma: float = 0.999,
+    snapshot_every: int = 100,
+    snapshot_size: int | None = None,
+    seed: int = 0,
+    tolerance: float = 1e-6,
+    until_score: float | None = None,
+) -> TensorDict:
+    """Replays ``trajectory`` in ``env_fn()`` and records it as a ``TensorDict[T]``.
+
+    Args:
+        env_fn: factory of the env the demonstration is for (deterministic, same dynamics
+            as the exploration env; its observation type is what the demo stores).
+        trajectory: the actions and expected score (from :mod:`~torchrl_goexplore.data.extract`).
+        gamma: discount of the stored returns.
+        snapshot_every: keep a simulator snapshot every this many steps.
+        snapshot_size: fixed snapshot size (default: the backend's).
+        seed: reset seed (must match the exploration run's start).
+        tolerance: allowed difference between the replayed and the archive's score.
+        until_score: cut the demonstration at the first step whose score reaches this.
+
+    Raises:
+        DemoReplayError: the replay does not reproduce the archive's score (or episode end).
+    """
+    if snapshot_every < 1:
+        raise ValueError(f"snapshot_every must be >= 1, got {snapshot_every}")
+    if len(trajectory) < snapshot_every:
+        raise ValueError(
+            f"the trajectory has {len(trajectory)} steps, fewer than snapshot_every="
+            f"{snapshot_every}: lower snapshot_every"
+        )
+    env = env_fn()
+    backend = find_backend(env)
+    size = snapshot_size or (65536 if _pixels(env) else 16384)
+    obs, _ = env.reset(seed=seed)
+    observations: dict[str, list[np.ndarray]] = {k: [] for k in _obs_dict(obs)}
+    snaps, rewards, dones = [], [], []
+    score = 0.0
+    actions = trajectory.actions
+    for i, action in enumerate(actions):
+        for k, v in _obs_dict(obs).items():
+            observations[k].append(v.copy())
+        snaps.append(backend.snapshot(env, size) if i % snapshot_every == 0 else None)
+        obs, reward, terminated, truncated, _ = env.step(
+            int(action) if np.ndim(action) == 0 else action
+        )
+        rewards.append(float(reward))
+        dones.append(bool(terminated or truncated))
+        score += float(reward)
+        if until_score is not None and score >= until_score:
+            break
+        if dones[-1] and i != len(actions) - 1:
+            raise DemoReplayError(f"replay ended at step {i} of {len(actions)}")
+    env.close()
+    n = len(rewards)
+    if until_score is None and abs(score - trajectory.score) > tolerance:
+        raise DemoReplayError(
+            f"replayed score {score} differs from the archive's {trajectory.score}: "
+            "is the env the same (frame skip, sticky actions off, end on life loss) as "
+            "the exploration's?"
+        )
+    if until_score is not None and score < until_score:
+        raise DemoReplayError(f"the trajectory never reaches score {until_score} (got {score})")
+    if n < snapshot_every:
+        raise DemoReplayError(
+            f"cut at {n} steps, fewer than snapshot_every={snapshot_every}: lower snapshot_every"
+        )
+    rew = np.asarray(rewards, dtype=np.float32)
+    sim = _chunk_snapshots(snaps, n, snapshot_every, size)
+    data = {k: torch.from_numpy(np.stack(v[:n])) for k, v in observations.items()}
+    act = np.asarray(actions[:n])
+    data.update(
+        action=torch.from_numpy(act.copy()),
+        reward=torch.from_numpy(rew).unsqueeze(-1),
+        done=torch.from_numpy(np.asarray(dones)).unsqueeze(-1),
+        score=torch.from_numpy(np.cumsum(rew, dtype=np.float64)).unsqueeze(-1),
+        returns=torch.from_numpy(discounted_returns(rew, gamma)).unsqueeze(-1),
+        step=torch.arange(n),
+        sim_chunk=torch.from_numpy(sim),
+        snapshot_every=torch.full((n,), snapshot_every, dtype=torch.int32),
+    )
+    return TensorDict(data, batch_size=[n])
+
+
+def _chunk_snapshots(snaps: list, n: int, every: int, size: int) -> np.ndarray:
+    width = -(-size // every)
+    out = np.zeros((n, width), dtype=np.uint8)
+    for j in range(0, n - every + 1, every):
+        padded = np.zeros(width * every, dtype=np.uint8)
+        padded[:size] = snaps[j]
+        out[j : j + every] = padded.reshape(every, width)
+    return out
+
+
+def _snapshot_at(demo: TensorDict, i: int) -> tuple[int, np.ndarray]:
+    """The stored snapshot nearest at or before step ``i``: (its step, its bytes)."""
+    chunks = demo["sim_chunk"]
+    n = chunks.shape[0]
+    every = int(demo["snapshot_every"][0])
+    j = min(i // every * every, (n // every - 1) * every)
+    return j, chunks[j : j + every].reshape(-1).numpy()
+
+
+def _pixels(env: Any) -> bool:
+    return getattr(env.unwrapped, "_obs_type", "ram") in ("rgb", "grayscale")
+
+
+def restore_demo(env: Any, demo: TensorDict, i: int) -> Any:
+    """RESTOREDEMO(demo, i): brings the gymnasium ``env`` to the state of step ``i``.
+
+    Restores the nearest snapshot at or before ``i``, then replays the demonstration's
+    actions up to ``i``. Returns the env's observation of step ``i``.
+
+    Raises:
+        IndexError: ``i`` outside the demonstration.
+    """
+    n = demo.batch_size[0]
+    if not 0 <= i < n:
+        raise IndexError(f"step {i} outside the demonstration (0..{n - 1})")
+    backend = find_backend(env)
+    j, snap = _snapshot_at(demo, i)
+    obs = backend.load(env, snap)
+    actions = demo["action"]
+    for t in range(j, i):
+        a = actions[t]
+        obs, *_ = env.step(int(a) if a.dim() == 0 else a.numpy())
+    return obs
