@@ -13,6 +13,12 @@ from tqdm import tqdm
 from torchrl_goexplore.archive import SelectionWeights
 from torchrl_goexplore.cells import MontezumaCells
 from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.data import (
+    DemoBuffer,
+    extract_atari_demo,
+    replay_demonstration,
+    reward_multiplier,
+)
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 from torchrl_goexplore.plot import plot_progress, plot_rooms
 
@@ -58,3 +64,24 @@ plot_progress(collector.history, OUT / "progress.png")
 plot_rooms(collector.archive, ENV_ID, OUT / "rooms.png", montezuma=True)
 print(json.dumps(collector.stats()))
 collector.close()
+
+# ---- demonstration: the best finished trajectory, replayed with pixel observations ----
+trajectory = extract_atari_demo(collector.archive, source=str(OUT))
+demo = replay_demonstration(
+    AtariExploreEnvFactory(ENV_ID, obs_type="rgb", end_on_life_loss=True),
+    trajectory,
+    gamma=0.999,
+    snapshot_every=min(100, len(trajectory)),
+)
+buffer = DemoBuffer(demo.batch_size[0], scratch_dir=OUT / "demos_scratch")
+buffer.add_demo(demo, source=str(OUT))
+buffer.save(OUT / "demos")
+print(
+    json.dumps(
+        {
+            "demo_length": len(trajectory),
+            "demo_score": trajectory.score,
+            "reward_multiplier": reward_multiplier(buffer),
+        }
+    )
+)

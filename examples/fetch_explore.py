@@ -12,11 +12,14 @@ from tqdm import tqdm
 
 from torchrl_goexplore.cells import DONE_CELL, FetchCells
 from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.data import DemoBuffer, extract_robotics_demos, replay_demonstration
 from torchrl_goexplore.envs import FetchExploreEnvFactory
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "FetchPickAndPlace-v4"
 TOTAL_STEPS = 50_000
+EXTRA_STEPS_AFTER_SUCCESS = 5_000  # keep exploring to find more, diverse successes
+NUM_DEMOS = 10
 CELLS_PER_ITERATION = 16
 STEPS_PER_ROLLOUT = 30
 SEED = 0
@@ -31,6 +34,7 @@ collector = GoExploreCollector(
     total_frames=TOTAL_STEPS,
     frames_per_step=1,
     repeat_prob=0.9,  # actions held a mean of 10 steps
+    record_finished_min_score=1.0,  # keep every successful trajectory for demonstrations
     seed=SEED,
 )
 
@@ -40,21 +44,38 @@ def success_found(archive) -> bool:
     return bool(done.any() and archive.score[done].max() >= 1)
 
 
+first_success = None
 with tqdm(total=TOTAL_STEPS, unit="step", unit_scale=True) as bar:
     for batch in collector:
         bar.update(collector.frames - bar.n)
         bar.set_postfix(cells=batch["stats"]["cells"])
-        if success_found(collector.archive):
+        if first_success is None and success_found(collector.archive):
+            first_success = collector.frames
+        if (
+            first_success is not None
+            and collector.frames - first_success > EXTRA_STEPS_AFTER_SUCCESS
+        ):
             break
 
 archive = collector.archive
 result = {"steps": collector.frames, "cells": collector.stats()["cells"]}
 if success_found(archive):
     actions, _ = archive.trajectory(DONE_CELL)
-    result.update(success=True, trajectory_length=len(actions))
+    result.update(success=True, first_success_steps=first_success, trajectory_length=len(actions))
 else:
     result.update(success=False)
 OUT.mkdir(parents=True, exist_ok=True)
 collector.save(OUT)
-print(json.dumps(result))
 collector.close()
+
+# ---- demonstrations: shortest success first, then the most different ones (SI 15.1) ----
+if result["success"]:
+    env_fn = FetchExploreEnvFactory(ENV_ID, seed=SEED, max_episode_steps=300)
+    trajectories = extract_robotics_demos(archive, count=NUM_DEMOS, source=str(OUT))
+    demos = [replay_demonstration(env_fn, t, gamma=0.99, snapshot_every=10) for t in trajectories]
+    buffer = DemoBuffer(sum(d.batch_size[0] for d in demos), scratch_dir=OUT / "demos_scratch")
+    for demo in demos:
+        buffer.add_demo(demo, source=str(OUT))
+    buffer.save(OUT / "demos")
+    result["demos"] = buffer.lengths()
+print(json.dumps(result))

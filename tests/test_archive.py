@@ -306,6 +306,21 @@ def test_done_score():
     assert a.done_score == 4.5 == a.stats()["max_score"]
 
 
+def test_add_finished():
+    a = Archive()
+    assert [len(v) for v in a.finished.values()] == [0, 0, 0]
+    e = a.log.append_chain(-1, np.array([1, 2, 3]), np.array([0.0, 1.0, 0.0]))
+    a.add_finished(e, 1.0, 3)
+    a.add_finished(e - 1, 1.0, 2)
+    f = a.finished
+    assert f["entry"].tolist() == [e, e - 1]
+    assert f["score"].tolist() == [1.0, 1.0] and f["length"].tolist() == [3, 2]
+    assert a.log.trajectory(int(f["entry"][1]))[0].tolist() == [1, 2]
+    assert len(a) == 0  # finished episodes are no cells
+    b = a.rebuild(np.zeros(0, dtype=np.int64))
+    np.testing.assert_array_equal(b.finished["entry"], f["entry"])
+
+
 def test_stats():
     cells = MontezumaCells()
     a = Archive(fields_fn=cells.decode)
@@ -340,6 +355,8 @@ def _filled_archive(action_shape=(), action_dtype=np.int64):
         snap = bytes(rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8))
         a.offer(c, float(rng.integers(0, 3)), int(rng.integers(1, 50)), snap, entry, c * 4)
     a.offer(DONE_CELL, 2.0, 9, b"", entry)
+    a.add_finished(entry, 2.0, 9)
+    a.add_finished(entry - 1, 1.5, 8)
     a.add_seen(a.cells, rng.integers(0, 10, len(a)))
     a.mark_chosen(rng.integers(0, len(a), 30), rng.random(30) < 0.3)
     a.offer(11, 10.0, 1, b"improved", 0)
@@ -363,6 +380,9 @@ def _assert_archives_equal(a, b):
         assert b.row(c) == a.row(c)
         for x, y in zip(a.trajectory(c), b.trajectory(c)):
             np.testing.assert_array_equal(x, y)
+    assert a.finished.keys() == b.finished.keys()
+    for k in a.finished:
+        np.testing.assert_array_equal(a.finished[k], b.finished[k], err_msg=k)
 
 
 @pytest.mark.parametrize(("shape", "dtype"), [((), np.int64), ((4,), np.float32)])

@@ -193,6 +193,42 @@ def test_resume_via_archive_argument(mr_collector, tmp_path):
         d.close()
 
 
+def test_record_finished_episodes():
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR),
+        MontezumaCells(),
+        num_cells=8,
+        steps=20,
+        record_finished_min_score=0.0,
+    )
+    try:
+        n_done = 0
+        for _ in range(3):
+            batch = c.step()
+            n_done += int(batch["done"].sum())
+        f = c.archive.finished
+        assert n_done > 0 and len(f["entry"]) == n_done
+        env = AtariExploreEnvFactory(MR)()
+        for entry, score, length in zip(f["entry"], f["score"], f["length"]):
+            actions, rewards = c.archive.log.trajectory(int(entry))
+            assert len(actions) == length and float(rewards.sum()) == score
+            env.reset(seed=0)
+            outs = [env.step(int(a)) for a in actions]
+            assert outs[-1][2] and not any(o[2] for o in outs[:-1])  # ends exactly there
+            assert sum(o[1] for o in outs) == score
+    finally:
+        c.close()
+    high = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=20,
+        record_finished_min_score=1e9,
+    )  # fmt: skip
+    try:
+        high.step()
+        assert len(high.archive.finished["entry"]) == 0
+    finally:
+        high.close()
+
+
 def test_max_cells_cap_in_collector():
     c = GoExploreCollector(
         AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, max_cells=4

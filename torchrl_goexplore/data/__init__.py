@@ -1,6 +1,11 @@
 """Demonstrations from exploration archives."""
 
-from torchrl_goexplore.data.buffer import DemoBuffer, DemoSampler, reward_multiplier
+from torchrl_goexplore.data.buffer import (
+    DemoBuffer,
+    DemoSampler,
+    reward_multiplier,
+    reward_scaling_transform,
+)
 from torchrl_goexplore.data.demos import (
     DemoReplayError,
     discounted_returns,
@@ -19,6 +24,7 @@ __all__ = [
     "DemoBuffer",
     "DemoSampler",
     "reward_multiplier",
+    "reward_scaling_transform",
     "DemoReplayError",
     "action_difference",
     "discounted_returns",

@@ -27,8 +27,9 @@ from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
+from torchrl.envs import RewardScaling
 
-__all__ = ["DemoBuffer", "DemoSampler", "reward_multiplier"]
+__all__ = ["DemoBuffer", "DemoSampler", "reward_multiplier", "reward_scaling_transform"]
 
 _MODES = ("steps", "slices", "demos")
 
@@ -253,3 +254,17 @@ def reward_multiplier(returns: list[np.ndarray] | DemoBuffer, c: float = 10.0) -
     if mu == 0.0:
         raise ValueError("the demonstrations have no reward: the multiplier C / mu_V is undefined")
     return c / mu
+
+
+def reward_scaling_transform(buffer: DemoBuffer, c: float = 10.0) -> RewardScaling:
+    """TorchRL's ``RewardScaling`` with the multiplier of SI 15.2 for these demonstrations.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> buf = DemoBuffer(10, memmap=False)
+        >>> _ = buf.add_demo(TensorDict({"returns": torch.full((4, 1), 2.0)}, [4]))
+        >>> reward_scaling_transform(buf).scale
+        tensor(5.)
+    """
+    return RewardScaling(loc=0.0, scale=reward_multiplier(buffer, c))
