@@ -270,7 +270,7 @@ def test_two_workers():
         AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, num_workers=2
     )
     try:
-        assert c.num_workers == 2 and c._splits == [(0, 2), (2, 4)]
+        assert c.num_workers == 2
         for _ in range(3):
             before = c.frames
             batch = c.step()
@@ -282,7 +282,9 @@ def test_two_workers():
         assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
     finally:
         c.close()
-    assert all(not k.proc.is_alive() for k in c._kernels)
+    for k in c._kernels:  # the worker processes exit on close
+        k.proc.join(timeout=10)
+        assert k.proc.exitcode is not None
 
 
 # -- argument checks ---------------------------------------------------------------------

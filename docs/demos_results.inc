@@ -1,0 +1,1 @@
+Results are being measured; see the issue tracker.
