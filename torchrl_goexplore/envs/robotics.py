@@ -20,6 +20,13 @@ class FetchSuccessWrapper(gym.Wrapper):
 
     Every reset uses the same ``seed``, so every env of a run shares one object start and
     one goal (the goal is fixed for the run). The info dict keeps ``is_success``.
+
+    After each step the wrapper calls ``mj_forward`` and reads the observation again.
+    ``mj_step`` leaves position-dependent quantities (body and site positions) as they were
+    before its last integration, and the Fetch action code reads them; a restored state has
+    fresh ones, so without the refresh a restored env drifts from the one it was cloned from
+    (by about 1e-3 in the gripper position after one step). With it, restoring and
+    replaying reproduce the observations bit for bit.
     """
 
     def __init__(self, env: gym.Env, seed: int) -> None:
@@ -30,8 +37,14 @@ class FetchSuccessWrapper(gym.Wrapper):
         return self.env.reset(seed=self.fixed_seed, options=options)
 
     def step(self, action):
-        obs, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
-        success = bool(info.get("is_success", 0.0) > 0.5)
+        import mujoco
+
+        _, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
+        u = self.env.unwrapped
+        mujoco.mj_forward(u.model, u.data)
+        obs = u._get_obs()
+        success = bool(u._is_success(obs["achieved_goal"], u.goal) > 0.5)
+        info["is_success"] = float(success)
         return obs, float(success), success, truncated, info
 
 

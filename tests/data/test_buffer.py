@@ -1,0 +1,122 @@
+"""The demonstration buffer: sampling modes, save / load, Minari export, reward scaling."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from torchrl_goexplore.data import DemoBuffer, reward_multiplier, reward_scaling_transform
+
+
+def _demo(n, value):
+    return TensorDict(
+        {
+            "observation": torch.full((n, 4), value, dtype=torch.uint8),
+            "action": torch.arange(n),
+            "reward": torch.ones(n, 1),
+            "done": torch.zeros(n, 1, dtype=torch.bool),
+            "returns": torch.full((n, 1), float(value)),
+            "step": torch.arange(n),
+        },
+        [n],
+    )
+
+
+def _buffer(tmp_path=None, memmap=False):
+    buf = DemoBuffer(100, scratch_dir=None if tmp_path is None else tmp_path, memmap=memmap)
+    buf.add_demo(_demo(12, 1), "a")
+    buf.add_demo(_demo(5, 2), "b")
+    buf.add_demo(_demo(30, 3), "c")
+    return buf
+
+
+def test_whole_demos_and_lengths():
+    buf = _buffer()
+    assert buf.num_demos == 3 and buf.lengths() == [12, 5, 30]
+    assert buf.demo(1)["observation"].unique().tolist() == [2]
+    for _ in range(10):
+        d = buf.sample_demo()
+        assert d["demo_id"].unique().numel() == 1
+        assert len(d) == [12, 5, 30][int(d["demo_id"][0])]
+    with pytest.raises(IndexError):
+        buf.demo(3)
+
+
+def test_slices_are_contiguous_inside_one_demo():
+    buf = _buffer()
+    s = buf.sample_slices(8, slice_len=6).reshape(8, 6)
+    assert (s["demo_id"] == s["demo_id"][:, :1]).all()
+    assert (s["step"][:, 1:] - s["step"][:, :-1] == 1).all()
+    assert not (s["demo_id"] == 1).any()  # demo b is shorter than the slice
+    with pytest.raises(ValueError, match="no demonstration"):
+        buf.sample_slices(1, slice_len=31)
+
+
+def test_single_steps_cover_all_demos():
+    ids = _buffer().sample_steps(2000)["demo_id"]
+    counts = torch.bincount(ids, minlength=3).double() / 2000
+    assert torch.allclose(
+        counts, torch.tensor([12.0, 5.0, 30.0], dtype=torch.float64) / 47, atol=0.05
+    )
+
+
+def test_capacity_error():
+    buf = DemoBuffer(10, memmap=False)
+    with pytest.raises(ValueError, match="holds 10 steps"):
+        buf.add_demo(_demo(11, 1))
+
+
+def test_save_load_round_trip(tmp_path):
+    buf = _buffer(tmp_path / "scratch", memmap=True)
+    buf.save(tmp_path / "saved")
+    loaded = DemoBuffer.load(tmp_path / "saved")
+    assert loaded.lengths() == [12, 5, 30] and loaded.sources == ["a", "b", "c"]
+    for i in range(3):
+        assert (loaded.demo(i) == buf.demo(i)).all()
+    with pytest.raises(FileNotFoundError):
+        DemoBuffer.load(tmp_path / "missing")
+
+
+def test_reward_multiplier_against_hand_computation():
+    buf = _buffer()
+    mu = (12 * 1 + 5 * 2 + 30 * 3) / 47
+    assert reward_multiplier(buf) == pytest.approx(10 / mu)
+    assert reward_multiplier([np.array([1.0, -3.0])], c=4) == pytest.approx(2.0)
+    assert float(reward_scaling_transform(buf).scale) == pytest.approx(10 / mu)
+    with pytest.raises(ValueError, match="no reward"):
+        reward_multiplier([np.zeros(3)])
+
+
+def test_minari_export(tmp_path):
+    from torchrl_goexplore.cells import FetchCells
+    from torchrl_goexplore.collectors import GoExploreCollector
+    from torchrl_goexplore.data import extract_robotics_demos, replay_demonstration
+    from torchrl_goexplore.data.minari_export import export_minari
+    from torchrl_goexplore.envs import FetchExploreEnvFactory
+
+    collector = GoExploreCollector(
+        FetchExploreEnvFactory(seed=0),
+        FetchCells(),
+        num_cells=16,
+        steps=30,
+        total_frames=12_000,
+        frames_per_step=1,
+        record_finished_min_score=1.0,
+    )
+    for _ in collector:
+        pass
+    collector.close()
+    if not (collector.archive.finished["score"] >= 1).any():
+        pytest.skip("no success found in this short run")
+    env_fn = FetchExploreEnvFactory(seed=0)
+    traj = extract_robotics_demos(collector.archive, count=2)
+    buf = DemoBuffer(sum(len(t) for t in traj), memmap=False)
+    for t in traj:
+        buf.add_demo(replay_demonstration(env_fn, t, snapshot_every=5))
+    info = export_minari(buf, "goexplore/test-v0", env_fn, tmp_path / "minari")
+    assert info["episodes"] == len(traj) and info["steps"] == sum(len(t) for t in traj)
+    import minari
+
+    dataset = minari.load_dataset("goexplore/test-v0")
+    episode = next(dataset.iterate_episodes())
+    assert episode.observations["observation"].shape[0] == len(episode.actions) + 1
