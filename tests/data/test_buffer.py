@@ -87,29 +87,13 @@ def test_reward_multiplier_against_hand_computation():
         reward_multiplier([np.zeros(3)])
 
 
-def test_minari_export(tmp_path):
-    from torchrl_goexplore.cells import FetchCells
-    from torchrl_goexplore.collectors import GoExploreCollector
+def test_minari_export(tmp_path, fetch_success_archive):
     from torchrl_goexplore.data import extract_robotics_demos, replay_demonstration
     from torchrl_goexplore.data.minari_export import export_minari
     from torchrl_goexplore.envs import FetchExploreEnvFactory
 
-    collector = GoExploreCollector(
-        FetchExploreEnvFactory(seed=0),
-        FetchCells(),
-        num_cells=16,
-        steps=30,
-        total_frames=12_000,
-        frames_per_step=1,
-        record_finished_min_score=1.0,
-    )
-    for _ in collector:
-        pass
-    collector.close()
-    if not (collector.archive.finished["score"] >= 1).any():
-        pytest.skip("no success found in this short run")
     env_fn = FetchExploreEnvFactory(seed=0)
-    traj = extract_robotics_demos(collector.archive, count=2)
+    traj = extract_robotics_demos(fetch_success_archive, count=2)
     buf = DemoBuffer(sum(len(t) for t in traj), memmap=False)
     for t in traj:
         buf.add_demo(replay_demonstration(env_fn, t, snapshot_every=5))
@@ -118,5 +102,8 @@ def test_minari_export(tmp_path):
     import minari
 
     dataset = minari.load_dataset("goexplore/test-v0")
-    episode = next(dataset.iterate_episodes())
-    assert episode.observations["observation"].shape[0] == len(episode.actions) + 1
+    episodes = list(dataset.iterate_episodes())
+    assert len(episodes) == 2
+    first = episodes[0]
+    assert first.observations["observation"].shape[0] == len(first.actions) + 1
+    assert np.array_equal(first.actions, buf.demo(0)["action"].numpy())

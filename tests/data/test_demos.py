@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from torchrl_goexplore.cells import FetchCells, MontezumaCells
+from torchrl_goexplore.cells import MontezumaCells
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import (
     ArchiveTrajectory,
@@ -78,29 +78,15 @@ def test_until_score_cuts_at_first_step_reaching_it():
         )
 
 
-def test_fetch_demos_replay_to_success_and_restore():
-    collector = GoExploreCollector(
-        FetchExploreEnvFactory(seed=0),
-        FetchCells(),
-        num_cells=16,
-        steps=30,
-        total_frames=12_000,
-        frames_per_step=1,
-        record_finished_min_score=1.0,
-    )
-    for _ in collector:
-        pass
-    collector.close()
-    archive = collector.archive
-    if not (archive.finished["score"] >= 1).any():
-        pytest.skip("no success found in this short run")
+def test_fetch_demos_replay_to_success_and_restore(fetch_success_archive):
     env_fn = FetchExploreEnvFactory(seed=0)
-    trajectories = extract_robotics_demos(archive, count=3)
+    trajectories = extract_robotics_demos(fetch_success_archive, count=3)
+    assert len(trajectories) == 3
     for traj in trajectories:
         demo = replay_demonstration(env_fn, traj, gamma=0.99, snapshot_every=5)
         assert float(demo["score"][-1]) == 1.0 and bool(demo["done"][-1])
         env = env_fn()
         env.reset()
-        for i in (0, len(traj) // 2, len(traj) - 1):
+        for i in range(len(traj)):
             obs = restore_demo(env, demo, i)
             assert np.array_equal(obs["observation"], demo["observation"][i].numpy())
