@@ -442,11 +442,6 @@ def test_load_non_archive_file(tmp_path, kind):
         Archive.load(path)
 
 
-@pytest.mark.xfail(
-    reason="BUG: Archive.load lets zipfile.BadZipFile (truncated .npz) and IndexError (.npy "
-    "file) escape instead of the documented ValueError",
-    strict=True,
-)
 @pytest.mark.parametrize("kind", ["truncated_archive", "npy_file"])
 def test_load_damaged_or_npy_file_raises_value_error(tmp_path, kind):
     path = tmp_path / "x.npz"
@@ -515,11 +510,6 @@ def test_rebuild_identity_keeps_everything():
         assert a.snapshots[i] == b.snapshots[j]
 
 
-@pytest.mark.xfail(
-    reason="BUG: Archive.rebuild drops refused_cells and improvements, so stats()"
-    "['refused_cells'] falls back to 0 after every representation recompute",
-    strict=True,
-)
 def test_rebuild_keeps_run_counters():
     a = Archive(max_cells=2)
     a.add_start(1, b"s")

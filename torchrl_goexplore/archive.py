@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ from torchrl_goexplore.cells.base import DONE_CELL
 __all__ = ["Archive", "SelectionWeights", "TrajectoryLog", "is_better"]
 
 FORMAT_VERSION = 1
+_META_KEYS = {"format_version", "weights", "max_cells", "max_snapshot_bytes", "action_shape"}
 
 
 def is_better(score: float, length: int, old_score: float, old_length: int) -> bool:
@@ -175,7 +177,7 @@ class Archive:
         True
         >>> archive.offer(cell=8, score=1.0, length=5, snapshot=b"s2", traj_entry=4)
         False
-        >>> len(archive), archive.score[archive.row(8)]
+        >>> len(archive), float(archive.score[archive.row(8)])
         (2, 1.0)
         >>> archive.sample(4, np.random.default_rng(0)).shape
         (4,)
@@ -551,13 +553,17 @@ class Archive:
         try:
             data = np.load(path, allow_pickle=False)
             meta = json.loads(str(data["meta"]))
-        except (KeyError, ValueError, OSError) as err:
+            if not isinstance(meta, dict):
+                raise ValueError("metadata is not a mapping")
+        except (KeyError, ValueError, OSError, IndexError, TypeError, zipfile.BadZipFile) as err:
             raise ValueError(f"{path} is not an archive written by torchrl-goexplore") from err
         if meta.get("format_version") != FORMAT_VERSION:
             raise ValueError(
                 f"archive format version {meta.get('format_version')} at {path}; "
                 f"this library reads version {FORMAT_VERSION}"
             )
+        if not _META_KEYS <= set(meta):
+            raise ValueError(f"{path}: archive metadata lacks {sorted(_META_KEYS - set(meta))}")
         archive = cls(
             weights=SelectionWeights(**meta["weights"]),
             max_cells=meta["max_cells"],
@@ -608,6 +614,7 @@ class Archive:
             self.fields_fn,
         )
         out.log = self.log
+        out.refused_cells, out.improvements = self.refused_cells, self.improvements
         out._fin_entry, out._fin_score = self._fin_entry, self._fin_score
         out._fin_length = self._fin_length
         order = np.lexsort((self.length, -self.score))  # best first

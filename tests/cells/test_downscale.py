@@ -181,11 +181,6 @@ def test_quantisation_integer_means_common_depths():
         assert torch.equal(quantised_keys(p, d), quantised_keys(probes, d)), d
 
 
-@pytest.mark.xfail(
-    reason="BUG: quantised_keys computes floor(means * (d / 255.0)); rounding of d/255 puts "
-    "exact level boundaries one level low, e.g. p=51, d=155: floor(51/255*155)=31, code 30",
-    strict=True,
-)
 def test_quantisation_exact_at_level_boundaries():
     assert _exact_level_mismatches() == []
 
@@ -209,12 +204,6 @@ def test_downscale_cells_uniform_frames_common_depths(w, h):
         assert torch.equal(keys, _level_keys(d, w, h)), d
 
 
-@pytest.mark.xfail(
-    reason="BUG: DownscaleCells.cells averages in float32 (area_weights products) and floors "
-    "without tolerance: uniform grey frames at exact level boundaries drop one level, e.g. "
-    "d=255, w=h=1: grey 3 -> level 2, so grey values 2 and 3 share a cell",
-    strict=True,
-)
 @pytest.mark.parametrize(("w", "h"), [(1, 1), (8, 10)])
 def test_downscale_cells_uniform_frames_full_depth(w, h):
     keys = DownscaleCells(w, h, 255).cells(_uniform_frames())

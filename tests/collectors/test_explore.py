@@ -244,11 +244,6 @@ def test_max_cells_cap_in_collector():
         c.close()
 
 
-@pytest.mark.xfail(
-    reason="BUG: GoExploreCollector._to_tensordict reads the start scores after _update, so "
-    "a rollout whose start cell was improved in the same iteration reports a wrong 'score'",
-    strict=True,
-)
 def test_batch_score_uses_score_at_selection_time(mr_collector):
     c = mr_collector
     start = int(c.archive.cells[0])
@@ -448,12 +443,6 @@ def test_fetch_collector():
         c.close()
 
 
-@pytest.mark.xfail(
-    reason="BUG: MuJoCo restores are not faithful (MujocoBackend.restore runs mj_forward on a "
-    "state whose derived quantities were stale after mj_step), so Fetch trajectories in the "
-    "archive do not replay from reset to their cells",
-    strict=True,
-)
 def test_fetch_trajectories_replay():
     c = _fetch_collector()
     try:

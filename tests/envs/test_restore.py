@@ -302,18 +302,20 @@ def test_fetch_restore_restores_time_limit(fetch2):
     _, _, td = _rollout(env, td, _fetch_actions(6, seed=2), FETCH_KEYS)
     snap = env.transform.snapshot()
     _rollout(env, td, _fetch_actions(9, seed=3), FETCH_KEYS)
-    assert [e.env._elapsed_steps for e in env.base_env.envs] == [15, 15]
+    assert [_elapsed(e) for e in env.base_env.envs] == [15, 15]
     env.reset(TensorDict({"sim_state": snap}, [2]))
-    assert [e.env._elapsed_steps for e in env.base_env.envs] == [6, 6]
+    assert [_elapsed(e) for e in env.base_env.envs] == [6, 6]
 
 
-@pytest.mark.xfail(
-    reason="BUG: MujocoBackend.restore recomputes derived MjData quantities with mj_forward, "
-    "but after mj_step they are those of the pre-integration state; the restored env "
-    "returns a different observation and follows a different trajectory",
-    strict=True,
-)
+def _elapsed(env):
+    while not hasattr(env, "_elapsed_steps"):
+        env = env.env
+    return env._elapsed_steps
+
+
 def test_fetch_restore_reproduces_original_continuation(fetch2):
+    # FetchSuccessWrapper refreshes the kinematics after each step, so a restored env is
+    # bit for bit the env it was cloned from
     env = fetch2
     td = env.reset()
     _, _, td = _rollout(env, td, _fetch_actions(12, seed=0), FETCH_KEYS)

@@ -258,6 +258,8 @@ def test_mujoco_backend_restores_state_goal_and_time_limit():
     u = env.unwrapped
     qpos, qvel, goal = u.data.qpos.copy(), u.data.qvel.copy(), u.goal.copy()
     time_limit = env.env
+    while not hasattr(time_limit, "_elapsed_steps"):
+        time_limit = time_limit.env
     assert time_limit._elapsed_steps == 7
     snap = backend.snapshot(env, size=8192)
     for _ in range(5):
@@ -285,6 +287,47 @@ def test_mujoco_restored_time_limit_truncates_on_time():
     MujocoBackend().load(env, snap)
     flags = [env.step(zero)[3] for _ in range(4)]
     assert flags == [False, False, False, True]
+
+
+def _raw_fetch():
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    return gym.make("FetchPickAndPlace-v4", disable_env_checker=True)
+
+
+def test_mujoco_restore_behind_refresh_wrapper_reproduces_continuation():
+    from torchrl_goexplore.envs import MujocoRefreshWrapper
+
+    src, dst = MujocoRefreshWrapper(_raw_fetch()), MujocoRefreshWrapper(_raw_fetch())
+    src.reset(seed=0)
+    dst.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        obs, *_ = src.step(rng.uniform(-1, 1, 4))
+    backend = MujocoBackend()
+    restored = backend.load(dst, backend.snapshot(src))
+    actions = rng.uniform(-1, 1, (10, 4))
+    a = np.stack([src.step(x)[0]["observation"] for x in actions])
+    b = np.stack([dst.step(x)[0]["observation"] for x in actions])
+    np.testing.assert_array_equal(b, a)
+    np.testing.assert_array_equal(restored["observation"], obs["observation"])
+
+
+def test_mujoco_restore_plain_fetch_env_drifts_as_documented():
+    """Without the refresh, mj_step's stale kinematics make a restored Fetch env diverge."""
+    src, dst = _raw_fetch(), _raw_fetch()
+    src.reset(seed=0)
+    dst.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        src.step(rng.uniform(-1, 1, 4))
+    backend = MujocoBackend()
+    backend.load(dst, backend.snapshot(src))
+    actions = rng.uniform(-1, 1, (10, 4))
+    a = np.stack([src.step(x)[0]["observation"] for x in actions])
+    b = np.stack([dst.step(x)[0]["observation"] for x in actions])
+    assert not np.array_equal(a, b)
 
 
 def test_mujoco_fingerprint_distinguishes_models():

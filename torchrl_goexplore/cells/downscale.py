@@ -112,7 +112,10 @@ def _hash_coefficients(n: int) -> torch.Tensor:
 
 def quantised_keys(means: torch.Tensor, d: int) -> torch.Tensor:
     """Quantises ``[N, h, w]`` means to ``d`` levels and hashes each image to an int64 key."""
-    q = torch.floor(means * (d / 255.0)).clamp_(0, d - 1).to(torch.int64).flatten(1)
+    # (means * d) / 255 is exact for whole-number means; the small tolerance keeps means that
+    # float rounding left a hair below a level boundary (e.g. 2.9999998) on the right level
+    levels = means.to(torch.float64) * d / 255.0 + 1e-4
+    q = torch.floor(levels).clamp_(0, d - 1).to(torch.int64).flatten(1)
     coeffs = _hash_coefficients(q.shape[1])
     key = (q * coeffs).sum(1)  # int64 arithmetic wraps: a linear hash mod 2^64
     key = key ^ (key >> 29)

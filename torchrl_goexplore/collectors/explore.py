@@ -349,13 +349,11 @@ class GoExploreCollector:
         >>> collector = GoExploreCollector(
         ...     AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells(),
         ...     num_cells=4, steps=10, total_frames=400)
-        >>> for batch in collector:
-        ...     print(batch.shape)
-        torch.Size([4, 10])
-        torch.Size([4, 10])
-        torch.Size([4, 10])
-        >>> collector.frames
-        480
+        >>> shapes = {tuple(batch.shape) for batch in collector}
+        >>> shapes
+        {(4, 10)}
+        >>> collector.frames >= 400  # 4 frames a step; rollouts end early on a lost life
+        True
         >>> collector.close()
     """
 
@@ -476,8 +474,8 @@ class GoExploreCollector:
         archive = self.archive
         rows = archive.sample(self.num_cells, self.rng)
         snaps = [archive.snapshots[r] for r in rows]
-        scores = archive.score[rows]
-        lengths = archive.length[rows]
+        scores = archive.score[rows].copy()
+        lengths = archive.length[rows].copy()
         changes = self._full_view() if self._pending_reset else self._pending_changes
         reset, params = self._pending_reset, self._pending_params
         pool_prob = self.dynamic.sample_prob if self.dynamic is not None else 0.0
@@ -495,6 +493,7 @@ class GoExploreCollector:
             results = [k.recv() for k in self._kernels]
         self._pending_reset, self._pending_params = False, None
         batch = self._merge(results)
+        batch["start_scores"] = np.asarray(scores, dtype=np.float64).copy()
         self._pending_changes = self._update(rows, batch)
         steps = int(batch["valid"].sum())
         self.env_steps += steps
@@ -592,7 +591,7 @@ class GoExploreCollector:
 
     def _to_tensordict(self, batch: dict[str, Any], rows: np.ndarray) -> TensorDictBase:
         b, steps = batch["rewards"].shape
-        start_scores = self.archive.score[rows][:, None]
+        start_scores = batch["start_scores"][:, None]  # as selected, before this update
         td = TensorDict(
             {
                 "action": torch.from_numpy(batch["actions"]),

@@ -3,7 +3,12 @@
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.restore import StateRestoreTransform
-from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, FetchSuccessWrapper, is_robotics
+from torchrl_goexplore.envs.robotics import (
+    FetchExploreEnvFactory,
+    FetchSuccessWrapper,
+    MujocoRefreshWrapper,
+    is_robotics,
+)
 from torchrl_goexplore.envs.snapshot import (
     ALEBackend,
     MujocoBackend,
@@ -20,6 +25,7 @@ __all__ = [
     "BatchedGymEnv",
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
+    "MujocoRefreshWrapper",
     "MujocoBackend",
     "SnapshotBackend",
     "SnapshotError",

@@ -7,12 +7,38 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["FetchExploreEnvFactory", "FetchSuccessWrapper", "is_robotics"]
+__all__ = [
+    "FetchExploreEnvFactory",
+    "FetchSuccessWrapper",
+    "MujocoRefreshWrapper",
+    "is_robotics",
+]
 
 
 def is_robotics(env_id: str) -> bool:
     """Whether ``env_id`` names a gymnasium-robotics Fetch task."""
     return env_id.startswith("Fetch")
+
+
+class MujocoRefreshWrapper(gym.Wrapper):
+    """Recomputes MuJoCo's derived quantities (``mj_forward``) after every step.
+
+    ``mj_step`` leaves position-dependent quantities (body and site positions, velocities of
+    frames) as they were before its last integration. Envs whose step or observation reads
+    them (gymnasium-robotics Fetch reads body positions in its mocap action code) cannot be
+    restored exactly from the integration state alone, since a restore recomputes them.
+    Behind this wrapper every observed state has fresh derived quantities, so
+    :class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` restores and replays bit for bit.
+    The observation is read again after the refresh (``env.unwrapped._get_obs()``).
+    """
+
+    def step(self, action):
+        import mujoco
+
+        _, reward, terminated, truncated, info = self.env.step(action)
+        u = self.env.unwrapped
+        mujoco.mj_forward(u.model, u.data)
+        return u._get_obs(), reward, terminated, truncated, info
 
 
 class FetchSuccessWrapper(gym.Wrapper):
@@ -21,12 +47,9 @@ class FetchSuccessWrapper(gym.Wrapper):
     Every reset uses the same ``seed``, so every env of a run shares one object start and
     one goal (the goal is fixed for the run). The info dict keeps ``is_success``.
 
-    After each step the wrapper calls ``mj_forward`` and reads the observation again.
-    ``mj_step`` leaves position-dependent quantities (body and site positions) as they were
-    before its last integration, and the Fetch action code reads them; a restored state has
-    fresh ones, so without the refresh a restored env drifts from the one it was cloned from
-    (by about 1e-3 in the gripper position after one step). With it, restoring and
-    replaying reproduce the observations bit for bit.
+    Wrap it around a :class:`MujocoRefreshWrapper`, as :class:`FetchExploreEnvFactory` does:
+    without the refresh a restored Fetch env drifts from the one it was cloned from (by about
+    1e-3 in the gripper position after one step).
     """
 
     def __init__(self, env: gym.Env, seed: int) -> None:
@@ -37,12 +60,8 @@ class FetchSuccessWrapper(gym.Wrapper):
         return self.env.reset(seed=self.fixed_seed, options=options)
 
     def step(self, action):
-        import mujoco
-
-        _, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
+        obs, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
         u = self.env.unwrapped
-        mujoco.mj_forward(u.model, u.data)
-        obs = u._get_obs()
         success = bool(u._is_success(obs["achieved_goal"], u.goal) > 0.5)
         info["is_success"] = float(success)
         return obs, float(success), success, truncated, info
@@ -77,4 +96,4 @@ class FetchExploreEnvFactory:
         env = gym.make(
             self.env_id, max_episode_steps=self.max_episode_steps, disable_env_checker=True
         )
-        return FetchSuccessWrapper(env, self.seed)
+        return FetchSuccessWrapper(MujocoRefreshWrapper(env), self.seed)

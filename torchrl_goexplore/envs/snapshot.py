@@ -267,8 +267,11 @@ class MujocoBackend(SnapshotBackend):
 
     Payload: ``mjSTATE_INTEGRATION`` (time, qpos, qvel, act, warm start, controls, mocap,
     ...), the env's ``goal`` when it has one (robotics envs), and the ``TimeLimit`` step
-    counter. Restoring calls ``mj_forward`` so derived quantities (site positions used by
-    the observation) match.
+    counter. Restoring calls ``mj_forward``, which recomputes the derived quantities (body
+    and site positions) from the restored state. ``mj_step`` leaves those one integration
+    behind, so an env whose step reads them (gymnasium-robotics Fetch) restores bit for bit
+    only behind :class:`~torchrl_goexplore.envs.robotics.MujocoRefreshWrapper`, which
+    refreshes them after every step.
 
     Examples:
         >>> import gymnasium as gym, gymnasium_robotics
