@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -184,30 +185,46 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     logger = CSVLogger(exp_name="logs", log_dir=str(out))
     bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
+    interrupted = False
+    # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        for _ in collector:
-            bar.update(collector.frames - bar.n)
-            stats = collector.stats()
-            bar.set_postfix(
-                cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
-            )
-            if collector.iterations % args.log_every == 0:
-                _log(logger, collector, stats)
-            if collector.iterations % args.checkpoint_every == 0:
-                collector.save(out, config)
-                (out / "history.json").write_text(json.dumps(collector.history))
-            done_score = collector.archive.done_score
-            if args.stop_score is not None and done_score is not None:
-                if done_score >= args.stop_score:
-                    break
+        try:
+            _explore_loop(collector, config, args, out, logger, bar)
+        except KeyboardInterrupt:
+            interrupted = True
         _log(logger, collector, collector.stats())
         (out / "history.json").write_text(json.dumps(collector.history))
         summary = _write_outputs(collector, config, out)
+        summary["interrupted"] = interrupted
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
     finally:
+        signal.signal(signal.SIGTERM, previous)
         bar.close()
         collector.close()
     print(json.dumps(summary))
     return summary
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _explore_loop(collector, config, args, out, logger, bar) -> None:
+    for _ in collector:
+        bar.update(collector.frames - bar.n)
+        stats = collector.stats()
+        bar.set_postfix(
+            cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
+        )
+        if collector.iterations % args.log_every == 0:
+            _log(logger, collector, stats)
+        if collector.iterations % args.checkpoint_every == 0:
+            collector.save(out, config)
+            (out / "history.json").write_text(json.dumps(collector.history))
+        done_score = collector.archive.done_score
+        if args.stop_score is not None and done_score is not None and done_score >= args.stop_score:
+            break
 
 
 def _log(logger: Any, collector: GoExploreCollector, stats: dict[str, Any]) -> None:

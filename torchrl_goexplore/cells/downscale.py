@@ -35,6 +35,8 @@ __all__ = [
     "DynamicDownscaleSearch",
     "FramePool",
     "area_downscale",
+    "area_from_rows",
+    "area_rows",
     "area_weights",
     "downscale_objective",
     "quantised_keys",
@@ -80,6 +82,29 @@ def _edges(n_in: int, n_out: int) -> tuple[torch.Tensor, torch.Tensor, torch.Ten
     return pos, lo, pos - lo.to(torch.float64)
 
 
+def area_rows(sat: torch.Tensor, h: int) -> torch.Tensor:
+    """Summed-area tables interpolated at the ``h + 1`` row edges: ``[N, h + 1, W + 1]``.
+
+    The first half of :func:`area_downscale`; the search caches it per ``h``.
+    """
+    _, ly, fy = _edges(sat.shape[1] - 1, h)
+    rows0 = sat.index_select(1, ly)
+    rows1 = sat.index_select(1, ly + 1)
+    return torch.lerp(rows0, rows1, fy.to(sat.dtype).view(1, -1, 1))
+
+
+def area_from_rows(rows: torch.Tensor, n_h: int, w: int, h: int) -> torch.Tensor:
+    """The second half of :func:`area_downscale`: column edges, then the area averages."""
+    py, _, _ = _edges(n_h, h)
+    px, lx, fx = _edges(rows.shape[2] - 1, w)
+    c0 = rows.index_select(2, lx)
+    c1 = rows.index_select(2, lx + 1)
+    grid = torch.lerp(c0, c1, fx.to(rows.dtype).view(1, 1, -1))
+    area = (py[1:] - py[:-1]).view(-1, 1) * (px[1:] - px[:-1]).view(1, -1)
+    sums = grid[:, 1:, 1:] - grid[:, :-1, 1:] - grid[:, 1:, :-1] + grid[:, :-1, :-1]
+    return sums / area.to(rows.dtype)
+
+
 def area_downscale(sat: torch.Tensor, w: int, h: int) -> torch.Tensor:
     """Area-interpolated ``[N, h, w]`` mean intensities from summed-area tables.
 
@@ -89,19 +114,7 @@ def area_downscale(sat: torch.Tensor, w: int, h: int) -> torch.Tensor:
         tensor([[[ 2.5000,  4.5000],
                  [10.5000, 12.5000]]], dtype=torch.float64)
     """
-    n_h, n_w = sat.shape[1] - 1, sat.shape[2] - 1
-    py, ly, fy = _edges(n_h, h)
-    px, lx, fx = _edges(n_w, w)
-    # bilinear interpolation of the SAT at every (y edge, x edge)
-    rows0 = sat[:, ly, :]
-    rows1 = sat[:, ly + 1, :]
-    rows = rows0 + (rows1 - rows0) * fy.view(1, -1, 1)
-    c0 = rows[:, :, lx]
-    c1 = rows[:, :, lx + 1]
-    grid = c0 + (c1 - c0) * fx.view(1, 1, -1)
-    area = (py[1:] - py[:-1]).view(-1, 1) * (px[1:] - px[:-1]).view(1, -1)
-    sums = grid[:, 1:, 1:] - grid[:, :-1, 1:] - grid[:, 1:, :-1] + grid[:, :-1, :-1]
-    return sums / area
+    return area_from_rows(area_rows(sat, h), sat.shape[1] - 1, w, h)
 
 
 def _hash_coefficients(n: int) -> torch.Tensor:
@@ -279,15 +292,30 @@ class DynamicDownscaleSearch:
         if frames.shape[0] < 2:
             raise ValueError("the frame pool needs at least 2 frames to search a representation")
         sat = summed_area_table(frames, torch.float32)
-        cache: dict[tuple[int, int], torch.Tensor] = {}
+        n_h = sat.shape[1] - 1
+        rows_cache: dict[int, torch.Tensor] = {}  # per h: the costly half of the downscale
+        means_cache: dict[tuple[int, int], torch.Tensor] = {}
+        results: dict[tuple[int, int, int], tuple[float, int]] = {}
+        budget = 2 * 1024**3  # bytes of cached intermediates
+
+        def cached_bytes() -> int:
+            tensors = list(rows_cache.values()) + list(means_cache.values())
+            return sum(t.numel() * t.element_size() for t in tensors)
 
         def evaluate(params: tuple[int, int, int]) -> tuple[float, int]:
+            if params in results:
+                return results[params]
             w, h, d = params
-            if (w, h) not in cache:
-                if len(cache) > 64:
-                    cache.clear()
-                cache[(w, h)] = area_downscale(sat, w, h)
-            return downscale_objective(quantised_keys(cache[(w, h)], d), self.target_fraction)
+            if (w, h) not in means_cache:
+                if h not in rows_cache:
+                    if cached_bytes() > budget:
+                        rows_cache.clear()
+                        means_cache.clear()
+                    rows_cache[h] = area_rows(sat, h)
+                means_cache[(w, h)] = area_from_rows(rows_cache[h], n_h, w, h)
+            keys = quantised_keys(means_cache[(w, h)], d)
+            results[params] = downscale_objective(keys, self.target_fraction)
+            return results[params]
 
         best = tuple(int(np.clip(v, lo, hi)) for v, (lo, hi) in zip(start, self.bounds))
         best_score, best_n = evaluate(best)
