@@ -1,5 +1,9 @@
-"""Robustification: the backward curriculum (work in progress: see the issue tracker)."""
+"""Robustification: backward curriculum and the env transform that starts from demos.
 
-from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
+Work in progress: the PPO + SIL training loop and evaluation are not here yet.
+"""
 
-__all__ = ["VIRTUAL_DEMO", "BackwardCurriculum"]
+from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum, sample_start
+from torchrl_goexplore.robustify.transforms import BackwardStartTransform
+
+__all__ = ["VIRTUAL_DEMO", "BackwardCurriculum", "BackwardStartTransform", "sample_start"]

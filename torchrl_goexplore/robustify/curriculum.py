@@ -28,10 +28,33 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["BackwardCurriculum", "VIRTUAL_DEMO"]
+__all__ = ["BackwardCurriculum", "VIRTUAL_DEMO", "sample_start"]
 
 VIRTUAL_DEMO = -1
 """Demo index of the virtual demonstration (start of the env, ordinary reset)."""
+
+
+def sample_start(
+    start_points: torch.Tensor,
+    lengths: list[int] | torch.Tensor,
+    spread: int,
+    later_prob: float,
+    virtual_prob: float,
+    rng: np.random.Generator,
+) -> tuple[int, int]:
+    """Draws ``(demo, start index)`` around the current start points (or the virtual demo).
+
+    Shared by :class:`BackwardCurriculum` and the env-side
+    :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`, which reads the
+    start points from shared tensors.
+    """
+    if rng.random() < virtual_prob:
+        return VIRTUAL_DEMO, 0
+    d = int(rng.integers(len(start_points)))
+    s, n = int(start_points[d]), int(lengths[d])
+    if s < n - 1 and rng.random() < later_prob:
+        return d, int(rng.integers(s, n))
+    return d, int(rng.integers(max(0, s - spread), s + 1))
 
 
 class BackwardCurriculum:
@@ -109,14 +132,14 @@ class BackwardCurriculum:
 
     def sample(self) -> tuple[int, int]:
         """Draws ``(demo, start index)``; ``(VIRTUAL_DEMO, 0)`` for the virtual one."""
-        if self.rng.random() < self.virtual_prob():
-            return VIRTUAL_DEMO, 0
-        d = int(self.rng.integers(self.num_demos))
-        s, n = int(self.start_points[d]), int(self.lengths[d])
-        if s < n - 1 and self.rng.random() < self.later_prob:
-            return d, int(self.rng.integers(s, n))
-        lo = max(0, s - self.spread)
-        return d, int(self.rng.integers(lo, s + 1))
+        return sample_start(
+            self.start_points,
+            self.lengths,
+            self.spread,
+            self.later_prob,
+            self.virtual_prob(),
+            self.rng,
+        )
 
     def report(self, demo: int, start: int, success: bool, steps: int) -> None:
         """Records the outcome of an episode started at ``start`` of ``demo`` (``steps``
