@@ -375,3 +375,17 @@ def test_frame_pool_validation():
     with pytest.raises(ValueError, match="p must be"):
         FramePool(capacity=2, p=1.5)
     assert FramePool(capacity=2).frames.shape == (2, 210, 160)
+
+
+def test_area_from_rows_transposed_layout_matches():
+    from torchrl_goexplore.cells.downscale import area_from_rows, area_rows
+
+    frames = torch.randint(0, 256, (3, 210, 160), dtype=torch.uint8)
+    sat = summed_area_table(frames, torch.float32)
+    rows = area_rows(sat, 7)
+    plain = area_from_rows(rows, 210, 13, 7)
+    fast = area_from_rows(rows.transpose(1, 2).contiguous(), 210, 13, 7, transposed=True)
+    assert torch.allclose(plain, fast)
+    assert torch.allclose(
+        plain.double(), area_downscale(summed_area_table(frames), 13, 7), atol=1e-3
+    )

@@ -93,13 +93,25 @@ def area_rows(sat: torch.Tensor, h: int) -> torch.Tensor:
     return torch.lerp(rows0, rows1, fy.to(sat.dtype).view(1, -1, 1))
 
 
-def area_from_rows(rows: torch.Tensor, n_h: int, w: int, h: int) -> torch.Tensor:
-    """The second half of :func:`area_downscale`: column edges, then the area averages."""
+def area_from_rows(
+    rows: torch.Tensor, n_h: int, w: int, h: int, transposed: bool = False
+) -> torch.Tensor:
+    """The second half of :func:`area_downscale`: column edges, then the area averages.
+
+    ``transposed=True`` takes ``rows`` as ``[N, W + 1, h + 1]`` (contiguous), which makes the
+    column gather a copy of contiguous rows: several times faster for large pools.
+    """
     py, _, _ = _edges(n_h, h)
-    px, lx, fx = _edges(rows.shape[2] - 1, w)
-    c0 = rows.index_select(2, lx)
-    c1 = rows.index_select(2, lx + 1)
-    grid = torch.lerp(c0, c1, fx.to(rows.dtype).view(1, 1, -1))
+    n_w = (rows.shape[1] if transposed else rows.shape[2]) - 1
+    px, lx, fx = _edges(n_w, w)
+    if transposed:
+        c0 = rows.index_select(1, lx)
+        c1 = rows.index_select(1, lx + 1)
+        grid = torch.lerp(c0, c1, fx.to(rows.dtype).view(1, -1, 1)).transpose(1, 2)
+    else:
+        c0 = rows.index_select(2, lx)
+        c1 = rows.index_select(2, lx + 1)
+        grid = torch.lerp(c0, c1, fx.to(rows.dtype).view(1, 1, -1))
     area = (py[1:] - py[:-1]).view(-1, 1) * (px[1:] - px[:-1]).view(1, -1)
     sums = grid[:, 1:, 1:] - grid[:, :-1, 1:] - grid[:, 1:, :-1] + grid[:, :-1, :-1]
     return sums / area.to(rows.dtype)
@@ -127,7 +139,8 @@ def quantised_keys(means: torch.Tensor, d: int) -> torch.Tensor:
     """Quantises ``[N, h, w]`` means to ``d`` levels and hashes each image to an int64 key."""
     # (means * d) / 255 is exact for whole-number means; the small tolerance keeps means that
     # float rounding left a hair below a level boundary (e.g. 2.9999998) on the right level
-    levels = means.to(torch.float64) * d / 255.0 + 1e-4
+    # float32 is enough: whole-number means times d stay exact below 2**24
+    levels = means.to(torch.float32) * d / 255.0 + 1e-4
     q = torch.floor(levels).clamp_(0, d - 1).to(torch.int64).flatten(1)
     coeffs = _hash_coefficients(q.shape[1])
     key = (q * coeffs).sum(1)  # int64 arithmetic wraps: a linear hash mod 2^64
@@ -311,8 +324,8 @@ class DynamicDownscaleSearch:
                     if cached_bytes() > budget:
                         rows_cache.clear()
                         means_cache.clear()
-                    rows_cache[h] = area_rows(sat, h)
-                means_cache[(w, h)] = area_from_rows(rows_cache[h], n_h, w, h)
+                    rows_cache[h] = area_rows(sat, h).transpose(1, 2).contiguous()
+                means_cache[(w, h)] = area_from_rows(rows_cache[h], n_h, w, h, transposed=True)
             keys = quantised_keys(means_cache[(w, h)], d)
             results[params] = downscale_objective(keys, self.target_fraction)
             return results[params]
