@@ -76,7 +76,14 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         else:
             cell_repr = DownscaleCells(1, 1, 2)
             weights = SelectionWeights()
-            dynamic = DynamicRepresentationConfig()
+            defaults = DynamicRepresentationConfig()
+            dynamic = DynamicRepresentationConfig(
+                first_recompute_steps=config.get("recompute_first")
+                or defaults.first_recompute_steps,
+                recompute_interval_steps=config.get("recompute_every")
+                or defaults.recompute_interval_steps,
+                max_cells=config.get("recompute_cells") or defaults.max_cells,
+            )
     return GoExploreCollector(
         env_fn,
         cell_repr,
@@ -180,6 +187,9 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             "generic_weights": args.generic_weights,
             "max_episode_steps": args.max_episode_steps,
             "max_cells": args.max_cells,
+            "recompute_first": args.recompute_first,
+            "recompute_every": args.recompute_every,
+            "recompute_cells": args.recompute_cells,
         }
         collector = build_collector(config)
     out.mkdir(parents=True, exist_ok=True)
@@ -360,6 +370,15 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
+    ex.add_argument(
+        "--recompute-first", type=int, default=None, help="downscaled: steps before 1st search"
+    )
+    ex.add_argument(
+        "--recompute-every", type=int, default=None, help="downscaled: steps between searches"
+    )
+    ex.add_argument(
+        "--recompute-cells", type=int, default=None, help="downscaled: search when cells exceed"
+    )
     ex.add_argument(
         "--stop-score",
         type=float,
