@@ -541,6 +541,17 @@ class GoExploreCollector:
         found_new = np.zeros(b, dtype=bool)
         changes: list[tuple[int, float, int]] = []
         actions, rewards = batch["actions"], batch["rewards"]
+
+        def extend_log(env: int, t: int) -> int:
+            """Appends rollout ``env``'s steps up to ``t`` (once); returns the entry of ``t``."""
+            if t > appended[env]:
+                lo = appended[env] + 1
+                last_entry[env] = log.append_chain(
+                    int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
+                )
+                appended[env] = t
+            return int(last_entry[env])
+
         order = np.lexsort((batch["cand_step"], batch["cand_env"]))
         for j in order:
             env, t = int(batch["cand_env"][j]), int(batch["cand_step"][j])
@@ -548,15 +559,10 @@ class GoExploreCollector:
             score, length = float(batch["cand_score"][j]), int(batch["cand_length"][j])
             if not archive.would_accept(cell, score, length):
                 continue
-            if t > appended[env]:
-                lo = appended[env] + 1
-                last_entry[env] = log.append_chain(
-                    int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
-                )
-                appended[env] = t
+            entry = extend_log(env, t)
             is_new = cell not in archive
             stored = archive.offer(
-                cell, score, length, batch["cand_snapshots"][j], int(last_entry[env]), self.frames
+                cell, score, length, batch["cand_snapshots"][j], entry, self.frames
             )
             if stored:
                 changes.append((cell, score, length))
@@ -566,13 +572,8 @@ class GoExploreCollector:
                 score = float(start_score[env] + rewards[env, : t + 1].sum(dtype=np.float64))
                 if score < self.record_finished_min_score:
                     continue
-                if t > appended[env]:
-                    lo = appended[env] + 1
-                    last_entry[env] = log.append_chain(
-                        int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
-                    )
-                    appended[env] = t
-                archive.add_finished(int(last_entry[env]), score, int(start_length[env] + t + 1))
+                entry = extend_log(int(env), int(t))
+                archive.add_finished(entry, score, int(start_length[env] + t + 1))
         archive.mark_chosen(rows, found_new)
         self._add_seen(batch["cells"], batch["valid"])
         if batch["pool"] is not None and self.dynamic is not None:
