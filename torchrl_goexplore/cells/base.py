@@ -8,6 +8,7 @@ that know the game (Montezuma's Revenge, Pitfall) can also decode keys into name
 
 from __future__ import annotations
 
+import abc
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ DONE_CELL = -1
 """Key of the virtual end-of-episode cell; never produced by a representation."""
 
 
-class CellRepresentation:
+class CellRepresentation(abc.ABC):
     """Base class of cell representations.
 
     Subclasses implement :meth:`cells` on the observation tensor named by :attr:`in_key`;
@@ -41,9 +42,9 @@ class CellRepresentation:
             obs = tensordict.get(self.in_key)
         return self.cells(obs)
 
+    @abc.abstractmethod
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
         """Maps a batch of observations ``[B, ...]`` to cell keys ``[B]`` (int64)."""
-        raise NotImplementedError
 
     def decode(self, keys: np.ndarray) -> dict[str, np.ndarray]:
         """Named integer fields of each key (empty for opaque keys)."""
@@ -53,5 +54,5 @@ class CellRepresentation:
         """Parameters that change during a run (saved in checkpoints)."""
         return {}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores :meth:`state_dict`."""
+    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027 - optional hook
+        """Restores :meth:`state_dict` (nothing to restore for fixed representations)."""

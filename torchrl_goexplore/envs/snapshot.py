@@ -21,6 +21,7 @@ Backends know how to clone and restore one simulator kind:
 
 from __future__ import annotations
 
+import abc
 import struct
 import zlib
 from typing import Any
@@ -137,29 +138,36 @@ def _unwrapped(env: Any) -> Any:
     return getattr(env, "unwrapped", env)
 
 
-class SnapshotBackend:
+class SnapshotBackend(abc.ABC):
     """Clones and restores one kind of simulator held by a gymnasium env.
 
-    Subclasses set :attr:`backend_id` and implement :meth:`supports`, :meth:`fingerprint`,
-    :meth:`clone`, :meth:`restore` and :meth:`observation`.
+    Subclasses set ``backend_id`` (the byte stored in the header) and ``name``, and
+    implement the abstract methods below.
     """
 
     backend_id: int = 0
     name: str = "base"
 
     @classmethod
+    @abc.abstractmethod
     def supports(cls, env: Any) -> bool:
-        raise NotImplementedError
+        """Whether this backend can snapshot ``env``."""
 
+    @abc.abstractmethod
     def fingerprint(self, env: Any) -> int:
-        raise NotImplementedError
+        """A 32-bit identity of the simulator (game, model sizes) stored in snapshots."""
 
+    @abc.abstractmethod
     def clone(self, env: Any) -> bytes:
-        raise NotImplementedError
+        """The payload that restores ``env`` to its current state."""
 
+    @abc.abstractmethod
     def restore(self, env: Any, payload: bytes) -> Any:
         """Restores ``env`` and returns the gymnasium observation of the restored state."""
-        raise NotImplementedError
+
+    @abc.abstractmethod
+    def observation(self, env: Any) -> Any:
+        """The gymnasium observation of the env's current state."""
 
     def snapshot(self, env: Any, size: int | None = None) -> np.ndarray:
         """Clones ``env`` into a snapshot array (see :func:`encode_snapshot`)."""
