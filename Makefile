@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(VENV)/bin/goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma \
-		--frames 1500000 --seed 0 --out runs/demo
+		--frames 3000000 --seed 0 --out runs/demo
 	@echo "demo outputs in runs/demo: summary.json, progress.png, rooms.png, logs/, archive.npz"
 
 lint: $(STAMP)
