@@ -1,0 +1,69 @@
+"""Robustification networks: shapes, and step-by-step GRU == recurrent mode over a sequence."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import step_mdp
+from torchrl.modules import set_recurrent_mode
+
+from torchrl_goexplore.modules import AtariTorso, make_atari_actor_critic, make_fetch_actor_critic
+
+
+def test_atari_torso_layers_follow_the_paper():
+    torso = AtariTorso(channels=12)
+    convs = [m for m in torso.conv if isinstance(m, torch.nn.Conv2d)]
+    assert [(c.out_channels, c.kernel_size[0], c.stride[0]) for c in convs] == [
+        (64, 8, 4),
+        (128, 4, 2),
+        (128, 3, 1),
+    ]
+    assert torso.fc[0].out_features == 800 and isinstance(torso.fc[1], torch.nn.LayerNorm)
+
+
+def test_atari_actor_critic_share_torso_and_write_hidden_state():
+    actor, critic, gru = make_atari_actor_critic(18, hidden=32)
+    td = TensorDict(
+        {
+            "pixels": torch.randint(0, 256, (3, 12, 105, 80), dtype=torch.uint8),
+            "is_init": torch.ones(3, 1, dtype=torch.bool),
+        },
+        [3],
+    )
+    out = critic(actor(td))
+    assert out["logits"].shape == (3, 18) and out["state_value"].shape == (3, 1)
+    assert ("next", "recurrent_state") in out.keys(True)
+    shared = {id(p) for p in actor.parameters()} & {id(p) for p in critic.parameters()}
+    assert len(shared) > 0  # torso and GRU are shared
+
+
+def test_fetch_gru_step_by_step_equals_recurrent_mode():
+    torch.manual_seed(0)
+    actor, critic, grus = make_fetch_actor_critic(10)
+    steps = 6
+    obs = torch.randn(2, steps, 10)
+    is_init = torch.zeros(2, steps, 1, dtype=torch.bool)
+    is_init[:, 0] = True
+    # step by step, carrying the hidden state (as during demo warm-up)
+    td = TensorDict({"observation_vector": obs[:, 0], "is_init": is_init[:, 0]}, [2])
+    values = []
+    for t in range(steps):
+        td["observation_vector"] = obs[:, t]
+        td["is_init"] = is_init[:, t]
+        td = critic(td)
+        values.append(td["state_value"])
+        td = step_mdp(td, keep_other=True)
+    stepwise = torch.stack(values, 1)
+    seq = TensorDict({"observation_vector": obs, "is_init": is_init}, [2, steps])
+    with set_recurrent_mode(True):
+        recurrent = critic(seq)["state_value"]
+    assert torch.allclose(stepwise, recurrent, atol=1e-5)
+    # the hidden state matters: a fresh state at every step gives other values
+    fresh = critic(TensorDict({"observation_vector": obs[:, -1], "is_init": is_init[:, 0]}, [2]))
+    assert not torch.allclose(fresh["state_value"], stepwise[:, -1])
+
+
+def test_bad_sizes():
+    with pytest.raises(ValueError, match="num_actions"):
+        make_atari_actor_critic(0)
+    with pytest.raises(ValueError, match="obs_dim"):
+        make_fetch_actor_critic(0)

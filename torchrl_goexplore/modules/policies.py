@@ -1,0 +1,140 @@
+"""The robustification networks of the paper, as TorchRL recurrent actor-critics.
+
+* Atari: 4 stacked RGB 105x80 frames (12 channels) -> conv 64@8/4, 128@4/2, 128@3/1 ->
+  FC 800 + LayerNorm -> GRU 800 -> policy logits and value (a shared torso).
+* Fetch: separate policy and value towers, each FC 256 -> FC 128 + LayerNorm -> GRU 128,
+  with a tanh-Gaussian policy.
+
+Both use TorchRL's :class:`~torchrl.modules.GRUModule`, so the hidden state travels in the
+tensordict (``recurrent_state_*`` keys, added to an env by ``make_tensordict_primer()``), and
+the demonstration warm-up steps of
+:class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform` initialise it.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torch.distributions import Categorical
+from torchrl.modules import GRUModule, ProbabilisticActor, TanhNormal
+from torchrl.modules.distributions import NormalParamExtractor
+
+__all__ = ["AtariTorso", "make_atari_actor_critic", "make_fetch_actor_critic"]
+
+
+class AtariTorso(nn.Module):
+    """Conv 64@8/4, 128@4/2, 128@3/1 then FC ``hidden`` + LayerNorm, on ``[*, C, 105, 80]``.
+
+    Examples:
+        >>> AtariTorso(channels=12)(torch.zeros(2, 12, 105, 80)).shape
+        torch.Size([2, 800])
+    """
+
+    def __init__(self, channels: int = 12, hidden: int = 800) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(channels, 64, 8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(64, 128, 4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(128, 128, 3, stride=1),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, channels, 105, 80)).shape[-1]
+        self.fc = nn.Sequential(nn.Linear(flat, hidden), nn.LayerNorm(hidden), nn.ReLU())
+
+    def forward(self, pixels: torch.Tensor) -> torch.Tensor:
+        batch = pixels.shape[:-3]
+        x = pixels.reshape(-1, *pixels.shape[-3:]).float() / 255.0
+        return self.fc(self.conv(x)).reshape(*batch, -1)
+
+
+def make_atari_actor_critic(
+    num_actions: int,
+    channels: int = 12,
+    hidden: int = 800,
+    pixels_key: str = "pixels",
+) -> tuple[ProbabilisticActor, TensorDictSequential, GRUModule]:
+    """The paper's Atari actor and critic sharing one torso and GRU.
+
+    Returns:
+        ``(actor, critic, gru)``; ``gru.make_tensordict_primer()`` adds its hidden state to
+        an env, ``gru.set_recurrent_mode(True)`` runs it over ``[B, T]`` sequences.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> actor, critic, gru = make_atari_actor_critic(18, hidden=64)
+        >>> td = TensorDict({"pixels": torch.zeros(2, 12, 105, 80, dtype=torch.uint8),
+        ...                  "is_init": torch.ones(2, 1, dtype=torch.bool)}, [2])
+        >>> td = actor(td)
+        >>> td["action"].shape, critic(td)["state_value"].shape
+        (torch.Size([2]), torch.Size([2, 1]))
+    """
+    if num_actions < 1:
+        raise ValueError(f"num_actions must be >= 1, got {num_actions}")
+    torso = TensorDictModule(AtariTorso(channels, hidden), [pixels_key], ["embed"])
+    gru = GRUModule(input_size=hidden, hidden_size=hidden, in_key="embed", out_key="features")
+    policy_head = TensorDictModule(nn.Linear(hidden, num_actions), ["features"], ["logits"])
+    value_head = TensorDictModule(nn.Linear(hidden, 1), ["features"], ["state_value"])
+    actor = ProbabilisticActor(
+        TensorDictSequential(torso, gru, policy_head),
+        in_keys=["logits"],
+        distribution_class=Categorical,
+        return_log_prob=True,
+    )
+    critic = TensorDictSequential(torso, gru, value_head)
+    return actor, critic, gru
+
+
+def _tower(obs_dim: int, out_key: str, prefix: str) -> tuple[TensorDictModule, GRUModule]:
+    mlp = nn.Sequential(
+        nn.Linear(obs_dim, 256), nn.ReLU(), nn.Linear(256, 128), nn.LayerNorm(128), nn.ReLU()
+    )
+    module = TensorDictModule(mlp, ["observation_vector"], [f"{prefix}_embed"])
+    gru = GRUModule(
+        input_size=128,
+        hidden_size=128,
+        in_keys=[f"{prefix}_embed", f"{prefix}_h"],
+        out_keys=[out_key, ("next", f"{prefix}_h")],
+    )
+    return module, gru
+
+
+def make_fetch_actor_critic(
+    obs_dim: int, action_dim: int = 4
+) -> tuple[ProbabilisticActor, TensorDictSequential, list[GRUModule]]:
+    """Fetch actor and critic: separate FC 256 -> FC 128 + LayerNorm -> GRU 128 towers.
+
+    The observation is read from ``"observation_vector"`` (concatenate observation and
+    goal with TorchRL's ``CatTensors``). Returns ``(actor, critic, [actor_gru, critic_gru])``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> actor, critic, grus = make_fetch_actor_critic(28)
+        >>> td = TensorDict({"observation_vector": torch.zeros(3, 28),
+        ...                  "is_init": torch.ones(3, 1, dtype=torch.bool)}, [3])
+        >>> td = actor(td)
+        >>> td["action"].shape, bool(td["action"].abs().max() <= 1)
+        (torch.Size([3, 4]), True)
+    """
+    if obs_dim < 1 or action_dim < 1:
+        raise ValueError(f"obs_dim and action_dim must be >= 1, got {obs_dim}, {action_dim}")
+    p_tower, p_gru = _tower(obs_dim, "policy_features", "policy")
+    v_tower, v_gru = _tower(obs_dim, "value_features", "value")
+    head = TensorDictModule(
+        nn.Sequential(nn.Linear(128, 2 * action_dim), NormalParamExtractor()),
+        ["policy_features"],
+        ["loc", "scale"],
+    )
+    actor = ProbabilisticActor(
+        TensorDictSequential(p_tower, p_gru, head),
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
+        return_log_prob=True,
+    )
+    value_head = TensorDictModule(nn.Linear(128, 1), ["value_features"], ["state_value"])
+    critic = TensorDictSequential(v_tower, v_gru, value_head)
+    return actor, critic, [p_gru, v_gru]
