@@ -54,7 +54,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         env_fn: Any = FetchExploreEnvFactory(
             env_id, seed=config["seed"], max_episode_steps=config["max_episode_steps"]
         )
-        cell_repr = FetchCells()
+        cell_repr = FetchCells(grid=config.get("fetch_grid") or 0.04)
         weights = SelectionWeights()
         frames_per_step = 1
     else:
@@ -187,6 +187,7 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             "generic_weights": args.generic_weights,
             "max_episode_steps": args.max_episode_steps,
             "max_cells": args.max_cells,
+            "fetch_grid": args.fetch_grid,
             "recompute_first": args.recompute_first,
             "recompute_every": args.recompute_every,
             "recompute_cells": args.recompute_cells,
@@ -370,6 +371,9 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
+    ex.add_argument(
+        "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.04)"
+    )
     ex.add_argument(
         "--recompute-first", type=int, default=None, help="downscaled: steps before 1st search"
     )
