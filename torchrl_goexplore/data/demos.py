@@ -91,7 +91,7 @@ def replay_demonstration(
         )
     env = env_fn()
     backend = find_backend(env)
-    size = snapshot_size or (65536 if _pixels(env) else 16384)
+    size = snapshot_size or _default_snapshot_size(env, backend)
     obs, _ = env.reset(seed=seed)
     observations: dict[str, list[np.ndarray]] = {k: [] for k in _obs_dict(obs)}
     snaps, rewards, dones = [], [], []
@@ -161,8 +161,11 @@ def _snapshot_at(demo: TensorDict, i: int) -> tuple[int, np.ndarray]:
     return j, chunks[j : j + every].reshape(-1).numpy()
 
 
-def _pixels(env: Any) -> bool:
-    return getattr(env.unwrapped, "_obs_type", "ram") in ("rgb", "grayscale")
+def _default_snapshot_size(env: Any, backend: Any) -> int:
+    if backend.name == "mujoco":
+        return 8192
+    pixels = getattr(env.unwrapped, "_obs_type", "ram") in ("rgb", "grayscale")
+    return 65536 if pixels else 16384
 
 
 def restore_demo(env: Any, demo: TensorDict, i: int) -> Any:
