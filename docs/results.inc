@@ -28,6 +28,14 @@ stopped there for lack of time, so 50M frames is not measured yet.
 **Pitfall, domain knowledge, 12M frames**, seed 0: 40 rooms, 1,266 cells, best score 0
 (target: positive, **not met**; no treasure found). Seeds 1 and 2 not run yet.
 
-**Memory**: Montezuma's Revenge at 1,173 cells: 9,340 bytes per cell (7,758 of them the
-serialized ALE state). See the issue tracker for Fetch at 10,000 cells and the runs still
-in progress (Fetch, downscaled cells).
+**Fetch** (``goexplore explore --env FetchPickAndPlace-v4 --cells fetch --frames 200000
+--seed S --stop-score 1``, the goal fixed by the seed):
+
+* seed 0, goal on the table 0.36 m from the object: no success in 200,000 steps (20k+ cells;
+  **not met**);
+* seed 1, goal 0.37 m above the table: success after 64,302 steps, a 154-step trajectory;
+* seed 2, goal 0.12 m above the table: success after 54,219 steps, a 125-step trajectory.
+
+**Memory** (``python benchmarks/archive_memory.py``): Montezuma's Revenge at 1,173 cells,
+9,340 bytes per cell (7,758 of them the serialized ALE state); Fetch at 1,028 cells 2,654
+bytes per cell and at 10,000 cells 2,657 bytes per cell.
