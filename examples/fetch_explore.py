@@ -28,7 +28,7 @@ OUT = Path("runs/example_fetch")
 
 collector = GoExploreCollector(
     FetchExploreEnvFactory(ENV_ID, seed=SEED, max_episode_steps=300),
-    FetchCells(grid=0.04),
+    FetchCells(grid=0.08),
     num_cells=CELLS_PER_ITERATION,
     steps=STEPS_PER_ROLLOUT,
     total_frames=TOTAL_STEPS,

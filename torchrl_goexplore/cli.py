@@ -38,6 +38,11 @@ from torchrl_goexplore.envs import (
 
 CELLS = ("montezuma", "pitfall", "downscaled", "fetch")
 
+# The paper recomputes the downscaling every 10M steps of runs billions of frames long; in a
+# 12M-frame run that schedule never refines the first, ~24-cell representation (measured:
+# best score 0 on Montezuma's Revenge). Every 250k steps it reached 2,600 by 4.6M frames.
+RECOMPUTE_EVERY_STEPS = 250_000
+
 
 def build_collector(config: dict[str, Any]) -> GoExploreCollector:
     """Builds the collector that a run configuration describes (also used to resume)."""
@@ -54,7 +59,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         env_fn: Any = FetchExploreEnvFactory(
             env_id, seed=config["seed"], max_episode_steps=config["max_episode_steps"]
         )
-        cell_repr = FetchCells(grid=config.get("fetch_grid") or 0.04)
+        cell_repr = FetchCells(grid=config.get("fetch_grid") or 0.08)
         weights = SelectionWeights()
         frames_per_step = 1
     else:
@@ -80,8 +85,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
             dynamic = DynamicRepresentationConfig(
                 first_recompute_steps=config.get("recompute_first")
                 or defaults.first_recompute_steps,
-                recompute_interval_steps=config.get("recompute_every")
-                or defaults.recompute_interval_steps,
+                recompute_interval_steps=config.get("recompute_every") or RECOMPUTE_EVERY_STEPS,
                 max_cells=config.get("recompute_cells") or defaults.max_cells,
             )
     return GoExploreCollector(
@@ -372,13 +376,16 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
     ex.add_argument(
-        "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.04)"
+        "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.08)"
     )
     ex.add_argument(
         "--recompute-first", type=int, default=None, help="downscaled: steps before 1st search"
     )
     ex.add_argument(
-        "--recompute-every", type=int, default=None, help="downscaled: steps between searches"
+        "--recompute-every",
+        type=int,
+        default=None,
+        help=f"downscaled: steps between searches ({RECOMPUTE_EVERY_STEPS}; the paper: 10M)",
     )
     ex.add_argument(
         "--recompute-cells", type=int, default=None, help="downscaled: search when cells exceed"

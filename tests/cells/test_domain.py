@@ -139,7 +139,7 @@ def test_fetch_fields_by_hand():
     dist = np.linalg.norm(np.array(obj) - goal.numpy(), axis=1)
     np.testing.assert_array_equal(f["goal_bin"], np.searchsorted([0.05, 0.1, 0.2, 0.3], dist))
     assert f["goal_bin"][0] == 0 and f["goal_bin"][2] == 2
-    expected_grid = np.floor(np.array(obj) / 0.04).astype(np.int64) + 128
+    expected_grid = np.floor(np.array(obj) / cells.grid).astype(np.int64) + 128
     np.testing.assert_array_equal(f["ox"], expected_grid[:, 0])
     np.testing.assert_array_equal(f["oy"], expected_grid[:, 1])
     np.testing.assert_array_equal(f["oz"], expected_grid[:, 2])

@@ -106,7 +106,9 @@ class FetchCells(PackedCells):
     off the table and whether it is at the target (``distance_threshold``).
 
     Args:
-        grid: object position resolution in metres (0.04).
+        grid: object position resolution in metres (0.08: with 0.04 the archive grew past
+            20,000 cells and found no success in 200,000 steps on FetchPickAndPlace seed 0;
+            with 0.08 seeds 0, 1 and 2 succeeded after 4.8k, 137k and 43k steps).
         goal_bins: upper edges of the distance-to-goal bins in metres.
         near: gripper-object distance below which the object counts as touched (metres).
         lift: height above the object's resting height that counts as lifted (metres).
@@ -126,7 +128,7 @@ class FetchCells(PackedCells):
 
     def __init__(
         self,
-        grid: float = 0.04,
+        grid: float = 0.08,
         goal_bins: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3),
         near: float = 0.03,
         lift: float = 0.02,
