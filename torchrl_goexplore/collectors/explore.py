@@ -312,7 +312,8 @@ class _RemoteKernel:
         try:
             self.send("close")
         except (BrokenPipeError, OSError):
-            pass
+            # the worker already exited (it crashed or was killed): only reap it below
+            self.conn.close()
         self.proc.join(timeout=10)
         if self.proc.is_alive():
             self.proc.terminate()

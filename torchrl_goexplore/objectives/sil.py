@@ -106,7 +106,7 @@ class SILLoss(LossModule):
         self.sil_coef, self.value_coef, self.entropy_coef = sil_coef, value_coef, entropy_coef
 
     def _forward_value_estimator_keys(self, **kwargs) -> None:
-        pass
+        """SIL uses stored returns, not a value estimator: there are no keys to forward."""
 
     @property
     def in_keys(self) -> list[NestedKey]:
