@@ -28,13 +28,28 @@ stopped there for lack of time, so 50M frames is not measured yet.
 **Pitfall, domain knowledge, 12M frames**, seed 0: 40 rooms, 1,266 cells, best score 0
 (target: positive, **not met**; no treasure found). Seeds 1 and 2 not run yet.
 
+**Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
+seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
+12000000 --seed 0``):
+
+* with the paper's schedule (first search at 10,000 steps, then every 10M steps or past
+  50,000 cells) the first search, on the 88 frames pooled by then, picks (w, h, d) =
+  (9, 1, 32), which makes about 24 cells, and nothing triggers another search within 12M
+  frames: best score 0;
+* with a search every 250,000 steps (``--recompute-every 250000``, now the CLI default):
+  **best score 3,600** (target 2,500: met), reached at 5.6M frames; 393 cells at the end.
+  (w, h, d) went (9, 1, 32) -> (55, 4, 4) -> (11, 5, 11) -> (10, 1, 108) -> (4, 2, 118) ->
+  (5, 2, 49) -> (7, 2, 28) and stayed near (7, 2, 27-28), on pools of about 2,500 frames.
+
 **Fetch** (``goexplore explore --env FetchPickAndPlace-v4 --cells fetch --frames 200000
 --seed S --stop-score 1``, the goal fixed by the seed):
 
-* seed 0, goal on the table 0.36 m from the object: no success in 200,000 steps (20k+ cells;
-  **not met**);
-* seed 1, goal 0.37 m above the table: success after 64,302 steps, a 154-step trajectory;
-* seed 2, goal 0.12 m above the table: success after 54,219 steps, a 125-step trajectory.
+* with the object on a 4 cm grid: seed 0 (goal on the table, 0.36 m from the object) found no
+  success in 200,000 steps (20k+ cells); seed 1 (goal 0.37 m above the table) succeeded
+  after 64,302 steps (a 154-step trajectory), seed 2 (goal 0.12 m up) after 54,219 (125);
+* with an 8 cm grid (``--fetch-grid 0.08``, now the default): seed 0 after **4,775** steps
+  (63-step trajectory), seed 1 after **137,253** (118), seed 2 after **42,696** (63): all
+  three within 200,000 steps (met).
 
 **Memory** (``python benchmarks/archive_memory.py``): Montezuma's Revenge at 1,173 cells,
 9,340 bytes per cell (7,758 of them the serialized ALE state); Fetch at 1,028 cells 2,654
