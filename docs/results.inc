@@ -25,8 +25,10 @@ Median: 22 rooms (target 20: met), best score 5,700 (target 6,000: **not met**).
 seed 0 (``--resume``) reached 9,100 at 22.0M frames (1,237 cells, still level 1); the run was
 stopped there for lack of time, so 50M frames is not measured yet.
 
-**Pitfall, domain knowledge, 12M frames**, seed 0: 40 rooms, 1,266 cells, best score 0
-(target: positive, **not met**; no treasure found). Seeds 1 and 2 not run yet.
+**Pitfall, domain knowledge, 12M frames** (``goexplore explore --env ALE/Pitfall-v5 --cells
+pitfall --frames 12000000 --seed S``): seeds 0, 1, 2 found 40, 25 and 32 rooms (median 32,
+target 20: met) with 1,266, 843 and 1,023 cells, but the best score is 0 on every seed
+(target: positive, **not met**; no treasure collected).
 
 **Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
 seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
