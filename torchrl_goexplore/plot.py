@@ -1,4 +1,4 @@
-"""Pictures of an exploration run: progress curves and the rooms visited."""
+"""Pictures of runs: exploration progress and rooms; robustification curriculum and scores."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from torchrl_goexplore.archive import Archive  # noqa: E402
 from torchrl_goexplore.cells.base import DONE_CELL  # noqa: E402
 from torchrl_goexplore.envs.snapshot import decode_snapshot  # noqa: E402
 
-__all__ = ["plot_progress", "plot_rooms", "room_screens"]
+__all__ = ["plot_progress", "plot_robustify", "plot_rooms", "room_screens"]
 
 # Level 1 of Montezuma's Revenge is a pyramid of 24 rooms: (row, column) of each room.
 _MONTEZUMA_LAYOUT = {
@@ -112,3 +112,49 @@ def plot_rooms(archive: Archive, env_id: str, path: str | Path, montezuma: bool)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return len(keys)
+
+
+def plot_robustify(
+    history: list[dict[str, Any]],
+    evaluations: list[dict[str, Any]],
+    folder: str | Path,
+    demo_lengths: list[int],
+) -> None:
+    """``curriculum.png`` (start point per demo against frames) and ``evaluation.png``
+    (evaluation score, and success rate where known, against frames)."""
+    folder = Path(folder)
+    if history:
+        frames = np.array([h["frames"] for h in history], dtype=np.float64)
+        fig, ax = plt.subplots(figsize=(5.5, 3.4))
+        for d, n in enumerate(demo_lengths[:10]):
+            starts = [h.get(f"start_{d}", np.nan) for h in history]
+            ax.plot(frames, starts, label=f"demo {d} (length {n})")
+        ax.set_xlabel("frames")
+        ax.set_ylabel("start point (demo step)")
+        ax.set_ylim(bottom=0)
+        ax.set_title("backward curriculum")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(folder / "curriculum.png", dpi=100)
+        plt.close(fig)
+    if evaluations:
+        frames = np.array([e["frames"] for e in evaluations], dtype=np.float64)
+        has_success = "success_rate" in evaluations[-1]
+        fig, axes = plt.subplots(1, 2 if has_success else 1, figsize=(5 * (1 + has_success), 3.4))
+        axes = np.atleast_1d(axes)
+        mean = np.array([e["mean_score"] for e in evaluations])
+        lo = np.array([e["ci95"][0] for e in evaluations])
+        hi = np.array([e["ci95"][1] for e in evaluations])
+        axes[0].plot(frames, mean, marker="o")
+        axes[0].fill_between(frames, lo, hi, alpha=0.3)
+        axes[0].set_xlabel("frames")
+        axes[0].set_ylabel("mean score (95% CI)")
+        if has_success:
+            axes[1].plot(frames, [e["success_rate"] for e in evaluations], marker="o")
+            axes[1].set_xlabel("frames")
+            axes[1].set_ylabel("success rate")
+            axes[1].set_ylim(0, 1.05)
+        fig.suptitle("evaluation from the true start, stochastic env")
+        fig.tight_layout()
+        fig.savefig(folder / "evaluation.png", dpi=100)
+        plt.close(fig)

@@ -66,13 +66,15 @@ def test_sum_of_parts_matches_equation_1():
         clip_value=0.1,
         entropy_coeff=1e-5,
         critic_coeff=0.5,
-        normalize_advantage=True,
+        normalize_advantage=False,
     )
     ppo.make_value_estimator(ValueEstimators.GAE, gamma=0.99, lmbda=0.95)
     ppo.loss_mask_key = None
     ref_batch = batch.clone()
     with torch.no_grad():
         ppo.value_estimator(ref_batch)
+    adv = ref_batch["advantage"]
+    ref_batch["advantage"] = (adv - adv.mean()) / adv.std(unbiased=False)
     ref = ppo(ref_batch)
     for key in ("loss_objective", "loss_critic", "loss_entropy"):
         assert out[key].item() == pytest.approx(ref[key].item(), rel=1e-5)

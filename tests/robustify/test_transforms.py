@@ -66,7 +66,7 @@ def test_budget_is_remaining_length_plus_extra(demo):
         steps += 1
         if bool(out["next", "done"]):
             break
-    assert steps == (60 - 50) + 1 + 1  # the episode ends once the budget goes below 0
+    assert steps == (60 - 50) + 1 + 1  # Algorithm 2 ends it once the budget goes below 0
     assert bool(out["next", "truncated"])
 
 

@@ -12,21 +12,25 @@ from torchrl_goexplore.envs.robotics import (
 from torchrl_goexplore.envs.snapshot import (
     ALEBackend,
     MujocoBackend,
+    ProtocolBackend,
     SnapshotBackend,
     SnapshotError,
     decode_snapshot,
     encode_snapshot,
     find_backend,
 )
+from torchrl_goexplore.envs.toy import CodeCorridorEnv
 
 __all__ = [
     "ALEBackend",
     "AtariExploreEnvFactory",
     "BatchedGymEnv",
+    "CodeCorridorEnv",
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
     "MujocoRefreshWrapper",
     "MujocoBackend",
+    "ProtocolBackend",
     "SnapshotBackend",
     "SnapshotError",
     "StateRestoreTransform",

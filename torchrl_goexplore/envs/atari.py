@@ -87,20 +87,22 @@ class EndOnLifeLoss(gym.Wrapper):
 
 @dataclass
 class AtariExploreEnvFactory:
-    """Picklable factory of deterministic Atari envs (for worker processes)."""
+    """Picklable factory of Atari envs (for worker processes); deterministic unless
+    ``repeat_action_probability`` (ALE's sticky actions, for evaluation) is set."""
 
     env_id: str
     obs_type: str = "ram"
     frameskip: int = 4
     max_num_frames_per_episode: int | None = None
     end_on_life_loss: bool = True
+    repeat_action_probability: float = 0.0
 
     def __call__(self) -> gym.Env:
         env = make_atari(
             self.env_id,
             obs_type=self.obs_type,
             frameskip=self.frameskip,
-            repeat_action_probability=0.0,
+            repeat_action_probability=self.repeat_action_probability,
             max_num_frames_per_episode=self.max_num_frames_per_episode,
         )
         return EndOnLifeLoss(env) if self.end_on_life_loss else env

@@ -31,6 +31,7 @@ import numpy as np
 __all__ = [
     "ALEBackend",
     "MujocoBackend",
+    "ProtocolBackend",
     "SnapshotBackend",
     "SnapshotError",
     "decode_snapshot",
@@ -343,7 +344,56 @@ class MujocoBackend(SnapshotBackend):
         return _unwrapped(env)._get_obs()
 
 
-_BACKENDS: tuple[type[SnapshotBackend], ...] = (ALEBackend, MujocoBackend)
+class ProtocolBackend(SnapshotBackend):
+    """The generic fallback: any gymnasium env that serialises its own state.
+
+    The unwrapped env implements ``get_sim_state() -> bytes`` (everything that determines
+    the future: positions, counters, RNG) and ``set_sim_state(payload) -> observation``.
+    The fingerprint is the env class name plus an optional ``sim_fingerprint()`` string, so
+    a snapshot from another kind of env is refused.
+
+    Examples:
+        >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv
+        >>> env = CodeCorridorEnv(length=5)
+        >>> _ = env.reset(seed=0)
+        >>> snap = ProtocolBackend().snapshot(env)
+        >>> _ = env.step(0)
+        >>> int(ProtocolBackend().load(env, snap).argmax())  # back at position 0
+        0
+    """
+
+    backend_id = 4
+    name = "protocol"
+
+    @classmethod
+    def supports(cls, env: Any) -> bool:
+        u = _unwrapped(env)
+        return callable(getattr(u, "get_sim_state", None)) and callable(
+            getattr(u, "set_sim_state", None)
+        )
+
+    def fingerprint(self, env: Any) -> int:
+        u = _unwrapped(env)
+        extra = u.sim_fingerprint() if callable(getattr(u, "sim_fingerprint", None)) else ""
+        return zlib.crc32(f"protocol:{type(u).__name__}:{extra}".encode())
+
+    def clone(self, env: Any) -> bytes:
+        return bytes(_unwrapped(env).get_sim_state())
+
+    def restore(self, env: Any, payload: bytes) -> Any:
+        obs = _unwrapped(env).set_sim_state(payload)
+        limit = _find_time_limit(env)
+        if limit is not None:
+            steps = getattr(_unwrapped(env), "elapsed_steps", None)
+            if steps is not None:
+                limit._elapsed_steps = int(steps)
+        return obs
+
+    def observation(self, env: Any) -> Any:
+        return _unwrapped(env).sim_observation()
+
+
+_BACKENDS: tuple[type[SnapshotBackend], ...] = (ALEBackend, MujocoBackend, ProtocolBackend)
 _BACKEND_NAMES = {b.backend_id: b.name for b in _BACKENDS}
 
 
@@ -359,5 +409,5 @@ def find_backend(env: Any) -> SnapshotBackend:
     raise TypeError(
         f"no snapshot backend for {type(_unwrapped(env)).__name__}: supported are ALE "
         "(ale-py AtariEnv), MuJoCo (gymnasium / gymnasium-robotics envs with model and data), "
-        "and TorchRL envs with _supports_set_state (see StateRestoreTransform)"
+        "gymnasium envs with get_sim_state / set_sim_state, and TorchRL envs with _supports_set_state (see StateRestoreTransform)"
     )

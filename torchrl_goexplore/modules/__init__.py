@@ -4,6 +4,12 @@ from torchrl_goexplore.modules.policies import (
     AtariTorso,
     make_atari_actor_critic,
     make_fetch_actor_critic,
+    make_mlp_actor_critic,
 )
 
-__all__ = ["AtariTorso", "make_atari_actor_critic", "make_fetch_actor_critic"]
+__all__ = [
+    "AtariTorso",
+    "make_atari_actor_critic",
+    "make_fetch_actor_critic",
+    "make_mlp_actor_critic",
+]

@@ -20,7 +20,12 @@ from torch.distributions import Categorical
 from torchrl.modules import GRUModule, ProbabilisticActor, TanhNormal
 from torchrl.modules.distributions import NormalParamExtractor
 
-__all__ = ["AtariTorso", "make_atari_actor_critic", "make_fetch_actor_critic"]
+__all__ = [
+    "AtariTorso",
+    "make_atari_actor_critic",
+    "make_fetch_actor_critic",
+    "make_mlp_actor_critic",
+]
 
 
 class AtariTorso(nn.Module):
@@ -138,3 +143,36 @@ def make_fetch_actor_critic(
     value_head = TensorDictModule(nn.Linear(128, 1), ["value_features"], ["state_value"])
     critic = TensorDictSequential(v_tower, v_gru, value_head)
     return actor, critic, [p_gru, v_gru]
+
+
+def make_mlp_actor_critic(
+    obs_dim: int, num_actions: int, hidden: int = 64, obs_key: str = "observation"
+) -> tuple[ProbabilisticActor, TensorDictModule]:
+    """A small feed-forward actor and critic (separate towers) for discrete toy tasks.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> actor, critic = make_mlp_actor_critic(5, 3)
+        >>> td = critic(actor(TensorDict({"observation": torch.zeros(2, 5)}, [2])))
+        >>> td["action"].shape, td["state_value"].shape
+        (torch.Size([2]), torch.Size([2, 1]))
+    """
+    if obs_dim < 1 or num_actions < 1 or hidden < 1:
+        raise ValueError(
+            f"obs_dim, num_actions and hidden must be >= 1, got {obs_dim}, {num_actions}, {hidden}"
+        )
+
+    def mlp(out: int) -> nn.Sequential:
+        return nn.Sequential(
+            nn.Linear(obs_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
+            nn.Linear(hidden, out),
+        )  # fmt: skip
+
+    actor = ProbabilisticActor(
+        TensorDictModule(mlp(num_actions), [obs_key], ["logits"]),
+        in_keys=["logits"],
+        distribution_class=Categorical,
+        return_log_prob=True,
+    )
+    critic = TensorDictModule(mlp(1), [obs_key], ["state_value"])
+    return actor, critic

@@ -27,7 +27,25 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from torchrl_goexplore.objectives.sil import SILLoss
 
-__all__ = ["PPOSILLoss"]
+__all__ = ["PPOSILLoss", "masked_standardize"]
+
+
+def masked_standardize(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """``(x - mean) / std`` with the statistics over the entries where ``mask`` is True.
+
+    Examples:
+        >>> x = torch.tensor([[1.0], [3.0], [100.0]])
+        >>> masked_standardize(x, torch.tensor([True, True, False])).squeeze(-1).tolist()[:2]
+        [-1.0, 1.0]
+    """
+    if mask is None:
+        mask = torch.ones(x.shape[:-1], dtype=torch.bool)
+    m = mask.reshape(*mask.shape[: x.dim() - 1], *([1] * (x.dim() - mask.dim()))).expand_as(x)
+    m = m.to(x.dtype)
+    count = m.sum().clamp_min(1.0)
+    mean = (x * m).sum() / count
+    std = (((x - mean) ** 2 * m).sum() / count).sqrt().clamp_min(1e-4)
+    return (x - mean) / std
 
 
 class PPOSILLoss(nn.Module):
@@ -45,6 +63,11 @@ class PPOSILLoss(nn.Module):
             ``w_SIL-ENT`` (1e-5).
         gamma, lmbda: GAE parameters (0.999 / 0.95 on Atari, 0.99 / 0.95 on Fetch).
         loss_mask_key: the entry that marks transitions usable in the PPO terms.
+        normalize_advantage: standardise the advantages over the usable transitions.
+
+    A batch that already holds ``advantage`` and ``value_target`` (computed by the trainer,
+    e.g. from the values a recurrent policy recorded during collection) is used as is;
+    otherwise the GAE estimator computes them.
 
     Call it with the PPO batch and, optionally, a SIL batch; it returns every weighted term
     (``loss_*``), whose sum is the loss to minimise.
@@ -66,6 +89,7 @@ class PPOSILLoss(nn.Module):
         gamma: float = 0.999,
         lmbda: float = 0.95,
         loss_mask_key: str | None = "loss_mask",
+        normalize_advantage: bool = True,
     ) -> None:
         super().__init__()
         if l2_coeff < 0:
@@ -77,7 +101,7 @@ class PPOSILLoss(nn.Module):
             clip_value=clip_value,
             entropy_coeff=entropy_coeff,
             critic_coeff=critic_coeff,
-            normalize_advantage=True,
+            normalize_advantage=False,  # done here, over the unmasked transitions only
         )
         self.ppo.make_value_estimator(ValueEstimators.GAE, gamma=gamma, lmbda=lmbda)
         self.ppo.loss_mask_key = loss_mask_key
@@ -87,8 +111,10 @@ class PPOSILLoss(nn.Module):
             sil_coef=sil_coef,
             value_coef=sil_value_coef,
             entropy_coef=sil_entropy_coef,
+            mask_key="sil_mask",
         )
         self.l2_coeff = l2_coeff
+        self.normalize_advantage = normalize_advantage
         self._networks = nn.ModuleList([actor_network, critic_network])
 
     def l2(self) -> torch.Tensor:
@@ -104,8 +130,12 @@ class PPOSILLoss(nn.Module):
         self, ppo_batch: TensorDictBase, sil_batch: TensorDictBase | None = None
     ) -> TensorDictBase:
         ppo_batch = ppo_batch.clone(False)
-        with torch.no_grad():
-            self.ppo.value_estimator(ppo_batch)
+        if "advantage" not in ppo_batch.keys():
+            with torch.no_grad():
+                self.ppo.value_estimator(ppo_batch)
+        if self.normalize_advantage:
+            mask = ppo_batch.get(self.ppo.loss_mask_key, None) if self.ppo.loss_mask_key else None
+            ppo_batch.set("advantage", masked_standardize(ppo_batch.get("advantage"), mask))
         out = self.ppo(ppo_batch)
         losses = {k: v for k, v in out.items() if k.startswith("loss_")}
         losses["loss_l2"] = self.l2_coeff * self.l2()

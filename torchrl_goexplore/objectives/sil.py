@@ -39,6 +39,8 @@ class SILLoss(LossModule):
         sil_coef: ``w_SIL`` (0.1 in the paper).
         value_coef: ``w_SIL-VF`` (0.01).
         entropy_coef: ``w_SIL-ENT`` (1e-5).
+        mask_key: an optional boolean entry; only the steps where it is True count
+            (e.g. ``"sil_mask"`` of a SIL actor's batch).
 
     Examples:
         >>> import torch
@@ -92,8 +94,10 @@ class SILLoss(LossModule):
         sil_coef: float = 0.1,
         value_coef: float = 0.01,
         entropy_coef: float = 1e-5,
+        mask_key: NestedKey | None = None,
     ) -> None:
         super().__init__()
+        self.mask_key = mask_key
         for name, value in (
             ("sil_coef", sil_coef),
             ("value_coef", value_coef),
@@ -126,9 +130,17 @@ class SILLoss(LossModule):
             value = self.critic_network(data).get(self.tensor_keys.value)
         value = value.reshape(returns.shape)
         advantage = (returns - value).clamp(min=0.0)
-        policy = -(log_prob.reshape(returns.shape) * advantage.detach()).mean()
-        value_loss = 0.5 * advantage.pow(2).mean()
-        entropy = _entropy(dist, log_prob).mean()
+        weight = torch.ones_like(returns)
+        if self.mask_key is not None and self.mask_key in data.keys(True):
+            weight = data.get(self.mask_key).reshape(returns.shape).to(returns.dtype)
+        count = weight.sum().clamp_min(1.0)
+
+        def mean(x: torch.Tensor) -> torch.Tensor:
+            return (x.reshape(returns.shape) * weight).sum() / count
+
+        policy = -mean(log_prob.reshape(returns.shape) * advantage.detach())
+        value_loss = 0.5 * mean(advantage.pow(2))
+        entropy = mean(_entropy(dist, log_prob))
         c = self.sil_coef
         return TensorDict(
             {

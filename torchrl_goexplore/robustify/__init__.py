@@ -1,9 +1,34 @@
-"""Robustification: backward curriculum and the env transform that starts from demos.
-
-Work in progress: the PPO + SIL training loop and evaluation are not here yet.
-"""
+"""Robustification (Supplementary Algorithm 2): curriculum, env transforms, trainer, evaluation."""
 
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum, sample_start
-from torchrl_goexplore.robustify.transforms import BackwardStartTransform
+from torchrl_goexplore.robustify.evaluate import bootstrap_ci, evaluate_policy, summarise_scores
+from torchrl_goexplore.robustify.tasks import DownsampleFrames, RobustifyTask
+from torchrl_goexplore.robustify.trainer import (
+    Robustifier,
+    RobustifyConfig,
+    make_eval_env,
+    make_train_env,
+)
+from torchrl_goexplore.robustify.transforms import (
+    BackwardStartTransform,
+    NoopStart,
+    StochasticActions,
+)
 
-__all__ = ["VIRTUAL_DEMO", "BackwardCurriculum", "BackwardStartTransform", "sample_start"]
+__all__ = [
+    "VIRTUAL_DEMO",
+    "BackwardCurriculum",
+    "BackwardStartTransform",
+    "DownsampleFrames",
+    "NoopStart",
+    "Robustifier",
+    "RobustifyConfig",
+    "RobustifyTask",
+    "StochasticActions",
+    "bootstrap_ci",
+    "evaluate_policy",
+    "make_eval_env",
+    "make_train_env",
+    "sample_start",
+    "summarise_scores",
+]

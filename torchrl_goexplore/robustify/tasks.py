@@ -1,0 +1,207 @@
+"""What robustification needs to know about a task: envs, observation pipeline, networks.
+
+A :class:`RobustifyTask` is a small picklable description (Atari game, Fetch task or the
+toy corridor) that builds
+
+* the deterministic gymnasium env the demonstrations were replayed in (training) and the
+  stochastic one of the evaluation (Atari: ALE's sticky actions 0.25 and up to 30 no-ops;
+  Fetch and the corridor: :class:`~torchrl_goexplore.robustify.transforms.StochasticActions`);
+* the TorchRL transforms from raw observations to network inputs (Atari: 4 stacked RGB
+  105x80 frames; Fetch: observation and goal concatenated);
+* the paper's networks, and the paper's per-domain defaults (discount, lag window, extra
+  steps, start spread).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.envs import CatFrames, CatTensors, ExcludeTransform, Transform
+
+from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
+from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
+from torchrl_goexplore.envs.toy import CodeCorridorEnv
+
+__all__ = ["TASK_KINDS", "DownsampleFrames", "RobustifyTask"]
+
+TASK_KINDS = ("atari", "fetch", "corridor")
+
+
+class DownsampleFrames(Transform):
+    """``[..., 210, 160, 3]`` uint8 RGB frames to ``[..., 3, 105, 80]`` (every other pixel).
+
+    Examples:
+        >>> t = DownsampleFrames()
+        >>> t._apply_transform(torch.zeros(2, 210, 160, 3, dtype=torch.uint8)).shape
+        torch.Size([2, 3, 105, 80])
+    """
+
+    def __init__(self, in_key: str = "observation", out_key: str = "pixels") -> None:
+        super().__init__(in_keys=[in_key], out_keys=[out_key])
+
+    def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs[..., ::2, ::2, :].movedim(-1, -3).contiguous()
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Any) -> Any:
+        spec = observation_spec[self.in_keys[0]]
+        shape = (*spec.shape[:-3], spec.shape[-1], spec.shape[-3] // 2, spec.shape[-2] // 2)
+        from torchrl.data import Bounded
+
+        observation_spec[self.out_keys[0]] = Bounded(
+            0, 255, shape=shape, dtype=torch.uint8, device=spec.device
+        )
+        return observation_spec
+
+
+@dataclass
+class RobustifyTask:
+    """A picklable description of the task being robustified.
+
+    Args:
+        kind: ``"atari"``, ``"fetch"`` or ``"corridor"``.
+        env_id: gymnasium id (``ALE/MontezumaRevenge-v5``, ``FetchPickAndPlace-v4``) or
+            ``"corridor"``.
+        seed: reset seed of the exploration run (fixes Fetch's object and goal).
+        max_episode_steps: Fetch time limit.
+        corridor: keyword arguments of :class:`~torchrl_goexplore.envs.toy.CodeCorridorEnv`.
+        hidden: width of the Atari network (800 in the paper) or of the corridor MLP.
+        frame_stack: stacked Atari frames (4).
+
+    Examples:
+        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
+        >>> task.defaults()["gamma"]
+        0.99
+        >>> actor, critic, primers = task.make_networks()
+        >>> len(primers)
+        0
+    """
+
+    kind: str
+    env_id: str
+    seed: int = 0
+    max_episode_steps: int = 300
+    corridor: dict[str, Any] = field(default_factory=dict)
+    hidden: int | None = None
+    frame_stack: int = 4
+
+    def __post_init__(self) -> None:
+        if self.kind not in TASK_KINDS:
+            raise ValueError(f"kind must be one of {TASK_KINDS}, got {self.kind!r}")
+        if self.kind == "atari" and not is_atari(self.env_id):
+            raise ValueError(f"an atari task needs an ALE/... env_id, got {self.env_id!r}")
+        if self.kind == "fetch" and not is_robotics(self.env_id):
+            raise ValueError(f"a fetch task needs a Fetch env_id, got {self.env_id!r}")
+
+    @classmethod
+    def from_exploration_config(cls, config: dict[str, Any], **overrides: Any) -> RobustifyTask:
+        """The task of an exploration run (its ``collector.json`` ``config``)."""
+        env_id = overrides.pop("env_id", None) or config["env"]
+        if env_id == "corridor":
+            kind = "corridor"
+        elif is_robotics(env_id):
+            kind = "fetch"
+        elif is_atari(env_id):
+            kind = "atari"
+        else:
+            raise ValueError(f"no robustification task for env {env_id!r}")
+        kwargs = dict(
+            kind=kind,
+            env_id=env_id,
+            seed=int(config.get("seed", 0)),
+            max_episode_steps=int(config.get("max_episode_steps") or 300),
+            corridor=dict(config.get("corridor", {})),
+        )
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    # -- envs ----------------------------------------------------------------------
+    def gym_env(self, evaluation: bool = False) -> gym.Env:
+        """The gymnasium env: deterministic for training, ALE-sticky for Atari evaluation."""
+        if self.kind == "atari":
+            return AtariExploreEnvFactory(
+                self.env_id,
+                obs_type="rgb",
+                end_on_life_loss=False,  # no game over on life loss during training
+                repeat_action_probability=0.25 if evaluation else 0.0,
+            )()
+        if self.kind == "fetch":
+            return FetchExploreEnvFactory(
+                self.env_id, seed=self.seed, max_episode_steps=self.max_episode_steps
+            )()
+        return CodeCorridorEnv(**self.corridor)
+
+    def obs_transforms(self) -> list[Transform]:
+        """Raw observations to network inputs."""
+        if self.kind == "atari":
+            return [
+                DownsampleFrames("observation", "pixels"),
+                CatFrames(N=self.frame_stack, dim=-3, in_keys=["pixels"]),
+                ExcludeTransform("observation"),
+            ]
+        if self.kind == "fetch":
+            return [
+                CatTensors(["observation", "desired_goal"], "observation_vector", del_keys=False)
+            ]
+        return []
+
+    def defaults(self) -> dict[str, Any]:
+        """The paper's per-domain settings (SI 13-15, DESIGN.md)."""
+        if self.kind == "atari":
+            return dict(
+                gamma=0.999, lag_window=12, extra_coef=7.0, spread=40, sticky_prob=0.25,
+                noise_std=0.0, noop_max=30, reward_c=10.0, success_score=None,
+            )  # fmt: skip
+        if self.kind == "fetch":
+            return dict(
+                gamma=0.99, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,
+                noise_std=0.05, noop_max=0, reward_c=None, success_score=1.0,
+            )  # fmt: skip
+        return dict(
+            gamma=0.99, lag_window=10, extra_coef=3.0, spread=3, sticky_prob=0.25,
+            noise_std=0.0, noop_max=0, reward_c=None, success_score=1.0,
+        )  # fmt: skip
+
+    # -- networks ------------------------------------------------------------------
+    def make_networks(self) -> tuple[nn.Module, nn.Module, list[Transform]]:
+        """``(actor, critic, primers)``: primers add the recurrent state to the env."""
+        from torchrl_goexplore.modules.policies import (
+            make_atari_actor_critic,
+            make_fetch_actor_critic,
+            make_mlp_actor_critic,
+        )
+
+        env = self.gym_env()
+        try:
+            if self.kind == "atari":
+                actor, critic, gru = make_atari_actor_critic(
+                    int(env.action_space.n),
+                    channels=3 * self.frame_stack,
+                    hidden=self.hidden or 800,
+                )
+                return actor, critic, [gru.make_tensordict_primer()]
+            if self.kind == "fetch":
+                space = env.observation_space
+                obs_dim = space["observation"].shape[0] + space["desired_goal"].shape[0]
+                actor, critic, grus = make_fetch_actor_critic(
+                    obs_dim, int(env.action_space.shape[0])
+                )
+                return actor, critic, [g.make_tensordict_primer() for g in grus]
+            actor, critic = make_mlp_actor_critic(
+                env.observation_space.shape[0], int(env.action_space.n), self.hidden or 64
+            )
+            return actor, critic, []
+        finally:
+            env.close()

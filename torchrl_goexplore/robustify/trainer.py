@@ -1,0 +1,650 @@
+"""The robustification trainer: backward curriculum + clipped PPO + SIL (Algorithm 2, SI 14-15).
+
+One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors, each a
+``TransformedEnv`` with
+:class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions / noise on
+policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
+(starts from the demonstrations, warm-up replay, budget, lag test),
+:class:`~torchrl_goexplore.robustify.transforms.NoopStart`, the task's observation
+transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-state primers.
+An ordinary TorchRL :class:`~torchrl.collectors.Collector` gathers ``[B, T]`` batches; the
+trainer reports finished episodes to its
+:class:`~torchrl_goexplore.robustify.curriculum.BackwardCurriculum`, copies the new start
+points into the tensors the envs read, computes GAE from the values the collector recorded
+and optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss` (PPO on the training rows,
+SIL on the SIL actors' rows), with the recurrent modules in recurrent mode.
+
+Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, curriculum,
+counters), written every ``checkpoint_every_s`` seconds and at the end; a run resumes from it.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.envs import (
+    Compose,
+    GymWrapper,
+    InitTracker,
+    ParallelEnv,
+    RewardScaling,
+    RewardSum,
+    SerialEnv,
+    TransformedEnv,
+)
+from torchrl.modules import set_recurrent_mode
+from torchrl.objectives.value.functional import generalized_advantage_estimate
+
+from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
+from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
+from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
+from torchrl_goexplore.robustify.tasks import RobustifyTask
+from torchrl_goexplore.robustify.transforms import (
+    BackwardStartTransform,
+    NoopStart,
+    StochasticActions,
+)
+
+__all__ = ["RobustifyConfig", "Robustifier", "make_eval_env", "make_train_env"]
+
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class RobustifyConfig:
+    """Every setting of a robustification run (the paper's values where it gives them).
+
+    ``None`` entries take the task's defaults (:meth:`RobustifyTask.defaults`).
+    ``curriculum=False`` is the plain-PPO control: every episode starts from the true start
+    (the virtual demonstration) and there are no SIL actors.
+    """
+
+    num_envs: int = 8
+    num_sil_envs: int = 1
+    rollout_len: int = 128
+    epochs: int = 4
+    minibatches: int = 1
+    gamma: float | None = None
+    lmbda: float = 0.95
+    clip_epsilon: float = 0.1
+    clip_value: float = 0.1
+    lr: float = 1e-4
+    adam_eps: float = 1e-6
+    entropy_coeff: float = 1e-5
+    critic_coeff: float = 0.5
+    l2_coeff: float = 1e-7
+    max_grad_norm: float | None = 0.5
+    sil_coef: float = 0.1
+    sil_value_coef: float = 0.01
+    sil_entropy_coef: float = 1e-5
+    sil_before: int = 10
+    sil_after: int = 32
+    warmup: int = 16
+    lag_window: int | None = None
+    extra_coef: float | None = None
+    spread: int | None = None
+    threshold: float = 0.1
+    later_prob: float = 0.2
+    check_every: int | None = None
+    use_virtual: bool = True
+    curriculum: bool = True
+    sticky_prob: float | None = None
+    noise_std: float | None = None
+    noop_max: int | None = None
+    reward_c: float | None = None
+    reward_multiplier: float | None = None
+    success_score: float | None = None
+    env_workers: int = 0
+    eval_every_frames: int | None = None
+    eval_episodes: int = 10
+    eval_max_steps: int | None = None
+    eval_stop_score: float | None = None
+    checkpoint_every_s: float = 300.0
+    seed: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def resolved(self, task: RobustifyTask) -> RobustifyConfig:
+        """A copy with the task's defaults filled in."""
+        values = asdict(self)
+        for key, value in task.defaults().items():
+            if key in values and values[key] is None:
+                values[key] = value
+        return RobustifyConfig(**values)
+
+    def validate(self) -> None:
+        for name in ("num_envs", "rollout_len", "epochs", "minibatches"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.num_sil_envs < 0:
+            raise ValueError(f"num_sil_envs must be >= 0, got {self.num_sil_envs}")
+        if self.minibatches > self.num_envs:
+            raise ValueError(
+                f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "
+                "minibatches split the envs, keeping whole sequences"
+            )
+        if self.lr <= 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+
+
+@dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
+class _EnvFactory:
+    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers)."""
+
+    task: RobustifyTask
+    demos: list[Any]
+    start_points: torch.Tensor
+    virtual_prob: torch.Tensor
+    config: RobustifyConfig
+    role: str
+    seed: int
+
+    def __call__(self) -> TransformedEnv:
+        return make_train_env(
+            self.task,
+            self.demos,
+            self.start_points,
+            self.virtual_prob,
+            self.config,
+            role=self.role,
+            seed=self.seed,
+        )
+
+
+def make_train_env(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+    *,
+    role: str = "train",
+    seed: int = 0,
+) -> TransformedEnv:
+    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer."""
+    _, _, primers = task.make_networks()
+    base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
+    transforms = [
+        StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
+        BackwardStartTransform(
+            demos,
+            start_points,
+            virtual_prob,
+            warmup=config.warmup,
+            lag_window=config.lag_window,
+            extra_coef=config.extra_coef,
+            spread=config.spread,
+            later_prob=config.later_prob,
+            role=role,
+            sil_before=config.sil_before,
+            sil_after=config.sil_after,
+            return_scale=config.reward_multiplier or 1.0,
+            seed=seed + 7919,
+        ),
+    ]
+    if config.noop_max:
+        transforms.append(NoopStart(config.noop_max, seed=seed + 104729))
+    transforms += task.obs_transforms()
+    transforms += [InitTracker(), RewardSum(in_keys=["reward"], out_keys=["episode_score"])]
+    if config.reward_multiplier and config.reward_multiplier != 1.0:
+        transforms.append(RewardScaling(loc=0.0, scale=config.reward_multiplier))
+    transforms += primers
+    return TransformedEnv(base, Compose(*transforms))
+
+
+def make_eval_env(task: RobustifyTask, config: RobustifyConfig, seed: int = 0) -> TransformedEnv:
+    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards."""
+    _, _, primers = task.make_networks()
+    base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
+    transforms: list[Any] = []
+    if task.kind != "atari":  # Atari evaluation uses ALE's own sticky actions
+        transforms.append(
+            StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed)
+        )
+    if config.noop_max:
+        transforms.append(NoopStart(config.noop_max, seed=seed + 1))
+    transforms += task.obs_transforms() + [InitTracker()] + primers
+    env = TransformedEnv(base, Compose(*transforms))
+    env.set_seed(seed)
+    return env
+
+
+def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
+    """The actor followed by the part of the critic it does not already compute.
+
+    When the critic starts with modules of the actor (a shared torso and GRU), those are
+    skipped so that collection runs them once.
+    """
+    shared = {id(m) for m in actor.modules()}
+    parts = list(critic.module) if isinstance(critic, TensorDictSequential) else [critic]
+    while parts and id(parts[0]) in shared:
+        parts.pop(0)
+    return TensorDictSequential(actor, *parts)
+
+
+class Robustifier:
+    """Trains a policy from demonstrations with the backward curriculum, PPO and SIL.
+
+    Args:
+        task: the task (envs, observation pipeline, networks).
+        demos: the demonstrations (``TensorDict[T]`` each, from a
+            :class:`~torchrl_goexplore.data.DemoBuffer`).
+        config: the run's settings.
+        out: folder of the checkpoint, logs and plots (nothing is written when None).
+        logger: a TorchRL logger (a ``CSVLogger`` under ``out`` by default).
+
+    Examples:
+        >>> import numpy as np
+        >>> from torchrl_goexplore.data import replay_demonstration
+        >>> from torchrl_goexplore.data.extract import ArchiveTrajectory
+        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 4})
+        >>> env = task.gym_env()
+        >>> traj = ArchiveTrajectory(env.code.copy(), np.array([0, 0, 0, 1.0]), 1.0)
+        >>> demo = replay_demonstration(task.gym_env, traj, snapshot_every=1)
+        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1, rollout_len=16)
+        >>> trainer = Robustifier(task, [demo], config)
+        >>> stats = trainer.train(frames=96)  # 2 batches of (2 + 1 SIL) envs x 16 steps
+        >>> trainer.frames
+        96
+        >>> trainer.close()
+    """
+
+    def __init__(
+        self,
+        task: RobustifyTask,
+        demos: list[TensorDictBase],
+        config: RobustifyConfig | None = None,
+        out: str | Path | None = None,
+        logger: Any = None,
+    ) -> None:
+        if not demos:
+            raise ValueError("demos must hold at least one demonstration")
+        self.task = task
+        self.config = (config or RobustifyConfig()).resolved(task)
+        self.config.validate()
+        self.demos = demos
+        cfg = self.config
+        torch.manual_seed(cfg.seed)
+        self.out = Path(out) if out is not None else None
+        self.curriculum = BackwardCurriculum(
+            [d.batch_size[0] for d in demos],
+            spread=cfg.spread,
+            threshold=cfg.threshold,
+            later_prob=cfg.later_prob,
+            check_every=cfg.check_every,
+            use_virtual=cfg.use_virtual,
+            seed=cfg.seed,
+        )
+        self.start_points = self.curriculum.start_points.clone().share_memory_()
+        self.virtual_prob = torch.tensor([self._virtual_prob()]).share_memory_()
+        self.actor, self.critic, _ = task.make_networks()
+        self.policy = collection_policy(self.actor, self.critic)
+        self.loss = PPOSILLoss(
+            self.actor,
+            self.critic,
+            clip_epsilon=cfg.clip_epsilon,
+            clip_value=cfg.clip_value,
+            entropy_coeff=cfg.entropy_coeff,
+            critic_coeff=cfg.critic_coeff,
+            l2_coeff=cfg.l2_coeff,
+            sil_coef=cfg.sil_coef,
+            sil_value_coef=cfg.sil_value_coef,
+            sil_entropy_coef=cfg.sil_entropy_coef,
+            gamma=cfg.gamma,
+            lmbda=cfg.lmbda,
+        )
+        self.loss.sil.set_keys(action="demo_action", returns="demo_return")
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 and cfg.curriculum else 0
+        self.env = self._make_batched_env()
+        self.collector = Collector(
+            self.env,
+            self.policy,
+            frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+            total_frames=-1,
+        )
+        self._iterator: Any = None
+        self.frames = 0
+        self.policy_frames = 0
+        self.seconds = 0.0
+        self.iterations = 0
+        self.collect_seconds = 0.0
+        self.optim_seconds = 0.0
+        self.history: list[dict[str, Any]] = []
+        self.evaluations: list[dict[str, Any]] = []
+        self.episode_scores: list[float] = []
+        self._last_checkpoint = time.monotonic()
+        self.logger = logger
+        if self.logger is None and self.out is not None:
+            from torchrl.record.loggers import CSVLogger
+
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.logger = CSVLogger("robustify", log_dir=str(self.out))
+
+    # -- setup ---------------------------------------------------------------------
+    def _virtual_prob(self) -> float:
+        return self.curriculum.virtual_prob() if self.config.curriculum else 1.0
+
+    def _make_batched_env(self) -> Any:
+        cfg = self.config
+        roles = ["train"] * cfg.num_envs + ["sil"] * self.num_sil
+        fns = [
+            _EnvFactory(
+                self.task,
+                self.demos,
+                self.start_points,
+                self.virtual_prob,
+                cfg,
+                role,
+                cfg.seed * 1000 + i,
+            )
+            for i, role in enumerate(roles)
+        ]
+        if cfg.env_workers > 0:
+            return ParallelEnv(len(fns), fns, num_threads=1)
+        return SerialEnv(len(fns), fns)
+
+    # -- training ------------------------------------------------------------------
+    def train(
+        self,
+        frames: int | None = None,
+        minutes: float | None = None,
+        progress: bool = False,
+    ) -> dict[str, Any]:
+        """Trains until ``frames`` more env steps or ``minutes`` more minutes (either)."""
+        if frames is None and minutes is None:
+            raise ValueError("give frames or minutes (or both)")
+        target = self.frames + frames if frames is not None else math.inf
+        deadline = time.monotonic() + 60.0 * minutes if minutes is not None else math.inf
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=None if frames is None else frames, unit="frame", desc="robustify")
+        if self._iterator is None:
+            self._iterator = iter(self.collector)
+        stats: dict[str, Any] = {}
+        while self.frames < target and time.monotonic() < deadline:
+            t0 = time.monotonic()
+            batch = next(self._iterator)
+            t1 = time.monotonic()
+            self._report_outcomes(batch)
+            stats = self._optimise(batch)
+            t2 = time.monotonic()
+            self.collect_seconds += t1 - t0
+            self.optim_seconds += t2 - t1
+            self.seconds += t2 - t0
+            n = batch.numel()
+            self.frames += n
+            self.policy_frames += int(batch.get("loss_mask").sum())
+            self.iterations += 1
+            stats.update(self._curriculum_stats())
+            stats.update(
+                frames=self.frames,
+                collect_fps=n / max(t1 - t0, 1e-9),
+                optim_fps=n / max(t2 - t1, 1e-9),
+            )
+            self.history.append(stats)
+            self._log(stats)
+            if bar is not None:
+                bar.update(n)
+                bar.set_postfix(
+                    start=",".join(str(int(s)) for s in self.curriculum.start_points[:4]),
+                    pv=f"{self.virtual_prob.item():.2f}",
+                )
+            if self._eval_due(n):
+                self.evaluate(self.config.eval_episodes)
+            if self.out is not None and (
+                time.monotonic() - self._last_checkpoint >= self.config.checkpoint_every_s
+            ):
+                self.save()
+        if bar is not None:
+            bar.close()
+        if self.out is not None:
+            self.save()
+        return stats
+
+    def _eval_due(self, n: int) -> bool:
+        every = self.config.eval_every_frames
+        return bool(every) and (self.frames // every) != ((self.frames - n) // every)
+
+    def _report_outcomes(self, batch: TensorDictBase) -> None:
+        """Reports every finished training episode of the batch to the curriculum."""
+        nxt = batch.get("next")
+        done = nxt.get("done").squeeze(-1)
+        done[self.config.num_envs :] = False  # SIL actors report nothing
+        for b, t in torch.nonzero(done).tolist():
+            step = nxt[b, t]
+            demo = int(step.get("demo_id"))
+            steps = int(step.get("episode_steps"))
+            if demo == VIRTUAL_DEMO:
+                self.episode_scores.append(float(step.get("episode_score").sum()))
+            self.curriculum.report(
+                demo, int(step.get("demo_start")), bool(step.get("demo_success")), steps
+            )
+        self.start_points.copy_(self.curriculum.start_points)
+        self.virtual_prob.fill_(self._virtual_prob())
+
+    def _advantages(self, batch: TensorDictBase) -> None:
+        """GAE from the values recorded during collection (recurrent-safe)."""
+        value = batch.get("state_value")
+        with torch.no_grad():
+            last = batch.get("next")[:, -1].clone()
+            if "is_init" not in last.keys():
+                last.set("is_init", torch.zeros_like(last.get("done")))
+            bootstrap = self.critic(last).get("state_value")
+        next_value = torch.cat([value[:, 1:], bootstrap.unsqueeze(1)], 1)
+        done = batch.get(("next", "done"))
+        adv, target = generalized_advantage_estimate(
+            self.config.gamma,
+            self.config.lmbda,
+            value,
+            next_value,
+            batch.get(("next", "reward")),
+            done,
+            done,
+            time_dim=-2,
+        )
+        batch.set("advantage", adv)
+        batch.set("value_target", target)
+
+    def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
+        cfg = self.config
+        self._advantages(batch)
+        ppo_rows = batch[: cfg.num_envs]
+        sil_rows = batch[cfg.num_envs :] if self.num_sil else None
+        totals: dict[str, float] = {}
+        splits = np.array_split(np.arange(cfg.num_envs), cfg.minibatches)
+        count = 0
+        with set_recurrent_mode(True):
+            for _ in range(cfg.epochs):
+                for rows in splits:
+                    idx = torch.as_tensor(rows)
+                    losses = self.loss(ppo_rows[idx], sil_rows)
+                    total = sum(v for k, v in losses.items() if k.startswith("loss_"))
+                    self.optimizer.zero_grad()
+                    total.backward()
+                    if cfg.max_grad_norm:
+                        nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                    self.optimizer.step()
+                    for k, v in losses.items():
+                        totals[k] = totals.get(k, 0.0) + float(v.detach().mean())
+                    count += 1
+        return {k: v / count for k, v in totals.items()}
+
+    def _curriculum_stats(self) -> dict[str, Any]:
+        starts = self.curriculum.start_points.double()
+        lengths = self.curriculum.lengths.double()
+        stats = {
+            "start_mean": float(starts.mean()),
+            "start_fraction": float((starts / lengths).mean()),
+            "virtual_prob": float(self.virtual_prob),
+        }
+        for d, s in enumerate(self.curriculum.start_points.tolist()[:10]):
+            stats[f"start_{d}"] = s
+        if self.episode_scores:
+            stats["virtual_score"] = float(np.mean(self.episode_scores[-20:]))
+        return stats
+
+    def _log(self, stats: dict[str, Any]) -> None:
+        if self.logger is None:
+            return
+        for key, value in stats.items():
+            if isinstance(value, (int, float)) and key != "frames":
+                self.logger.log_scalar(key, float(value), step=self.frames)
+
+    # -- evaluation ----------------------------------------------------------------
+    def evaluate(
+        self,
+        episodes: int = 100,
+        num_envs: int = 10,
+        max_steps: int | None = None,
+        stop_score: float | None = None,
+        seed: int = 12345,
+        progress: bool = False,
+    ) -> dict[str, Any]:
+        """Episodes from the true start under the task's stochasticity; logs the result."""
+        cfg = self.config
+        n = max(1, min(num_envs, episodes))
+        env = SerialEnv(
+            n, [functools.partial(make_eval_env, self.task, cfg, seed + i) for i in range(n)]
+        )
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=episodes, unit="episode", desc="evaluate")
+        try:
+            scores, lengths = evaluate_policy(
+                env,
+                self.actor,
+                episodes,
+                max_steps=max_steps or cfg.eval_max_steps,
+                stop_score=stop_score if stop_score is not None else cfg.eval_stop_score,
+                progress=bar,
+            )
+        finally:
+            env.close()
+            if bar is not None:
+                bar.close()
+        summary = summarise_scores(scores, cfg.success_score, lengths)
+        summary["frames"] = self.frames
+        self.evaluations.append({k: v for k, v in summary.items() if k != "scores"})
+        if self.logger is not None:
+            self.logger.log_scalar("eval_mean_score", summary["mean_score"], step=self.frames)
+            if "success_rate" in summary:
+                self.logger.log_scalar("eval_success_rate", summary["success_rate"], self.frames)
+        return summary
+
+    # -- checkpoints ---------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "version": CHECKPOINT_VERSION,
+            "task": self.task.to_dict(),
+            "config": asdict(self.config),
+            "networks": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "curriculum": self.curriculum.state_dict(),
+            "counters": {
+                "frames": self.frames,
+                "policy_frames": self.policy_frames,
+                "seconds": self.seconds,
+                "iterations": self.iterations,
+                "collect_seconds": self.collect_seconds,
+                "optim_seconds": self.optim_seconds,
+            },
+            "history": self.history,
+            "evaluations": self.evaluations,
+            "episode_scores": self.episode_scores,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state.get("version") != CHECKPOINT_VERSION:
+            raise ValueError(
+                f"checkpoint version {state.get('version')} is not {CHECKPOINT_VERSION}"
+            )
+        self.loss.load_state_dict(state["networks"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.curriculum.load_state_dict(state["curriculum"])
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        self.history = list(state["history"])
+        self.evaluations = list(state["evaluations"])
+        self.episode_scores = list(state["episode_scores"])
+        self.start_points.copy_(self.curriculum.start_points)
+        self.virtual_prob.fill_(self._virtual_prob())
+
+    def save(self, path: str | Path | None = None) -> Path:
+        """Writes ``checkpoint.pt`` (atomically), ``summary.json`` and the plots."""
+        folder = Path(path) if path is not None else self.out
+        if folder is None:
+            raise ValueError("no output folder: give path or construct with out=")
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / "checkpoint.pt.tmp"
+        torch.save(self.state_dict(), tmp)
+        tmp.replace(folder / "checkpoint.pt")
+        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
+        from torchrl_goexplore.plot import plot_robustify
+
+        plot_robustify(self.history, self.evaluations, folder, self.curriculum.lengths.tolist())
+        self._last_checkpoint = time.monotonic()
+        return folder / "checkpoint.pt"
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        demos: list[TensorDictBase],
+        out: str | Path | None = None,
+        **config_overrides: Any,
+    ) -> Robustifier:
+        """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder)."""
+        path = Path(path)
+        file = path / "checkpoint.pt" if path.is_dir() else path
+        state = torch.load(file, weights_only=False)
+        task = RobustifyTask(**state["task"])
+        names = {f.name for f in fields(RobustifyConfig)}
+        unknown = set(config_overrides) - names
+        if unknown:
+            raise ValueError(f"unknown config entries {sorted(unknown)}; allowed: {sorted(names)}")
+        config = RobustifyConfig(**{**state["config"], **config_overrides})
+        trainer = cls(task, demos, config, out=out if out is not None else file.parent)
+        trainer.load_state_dict(state)
+        return trainer
+
+    def summary(self) -> dict[str, Any]:
+        cur = self.curriculum
+        return {
+            "task": self.task.to_dict(),
+            "frames": self.frames,
+            "policy_frames": self.policy_frames,
+            "seconds": self.seconds,
+            "frames_per_second": self.frames / max(self.seconds, 1e-9),
+            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
+            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
+            "iterations": self.iterations,
+            "demo_lengths": cur.lengths.tolist(),
+            "start_points": cur.start_points.tolist(),
+            "reached_start": cur.done(),
+            "virtual_prob": float(self.virtual_prob),
+            "recent_virtual_score": (
+                float(np.mean(self.episode_scores[-20:])) if self.episode_scores else None
+            ),
+            "evaluations": self.evaluations,
+        }
+
+    def close(self) -> None:
+        self.collector.shutdown()
+        if not self.env.is_closed:
+            self.env.close()
