@@ -5,7 +5,9 @@
 checkpoint (``archive.npz``, ``collector.json``), TorchRL CSV logs (``logs/``),
 ``summary.json``, ``progress.png`` and, for Atari domain cells, ``rooms.png``.
 ``goexplore explore --resume runs/mr0 --frames N`` continues a stopped run up to N frames.
-``goexplore plot runs/mr0`` redraws the pictures.
+``goexplore plot runs/mr0`` redraws the pictures. ``goexplore demos`` extracts
+demonstrations; ``goexplore robustify`` and ``goexplore evaluate`` are in
+:mod:`torchrl_goexplore.robustify.commands`.
 """
 
 from __future__ import annotations
@@ -341,6 +343,7 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
         "reward_multiplier": reward_multiplier(buffer, c=args.reward_c),
         "gamma": args.gamma or (0.99 if config["cells"] == "fetch" else 0.999),
         "obs_type": args.obs_type,
+        "exploration": config,
         "steps": total,
         "disk_bytes_per_1000_steps": 1000 * _disk_bytes(out / "buffer") / total,
     }
@@ -357,6 +360,8 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from torchrl_goexplore.robustify.commands import add_commands as add_robustify_commands
+
     parser = argparse.ArgumentParser(prog="goexplore", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     ex = sub.add_parser("explore", help="run (or resume) the exploration phase")
@@ -416,6 +421,7 @@ def make_parser() -> argparse.ArgumentParser:
     de.add_argument("--reward-c", type=float, default=10.0, help="C of the reward scaling")
     de.add_argument("--minari", default=None, help="also export a Minari dataset of this id")
     de.set_defaults(func=demos)
+    add_robustify_commands(sub)
     pl = sub.add_parser("plot", help="redraw the pictures of a run")
     pl.add_argument("run")
     pl.set_defaults(func=plot)

@@ -409,5 +409,6 @@ def find_backend(env: Any) -> SnapshotBackend:
     raise TypeError(
         f"no snapshot backend for {type(_unwrapped(env)).__name__}: supported are ALE "
         "(ale-py AtariEnv), MuJoCo (gymnasium / gymnasium-robotics envs with model and data), "
-        "gymnasium envs with get_sim_state / set_sim_state, and TorchRL envs with _supports_set_state (see StateRestoreTransform)"
+        "gymnasium envs with get_sim_state / set_sim_state, and TorchRL envs with "
+        "_supports_set_state (see StateRestoreTransform)"
     )

@@ -2,6 +2,7 @@
 
 from torchrl_goexplore.modules.policies import (
     AtariTorso,
+    SharedTorsoCritic,
     make_atari_actor_critic,
     make_fetch_actor_critic,
     make_mlp_actor_critic,
@@ -9,6 +10,7 @@ from torchrl_goexplore.modules.policies import (
 
 __all__ = [
     "AtariTorso",
+    "SharedTorsoCritic",
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
     "make_mlp_actor_critic",

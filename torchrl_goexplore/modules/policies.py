@@ -14,7 +14,8 @@ the demonstration warm-up steps of
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.modules import GRUModule, ProbabilisticActor, TanhNormal
@@ -22,6 +23,7 @@ from torchrl.modules.distributions import NormalParamExtractor
 
 __all__ = [
     "AtariTorso",
+    "SharedTorsoCritic",
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
     "make_mlp_actor_critic",
@@ -31,19 +33,27 @@ __all__ = [
 class AtariTorso(nn.Module):
     """Conv 64@8/4, 128@4/2, 128@3/1 then FC ``hidden`` + LayerNorm, on ``[*, C, 105, 80]``.
 
+    ``widths`` changes the three filter counts (the paper's are ``(64, 128, 128)``; narrower
+    ones make CPU training affordable).
+
     Examples:
         >>> AtariTorso(channels=12)(torch.zeros(2, 12, 105, 80)).shape
         torch.Size([2, 800])
     """
 
-    def __init__(self, channels: int = 12, hidden: int = 800) -> None:
+    def __init__(
+        self, channels: int = 12, hidden: int = 800, widths: tuple[int, int, int] = (64, 128, 128)
+    ) -> None:
         super().__init__()
+        if len(widths) != 3 or min(widths) < 1:
+            raise ValueError(f"widths must be three positive filter counts, got {widths}")
+        w1, w2, w3 = widths
         self.conv = nn.Sequential(
-            nn.Conv2d(channels, 64, 8, stride=4),
+            nn.Conv2d(channels, w1, 8, stride=4),
             nn.ReLU(),
-            nn.Conv2d(64, 128, 4, stride=2),
+            nn.Conv2d(w1, w2, 4, stride=2),
             nn.ReLU(),
-            nn.Conv2d(128, 128, 3, stride=1),
+            nn.Conv2d(w2, w3, 3, stride=1),
             nn.ReLU(),
             nn.Flatten(),
         )
@@ -57,12 +67,41 @@ class AtariTorso(nn.Module):
         return self.fc(self.conv(x)).reshape(*batch, -1)
 
 
+class SharedTorsoCritic(TensorDictModuleBase):
+    """A value head on the actor's torso that reuses the features the actor just wrote.
+
+    When ``features_key`` is already in the tensordict (the actor ran on it: in a PPO loss,
+    or in the collection policy), only the head runs, so the torso and GRU are computed
+    once; otherwise the whole ``body`` runs first. Remove stale features (e.g. those a
+    collector stored) before giving a tensordict to it.
+
+    Args:
+        body: the shared modules (torso, GRU) writing ``features_key``.
+        head: the value head reading ``features_key``.
+        features_key: the entry shared by the actor and the critic.
+    """
+
+    def __init__(
+        self, body: TensorDictSequential, head: TensorDictModule, features_key: str = "features"
+    ) -> None:
+        super().__init__()
+        self.body, self.head, self.features_key = body, head, features_key
+        self.in_keys = list(body.in_keys)
+        self.out_keys = list(head.out_keys) + list(body.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self.features_key not in tensordict.keys():
+            tensordict = self.body(tensordict)
+        return self.head(tensordict)
+
+
 def make_atari_actor_critic(
     num_actions: int,
     channels: int = 12,
     hidden: int = 800,
     pixels_key: str = "pixels",
-) -> tuple[ProbabilisticActor, TensorDictSequential, GRUModule]:
+    widths: tuple[int, int, int] = (64, 128, 128),
+) -> tuple[ProbabilisticActor, SharedTorsoCritic, GRUModule]:
     """The paper's Atari actor and critic sharing one torso and GRU.
 
     Returns:
@@ -80,7 +119,7 @@ def make_atari_actor_critic(
     """
     if num_actions < 1:
         raise ValueError(f"num_actions must be >= 1, got {num_actions}")
-    torso = TensorDictModule(AtariTorso(channels, hidden), [pixels_key], ["embed"])
+    torso = TensorDictModule(AtariTorso(channels, hidden, widths), [pixels_key], ["embed"])
     gru = GRUModule(input_size=hidden, hidden_size=hidden, in_key="embed", out_key="features")
     policy_head = TensorDictModule(nn.Linear(hidden, num_actions), ["features"], ["logits"])
     value_head = TensorDictModule(nn.Linear(hidden, 1), ["features"], ["state_value"])
@@ -90,7 +129,7 @@ def make_atari_actor_critic(
         distribution_class=Categorical,
         return_log_prob=True,
     )
-    critic = TensorDictSequential(torso, gru, value_head)
+    critic = SharedTorsoCritic(TensorDictSequential(torso, gru), value_head)
     return actor, critic, gru
 
 

@@ -21,7 +21,7 @@ import gymnasium as gym
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.envs import CatFrames, CatTensors, ExcludeTransform, Transform
+from torchrl.envs import CatFrames, CatTensors, Transform
 
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
@@ -33,7 +33,8 @@ TASK_KINDS = ("atari", "fetch", "corridor")
 
 
 class DownsampleFrames(Transform):
-    """``[..., 210, 160, 3]`` uint8 RGB frames to ``[..., 3, 105, 80]`` (every other pixel).
+    """``[..., 210, 160, 3]`` uint8 RGB frames to ``[..., 3, 105, 80]`` (every other pixel),
+    or to one grey channel ``[..., 1, 105, 80]`` with ``grey=True``.
 
     Examples:
         >>> t = DownsampleFrames()
@@ -41,11 +42,15 @@ class DownsampleFrames(Transform):
         torch.Size([2, 3, 105, 80])
     """
 
-    def __init__(self, in_key: str = "observation", out_key: str = "pixels") -> None:
+    def __init__(self, in_key: str = "pixels", out_key: str = "pixels", grey: bool = False) -> None:
         super().__init__(in_keys=[in_key], out_keys=[out_key])
+        self.grey = grey
 
     def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
-        return obs[..., ::2, ::2, :].movedim(-1, -3).contiguous()
+        frames = obs[..., ::2, ::2, :].movedim(-1, -3)
+        if self.grey:
+            frames = frames.float().mean(-3, keepdim=True).round().to(torch.uint8)
+        return frames.contiguous()
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
@@ -54,7 +59,8 @@ class DownsampleFrames(Transform):
 
     def transform_observation_spec(self, observation_spec: Any) -> Any:
         spec = observation_spec[self.in_keys[0]]
-        shape = (*spec.shape[:-3], spec.shape[-1], spec.shape[-3] // 2, spec.shape[-2] // 2)
+        channels = 1 if self.grey else spec.shape[-1]
+        shape = (*spec.shape[:-3], channels, spec.shape[-3] // 2, spec.shape[-2] // 2)
         from torchrl.data import Bounded
 
         observation_spec[self.out_keys[0]] = Bounded(
@@ -76,6 +82,8 @@ class RobustifyTask:
         corridor: keyword arguments of :class:`~torchrl_goexplore.envs.toy.CodeCorridorEnv`.
         hidden: width of the Atari network (800 in the paper) or of the corridor MLP.
         frame_stack: stacked Atari frames (4).
+        widths: the Atari network's filter counts (the paper's ``(64, 128, 128)``).
+        grey: grey instead of RGB Atari frames (a third of the first layer's work).
 
     Examples:
         >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
@@ -93,6 +101,8 @@ class RobustifyTask:
     corridor: dict[str, Any] = field(default_factory=dict)
     hidden: int | None = None
     frame_stack: int = 4
+    widths: tuple[int, int, int] = (64, 128, 128)
+    grey: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in TASK_KINDS:
@@ -147,9 +157,8 @@ class RobustifyTask:
         """Raw observations to network inputs."""
         if self.kind == "atari":
             return [
-                DownsampleFrames("observation", "pixels"),
+                DownsampleFrames("pixels", "pixels", grey=self.grey),
                 CatFrames(N=self.frame_stack, dim=-3, in_keys=["pixels"]),
-                ExcludeTransform("observation"),
             ]
         if self.kind == "fetch":
             return [
@@ -188,8 +197,9 @@ class RobustifyTask:
             if self.kind == "atari":
                 actor, critic, gru = make_atari_actor_critic(
                     int(env.action_space.n),
-                    channels=3 * self.frame_stack,
+                    channels=(1 if self.grey else 3) * self.frame_stack,
                     hidden=self.hidden or 800,
+                    widths=tuple(self.widths),
                 )
                 return actor, critic, [gru.make_tensordict_primer()]
             if self.kind == "fetch":

@@ -459,8 +459,19 @@ class Robustifier:
         batch.set("advantage", adv)
         batch.set("value_target", target)
 
+    def _stale_keys(self) -> list[str]:
+        """Root entries the actor computes on the way to its action (features, logits):
+        dropped from collected batches so that the loss recomputes them."""
+        keep = {"action"}
+        return [
+            k
+            for k in self.actor.out_keys
+            if isinstance(k, str) and k not in keep and not k.endswith("log_prob")
+        ]
+
     def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
         cfg = self.config
+        batch = batch.exclude(*self._stale_keys())
         self._advantages(batch)
         ppo_rows = batch[: cfg.num_envs]
         sil_rows = batch[cfg.num_envs :] if self.num_sil else None
@@ -554,6 +565,8 @@ class Robustifier:
             "task": self.task.to_dict(),
             "config": asdict(self.config),
             "networks": self.loss.state_dict(),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "curriculum": self.curriculum.state_dict(),
             "counters": {

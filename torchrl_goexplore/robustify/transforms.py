@@ -222,7 +222,9 @@ class BackwardStartTransform(Transform):
             e["budget"] -= 1
             scores = self.scores[d]
             last = self.lengths[d] - 1
-            lo, hi = max(0, i - 1 - self.lag_window), min(last, i - 1 + self.lag_window)
+            # past the demo's end (extra steps) the window is clamped to its last steps
+            lo = min(max(0, i - 1 - self.lag_window), last)
+            hi = min(last, i - 1 + self.lag_window)
             lagging = policy_step and e["score"] < float(scores[lo : hi + 1].min())
             e["success"] = e["success"] or e["score"] >= float(scores[-1])
             if e["budget"] < 0 or lagging:  # Algorithm 2, line 36

@@ -1,0 +1,158 @@
+"""Robustifier on the toy corridor: batches, curriculum reports, checkpoints, errors, and the
+fast end-to-end check of issue 4 (robustified >= 90% success where plain PPO gets nothing)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.data import ArchiveTrajectory, extract_atari_demo, replay_demonstration
+from torchrl_goexplore.envs.toy import CorridorCells
+from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+from torchrl_goexplore.robustify.trainer import collection_policy
+
+TASK = RobustifyTask("corridor", "corridor", corridor={"length": 6})
+
+
+def _demo(task=TASK):
+    env = task.gym_env()
+    rewards = np.zeros(len(env.code))
+    rewards[-1] = 1.0
+    return replay_demonstration(
+        task.gym_env, ArchiveTrajectory(env.code.copy(), rewards, 1.0), gamma=0.99, snapshot_every=1
+    )
+
+
+def _config(**kwargs):
+    base = dict(num_envs=3, num_sil_envs=1, rollout_len=16, lr=1e-3, seed=0)
+    base.update(kwargs)
+    return RobustifyConfig(**base)
+
+
+def test_config_takes_the_task_defaults():
+    cfg = RobustifyConfig().resolved(RobustifyTask("atari", "ALE/MontezumaRevenge-v5"))
+    assert (cfg.gamma, cfg.lag_window, cfg.extra_coef, cfg.spread) == (0.999, 12, 7.0, 40)
+    assert (cfg.sticky_prob, cfg.noop_max) == (0.25, 30)
+    cfg = RobustifyConfig(gamma=0.5).resolved(TASK)
+    assert cfg.gamma == 0.5
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(num_envs=0), "num_envs"),
+        (dict(num_sil_envs=-1), "num_sil_envs"),
+        (dict(minibatches=4), "minibatches"),
+        (dict(lr=0.0), "lr"),
+    ],
+)
+def test_bad_config(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Robustifier(TASK, [_demo()], _config(**kwargs))
+
+
+def test_no_demos():
+    with pytest.raises(ValueError, match="demos"):
+        Robustifier(TASK, [], _config())
+
+
+def test_train_reports_episodes_and_splits_ppo_and_sil_rows(tmp_path):
+    trainer = Robustifier(TASK, [_demo()], _config(), out=tmp_path)
+    stats = trainer.train(frames=4 * 16 * 4)
+    assert trainer.frames == 4 * 16 * 4 and trainer.iterations == 4
+    assert {"loss_objective", "loss_critic", "loss_sil_policy", "loss_l2"} <= set(stats)
+    reported = trainer.curriculum.trials.sum() + trainer.curriculum.virtual_frames[1]
+    assert reported > 0  # finished training episodes reached the curriculum
+    assert 0 < trainer.policy_frames < trainer.frames  # SIL rows and warm-up are masked
+    assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "curriculum.png").exists()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["frames"] == trainer.frames
+    trainer.close()
+
+
+def test_no_sil_and_plain_ppo_have_no_sil_rows():
+    trainer = Robustifier(TASK, [_demo()], _config(sil_coef=0.0))
+    assert trainer.env.batch_size[0] == 3
+    trainer.close()
+    trainer = Robustifier(TASK, [_demo()], _config(curriculum=False))
+    assert trainer.env.batch_size[0] == 3 and float(trainer.virtual_prob) == 1.0
+    trainer.train(frames=48)
+    assert trainer.curriculum.trials.sum() == 0  # every episode started at the true start
+    trainer.close()
+
+
+def test_checkpoint_resume_round_trip(tmp_path):
+    demo = _demo()
+    trainer = Robustifier(TASK, [demo], _config(), out=tmp_path)
+    trainer.train(frames=128)
+    trainer.save()
+    state = trainer.curriculum.state_dict()
+    params = [p.detach().clone() for p in trainer.actor.parameters()]
+    frames = trainer.frames
+    trainer.close()
+    resumed = Robustifier.from_checkpoint(tmp_path, [demo])
+    assert resumed.frames == frames
+    assert torch.equal(resumed.curriculum.start_points, state["start_points"])
+    assert torch.equal(resumed.curriculum.trials, state["trials"])
+    assert torch.equal(resumed.start_points, state["start_points"])
+    for p, q in zip(params, resumed.actor.parameters()):
+        assert torch.equal(p, q)
+    resumed.train(frames=64)
+    assert resumed.frames == frames + 64
+    resumed.close()
+    with pytest.raises(ValueError, match="unknown config"):
+        Robustifier.from_checkpoint(tmp_path, [demo], colour="red")
+
+
+def test_collection_policy_skips_a_shared_torso():
+    from torchrl_goexplore.modules import make_atari_actor_critic
+
+    actor, critic, _ = make_atari_actor_critic(4, hidden=16, widths=(4, 4, 4))
+    policy = collection_policy(actor, critic)
+    calls = []
+    critic.body.register_forward_hook(lambda *a: calls.append(1))
+    from tensordict import TensorDict
+
+    td = TensorDict(
+        {
+            "pixels": torch.zeros(2, 12, 105, 80, dtype=torch.uint8),
+            "is_init": torch.ones(2, 1, dtype=torch.bool),
+        },
+        [2],
+    )
+    out = policy(td)
+    assert "state_value" in out.keys() and calls == []  # the critic reused the features
+    critic(out.exclude("features"))
+    assert calls == [1]
+
+
+def test_fast_end_to_end_robustification_beats_plain_ppo():
+    """Issue 4's CI check: explore the corridor, extract one demo, robustify, evaluate."""
+    torch.set_num_threads(1)
+    task = RobustifyTask("corridor", "corridor", corridor={"length": 20})
+    collector = GoExploreCollector(
+        task.gym_env, CorridorCells(), num_cells=16, steps=30, frames_per_step=1, seed=0
+    )
+    for _ in collector:
+        if (collector.archive.stats().get("max_score") or 0) >= 1:
+            break
+    demo = replay_demonstration(
+        task.gym_env, extract_atari_demo(collector.archive), gamma=0.99, snapshot_every=1
+    )
+    collector.close()
+    results = {}
+    for name, curriculum in (("robustified", True), ("plain", False)):
+        config = RobustifyConfig(
+            num_envs=8, num_sil_envs=1, rollout_len=32, lr=1e-3, entropy_coeff=1e-3,
+            curriculum=curriculum, warmup=0, seed=0,
+        )  # fmt: skip
+        trainer = Robustifier(task, [demo], config)
+        trainer.train(frames=30_000)
+        results[name] = trainer.evaluate(100, num_envs=10)
+        if curriculum:
+            assert trainer.curriculum.done()  # the start point reached the true start
+        trainer.close()
+    assert results["robustified"]["success_rate"] >= 0.9
+    assert results["plain"]["success_rate"] == 0.0

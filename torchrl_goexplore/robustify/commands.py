@@ -1,0 +1,230 @@
+"""``goexplore robustify`` and ``goexplore evaluate``.
+
+``goexplore robustify --demos runs/mr-demos --minutes 60 --out runs/mr-rob`` trains from the
+demonstrations of ``goexplore demos`` (the env is the exploration runs', ``--env`` overrides
+it); ``--resume runs/mr-rob`` continues a run from its checkpoint. ``goexplore evaluate
+--checkpoint runs/mr-rob --episodes 100 --out runs/mr-eval`` plays episodes from the true
+start with sticky actions (0.25) and up to 30 no-ops (Atari) or sticky actions and actuator
+noise (Fetch) and writes ``summary.json`` (``mean_score``, ``ci95``, ``scores``,
+``success_rate`` for robotics).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_commands", "evaluate_checkpoint", "load_demos"]
+
+
+def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
+    """The demonstrations of a ``goexplore demos`` folder and its report (with the
+    exploration config of the runs they come from under ``"exploration"``)."""
+    from torchrl_goexplore.data import DemoBuffer
+
+    folder = Path(folder)
+    if not (folder / "buffer").exists():
+        raise SystemExit(f"--demos {folder}: no buffer/ (make one with `goexplore demos`)")
+    buffer = DemoBuffer.load(folder / "buffer")
+    report = json.loads((folder / "report.json").read_text())
+    if "exploration" not in report:
+        source = Path(buffer.sources[0])
+        if not (source / "collector.json").exists():
+            raise SystemExit(
+                f"--demos {folder}: the report names no env and the source run {source} "
+                "is gone; give --env"
+            )
+        report["exploration"] = json.loads((source / "collector.json").read_text())["config"]
+    demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
+    return demos, report
+
+
+def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: Any) -> Any:
+    from torchrl_goexplore.robustify import RobustifyConfig
+
+    defaults = task.defaults()
+    multiplier = report.get("reward_multiplier") if defaults["reward_c"] else None
+    return RobustifyConfig(
+        num_envs=args.num_envs,
+        num_sil_envs=args.sil_envs,
+        rollout_len=args.rollout_len,
+        lr=args.lr,
+        sil_coef=0.0 if args.no_sil else 0.1,
+        warmup=args.warmup,
+        use_virtual=not args.no_virtual,
+        curriculum=not args.plain_ppo,
+        reward_multiplier=multiplier,
+        env_workers=args.env_workers,
+        eval_every_frames=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        eval_max_steps=args.eval_max_steps,
+        eval_stop_score=args.eval_stop_score,
+        entropy_coeff=args.entropy,
+        seed=args.seed,
+    )
+
+
+def robustify(args: argparse.Namespace) -> dict[str, Any]:
+    """Trains (or resumes training) a robust policy from demonstrations."""
+    import torch
+
+    from torchrl_goexplore.robustify import Robustifier, RobustifyTask
+
+    torch.set_num_threads(args.threads)
+    if args.minutes is None and args.frames is None:
+        raise SystemExit("give --minutes or --frames")
+    if args.resume:
+        out = Path(args.resume)
+        meta = json.loads((out / "robustify.json").read_text())
+        demos, _ = load_demos(meta["demos"])
+        trainer = Robustifier.from_checkpoint(out, demos, out=out)
+    else:
+        if not args.demos or not args.out:
+            raise SystemExit("give --demos and --out (or --resume)")
+        demos, report = load_demos(args.demos)
+        widths = tuple(int(w) for w in args.widths.split(","))
+        task = RobustifyTask.from_exploration_config(
+            report["exploration"],
+            env_id=args.env,
+            hidden=args.hidden,
+            widths=widths,
+            grey=args.grey,
+        )
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "robustify.json").write_text(
+            json.dumps({"demos": str(args.demos), "argv": vars(args)}, indent=1, default=str)
+        )
+        logger = None
+        if args.logger == "tensorboard":
+            from torchrl.record.loggers import TensorboardLogger
+
+            logger = TensorboardLogger("robustify", log_dir=str(out))
+        trainer = Robustifier(task, demos, _config_from_args(args, report, task), out, logger)
+    try:
+        trainer.train(frames=args.frames, minutes=args.minutes, progress=True)
+    except KeyboardInterrupt:
+        print("interrupted: writing the checkpoint")
+        trainer.save()
+    summary = trainer.summary()
+    trainer.close()
+    print(json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))
+    return summary
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path,
+    episodes: int = 100,
+    num_envs: int = 10,
+    max_steps: int | None = None,
+    stop_score: float | None = None,
+    seed: int = 12345,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start."""
+    import torch
+    from torchrl.envs import SerialEnv
+
+    from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask, make_eval_env
+    from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
+
+    path = Path(checkpoint)
+    file = path / "checkpoint.pt" if path.is_dir() else path
+    if not file.exists():
+        raise SystemExit(f"--checkpoint {checkpoint}: no checkpoint.pt")
+    state = torch.load(file, weights_only=False)
+    task = RobustifyTask(**state["task"])
+    config = RobustifyConfig(**state["config"])
+    actor, _, _ = task.make_networks()
+    actor.load_state_dict(state["actor"])
+    n = max(1, min(num_envs, episodes))
+    env = SerialEnv(n, [functools.partial(make_eval_env, task, config, seed + i) for i in range(n)])
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
+    try:
+        scores, lengths = evaluate_policy(
+            env, actor, episodes, max_steps=max_steps, stop_score=stop_score, progress=bar
+        )
+    finally:
+        env.close()
+        if bar is not None:
+            bar.close()
+    summary = summarise_scores(scores, config.success_score, lengths)
+    summary.update(
+        checkpoint=str(file),
+        frames_trained=state["counters"]["frames"],
+        sticky_prob=0.25 if task.kind == "atari" else config.sticky_prob,
+        noise_std=config.noise_std,
+        noop_max=config.noop_max,
+        max_steps=max_steps,
+        stop_score=stop_score,
+    )
+    return summary
+
+
+def evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    import torch
+
+    torch.set_num_threads(args.threads)
+    summary = evaluate_checkpoint(
+        args.checkpoint,
+        args.episodes,
+        args.num_envs,
+        args.max_steps,
+        args.stop_score,
+        args.seed,
+        progress=True,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k != "scores"}))
+    return summary
+
+
+def add_commands(sub: Any) -> None:
+    """Adds ``robustify`` and ``evaluate`` to the ``goexplore`` sub-parsers."""
+    ro = sub.add_parser("robustify", help="train a robust policy from demonstrations")
+    ro.add_argument("--demos", help="a `goexplore demos` output folder")
+    ro.add_argument("--out", help="output folder (checkpoint, logs, plots, summary.json)")
+    ro.add_argument("--resume", help="continue the run saved in this folder")
+    ro.add_argument("--env", default=None, help="override the demonstrations' env id")
+    ro.add_argument("--minutes", type=float, default=None, help="training time")
+    ro.add_argument("--frames", type=int, default=None, help="training env steps")
+    ro.add_argument("--num-envs", type=int, default=8, help="training envs")
+    ro.add_argument("--sil-envs", type=int, default=1, help="SIL actors")
+    ro.add_argument("--rollout-len", type=int, default=128, help="T of PPO")
+    ro.add_argument("--lr", type=float, default=1e-4)
+    ro.add_argument("--entropy", type=float, default=1e-5, help="entropy coefficient")
+    ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
+    ro.add_argument("--hidden", type=int, default=None, help="network width (Atari 800)")
+    ro.add_argument("--widths", default="64,128,128", help="Atari conv filters")
+    ro.add_argument("--grey", action="store_true", help="Atari: grey frames")
+    ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
+    ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
+    ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
+    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
+    ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
+    ro.add_argument("--eval-episodes", type=int, default=10)
+    ro.add_argument("--eval-max-steps", type=int, default=None)
+    ro.add_argument("--eval-stop-score", type=float, default=None)
+    ro.add_argument("--logger", choices=("csv", "tensorboard"), default="csv")
+    ro.add_argument("--threads", type=int, default=1, help="torch threads")
+    ro.add_argument("--seed", type=int, default=0)
+    ro.set_defaults(func=robustify)
+    ev = sub.add_parser("evaluate", help="evaluate a robustified policy from the true start")
+    ev.add_argument("--checkpoint", required=True, help="a robustify output folder")
+    ev.add_argument("--episodes", type=int, default=100)
+    ev.add_argument("--out", required=True, help="output folder (summary.json)")
+    ev.add_argument("--num-envs", type=int, default=10, help="episodes played side by side")
+    ev.add_argument("--max-steps", type=int, default=None, help="cut episodes at this length")
+    ev.add_argument("--stop-score", type=float, default=None, help="end episodes at this score")
+    ev.add_argument("--threads", type=int, default=1, help="torch threads")
+    ev.add_argument("--seed", type=int, default=12345)
+    ev.set_defaults(func=evaluate)
