@@ -21,7 +21,7 @@ import gymnasium as gym
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.envs import CatFrames, CatTensors, Transform
+from torchrl.envs import CatFrames, CatTensors, DoubleToFloat, Transform
 
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
@@ -162,7 +162,8 @@ class RobustifyTask:
             ]
         if self.kind == "fetch":
             return [
-                CatTensors(["observation", "desired_goal"], "observation_vector", del_keys=False)
+                DoubleToFloat(),
+                CatTensors(["observation", "desired_goal"], "observation_vector", del_keys=False),
             ]
         return []
 

@@ -1,0 +1,69 @@
+"""Throughput of the robustification loop: collection and optimisation, separately.
+
+Runs a few PPO + SIL iterations from a `goexplore demos` folder and prints one JSON line
+with env steps per second spent collecting and optimising (and overall).
+
+    python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4
+    python benchmarks/robustify_throughput.py --demos runs/fetch0-demos10 --iterations 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import torch
+
+from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+from torchrl_goexplore.robustify.commands import load_demos
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--demos", required=True)
+    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--sil-envs", type=int, default=1)
+    parser.add_argument("--rollout-len", type=int, default=128)
+    parser.add_argument("--hidden", type=int, default=None)
+    parser.add_argument("--widths", default="64,128,128")
+    parser.add_argument("--grey", action="store_true")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    demos, report = load_demos(args.demos)
+    task = RobustifyTask.from_exploration_config(
+        report["exploration"],
+        hidden=args.hidden,
+        widths=tuple(int(w) for w in args.widths.split(",")),
+        grey=args.grey,
+    )
+    config = RobustifyConfig(
+        num_envs=args.num_envs, num_sil_envs=args.sil_envs, rollout_len=args.rollout_len
+    )
+    trainer = Robustifier(task, demos, config)
+    per_batch = trainer.env.batch_size[0] * args.rollout_len
+    trainer.train(frames=per_batch)  # warm-up: first resets, allocations
+    collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
+    trainer.train(frames=per_batch * args.iterations)
+    frames = trainer.frames - frames0
+    collect = trainer.collect_seconds - collect0
+    optim = trainer.optim_seconds - optim0
+    trainer.close()
+    print(
+        json.dumps(
+            {
+                "task": task.to_dict(),
+                "frames": frames,
+                "collect_frames_per_second": frames / collect,
+                "optim_frames_per_second": frames / optim,
+                "frames_per_second": frames / (collect + optim),
+                "batch": per_batch,
+                "threads": args.threads,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""``goexplore robustify`` / ``goexplore evaluate`` on a corridor demonstration folder."""
+
+import json
+
+import numpy as np
+import pytest
+
+from torchrl_goexplore.cli import main
+from torchrl_goexplore.data import ArchiveTrajectory, DemoBuffer, replay_demonstration
+from torchrl_goexplore.envs.toy import CodeCorridorEnv
+from torchrl_goexplore.robustify.commands import load_demos
+
+
+@pytest.fixture(scope="module")
+def demos_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("demos")
+    env_fn = lambda: CodeCorridorEnv(length=5)  # noqa: E731
+    code = env_fn().code.copy()
+    demo = replay_demonstration(
+        env_fn, ArchiveTrajectory(code, np.array([0, 0, 0, 0, 1.0]), 1.0), snapshot_every=1
+    )
+    buffer = DemoBuffer(len(demo), scratch_dir=folder / "scratch")
+    buffer.add_demo(demo, "corridor")
+    buffer.save(folder / "buffer")
+    report = {"exploration": {"env": "corridor", "corridor": {"length": 5}}}
+    (folder / "report.json").write_text(json.dumps(report))
+    return folder
+
+
+def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
+    out = tmp_path / "rob"
+    argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "96"]
+    assert main(argv + ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
+    assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
+    assert main(["robustify", "--resume", str(out), "--frames", "48"]) == 0
+    assert json.loads((out / "summary.json").read_text())["frames"] == 144
+    ev = tmp_path / "eval"
+    argv = ["evaluate", "--checkpoint", str(out), "--episodes", "6", "--out", str(ev)]
+    assert main(argv + ["--num-envs", "3"]) == 0
+    result = json.loads((ev / "summary.json").read_text())
+    assert len(result["scores"]) == 6 and len(result["ci95"]) == 2
+    assert 0.0 <= result["success_rate"] <= 1.0 and result["frames_trained"] == 144
+    assert result["sticky_prob"] == 0.25
+
+
+def test_robustify_needs_demos_and_a_budget(demos_dir, tmp_path):
+    with pytest.raises(SystemExit, match="minutes"):
+        main(["robustify", "--demos", str(demos_dir), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="demos"):
+        main(["robustify", "--frames", "10"])
+    with pytest.raises(SystemExit, match="buffer"):
+        main(["robustify", "--demos", str(tmp_path), "--out", str(tmp_path), "--frames", "1"])
+    with pytest.raises(SystemExit, match="checkpoint"):
+        main(["evaluate", "--checkpoint", str(tmp_path), "--out", str(tmp_path)])
+
+
+def test_load_demos_reads_the_buffer(demos_dir):
+    demos, report = load_demos(demos_dir)
+    assert len(demos) == 1 and demos[0].batch_size[0] == 5
+    assert report["exploration"]["env"] == "corridor"

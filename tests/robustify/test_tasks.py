@@ -1,0 +1,76 @@
+"""RobustifyTask: envs, observation pipelines, networks, defaults; DownsampleFrames."""
+
+import pytest
+import torch
+from torchrl.envs import Compose, GymWrapper, TransformedEnv
+
+from torchrl_goexplore.robustify import DownsampleFrames, RobustifyTask
+
+
+def test_downsample_frames_rgb_and_grey():
+    frames = torch.randint(0, 256, (2, 210, 160, 3), dtype=torch.uint8)
+    rgb = DownsampleFrames()._apply_transform(frames)
+    assert rgb.shape == (2, 3, 105, 80) and torch.equal(rgb[1, 2], frames[1, ::2, ::2, 2])
+    grey = DownsampleFrames(grey=True)._apply_transform(frames)
+    assert grey.shape == (2, 1, 105, 80) and grey.dtype == torch.uint8
+    expected = frames[0, ::2, ::2].float().mean(-1).round().to(torch.uint8)
+    assert torch.equal(grey[0, 0], expected)
+
+
+@pytest.mark.parametrize("grey, channels", [(False, 12), (True, 4)])
+def test_atari_pipeline_feeds_the_network(grey, channels):
+    task = RobustifyTask("atari", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), grey=grey)
+    actor, critic, primers = task.make_networks()
+    env = TransformedEnv(
+        GymWrapper(task.gym_env(), categorical_action_encoding=True),
+        Compose(*task.obs_transforms(), *primers),
+    )
+    from torchrl.envs import InitTracker
+
+    env.append_transform(InitTracker())
+    td = env.reset()
+    assert td["pixels"].shape == (channels, 105, 80)
+    td = actor(td)
+    assert critic(td.exclude("features"))["state_value"].shape == (1,)
+    env.rollout(3, actor)
+
+
+def test_fetch_pipeline_concatenates_observation_and_goal():
+    task = RobustifyTask("fetch", "FetchPickAndPlace-v4", seed=1)
+    actor, critic, primers = task.make_networks()
+    env = TransformedEnv(GymWrapper(task.gym_env()), Compose(*task.obs_transforms(), *primers))
+    td = env.reset()
+    assert td["observation_vector"].shape == (28,)
+    assert task.defaults()["gamma"] == 0.99 and task.defaults()["noise_std"] == 0.05
+
+
+def test_from_exploration_config_picks_the_kind():
+    assert RobustifyTask.from_exploration_config({"env": "ALE/Pitfall-v5"}).kind == "atari"
+    fetch = RobustifyTask.from_exploration_config({"env": "FetchPickAndPlace-v4", "seed": 2})
+    assert fetch.kind == "fetch" and fetch.seed == 2
+    corridor = RobustifyTask.from_exploration_config({"env": "corridor", "corridor": {"length": 3}})
+    assert corridor.gym_env().length == 3
+    over = RobustifyTask.from_exploration_config({"env": "ALE/Pong-v5"}, env_id="ALE/Breakout-v5")
+    assert over.env_id == "ALE/Breakout-v5"
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(kind="chess", env_id="x"), "kind"),
+        (dict(kind="atari", env_id="CartPole-v1"), "ALE"),
+        (dict(kind="fetch", env_id="ALE/Pong-v5"), "Fetch"),
+    ],
+)
+def test_bad_tasks(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RobustifyTask(**kwargs)
+    with pytest.raises(ValueError, match="no robustification task"):
+        RobustifyTask.from_exploration_config({"env": "CartPole-v1"})
+
+
+def test_atari_evaluation_env_has_sticky_actions():
+    task = RobustifyTask("atari", "ALE/Pong-v5")
+    train, evaluation = task.gym_env(), task.gym_env(evaluation=True)
+    get = lambda e: e.unwrapped.ale.getFloat("repeat_action_probability")  # noqa: E731
+    assert get(train) == 0.0 and get(evaluation) == pytest.approx(0.25)
