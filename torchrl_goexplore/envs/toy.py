@@ -69,6 +69,7 @@ class CodeCorridorEnv(gym.Env):
         self.position, self.elapsed_steps = 0, 0
 
     def sim_observation(self) -> np.ndarray:
+        """The one-hot position."""
         obs = np.zeros(self.length + 1, dtype=np.float32)
         obs[self.position] = 1.0
         return obs
@@ -76,11 +77,13 @@ class CodeCorridorEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Back to position 0 (the code does not change)."""
         super().reset(seed=seed)
         self.position, self.elapsed_steps = 0, 0
         return self.sim_observation(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One step forward on the correct action, one back otherwise."""
         action = int(np.asarray(action).reshape(-1)[0]) if np.ndim(action) else int(action)
         if not 0 <= action < self.num_actions:
             raise ValueError(f"action must be in 0..{self.num_actions - 1}, got {action}")
@@ -95,13 +98,16 @@ class CodeCorridorEnv(gym.Env):
 
     # -- the generic snapshot protocol ---------------------------------------------
     def get_sim_state(self) -> bytes:
+        """Position and step counter (the generic snapshot protocol)."""
         return struct.pack("<ii", self.position, self.elapsed_steps)
 
     def set_sim_state(self, payload: bytes) -> np.ndarray:
+        """Restores :meth:`get_sim_state` and returns the observation."""
         self.position, self.elapsed_steps = struct.unpack("<ii", payload)
         return self.sim_observation()
 
     def sim_fingerprint(self) -> str:
+        """What makes two corridors the same task."""
         return f"{self.length}:{self.num_actions}:{self.max_steps}:{self.code.tolist()}"
 
 
