@@ -156,3 +156,14 @@ def test_fast_end_to_end_robustification_beats_plain_ppo():
         trainer.close()
     assert results["robustified"]["success_rate"] >= 0.9
     assert results["plain"]["success_rate"] == 0.0
+
+
+def test_parallel_env_workers_read_the_moved_start_points():
+    demo = _demo()
+    config = _config(num_envs=2, env_workers=2, check_every=20, spread=1, later_prob=0.0)
+    trainer = Robustifier(TASK, [demo], config)
+    trainer.train(frames=48 * 12)
+    assert trainer.curriculum.start_points[0] < len(demo) - 1  # it moved back
+    # the workers started episodes at the new points: reported starts below the first one
+    assert trainer.curriculum.trials[0, : len(demo) - 2].sum() > 0
+    trainer.close()

@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import MemoryMappedTensor, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
@@ -286,8 +287,9 @@ class Robustifier:
             use_virtual=cfg.use_virtual,
             seed=cfg.seed,
         )
-        self.start_points = self.curriculum.start_points.clone().share_memory_()
-        self.virtual_prob = torch.tensor([self._virtual_prob()]).share_memory_()
+        self._shared_dir = None
+        self.start_points = self._shared(self.curriculum.start_points.clone(), "start_points")
+        self.virtual_prob = self._shared(torch.tensor([self._virtual_prob()]), "virtual_prob")
         self.actor, self.critic, _ = task.make_networks()
         self.policy = collection_policy(self.actor, self.critic)
         self.loss = PPOSILLoss(
@@ -333,6 +335,20 @@ class Robustifier:
             self.logger = CSVLogger("robustify", log_dir=str(self.out))
 
     # -- setup ---------------------------------------------------------------------
+    def _shared(self, tensor: torch.Tensor, name: str) -> torch.Tensor:
+        """A tensor the env workers read and the trainer writes.
+
+        Worker processes get file-backed memory maps (``ParallelEnv`` pickles its env
+        factories by value, which would copy a shared-memory tensor); in-process envs
+        share the tensor itself.
+        """
+        if self.config.env_workers <= 0:
+            return tensor
+        if self._shared_dir is None:
+            self._shared_dir = tempfile.TemporaryDirectory(prefix="goexplore-curriculum-")
+        path = Path(self._shared_dir.name) / f"{name}.memmap"
+        return MemoryMappedTensor.from_tensor(tensor, filename=path)
+
     def _virtual_prob(self) -> float:
         return self.curriculum.virtual_prob() if self.config.curriculum else 1.0
 
@@ -661,3 +677,5 @@ class Robustifier:
         self.collector.shutdown()
         if not self.env.is_closed:
             self.env.close()
+        if self._shared_dir is not None:
+            self._shared_dir.cleanup()
