@@ -72,3 +72,20 @@ def test_keys_are_configurable_and_bad_weights_rejected():
     assert torch.isfinite(out["loss_sil_policy"])
     with pytest.raises(ValueError, match="value_coef"):
         SILLoss(actor, critic, value_coef=-1)
+
+
+def test_mask_key_restricts_the_averages_to_masked_steps():
+    actor, critic, _, _ = _modules()
+    obs = torch.randn(6, 3)
+    action = torch.tensor([0, 1, 2, 3, 1, 0])
+    returns = torch.full((6, 1), 4.0)
+    mask = torch.tensor([True, False, True, True, False, False])
+    data = TensorDict(
+        {"observation": obs, "action": action, "returns": returns, "sil_mask": mask}, [6]
+    )
+    masked = SILLoss(actor, critic, mask_key="sil_mask")(data)
+    subset = SILLoss(actor, critic)(data[mask])
+    for key in masked.keys():
+        assert masked[key].item() == pytest.approx(subset[key].item(), rel=1e-5)
+    unmasked = SILLoss(actor, critic)(data)
+    assert unmasked["loss_sil_value"].item() != pytest.approx(masked["loss_sil_value"].item())
