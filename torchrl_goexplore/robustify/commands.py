@@ -100,6 +100,12 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         )
         logger = None
         if args.logger == "tensorboard":
+            try:
+                import tensorboard  # noqa: F401
+            except ImportError as err:
+                raise SystemExit(
+                    "--logger tensorboard needs the tensorboard package: pip install tensorboard"
+                ) from err
             from torchrl.record.loggers import TensorboardLogger
 
             logger = TensorboardLogger("robustify", log_dir=str(out))
