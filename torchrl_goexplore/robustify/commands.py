@@ -12,7 +12,6 @@ noise (Fetch) and writes ``summary.json`` (``mean_score``, ``ci95``, ``scores``,
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -132,10 +131,9 @@ def evaluate_checkpoint(
 ) -> dict[str, Any]:
     """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start."""
     import torch
-    from torchrl.envs import SerialEnv
 
-    from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask, make_eval_env
-    from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
+    from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
+    from torchrl_goexplore.robustify.trainer import evaluate_actor
 
     path = Path(checkpoint)
     file = path / "checkpoint.pt" if path.is_dir() else path
@@ -146,22 +144,17 @@ def evaluate_checkpoint(
     config = RobustifyConfig(**state["config"])
     actor, _, _ = task.make_networks()
     actor.load_state_dict(state["actor"])
-    n = max(1, min(num_envs, episodes))
-    env = SerialEnv(n, [functools.partial(make_eval_env, task, config, seed + i) for i in range(n)])
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
-    try:
-        scores, lengths = evaluate_policy(
-            env, actor, episodes, max_steps=max_steps, stop_score=stop_score, progress=bar
-        )
-    finally:
-        env.close()
-        if bar is not None:
-            bar.close()
-    summary = summarise_scores(scores, config.success_score, lengths)
+    summary = evaluate_actor(
+        task,
+        config,
+        actor,
+        episodes,
+        num_envs=num_envs,
+        max_steps=max_steps,
+        stop_score=stop_score,
+        seed=seed,
+        progress=progress,
+    )
     summary.update(
         checkpoint=str(file),
         frames_trained=state["counters"]["frames"],

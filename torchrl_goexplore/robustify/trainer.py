@@ -58,7 +58,7 @@ from torchrl_goexplore.robustify.transforms import (
     StochasticActions,
 )
 
-__all__ = ["RobustifyConfig", "Robustifier", "make_eval_env", "make_train_env"]
+__all__ = ["RobustifyConfig", "Robustifier", "evaluate_actor", "make_eval_env", "make_train_env"]
 
 CHECKPOINT_VERSION = 1
 
@@ -219,6 +219,38 @@ def make_eval_env(task: RobustifyTask, config: RobustifyConfig, seed: int = 0) -
     env = TransformedEnv(base, Compose(*transforms))
     env.set_seed(seed)
     return env
+
+
+def evaluate_actor(
+    task: RobustifyTask,
+    config: RobustifyConfig,
+    actor: nn.Module,
+    episodes: int,
+    *,
+    num_envs: int = 10,
+    max_steps: int | None = None,
+    stop_score: float | None = None,
+    seed: int = 12345,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Plays ``episodes`` episodes of ``actor`` from the true start in ``num_envs``
+    evaluation envs (:func:`make_eval_env`) and summarises the scores."""
+    n = max(1, min(num_envs, episodes))
+    env = SerialEnv(n, [functools.partial(make_eval_env, task, config, seed + i) for i in range(n)])
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
+    try:
+        scores, lengths = evaluate_policy(
+            env, actor, episodes, max_steps=max_steps, stop_score=stop_score, progress=bar
+        )
+    finally:
+        env.close()
+        if bar is not None:
+            bar.close()
+    return summarise_scores(scores, config.success_score, lengths)
 
 
 def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
@@ -543,29 +575,17 @@ class Robustifier:
     ) -> dict[str, Any]:
         """Episodes from the true start under the task's stochasticity; logs the result."""
         cfg = self.config
-        n = max(1, min(num_envs, episodes))
-        env = SerialEnv(
-            n, [functools.partial(make_eval_env, self.task, cfg, seed + i) for i in range(n)]
+        summary = evaluate_actor(
+            self.task,
+            cfg,
+            self.actor,
+            episodes,
+            num_envs=num_envs,
+            max_steps=max_steps or cfg.eval_max_steps,
+            stop_score=stop_score if stop_score is not None else cfg.eval_stop_score,
+            seed=seed,
+            progress=progress,
         )
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=episodes, unit="episode", desc="evaluate")
-        try:
-            scores, lengths = evaluate_policy(
-                env,
-                self.actor,
-                episodes,
-                max_steps=max_steps or cfg.eval_max_steps,
-                stop_score=stop_score if stop_score is not None else cfg.eval_stop_score,
-                progress=bar,
-            )
-        finally:
-            env.close()
-            if bar is not None:
-                bar.close()
-        summary = summarise_scores(scores, cfg.success_score, lengths)
         summary["frames"] = self.frames
         self.evaluations.append({k: v for k, v in summary.items() if k != "scores"})
         if self.logger is not None:
