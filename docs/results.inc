@@ -26,9 +26,20 @@ seed 0 (``--resume``) reached 9,100 at 22.0M frames (1,237 cells, still level 1)
 stopped there for lack of time, so 50M frames is not measured yet.
 
 **Pitfall, domain knowledge, 12M frames** (``goexplore explore --env ALE/Pitfall-v5 --cells
-pitfall --frames 12000000 --seed S``): seeds 0, 1, 2 found 40, 25 and 32 rooms (median 32,
-target 20: met) with 1,266, 843 and 1,023 cells, but the best score is 0 on every seed
-(target: positive, **not met**; no treasure collected).
+pitfall --frames 12000000 --seed S``):
+
+* with cells of (room, x, y) and episodes ended on the first lost life (the first
+  version): seeds 0, 1, 2 found 40, 25 and 32 rooms (median 32) with 1,266, 843 and 1,023
+  cells, but the best score was 0 on every seed: Pitfall respawns a lost life at the left
+  edge of the same room, so without lives in the episode the hazards left of every
+  treasure could not be passed, and with lives but without them in the cell ISBETTER kept
+  the shorter trajectories that had spent them;
+* with the spare lives in the cell and episodes that keep their lives (now the default):
+  seed 0 found 30 rooms, 2,529 cells and a **best score of 2,000** (10,835 frames/s), seed 1
+  26 rooms, 2,255 cells and **2,000** (9,970 frames/s). The median of three seeds is
+  therefore at least 26 rooms and 2,000 whatever seed 2 gives (targets 20 rooms and a
+  positive score: met). These two runs were measured in an earlier session whose output
+  folders were lost with its machine; seed 2 is reported on the issue when rerun.
 
 **Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
 seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames

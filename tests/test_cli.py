@@ -10,7 +10,7 @@ import pytest
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
-from torchrl_goexplore.cli import build_collector, main
+from torchrl_goexplore.cli import PITFALL_CELLS, build_collector, main, pitfall_cells
 
 MR = "ALE/MontezumaRevenge-v5"
 SMALL = ["--cells-per-iteration", "10", "--steps", "20"]
@@ -182,5 +182,82 @@ def test_build_collector_kinds():
         assert c.frames_per_step == 1 and c._kernels[0].action_shape == (4,)
         c.step()
         assert np.isfinite(c.archive.score).all()
+    finally:
+        c.close()
+
+
+# -- Pitfall defaults ---------------------------------------------------------------------
+PF = "ALE/Pitfall-v5"
+
+
+def _config(path):
+    return json.loads((path / "collector.json").read_text())["config"]
+
+
+def test_pitfall_keeps_lives_and_new_cells_by_default(tmp_path):
+    out = tmp_path / "pf"
+    argv = ["explore", "--env", PF, "--cells", "pitfall", "--frames", "4000", "--out", str(out)]
+    assert main(argv + SMALL) == 0
+    config = _config(out)
+    assert config["end_on_life_loss"] is False
+    assert config["pitfall_cells"] == PITFALL_CELLS
+    archive = Archive.load(out / "archive.npz", fields_fn=pitfall_cells(config).decode)
+    fields = archive.fields()
+    valid = archive.cells != DONE_CELL
+    assert set(fields) == {"lives", "room", "x", "y"}
+    assert (fields["lives"][valid] <= 2).all() and (fields["room"][valid] == 196).any()
+    assert _summary(out)["rooms"] >= 1
+    assert main(["plot", str(out)]) == 0
+
+
+@pytest.mark.parametrize(
+    ("cells", "flag", "ends"),
+    [
+        ("pitfall", [], False),
+        ("pitfall", ["--end-on-life-loss"], True),
+        ("montezuma", [], True),
+        ("montezuma", ["--keep-lives"], False),
+    ],
+)
+def test_life_loss_flags(tmp_path, cells, flag, ends):
+    env = PF if cells == "pitfall" else MR
+    out = tmp_path / "run"
+    argv = ["explore", "--env", env, "--cells", cells, "--frames", "400", "--out", str(out)]
+    assert main(argv + SMALL + flag) == 0
+    assert _config(out)["end_on_life_loss"] is ends
+    assert ("pitfall_cells" in _config(out)) is (cells == "pitfall")
+
+
+def test_life_loss_flags_exclusive(tmp_path, capsys):
+    argv = ["explore", "--env", PF, "--cells", "pitfall", "--frames", "10", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit) as err:
+        main(argv + ["--keep-lives", "--end-on-life-loss"])
+    assert err.value.code == 2
+    assert "not allowed with" in capsys.readouterr().err
+
+
+def test_pitfall_legacy_runs_keep_their_cells():
+    """Runs saved before the lives / x_repeat fields resume and decode with the old cells."""
+    assert pitfall_cells({}).fields == ("room", "x", "y")
+    config = {
+        "env": PF,
+        "cells": "pitfall",
+        "seed": 0,
+        "workers": 1,
+        "cells_per_iteration": 2,
+        "steps": 3,
+        "frames": 100,
+        "end_on_life_loss": True,
+        "generic_weights": False,
+        "max_episode_steps": 50,
+    }
+    c = build_collector(config)
+    try:
+        assert (c.cell_repr.x_repeat, c.cell_repr.lives) == (1, False)
+    finally:
+        c.close()
+    c = build_collector(dict(config, pitfall_cells={"x_repeat": 2, "lives": True}))
+    try:
+        assert (c.cell_repr.x_repeat, c.cell_repr.lives) == (2, True)
     finally:
         c.close()

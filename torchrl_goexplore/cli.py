@@ -45,6 +45,39 @@ CELLS = ("montezuma", "pitfall", "downscaled", "fetch")
 # best score 0 on Montezuma's Revenge). Every 250k steps it reached 2,600 by 4.6M frames.
 RECOMPUTE_EVERY_STEPS = 250_000
 
+# Pitfall cells of new runs: room, x and y on a 16-pixel grid and the spare lives (see
+# PitfallCells). Runs saved without "pitfall_cells" in their config used
+# LEGACY_PITFALL_CELLS (no lives), and their archives decode with it.
+PITFALL_CELLS = {"x_repeat": 1, "lives": True}
+LEGACY_PITFALL_CELLS = {"x_repeat": 1, "lives": False}
+
+
+def default_end_on_life_loss(cells: str) -> bool:
+    """Whether exploration ends an episode on a lost life, unless the command line says.
+
+    Pitfall keeps its lives, as in the paper's exploration phase (an episode ends at game
+    over): a lost life respawns the player at the left edge of the same room, which is one
+    of the ways to the rooms on the left; ending the episode there cuts those paths. The
+    other games end on the first lost life.
+
+    Examples:
+        >>> default_end_on_life_loss("pitfall"), default_end_on_life_loss("montezuma")
+        (False, True)
+    """
+    return cells != "pitfall"
+
+
+def pitfall_cells(config: dict[str, Any]) -> PitfallCells:
+    """The :class:`PitfallCells` of a run configuration (legacy ones for older runs).
+
+    Examples:
+        >>> pitfall_cells({"pitfall_cells": PITFALL_CELLS}).fields
+        ('lives', 'room', 'x', 'y')
+        >>> pitfall_cells({}).fields
+        ('room', 'x', 'y')
+    """
+    return PitfallCells(**config.get("pitfall_cells", LEGACY_PITFALL_CELLS))
+
 
 def build_collector(config: dict[str, Any]) -> GoExploreCollector:
     """Builds the collector that a run configuration describes (also used to resume)."""
@@ -78,7 +111,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
                 domain=None if config["generic_weights"] else "montezuma", reset_on_improve=True
             )
         elif cells == "pitfall":
-            cell_repr = PitfallCells()
+            cell_repr = pitfall_cells(config)
             weights = SelectionWeights()
         else:
             cell_repr = DownscaleCells(1, 1, 2)
@@ -189,7 +222,9 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             "cells_per_iteration": args.cells_per_iteration
             or (16 if args.cells == "fetch" else 100),
             "steps": args.steps or (30 if args.cells == "fetch" else 100),
-            "end_on_life_loss": not args.keep_lives,
+            "end_on_life_loss": default_end_on_life_loss(args.cells)
+            if args.keep_lives is None
+            else not args.keep_lives,
             "generic_weights": args.generic_weights,
             "max_episode_steps": args.max_episode_steps,
             "max_cells": args.max_cells,
@@ -198,6 +233,8 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             "recompute_every": args.recompute_every,
             "recompute_cells": args.recompute_cells,
         }
+        if args.cells == "pitfall":
+            config["pitfall_cells"] = dict(PITFALL_CELLS)
         collector = build_collector(config)
     out.mkdir(parents=True, exist_ok=True)
     logger = CSVLogger(exp_name="logs", log_dir=str(out))
@@ -265,7 +302,7 @@ def plot(args: argparse.Namespace) -> None:
 
     out = Path(args.run)
     config = json.loads((out / "collector.json").read_text())["config"]
-    cells = {"montezuma": MontezumaCells(), "pitfall": PitfallCells()}.get(config["cells"])
+    cells = {"montezuma": MontezumaCells(), "pitfall": pitfall_cells(config)}.get(config["cells"])
     history = json.loads((out / "history.json").read_text())
     plot_progress(history, out / "progress.png")
     if cells is not None:
@@ -376,7 +413,22 @@ def make_parser() -> argparse.ArgumentParser:
         "--cells-per-iteration", type=int, default=None, help="K (100 Atari, 16 robotics)"
     )
     ex.add_argument("--steps", type=int, default=None, help="L (100 Atari, 30 robotics)")
-    ex.add_argument("--keep-lives", action="store_true", help="do not end episodes on death")
+    lives = ex.add_mutually_exclusive_group()
+    lives.add_argument(
+        "--keep-lives",
+        dest="keep_lives",
+        action="store_const",
+        const=True,
+        default=None,
+        help="do not end episodes on a lost life (the default with --cells pitfall)",
+    )
+    lives.add_argument(
+        "--end-on-life-loss",
+        dest="keep_lives",
+        action="store_const",
+        const=False,
+        help="end episodes on a lost life (the default except with --cells pitfall)",
+    )
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")

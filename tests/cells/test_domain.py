@@ -89,25 +89,107 @@ def test_done_cell_is_never_produced():
 
 
 # -- Pitfall -----------------------------------------------------------------------------
+def _pack(*fields):
+    key = 0
+    for f in fields:
+        key = key * 256 + f
+    return key
+
+
 def test_pitfall_packing_and_decode():
-    ram = _ram(2)
-    ram[0, 1], ram[0, 97], ram[0, 105] = 196, 40, 100
-    ram[1, 1], ram[1, 97], ram[1, 105] = 3, 255, 0
+    ram = _ram(3)
+    ram[0, 0], ram[0, 1], ram[0, 97], ram[0, 105] = 0xA0, 196, 40, 100
+    ram[1, 0], ram[1, 1], ram[1, 97], ram[1, 105] = 0x80, 3, 255, 0
+    ram[2, 0], ram[2, 1], ram[2, 97], ram[2, 105] = 0x0F, 104, 7, 86  # low nibble: not lives
     cells = PitfallCells()
     keys = cells.cells(ram)
-    assert keys.tolist() == [(196 * 256 + 2) * 256 + 6, (3 * 256 + 15) * 256 + 0]
+    assert keys.tolist() == [_pack(2, 196, 2, 6), _pack(1, 3, 15, 0), _pack(0, 104, 0, 5)]
     f = cells.decode(keys.numpy())
-    assert list(f) == ["room", "x", "y"]
-    assert f["room"].tolist() == [196, 3]
-    assert f["x"].tolist() == [2, 15]
-    assert f["y"].tolist() == [6, 0]
+    assert list(f) == ["lives", "room", "x", "y"]
+    assert f["lives"].tolist() == [2, 1, 0]
+    assert f["room"].tolist() == [196, 3, 104]
+    assert f["x"].tolist() == [2, 15, 0]
+    assert f["y"].tolist() == [6, 0, 5]
+    # the paper's twice-wide screen: x on an 8-pixel grid, y still on 16 pixels
+    wide = PitfallCells(x_repeat=2)
+    assert wide.decode(wide.cells(ram).numpy())["x"].tolist() == [5, 31, 0]
+    assert wide.decode(wide.cells(ram).numpy())["y"].tolist() == [6, 0, 5]
+
+
+def test_pitfall_legacy_layout():
+    ram = _ram(2)
+    ram[:, 0] = 0xA0
+    ram[0, 1], ram[0, 97], ram[0, 105] = 196, 40, 100
+    ram[1, 1], ram[1, 97], ram[1, 105] = 3, 255, 0
+    cells = PitfallCells(x_repeat=1, lives=False)
+    keys = cells.cells(ram)
+    assert keys.tolist() == [_pack(196, 2, 6), _pack(3, 15, 0)]
+    assert list(cells.decode(keys.numpy())) == ["room", "x", "y"]
 
 
 def test_pitfall_ignores_other_ram():
     ram = _ram(1)
     noisy = torch.full((1, 128), 200, dtype=torch.uint8)
-    noisy[0, 1], noisy[0, 97], noisy[0, 105] = 0, 0, 0
+    noisy[0, 0], noisy[0, 1], noisy[0, 97], noisy[0, 105] = 0x0C, 0, 0, 0
     assert torch.equal(PitfallCells().cells(ram), PitfallCells().cells(noisy))
+
+
+@pytest.mark.parametrize("x_repeat", [0, 17])
+def test_pitfall_x_repeat_validation(x_repeat):
+    with pytest.raises(ValueError, match="x_repeat"):
+        PitfallCells(x_repeat=x_repeat)
+
+
+def _pitfall_left_to(env, room, steps=60):
+    """Walks left from the start into ``room`` (entered at its right edge)."""
+    ale = env.unwrapped.ale
+
+    def right_of(r):
+        bit = ((r >> 3) ^ (r >> 4) ^ (r >> 5) ^ (r >> 7)) & 1
+        return ((r << 1) & 0xFF) | bit
+
+    ale.setRAM(1, right_of(room))
+    for _ in range(steps):
+        env.step(4)  # LEFT
+        if ale.getRAM()[1] == room:
+            return
+    raise AssertionError(f"did not reach room {room}")
+
+
+def _pitfall_cell(cells, ale):
+    ram = torch.from_numpy(ale.getRAM().copy()).unsqueeze(0)
+    return {k: int(v[0]) for k, v in cells.decode(cells.cells(ram).numpy()).items()}
+
+
+def test_pitfall_fields_in_the_emulator():
+    """Surface and tunnel differ in y; a lost life respawns at the room's left edge."""
+    from torchrl_goexplore.envs import make_atari
+
+    env = make_atari("ALE/Pitfall-v5")
+    env.reset(seed=0)
+    ale = env.unwrapped.ale
+    cells = PitfallCells()
+    start = _pitfall_cell(cells, ale)
+    assert start == {"lives": 2, "room": 196, "x": 1, "y": 2}
+    # room 160: a swamp with crocodiles and no vine; walking left into it loses a life
+    _pitfall_left_to(env, 160)
+    assert _pitfall_cell(cells, ale)["x"] == 9  # right edge
+    for _ in range(100):
+        env.step(4)
+        if ale.lives() < 3:
+            break
+    for _ in range(20):
+        env.step(0)
+    after = _pitfall_cell(cells, ale)
+    assert after["lives"] == 1 and after["room"] == 160 and after["x"] == 1  # x = 20
+    # the tunnel: down the ladder of the start room
+    env.reset(seed=0)
+    for _ in range(200):
+        env.step(3 if ale.getRAM()[97] < 74 else 5)  # RIGHT to the ladder, then DOWN
+        if _pitfall_cell(cells, ale)["y"] >= 5:
+            break
+    tunnel = _pitfall_cell(cells, ale)
+    assert tunnel["room"] == 196 and tunnel["y"] >= 5 > start["y"]
 
 
 # -- Fetch -------------------------------------------------------------------------------

@@ -77,3 +77,24 @@ def test_bad_arguments():
         BackwardCurriculum([5], later_prob=1.0)
     with pytest.raises(IndexError):
         BackwardCurriculum([5]).report(0, 5, True, 1)
+
+
+def test_old_failures_fade_so_later_successes_move_the_start():
+    def run(half_life):
+        cur = BackwardCurriculum(
+            [50], spread=10, threshold=0.5, check_every=10, half_life=half_life, use_virtual=False
+        )
+        for _ in range(100):  # the untrained policy fails at 45 ...
+            cur.report(0, 45, success=False, steps=1)
+        for _ in range(60):  # ... then learns to succeed there
+            cur.report(0, 45, success=True, steps=1)
+        return int(cur.start_points[0]), cur
+
+    kept, cur = run(None)
+    assert kept == 49  # 60 of 160 < 0.5: the early failures still hold it back
+    assert cur.trials[0, 45] == 160
+    faded, cur = run(20.0)  # counts halve every 20 steps (two checks)
+    assert faded == 39  # [39, 49] holds only the starts at 45: a whole spread back
+    assert 0 < cur.trials[0, 45] < 160
+    with pytest.raises(ValueError, match="half_life"):
+        BackwardCurriculum([5], half_life=0)

@@ -4,7 +4,8 @@ Atari representations read the console RAM (``obs_type="ram"``):
 
 * Montezuma's Revenge: level ``ram[57]``, room ``ram[3]``, keys held (bits ``0x0E`` of the
   inventory ``ram[65]``), x ``ram[42]`` and y ``ram[43]`` on a 16-pixel grid.
-* Pitfall: room ``ram[1]``, x ``ram[97]`` and y ``ram[105]`` on a 16-pixel grid.
+* Pitfall: spare lives (tally of ``ram[0] >> 4``), room ``ram[1]``, x ``ram[97]`` and y
+  ``ram[105]`` on a 16-pixel grid.
 
 Keys pack the fields into one int64, so they decode back (for rooms / levels statistics and
 the Montezuma selection weights of SI 3.6).
@@ -76,26 +77,64 @@ class MontezumaCells(PackedCells):
 
 
 class PitfallCells(PackedCells):
-    """Pitfall: (room, x // grid, y // grid) from the RAM.
+    """Pitfall: (spare lives, room, x * x_repeat // grid, y // grid) from the RAM.
+
+    The room is ``ram[1]`` (the byte of Pitfall's room generator, 255 rooms in a ring), x
+    ``ram[97]`` and y ``ram[105]`` (surface ``y`` is about 32, the tunnel about 86, so the y
+    field tells the tunnel from the surface). The spare lives are the tally marks of
+    ``ram[0] >> 4`` (``0b1010``: 2, ``0b1000``: 1, ``0``: none).
+
+    Pitfall respawns a lost life at the left edge of the same room, so losing a life moves
+    the player left past whatever is in the room (a swamp, a tar pit). The trajectory that
+    does so is often the shortest to the cells on the left, and ISBETTER (higher score, else
+    shorter) keeps it: without ``lives`` the archive fills with cells that have no life left,
+    from which the next hazard ends the game. With ``lives`` a cell reached with more spare
+    lives is a cell of its own, kept beside the one that spent them.
+
+    Args:
+        grid: pixel size of the position grid (16 in the paper).
+        x_repeat: horizontal stretch of the x position before the grid. The paper's
+            Pitfall cells read x on a screen twice as wide (``x_repeat=2``: cells 8 pixels
+            wide); the default keeps 16 pixels, which makes half as many cells.
+        lives: whether the number of spare lives is a field of the cell.
+        in_key: key of the RAM observation.
 
     Examples:
         >>> import torch
-        >>> ram = torch.zeros(1, 128, dtype=torch.uint8); ram[0, 1] = 196; ram[0, 97] = 40
-        >>> PitfallCells().decode(PitfallCells().cells(ram).numpy())
+        >>> ram = torch.zeros(2, 128, dtype=torch.uint8); ram[:, 1] = 196; ram[:, 97] = 40
+        >>> ram[:, 105] = 32; ram[0, 0] = 0xA0
+        >>> cells = PitfallCells()
+        >>> {k: v.tolist() for k, v in cells.decode(cells.cells(ram).numpy()).items()}
+        {'lives': [2, 0], 'room': [196, 196], 'x': [2, 2], 'y': [2, 2]}
+        >>> PitfallCells(lives=False).decode(np.array([(196 * 256 + 2) * 256]))
         {'room': array([196]), 'x': array([2]), 'y': array([0])}
     """
 
-    fields = ("room", "x", "y")
-
-    def __init__(self, grid: int = 16, in_key: str = "observation") -> None:
+    def __init__(
+        self, grid: int = 16, x_repeat: int = 1, lives: bool = True, in_key: str = "observation"
+    ) -> None:
         if grid < 1:
             raise ValueError(f"grid must be >= 1 pixel, got {grid}")
+        if x_repeat < 1 or x_repeat > grid:
+            raise ValueError(f"x_repeat must be in 1..grid ({grid}), got {x_repeat}")
         self.grid = grid
+        self.x_repeat = x_repeat
+        self.lives = lives
         self.in_key = in_key
+        self.fields = ("lives", "room", "x", "y") if lives else ("room", "x", "y")
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
         ram = obs.to(torch.int64)
-        return self._pack([ram[..., 1], ram[..., 97] // self.grid, ram[..., 105] // self.grid])
+        values = [
+            ram[..., 1],
+            ram[..., 97] * self.x_repeat // self.grid,
+            ram[..., 105] // self.grid,
+        ]
+        if self.lives:
+            tally = ram[..., 0] >> 4
+            spare = (tally & 1) + ((tally >> 1) & 1) + ((tally >> 2) & 1) + ((tally >> 3) & 1)
+            values.insert(0, spare)
+        return self._pack(values)
 
 
 class FetchCells(PackedCells):

@@ -53,6 +53,8 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         lr=args.lr,
         sil_coef=0.0 if args.no_sil else 0.1,
         warmup=args.warmup,
+        threshold=args.threshold,
+        half_life=args.half_life if args.half_life > 0 else None,
         use_virtual=not args.no_virtual,
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
@@ -202,6 +204,15 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--lr", type=float, default=1e-4)
     ro.add_argument("--entropy", type=float, default=1e-5, help="entropy coefficient")
     ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
+    ro.add_argument(
+        "--threshold", type=float, default=0.1, help="success rate that moves a start back"
+    )
+    ro.add_argument(
+        "--half-life",
+        type=float,
+        default=20_000,
+        help="reported steps after which a curriculum outcome counts half (0: never fades)",
+    )
     ro.add_argument("--hidden", type=int, default=None, help="network width (Atari 800)")
     ro.add_argument("--widths", default="64,128,128", help="Atari conv filters")
     ro.add_argument("--grey", action="store_true", help="Atari: grey frames")

@@ -11,7 +11,11 @@ Outcomes are reported per start index. Every ``check_every`` reported steps (200
 number of demos) each demo's start moves back to the first index ``j`` of the spread such
 that the success rate of the episodes started in ``[j, S_d]`` reaches ``threshold`` (0.1;
 Salimans & Chen used 0.2). The statistics of the indices it leaves behind are kept, so
-episodes sampled later in the demo keep counting.
+episodes sampled later in the demo keep counting. Old outcomes fade: at every check the
+counts are multiplied by ``0.5 ** (check_every / half_life)``, so an outcome weighs half
+after ``half_life`` reported steps. Without it the failures of the early, untrained policy
+at an index outweigh the later successes there for a long time and hold the start point
+back (the SI does not say how old outcomes count; ``half_life=None`` keeps them all).
 
 The virtual demonstration (a normal reset from the true start, Algorithm 2 lines 7-9) is
 chosen with probability ``p_v = w_v / (w_d + w_v)``, ``w_d = |D| / mean(frames of demo
@@ -66,6 +70,8 @@ class BackwardCurriculum:
         threshold: success rate over the window that moves the start point back.
         later_prob: share of starts drawn later in the demo than the start point.
         check_every: reported steps between moves (default ``200 * len(lengths)``).
+        half_life: reported steps after which an outcome counts half (``None``: outcomes
+            never fade).
         use_virtual: whether the virtual demonstration can be chosen.
         seed: seed of the draws.
 
@@ -88,6 +94,7 @@ class BackwardCurriculum:
         threshold: float = 0.1,
         later_prob: float = 0.2,
         check_every: int | None = None,
+        half_life: float | None = 20_000,
         use_virtual: bool = True,
         seed: int = 0,
     ) -> None:
@@ -104,11 +111,14 @@ class BackwardCurriculum:
         self.check_every = check_every if check_every is not None else 200 * len(lengths)
         if self.check_every < 1:
             raise ValueError(f"check_every must be >= 1, got {self.check_every}")
+        if half_life is not None and half_life <= 0:
+            raise ValueError(f"half_life must be > 0 or None, got {half_life}")
+        self.half_life = half_life
         self.use_virtual = use_virtual
         self.start_points = self.lengths - 1
         width = int(self.lengths.max())
-        self.successes = torch.zeros(len(lengths), width, dtype=torch.int64)
-        self.trials = torch.zeros(len(lengths), width, dtype=torch.int64)
+        self.successes = torch.zeros(len(lengths), width, dtype=torch.float64)
+        self.trials = torch.zeros(len(lengths), width, dtype=torch.float64)
         self.demo_frames = torch.zeros(2, dtype=torch.float64)  # sum, count
         self.virtual_frames = torch.zeros(2, dtype=torch.float64)
         self.steps_since_check = 0
@@ -158,6 +168,13 @@ class BackwardCurriculum:
         if self.steps_since_check >= self.check_every:
             self.steps_since_check = 0
             self.update()
+            self._fade()
+
+    def _fade(self) -> None:
+        if self.half_life is not None:
+            factor = 0.5 ** (self.check_every / self.half_life)
+            self.successes *= factor
+            self.trials *= factor
 
     def update(self) -> None:
         """Moves each start point back where the window's success rate allows."""
@@ -167,7 +184,7 @@ class BackwardCurriculum:
             # success rate of [j, s] for every j of the window, from the cumulative sums
             succ = self.successes[d, lo : s + 1].flip(0).cumsum(0).flip(0)
             tries = self.trials[d, lo : s + 1].flip(0).cumsum(0).flip(0)
-            ok = (tries > 0) & (succ.double() >= self.threshold * tries.double())
+            ok = (tries > 0) & (succ >= self.threshold * tries)
             if ok.any():
                 self.start_points[d] = lo + int(torch.nonzero(ok)[0])
 
@@ -190,7 +207,9 @@ class BackwardCurriculum:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if not torch.equal(state["lengths"], self.lengths):
             raise ValueError("the checkpoint's curriculum is for demonstrations of other lengths")
-        for key in ("start_points", "successes", "trials", "demo_frames", "virtual_frames"):
+        for key in ("start_points", "demo_frames", "virtual_frames"):
             setattr(self, key, state[key].clone())
+        for key in ("successes", "trials"):  # version-1 checkpoints hold int64 counts
+            setattr(self, key, state[key].to(torch.float64))
         self.steps_since_check = int(state["steps_since_check"])
         self.rng.bit_generator.state = state["rng"]

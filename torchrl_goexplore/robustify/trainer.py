@@ -99,6 +99,7 @@ class RobustifyConfig:
     threshold: float = 0.1
     later_prob: float = 0.2
     check_every: int | None = None
+    half_life: float | None = 20_000
     use_virtual: bool = True
     curriculum: bool = True
     sticky_prob: float | None = None
@@ -316,6 +317,7 @@ class Robustifier:
             threshold=cfg.threshold,
             later_prob=cfg.later_prob,
             check_every=cfg.check_every,
+            half_life=cfg.half_life,
             use_virtual=cfg.use_virtual,
             seed=cfg.seed,
         )
