@@ -45,6 +45,8 @@ def test_virtual_demo_probability_follows_algorithm_2():
     assert cur.virtual_prob() == pytest.approx(1 / 4)
     cur.report(0, 9, success=False, steps=20)
     cur.report(1, 9, success=False, steps=40)  # mean demo episode: 30 steps
+    # no virtual episode has ended yet: it counts as long as the demo ones
+    assert cur.virtual_prob() == pytest.approx(1 / 4)
     cur.report(VIRTUAL_DEMO, 0, success=False, steps=300)  # mean virtual: 300 steps
     w_d, w_v = 3 / 30, 1 / 300
     assert cur.virtual_prob() == pytest.approx(w_v / (w_d + w_v))

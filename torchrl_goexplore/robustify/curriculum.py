@@ -19,7 +19,8 @@ back (the SI does not say how old outcomes count; ``half_life=None`` keeps them 
 
 The virtual demonstration (a normal reset from the true start, Algorithm 2 lines 7-9) is
 chosen with probability ``p_v = w_v / (w_d + w_v)``, ``w_d = |D| / mean(frames of demo
-episodes)`` and ``w_v = 1 / mean(frames of virtual episodes)``, each 1 before any episode.
+episodes)`` and ``w_v = 1 / mean(frames of virtual episodes)``; before any episode both means
+are 1, and until a virtual episode ends its mean is taken equal to the demos' one.
 
 The state is a handful of tensors (:meth:`state_dict`), so it lives in the trainer process,
 goes into checkpoints, and workers only need the current start points.
@@ -132,13 +133,16 @@ class BackwardCurriculum:
         """``p_v`` of Algorithm 2 (0 when the virtual demonstration is not used)."""
         if not self.use_virtual:
             return 0.0
-        w_d = self.num_demos / self._mean(self.demo_frames)
-        w_v = 1.0 / self._mean(self.virtual_frames)
+        l_d = self._mean(self.demo_frames, default=1.0)
+        # until a virtual episode ends, take it as long as a demo one (p_v = 1 / (|D| + 1)):
+        # a default of 1 step would hand most early episodes to the virtual demo
+        l_v = self._mean(self.virtual_frames, default=l_d)
+        w_d, w_v = self.num_demos / l_d, 1.0 / l_v
         return w_v / (w_d + w_v)
 
     @staticmethod
-    def _mean(acc: torch.Tensor) -> float:
-        return float(acc[0] / acc[1]) if acc[1] > 0 else 1.0
+    def _mean(acc: torch.Tensor, default: float) -> float:
+        return float(acc[0] / acc[1]) if acc[1] > 0 else default
 
     def sample(self) -> tuple[int, int]:
         """Draws ``(demo, start index)``; ``(VIRTUAL_DEMO, 0)`` for the virtual one."""
