@@ -156,17 +156,20 @@ def test_build_collector_bad_cells():
         build_collector(config)
 
 
+SMALL_CONFIG = {
+    "seed": 0,
+    "workers": 1,
+    "cells_per_iteration": 2,
+    "steps": 3,
+    "frames": 100,
+    "end_on_life_loss": True,
+    "generic_weights": False,
+    "max_episode_steps": 50,
+}
+
+
 def test_build_collector_kinds():
-    base = {
-        "seed": 0,
-        "workers": 1,
-        "cells_per_iteration": 2,
-        "steps": 3,
-        "frames": 100,
-        "end_on_life_loss": True,
-        "generic_weights": False,
-        "max_episode_steps": 50,
-    }
+    base = SMALL_CONFIG
     c = build_collector(dict(base, env=MR, cells="montezuma"))
     try:
         assert c.archive.weights.domain == "montezuma" and c.frames_per_step == 4
@@ -239,18 +242,7 @@ def test_life_loss_flags_exclusive(tmp_path, capsys):
 def test_pitfall_legacy_runs_keep_their_cells():
     """Runs saved before the lives / x_repeat fields resume and decode with the old cells."""
     assert pitfall_cells({}).fields == ("room", "x", "y")
-    config = {
-        "env": PF,
-        "cells": "pitfall",
-        "seed": 0,
-        "workers": 1,
-        "cells_per_iteration": 2,
-        "steps": 3,
-        "frames": 100,
-        "end_on_life_loss": True,
-        "generic_weights": False,
-        "max_episode_steps": 50,
-    }
+    config = dict(SMALL_CONFIG, env=PF, cells="pitfall")
     c = build_collector(config)
     try:
         assert (c.cell_repr.x_repeat, c.cell_repr.lives) == (1, False)
