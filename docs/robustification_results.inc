@@ -8,3 +8,81 @@ steps; from it, 30,000 training steps of robustification reach a success rate of
 start point reaches the true start; plain PPO with the same budget succeeds in 0 of 100.
 ``python benchmarks/robustify_corridor.py --frames 30000`` (48 s on 2 cores, with other
 runs sharing them).
+
+All figures below come from the development machine (2 CPU cores shared by two to four
+runs at a time, so throughput figures are pessimistic). On Atari a training "frame" of
+these logs is one agent step (4 emulator frames). Evaluations run from the true start with
+the stochasticity of the task: on Atari ALE's sticky actions (0.25) and up to 30 no-ops, on
+Fetch sticky actions 0.25 and Gaussian actuator noise of std 0.05.
+
+Montezuma's Revenge, first key
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+The demonstration is the exploration run ``goexplore explore --env ALE/MontezumaRevenge-v5
+--cells montezuma --frames 3000000 --seed 1 --out runs/mr1`` (5,500 points, 12 rooms), cut
+at the first key: ``goexplore demos --archive runs/mr1 --until-score 100 --out runs/mr-key``
+(195 steps; it jumps from the start platform straight onto the rope at step 13). One hour
+of training::
+
+    goexplore robustify --demos runs/mr-key --minutes 60 --out runs/mrkey-rob \
+        --hidden 256 --widths 32,64,64 --grey --lr 2.5e-4 --threshold 0.2 \
+        --eval-every 60000 --eval-episodes 10 --eval-max-steps 400 --eval-stop-score 100
+    goexplore evaluate --checkpoint runs/mrkey-rob --episodes 100 --out runs/mrkey-eval \
+        --max-steps 400 --stop-score 100
+
+* 291,456 agent steps (1.17M emulator frames) in 60 minutes; the start point went from 194
+  to 19 in 73k steps and to 16 at 155k, where it stayed: from starts before 14 the policy
+  has to make the jump to the rope itself, and under sticky actions it does so in fewer
+  than 20% of the episodes the curriculum counts.
+* **27 of 100** evaluation episodes collected the key (mean score 27, 95% CI 19-36):
+  the target of 50% is **not met** in one hour. Evaluations of 10 episodes during the run:
+  0, 0, 0 and 3 of 10 at 61k, 121k, 181k and 241k steps.
+* Throughput (two to four runs sharing the 2 cores): collection 287 agent steps/s,
+  optimisation 116 steps/s, 83 steps/s overall.
+
+.. image:: images/mr_key_curriculum.png
+   :width: 48%
+.. image:: images/mr_key_evaluation.png
+   :width: 48%
+
+Fetch pick-and-place, with and without SIL
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+Ten demonstrations from one exploration run (``goexplore explore --env
+FetchPickAndPlace-v4 --cells fetch --frames 150000 --seed 0 --out runs/fetch0_demos``: first
+success after 4,775 steps, 22 successful trajectories), extracted with ``goexplore demos
+--archive runs/fetch0_demos --count 10 --out runs/fetch0-demos10`` (lengths 49, 72, 96, 85,
+129, 90, 75, 105, 79, 84). The two runs had the same budget of 500,000 steps, side by side::
+
+    goexplore robustify --demos runs/fetch0-demos10 --frames 200000 --out runs/fetch-sil \
+        --lr 1e-3 --eval-every 50000 --eval-episodes 20
+    goexplore robustify --resume runs/fetch-sil --frames 300000
+    # the same with --no-sil --out runs/fetch-nosil
+    goexplore evaluate --checkpoint runs/fetch-sil --episodes 100 --out runs/fetch-sil-eval
+
+.. list-table::
+   :header-rows: 1
+
+   * - run
+     - start points after 500k steps (demo 0-9)
+     - success from the start, 100 episodes
+   * - with SIL
+     - 0 for all ten (all of them from 467k steps)
+     - **0.07** (95% CI 0.03-0.13)
+   * - without SIL
+     - 25, 38, 55, 44, 78, 49, 34, 64, 64, 48 (one move after 165k steps)
+     - **0.00** (0.00-0.00)
+
+SIL matters a great deal, as SI 3.7 found: without it the start points stop a few steps
+back from where the object is grasped, with it they all reach the true start. The success
+rate of 50% is **not met** at 500k steps (the paper reports 96.5% after 1 billion frames).
+Throughput, with SIL: collection 186 steps/s (one MuJoCo step is about 2.7 ms, and the
+observation is computed twice per step by gymnasium-robotics), optimisation 1,016 steps/s,
+157 steps/s overall.
+
+.. image:: images/fetch_sil_curriculum.png
+   :width: 48%
+.. image:: images/fetch_nosil_curriculum.png
+   :width: 48%
+.. image:: images/fetch_sil_evaluation.png
+   :width: 70%
