@@ -37,12 +37,17 @@ of training::
 * **27 of 100** evaluation episodes collected the key (mean score 27, 95% CI 19-36):
   the target of 50% is **not met** in one hour. Evaluations of 10 episodes during the run:
   0, 0, 0 and 3 of 10 at 61k, 121k, 181k and 241k steps.
-* Throughput (two to four runs sharing the 2 cores): collection 287 agent steps/s,
-  optimisation 116 steps/s, 83 steps/s overall.
+* Continued for 45 minutes (``goexplore robustify --resume runs/mrkey-rob --minutes 45``):
+  the start point moved from 16 to 8 at 295k steps and reached the true start at 301k; at
+  609,408 steps (2.44M emulator frames, 105 minutes in all) **41 of 100** evaluation
+  episodes collect the key (95% CI 31-51). Still short of 50%, but rising (the 10-episode
+  evaluations of the run are noisy: 0 to 5 of 10).
+* Throughput (two to four runs sharing the 2 cores): collection 287-338 agent steps/s,
+  optimisation 116-141 steps/s, 83-99 steps/s overall.
 
-.. image:: images/mr_key_curriculum.png
+.. image:: images/mr_key_curriculum_105min.png
    :width: 48%
-.. image:: images/mr_key_evaluation.png
+.. image:: images/mr_key_evaluation_105min.png
    :width: 48%
 
 Fetch pick-and-place, with and without SIL
