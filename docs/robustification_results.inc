@@ -50,6 +50,21 @@ of training::
 .. image:: images/mr_key_evaluation_105min.png
    :width: 48%
 
+Montezuma's Revenge, full demonstration
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+The whole demonstration of the same run (``goexplore demos --archive runs/mr1 --out
+runs/mr-full``: 1,107 steps, 5,500 points, reward multiplier 0.00368), one hour with the
+settings above (``goexplore robustify --demos runs/mr-full --minutes 60 --out runs/mrfull-rob
+--hidden 256 --widths 32,64,64 --grey --lr 2.5e-4 --threshold 0.2``): 425,088 steps (1.70M
+emulator frames); the start point went from 1,106 to 888 in the first 75k steps and to 779
+at 266k, where it stayed until the end (327 of the 1,107 steps robustified; the true-start
+evaluations score 0). Collection 404 steps/s, optimisation 170 steps/s, 120 steps/s overall
+(sharing the cores with one other run). A longer run was not made in this session.
+
+.. image:: images/mr_full_curriculum.png
+   :width: 48%
+
 Fetch pick-and-place, with and without SIL
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
