@@ -35,11 +35,18 @@ pitfall --frames 12000000 --seed S``):
   treasure could not be passed, and with lives but without them in the cell ISBETTER kept
   the shorter trajectories that had spent them;
 * with the spare lives in the cell and episodes that keep their lives (now the default):
-  seed 0 found 30 rooms, 2,529 cells and a **best score of 2,000** (10,835 frames/s), seed 1
-  26 rooms, 2,255 cells and **2,000** (9,970 frames/s). The median of three seeds is
-  therefore at least 26 rooms and 2,000 whatever seed 2 gives (targets 20 rooms and a
-  positive score: met). These two runs were measured in an earlier session whose output
-  folders were lost with its machine; seed 2 is reported on the issue when rerun.
+
+  =====  =====  =====  ==========  ========
+  seed   rooms  cells  best score  frames/s
+  =====  =====  =====  ==========  ========
+  0      30     2,529  2,000       10,835
+  1      26     2,255  2,000       9,970
+  2      30     2,599  1,900       9,876
+  =====  =====  =====  ==========  ========
+
+  Median: 30 rooms and a **best score of 2,000** (targets 20 rooms and a positive score:
+  met). Seeds 0 and 1 were measured in an earlier session whose output folders were lost
+  with its machine; seed 2 in the next one.
 
 **Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
 seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
