@@ -106,3 +106,29 @@ observation is computed twice per step by gymnasium-robotics), optimisation 1,01
    :width: 48%
 .. image:: images/fetch_sil_evaluation.png
    :width: 70%
+
+Throughput of the training loop
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+``python benchmarks/robustify_throughput.py --demos DIR --iterations 4`` (8 training envs and
+1 SIL actor, T = 128, 4 epochs; nothing else running; steps per second):
+
+.. list-table::
+   :header-rows: 1
+
+   * - task
+     - collection
+     - optimisation
+     - overall
+   * - Montezuma's Revenge (``--hidden 256 --widths 32,64,64 --grey``), 1 thread
+     - 328
+     - 163
+     - 109
+   * - the same, 2 threads (``--threads 2``)
+     - 368
+     - 268
+     - 155
+   * - Fetch (FC 256, FC 128, GRU 128), 1 thread
+     - 275
+     - 1,351
+     - 229
