@@ -42,12 +42,16 @@ of training::
   609,408 steps (2.44M emulator frames, 105 minutes in all) **41 of 100** evaluation
   episodes collect the key (95% CI 31-51). Still short of 50%, but rising (the 10-episode
   evaluations of the run are noisy: 0 to 5 of 10).
+* 17 more minutes with 2 threads (``--resume runs/mrkey-rob --minutes 17 --threads 2``): at
+  775,296 steps (3.1M emulator frames, 122 minutes in all) **54 of 100** collect the key
+  (95% CI 45-64). So half the episodes collect the key after about two hours on these 2
+  shared cores, not one.
 * Throughput (two to four runs sharing the 2 cores): collection 287-338 agent steps/s,
   optimisation 116-141 steps/s, 83-99 steps/s overall.
 
-.. image:: images/mr_key_curriculum_105min.png
+.. image:: images/mr_key_curriculum_long.png
    :width: 48%
-.. image:: images/mr_key_evaluation_105min.png
+.. image:: images/mr_key_evaluation_long.png
    :width: 48%
 
 Montezuma's Revenge, full demonstration
