@@ -54,7 +54,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         sil_coef=0.0 if args.no_sil else 0.1,
         warmup=args.warmup,
         threshold=args.threshold,
-        half_life=args.half_life if args.half_life > 0 else None,
+        half_life=args.half_life or None,  # 0: never fades; < 0 is refused by the curriculum
         use_virtual=not args.no_virtual,
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
