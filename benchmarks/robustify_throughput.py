@@ -4,6 +4,8 @@ Runs a few PPO + SIL iterations from a `goexplore demos` folder and prints one J
 with env steps per second spent collecting and optimising (and overall).
 
     python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4
+    python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4 \
+        --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16 --threads 2
     python benchmarks/robustify_throughput.py --demos runs/fetch0-demos10 --iterations 4
 """
 
@@ -28,6 +30,8 @@ def main() -> None:
     parser.add_argument("--hidden", type=int, default=None)
     parser.add_argument("--widths", default="64,128,128")
     parser.add_argument("--grey", action="store_true")
+    parser.add_argument("--conv-dtype", choices=("float32", "bfloat16"), default="float32")
+    parser.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -37,9 +41,13 @@ def main() -> None:
         hidden=args.hidden,
         widths=tuple(int(w) for w in args.widths.split(",")),
         grey=args.grey,
+        conv_dtype=args.conv_dtype,
     )
     config = RobustifyConfig(
-        num_envs=args.num_envs, num_sil_envs=args.sil_envs, rollout_len=args.rollout_len
+        num_envs=args.num_envs,
+        num_sil_envs=args.sil_envs,
+        rollout_len=args.rollout_len,
+        env_workers=args.env_workers,
     )
     trainer = Robustifier(task, demos, config)
     per_batch = trainer.env.batch_size[0] * args.rollout_len
@@ -60,6 +68,7 @@ def main() -> None:
                 "frames_per_second": frames / (collect + optim),
                 "batch": per_batch,
                 "threads": args.threads,
+                "env_workers": args.env_workers,
             }
         )
     )

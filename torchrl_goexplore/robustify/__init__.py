@@ -8,6 +8,7 @@ from torchrl_goexplore.robustify.trainer import (
     RobustifyConfig,
     make_eval_env,
     make_train_env,
+    shared_transforms,
 )
 from torchrl_goexplore.robustify.transforms import (
     BackwardStartTransform,
@@ -30,5 +31,6 @@ __all__ = [
     "make_eval_env",
     "make_train_env",
     "sample_start",
+    "shared_transforms",
     "summarise_scores",
 ]

@@ -93,6 +93,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
             hidden=args.hidden,
             widths=widths,
             grey=args.grey,
+            conv_dtype=args.conv_dtype,
         )
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -216,6 +217,12 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--hidden", type=int, default=None, help="network width (Atari 800)")
     ro.add_argument("--widths", default="64,128,128", help="Atari conv filters")
     ro.add_argument("--grey", action="store_true", help="Atari: grey frames")
+    ro.add_argument(
+        "--conv-dtype",
+        choices=("float32", "bfloat16"),
+        default="float32",
+        help="Atari: precision of the convolutions (bfloat16: faster on CPUs with BF16)",
+    )
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")

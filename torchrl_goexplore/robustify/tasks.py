@@ -84,6 +84,8 @@ class RobustifyTask:
         frame_stack: stacked Atari frames (4).
         widths: the Atari network's filter counts (the paper's ``(64, 128, 128)``).
         grey: grey instead of RGB Atari frames (a third of the first layer's work).
+        conv_dtype: ``"float32"`` or ``"bfloat16"``: precision of the Atari convolutions
+            (:class:`~torchrl_goexplore.modules.AtariTorso`).
 
     Examples:
         >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
@@ -103,10 +105,17 @@ class RobustifyTask:
     frame_stack: int = 4
     widths: tuple[int, int, int] = (64, 128, 128)
     grey: bool = False
+    conv_dtype: str = "float32"
 
     def __post_init__(self) -> None:
+        from torchrl_goexplore.modules.policies import CONV_DTYPES
+
         if self.kind not in TASK_KINDS:
             raise ValueError(f"kind must be one of {TASK_KINDS}, got {self.kind!r}")
+        if self.conv_dtype not in CONV_DTYPES:
+            raise ValueError(
+                f"conv_dtype must be one of {tuple(CONV_DTYPES)}, got {self.conv_dtype!r}"
+            )
         if self.kind == "atari" and not is_atari(self.env_id):
             raise ValueError(f"an atari task needs an ALE/... env_id, got {self.env_id!r}")
         if self.kind == "fetch" and not is_robotics(self.env_id):
@@ -188,6 +197,7 @@ class RobustifyTask:
     def make_networks(self) -> tuple[nn.Module, nn.Module, list[Transform]]:
         """``(actor, critic, primers)``: primers add the recurrent state to the env."""
         from torchrl_goexplore.modules.policies import (
+            CONV_DTYPES,
             make_atari_actor_critic,
             make_fetch_actor_critic,
             make_mlp_actor_critic,
@@ -201,6 +211,7 @@ class RobustifyTask:
                     channels=(1 if self.grey else 3) * self.frame_stack,
                     hidden=self.hidden or 800,
                     widths=tuple(self.widths),
+                    conv_dtype=CONV_DTYPES[self.conv_dtype],
                 )
                 return actor, critic, [gru.make_tensordict_primer()]
             if self.kind == "fetch":

@@ -43,6 +43,7 @@ from torchrl.envs import (
     RewardScaling,
     RewardSum,
     SerialEnv,
+    Transform,
     TransformedEnv,
 )
 from torchrl.modules import set_recurrent_mode
@@ -58,7 +59,14 @@ from torchrl_goexplore.robustify.transforms import (
     StochasticActions,
 )
 
-__all__ = ["RobustifyConfig", "Robustifier", "evaluate_actor", "make_eval_env", "make_train_env"]
+__all__ = [
+    "RobustifyConfig",
+    "Robustifier",
+    "evaluate_actor",
+    "make_eval_env",
+    "make_train_env",
+    "shared_transforms",
+]
 
 CHECKPOINT_VERSION = 1
 
@@ -69,7 +77,9 @@ class RobustifyConfig:
 
     ``None`` entries take the task's defaults (:meth:`RobustifyTask.defaults`).
     ``curriculum=False`` is the plain-PPO control: every episode starts from the true start
-    (the virtual demonstration) and there are no SIL actors.
+    (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
+    torch thread count while collecting (``None``: whatever is set, which the optimisation
+    uses): one thread is the fastest for the small per-step batches.
     """
 
     num_envs: int = 8
@@ -109,6 +119,7 @@ class RobustifyConfig:
     reward_multiplier: float | None = None
     success_score: float | None = None
     env_workers: int = 0
+    collect_threads: int | None = 1
     eval_every_frames: int | None = None
     eval_episodes: int = 10
     eval_max_steps: int | None = None
@@ -142,7 +153,8 @@ class RobustifyConfig:
 
 @dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
 class _EnvFactory:
-    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers)."""
+    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
+    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env."""
 
     task: RobustifyTask
     demos: list[Any]
@@ -161,7 +173,28 @@ class _EnvFactory:
             self.config,
             role=self.role,
             seed=self.seed,
+            pipeline=False,
         )
+
+
+def shared_transforms(
+    task: RobustifyTask, config: RobustifyConfig | None = None, training: bool = True
+) -> list[Transform]:
+    """The transforms that act on every env alike: observation pipeline, ``is_init``,
+    the episode score, the training reward scale and the recurrent-state primers.
+
+    They hold no per-env state beyond what partial resets handle, so the trainer and the
+    evaluation run them once on the batched env rather than in each of its envs (this
+    halves the per-step overhead of collection).
+    """
+    _, _, primers = task.make_networks()
+    transforms: list[Transform] = [*task.obs_transforms(), InitTracker()]
+    if training:
+        transforms.append(RewardSum(in_keys=["reward"], out_keys=["episode_score"]))
+        multiplier = config.reward_multiplier if config is not None else None
+        if multiplier and multiplier != 1.0:
+            transforms.append(RewardScaling(loc=0.0, scale=multiplier))
+    return transforms + primers
 
 
 def make_train_env(
@@ -173,9 +206,13 @@ def make_train_env(
     *,
     role: str = "train",
     seed: int = 0,
+    pipeline: bool = True,
 ) -> TransformedEnv:
-    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer."""
-    _, _, primers = task.make_networks()
+    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer.
+
+    ``pipeline=False`` leaves out :func:`shared_transforms` (for envs that a batched env
+    wrapped in those transforms holds).
+    """
     base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
     transforms = [
         StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
@@ -197,17 +234,18 @@ def make_train_env(
     ]
     if config.noop_max:
         transforms.append(NoopStart(config.noop_max, seed=seed + 104729))
-    transforms += task.obs_transforms()
-    transforms += [InitTracker(), RewardSum(in_keys=["reward"], out_keys=["episode_score"])]
-    if config.reward_multiplier and config.reward_multiplier != 1.0:
-        transforms.append(RewardScaling(loc=0.0, scale=config.reward_multiplier))
-    transforms += primers
+    if pipeline:
+        transforms += shared_transforms(task, config)
     return TransformedEnv(base, Compose(*transforms))
 
 
-def make_eval_env(task: RobustifyTask, config: RobustifyConfig, seed: int = 0) -> TransformedEnv:
-    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards."""
-    _, _, primers = task.make_networks()
+def make_eval_env(
+    task: RobustifyTask, config: RobustifyConfig, seed: int = 0, pipeline: bool = True
+) -> TransformedEnv:
+    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards.
+
+    ``pipeline=False`` leaves out :func:`shared_transforms` (see :func:`make_train_env`).
+    """
     base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
     transforms: list[Any] = []
     if task.kind != "atari":  # Atari evaluation uses ALE's own sticky actions
@@ -216,7 +254,8 @@ def make_eval_env(task: RobustifyTask, config: RobustifyConfig, seed: int = 0) -
         )
     if config.noop_max:
         transforms.append(NoopStart(config.noop_max, seed=seed + 1))
-    transforms += task.obs_transforms() + [InitTracker()] + primers
+    if pipeline:
+        transforms += shared_transforms(task, training=False)
     env = TransformedEnv(base, Compose(*transforms))
     env.set_seed(seed)
     return env
@@ -237,7 +276,8 @@ def evaluate_actor(
     """Plays ``episodes`` episodes of ``actor`` from the true start in ``num_envs``
     evaluation envs (:func:`make_eval_env`) and summarises the scores."""
     n = max(1, min(num_envs, episodes))
-    env = SerialEnv(n, [functools.partial(make_eval_env, task, config, seed + i) for i in range(n)])
+    fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
+    env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -402,8 +442,10 @@ class Robustifier:
             for i, role in enumerate(roles)
         ]
         if cfg.env_workers > 0:
-            return ParallelEnv(len(fns), fns, num_threads=1)
-        return SerialEnv(len(fns), fns)
+            batched = ParallelEnv(len(fns), fns, num_threads=1)
+        else:
+            batched = SerialEnv(len(fns), fns)
+        return TransformedEnv(batched, Compose(*shared_transforms(self.task, cfg)))
 
     # -- training ------------------------------------------------------------------
     def train(
@@ -427,7 +469,7 @@ class Robustifier:
         stats: dict[str, Any] = {}
         while self.frames < target and time.monotonic() < deadline:
             t0 = time.monotonic()
-            batch = next(self._iterator)
+            batch = self._collect()
             t1 = time.monotonic()
             self._report_outcomes(batch)
             stats = self._optimise(batch)
@@ -464,6 +506,16 @@ class Robustifier:
         if self.out is not None:
             self.save()
         return stats
+
+    def _collect(self) -> TensorDictBase:
+        # the per-step batches are small: extra threads cost more than they give there
+        threads = torch.get_num_threads()
+        if self.config.collect_threads:
+            torch.set_num_threads(self.config.collect_threads)
+        try:
+            return next(self._iterator)
+        finally:
+            torch.set_num_threads(threads)
 
     def _eval_due(self, n: int) -> bool:
         every = self.config.eval_every_frames
@@ -531,8 +583,8 @@ class Robustifier:
         with set_recurrent_mode(True):
             for _ in range(cfg.epochs):
                 for rows in splits:
-                    idx = torch.as_tensor(rows)
-                    losses = self.loss(ppo_rows[idx], sil_rows)
+                    rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
+                    losses = self.loss(rows_td, sil_rows)
                     total = sum(v for k, v in losses.items() if k.startswith("loss_"))
                     self.optimizer.zero_grad()
                     total.backward()
