@@ -67,3 +67,41 @@ def test_bad_sizes():
         make_atari_actor_critic(0)
     with pytest.raises(ValueError, match="obs_dim"):
         make_fetch_actor_critic(0)
+
+
+def _reference_torso(torso, pixels):
+    """The torso computed in plain NCHW float32, layer by layer."""
+    x = pixels.float() / 255.0
+    for layer in torso.conv:
+        x = layer(x.contiguous()) if isinstance(layer, torch.nn.Conv2d) else layer(x)
+    return torso.fc(x)
+
+
+def test_channels_last_torso_matches_the_plain_computation():
+    torch.manual_seed(0)
+    torso = AtariTorso(channels=4, hidden=32, widths=(8, 16, 16))
+    assert torso.conv[0].weight.is_contiguous(memory_format=torch.channels_last)
+    pixels = torch.randint(0, 256, (5, 4, 105, 80), dtype=torch.uint8)
+    with torch.no_grad():
+        assert torch.allclose(torso(pixels), _reference_torso(torso, pixels), atol=1e-5)
+
+
+def test_bfloat16_convolutions_stay_close_to_float32_and_train():
+    torch.manual_seed(0)
+    exact = AtariTorso(channels=4, hidden=32, widths=(8, 16, 16))
+    fast = AtariTorso(channels=4, hidden=32, widths=(8, 16, 16), conv_dtype=torch.bfloat16)
+    fast.load_state_dict(exact.state_dict())
+    pixels = torch.randint(0, 256, (6, 4, 105, 80), dtype=torch.uint8)
+    out = fast(pixels)
+    assert out.dtype == torch.float32
+    with torch.no_grad():
+        reference = exact(pixels)
+    assert (out - reference).abs().max() < 0.05 * reference.abs().max()
+    out.square().mean().backward()
+    grad = fast.conv[0].weight.grad
+    assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0
+
+
+def test_unknown_conv_dtype_is_refused():
+    with pytest.raises(ValueError, match="conv_dtype"):
+        AtariTorso(channels=4, conv_dtype=torch.float16)

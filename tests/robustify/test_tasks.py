@@ -74,3 +74,13 @@ def test_atari_evaluation_env_has_sticky_actions():
     train, evaluation = task.gym_env(), task.gym_env(evaluation=True)
     get = lambda e: e.unwrapped.ale.getFloat("repeat_action_probability")  # noqa: E731
     assert get(train) == 0.0 and get(evaluation) == pytest.approx(0.25)
+
+
+def test_conv_dtype_reaches_the_network_and_is_checked():
+    task = RobustifyTask("atari", "ALE/Pong-v5", hidden=16, widths=(4, 4, 4), conv_dtype="bfloat16")
+    actor, _, _ = task.make_networks()
+    torsos = [m for m in actor.modules() if type(m).__name__ == "AtariTorso"]
+    assert torsos and torsos[0].conv_dtype == torch.bfloat16
+    assert RobustifyTask(**task.to_dict()).conv_dtype == "bfloat16"
+    with pytest.raises(ValueError, match="conv_dtype"):
+        RobustifyTask("atari", "ALE/Pong-v5", conv_dtype="float16")

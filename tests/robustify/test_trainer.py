@@ -167,3 +167,25 @@ def test_parallel_env_workers_read_the_moved_start_points():
     # the workers started episodes at the new points: reported starts below the first one
     assert trainer.curriculum.trials[0, : len(demo) - 2].sum() > 0
     trainer.close()
+
+
+def test_shared_transforms_keep_per_env_episode_scores():
+    """The episode score runs on the batched env: partial resets must restart it per env."""
+    trainer = Robustifier(TASK, [_demo()], _config(num_sil_envs=0, rollout_len=40))
+    names = [type(t).__name__ for t in trainer.env.transform]
+    assert "RewardSum" in names and "InitTracker" in names
+    threads = torch.get_num_threads()
+    batch = trainer._collect()
+    assert torch.get_num_threads() == threads  # the collection thread count was restored
+    reward = batch["next", "reward"][..., 0]
+    score = batch["next", "episode_score"][..., 0]
+    done = batch["next", "done"][..., 0]
+    assert done.any()  # episodes ended inside the batch
+    for b in range(reward.shape[0]):
+        running = 0.0
+        for t in range(reward.shape[1]):
+            if batch["is_init"][b, t]:
+                running = 0.0
+            running += float(reward[b, t])
+            assert float(score[b, t]) == pytest.approx(running)
+    trainer.close()
