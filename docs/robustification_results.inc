@@ -22,32 +22,35 @@ The demonstration is the exploration run ``goexplore explore --env ALE/Montezuma
 --cells montezuma --frames 3000000 --seed 1 --out runs/mr1`` (5,500 points, 12 rooms), cut
 at the first key: ``goexplore demos --archive runs/mr1 --until-score 100 --out runs/mr-key``
 (195 steps; it jumps from the start platform straight onto the rope at step 13). One hour
-of training::
+of training, with the bfloat16 convolutions, next to one Fetch run on the other core::
 
-    goexplore robustify --demos runs/mr-key --minutes 60 --out runs/mrkey-rob \
-        --hidden 256 --widths 32,64,64 --grey --lr 2.5e-4 --threshold 0.2 \
-        --eval-every 60000 --eval-episodes 10 --eval-max-steps 400 --eval-stop-score 100
-    goexplore evaluate --checkpoint runs/mrkey-rob --episodes 100 --out runs/mrkey-eval \
+    goexplore robustify --demos runs/mr-key --minutes 60 --out runs/mrkey-bf16 \
+        --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16 --lr 2.5e-4 \
+        --threshold 0.2 --eval-every 100000 --eval-episodes 10 --eval-max-steps 400 \
+        --eval-stop-score 100 --threads 1
+    goexplore evaluate --checkpoint runs/mrkey-bf16 --episodes 100 --out runs/mrkey-bf16-eval \
         --max-steps 400 --stop-score 100
 
-* 291,456 agent steps (1.17M emulator frames) in 60 minutes; the start point went from 194
-  to 19 in 73k steps and to 16 at 155k, where it stayed: from starts before 14 the policy
-  has to make the jump to the rope itself, and under sticky actions it does so in fewer
-  than 20% of the episodes the curriculum counts.
-* **27 of 100** evaluation episodes collected the key (mean score 27, 95% CI 19-36):
-  the target of 50% is **not met** in one hour. Evaluations of 10 episodes during the run:
-  0, 0, 0 and 3 of 10 at 61k, 121k, 181k and 241k steps.
-* Continued for 45 minutes (``goexplore robustify --resume runs/mrkey-rob --minutes 45``):
-  the start point moved from 16 to 8 at 295k steps and reached the true start at 301k; at
-  609,408 steps (2.44M emulator frames, 105 minutes in all) **41 of 100** evaluation
-  episodes collect the key (95% CI 31-51). Still short of 50%, but rising (the 10-episode
-  evaluations of the run are noisy: 0 to 5 of 10).
-* 17 more minutes with 2 threads (``--resume runs/mrkey-rob --minutes 17 --threads 2``): at
-  775,296 steps (3.1M emulator frames, 122 minutes in all) **54 of 100** collect the key
-  (95% CI 45-64). So half the episodes collect the key after about two hours on these 2
-  shared cores, not one.
-* Throughput (two to four runs sharing the 2 cores): collection 287-338 agent steps/s,
-  optimisation 116-141 steps/s, 83-99 steps/s overall.
+* 906,624 agent steps (3.6M emulator frames) in the hour: 258 steps/s overall (collection
+  559, optimisation 480). The start point went from 194 to 79 in 60k steps, to 2 at 92k
+  and to the true start at 247k steps (about 16 minutes), where it stayed.
+* **70 of 100** evaluation episodes from the true start, with sticky actions and up to 30
+  no-ops, collected the key (mean score 70, 95% CI 61-78): the target of 50% in one hour
+  is **met**. The 10-episode evaluations during the run: 0, 3, 0, 2, 5, 2, 1, 6 and 6 of
+  10 at 100k, 200k, ..., 900k steps.
+
+.. image:: images/mr_key_curriculum_bf16.png
+   :width: 48%
+.. image:: images/mr_key_evaluation_bf16.png
+   :width: 48%
+
+The same settings in float32, before the training loop was made faster (channels-last
+convolutions, shared transforms on the batched env) and with two to four runs sharing the
+cores, made 83-99 steps/s: 291,456 steps in the hour, start point stuck at 16 (just after
+the rope jump) from 155k steps, **27 of 100** with the key (95% CI 19-36). Resumed, it
+reached the true start at 301k steps and 41 of 100 at 609k steps (105 minutes), 54 of 100
+(95% CI 45-64) at 775k steps (122 minutes). Per agent step the two runs learn at a similar
+rate (about 50% near 800k steps); the hour is won by throughput.
 
 .. image:: images/mr_key_curriculum_long.png
    :width: 48%

@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
 
 from torchrl_goexplore.archive import Archive  # noqa: E402
 from torchrl_goexplore.cells.base import DONE_CELL  # noqa: E402
@@ -27,6 +28,12 @@ _MONTEZUMA_LAYOUT = {
 }
 
 
+def _frames_axis(ax: Any) -> None:
+    """``frames`` on the x axis, with 200k / 1M style ticks that do not run together."""
+    ax.set_xlabel("frames")
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
+
+
 def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
     """Cells, rooms (when known) and best score against frames, one panel each."""
     frames = np.array([h["frames"] for h in history], dtype=np.float64)
@@ -39,7 +46,7 @@ def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
     for ax, (key, label) in zip(np.atleast_1d(axes), panels):
         values = [np.nan if h.get(key) is None else h[key] for h in history]
         ax.plot(frames, values)
-        ax.set_xlabel("frames")
+        _frames_axis(ax)
         ax.set_title(label)
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -129,7 +136,7 @@ def plot_robustify(
         for d, n in enumerate(demo_lengths[:10]):
             starts = [h.get(f"start_{d}", np.nan) for h in history]
             ax.plot(frames, starts, label=f"demo {d} (length {n})")
-        ax.set_xlabel("frames")
+        _frames_axis(ax)
         ax.set_ylabel("start point (demo step)")
         ax.set_ylim(bottom=0)
         ax.set_title("backward curriculum")
@@ -147,11 +154,11 @@ def plot_robustify(
         hi = np.array([e["ci95"][1] for e in evaluations])
         axes[0].plot(frames, mean, marker="o")
         axes[0].fill_between(frames, lo, hi, alpha=0.3)
-        axes[0].set_xlabel("frames")
+        _frames_axis(axes[0])
         axes[0].set_ylabel("mean score (95% CI)")
         if has_success:
             axes[1].plot(frames, [e["success_rate"] for e in evaluations], marker="o")
-            axes[1].set_xlabel("frames")
+            _frames_axis(axes[1])
             axes[1].set_ylabel("success rate")
             axes[1].set_ylim(0, 1.05)
         fig.suptitle("evaluation from the true start, stochastic env")

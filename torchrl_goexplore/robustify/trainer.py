@@ -464,8 +464,6 @@ class Robustifier:
             from tqdm import tqdm
 
             bar = tqdm(total=None if frames is None else frames, unit="frame", desc="robustify")
-        if self._iterator is None:
-            self._iterator = iter(self.collector)
         stats: dict[str, Any] = {}
         while self.frames < target and time.monotonic() < deadline:
             t0 = time.monotonic()
@@ -509,6 +507,8 @@ class Robustifier:
 
     def _collect(self) -> TensorDictBase:
         # the per-step batches are small: extra threads cost more than they give there
+        if self._iterator is None:
+            self._iterator = iter(self.collector)
         threads = torch.get_num_threads()
         if self.config.collect_threads:
             torch.set_num_threads(self.config.collect_threads)
