@@ -72,6 +72,16 @@ evaluations score 0). Collection 404 steps/s, optimisation 170 steps/s, 120 step
 .. image:: images/mr_full_curriculum.png
    :width: 48%
 
+With the faster training loop (``--conv-dtype bfloat16 --threads 1``, ``--minutes 55``,
+``--out runs/mrfull-bf16``, next to one Fetch run): 822,528 steps (3.3M emulator frames) in
+55 minutes, 249 steps/s; the start point went from 1,106 to 831 in 167k steps, stayed there
+for 570k steps and reached 781 at 760k (326 of the 1,107 steps robustified, about as far as
+the slower hour got). The stall after 831 is where the demonstration climbs down into the
+second room; longer runs were not made.
+
+.. image:: images/mr_full_curriculum_bf16.png
+   :width: 48%
+
 Fetch pick-and-place, with and without SIL
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
@@ -100,6 +110,20 @@ success after 4,775 steps, 22 successful trajectories), extracted with ``goexplo
      - 25, 38, 55, 44, 78, 49, 34, 64, 64, 48 (one move after 165k steps)
      - **0.00** (0.00-0.00)
 
+A longer run with SIL and the faster loop (``goexplore robustify --demos runs/fetch0-demos10
+--minutes 85 --out runs/fetch-sil-long --lr 1e-3 --eval-every 100000 --eval-episodes 20
+--threads 1``, then ``--resume runs/fetch-sil-long --minutes 28``; 250-310 steps/s next to
+one Atari run): all start points reached 0 at 308k steps; 100-episode evaluations from the
+start give **0.40** (95% CI 0.30-0.49) at 1.32M steps and **0.30** (0.21-0.40) at 1.70M
+steps. The 20-episode evaluations of the run rose to 0.30-0.45 by 800k steps and then
+wandered between 0.25 and 0.60 without a trend: the policy stopped improving, and 50% is
+**not met**.
+
+.. image:: images/fetch_sil_curriculum_long.png
+   :width: 48%
+.. image:: images/fetch_sil_evaluation_long.png
+   :width: 70%
+
 SIL matters a great deal, as SI 3.7 found: without it the start points stop a few steps
 back from where the object is grasped, with it they all reach the true start. The success
 rate of 50% is **not met** at 500k steps (the paper reports 96.5% after 1 billion frames).
@@ -118,7 +142,10 @@ Throughput of the training loop
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
 ``python benchmarks/robustify_throughput.py --demos DIR --iterations 4`` (8 training envs and
-1 SIL actor, T = 128, 4 epochs; nothing else running; steps per second):
+1 SIL actor, T = 128, 4 epochs; one torch thread; nothing else running; steps per second).
+Four iterations are a short sample that includes the first demo restores: over whole runs
+the figures are higher (the last column, from the runs' ``summary.json``, with one other
+run on the second core).
 
 .. list-table::
    :header-rows: 1
@@ -127,15 +154,30 @@ Throughput of the training loop
      - collection
      - optimisation
      - overall
-   * - Montezuma's Revenge (``--hidden 256 --widths 32,64,64 --grey``), 1 thread
+     - over a run
+   * - Montezuma's Revenge (``--hidden 256 --widths 32,64,64 --grey``), before this
+       session's changes
      - 328
      - 163
      - 109
-   * - the same, 2 threads (``--threads 2``)
-     - 368
-     - 268
-     - 155
-   * - Fetch (FC 256, FC 128, GRU 128), 1 thread
-     - 275
-     - 1,351
-     - 229
+     - 83-99 (shared by 2-4 runs)
+   * - the same, channels-last and shared transforms (float32)
+     - 281
+     - 234
+     - 128
+     -
+   * - the same with ``--conv-dtype bfloat16``
+     - 347
+     - 433
+     - 193
+     - 559 / 480 / 258 (``runs/mrkey-bf16``)
+   * - Fetch (FC 256, FC 128, GRU 128)
+     - 257
+     - 1,274
+     - 214
+     - 313 / 1,567 / 261 (``runs/fetch-sil-long``)
+
+Collection is bound by Python per step (TorchRL's ``SerialEnv`` of transformed envs: about
+2 ms per env step on top of the simulator's 0.3 ms on ALE and 1.4 ms on Fetch);
+optimisation of the Atari network by the convolutions' backward pass, which bfloat16
+makes about 2.6 times faster on this CPU (AMX).
