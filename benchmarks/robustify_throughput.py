@@ -5,7 +5,7 @@ with env steps per second spent collecting and optimising (and overall).
 
     python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4
     python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4 \
-        --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16 --threads 2
+        --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16
     python benchmarks/robustify_throughput.py --demos runs/fetch0-demos10 --iterations 4
 """
 

@@ -41,7 +41,7 @@ class AtariTorso(nn.Module):
     ``widths`` changes the three filter counts (the paper's are ``(64, 128, 128)``; narrower
     ones make CPU training affordable). The convolutions run in channels-last layout (the
     fast one for oneDNN on CPU); ``conv_dtype=torch.bfloat16`` runs them under autocast in
-    bfloat16 (about 3x faster training on CPUs with AMX or AVX-512 BF16), while the fully
+    bfloat16 (optimisation about 2.6x faster on a CPU with AMX), while the fully
     connected layers, the GRU and the heads stay in float32.
 
     Examples:

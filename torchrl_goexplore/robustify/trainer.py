@@ -184,8 +184,8 @@ def shared_transforms(
     the episode score, the training reward scale and the recurrent-state primers.
 
     They hold no per-env state beyond what partial resets handle, so the trainer and the
-    evaluation run them once on the batched env rather than in each of its envs (this
-    halves the per-step overhead of collection).
+    evaluation run them once on the batched env rather than in each of its envs (fewer
+    transform calls per step).
     """
     _, _, primers = task.make_networks()
     transforms: list[Transform] = [*task.obs_transforms(), InitTracker()]
