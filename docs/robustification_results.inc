@@ -117,7 +117,10 @@ one Atari run): all start points reached 0 at 308k steps; 100-episode evaluation
 start give **0.40** (95% CI 0.30-0.49) at 1.32M steps and **0.30** (0.21-0.40) at 1.70M
 steps. The 20-episode evaluations of the run rose to 0.30-0.45 by 800k steps and then
 wandered between 0.25 and 0.60 without a trend: the policy stopped improving, and 50% is
-**not met**.
+**not met**. The same 1.70M-step checkpoint playing its mode (``goexplore evaluate
+--checkpoint runs/fetch-sil-long --episodes 100 --deterministic --out
+runs/fetch-sil-long-eval-det``, sticky actions and noise unchanged) succeeds in **0.43**
+(0.34-0.52) of 100 episodes.
 
 .. image:: images/fetch_sil_curriculum_long.png
    :width: 48%

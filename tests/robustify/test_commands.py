@@ -30,8 +30,10 @@ def demos_dir(tmp_path_factory):
 def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     out = tmp_path / "rob"
     argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "96"]
-    assert main(argv + ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]) == 0
+    ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]
+    assert main(argv + ppo + ["--epochs", "2", "--minibatches", "2"]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["epochs"] == 2 and summary["config"]["minibatches"] == 2
     assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
     assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
     assert main(["robustify", "--resume", str(out), "--frames", "48"]) == 0
@@ -42,7 +44,9 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     result = json.loads((ev / "summary.json").read_text())
     assert len(result["scores"]) == 6 and len(result["ci95"]) == 2
     assert 0.0 <= result["success_rate"] <= 1.0 and result["frames_trained"] == 144
-    assert result["sticky_prob"] == 0.25
+    assert result["sticky_prob"] == 0.25 and result["deterministic"] is False
+    assert main(argv + ["--num-envs", "3", "--deterministic"]) == 0
+    assert json.loads((ev / "summary.json").read_text())["deterministic"] is True
 
 
 def test_robustify_needs_demos_and_a_budget(demos_dir, tmp_path):

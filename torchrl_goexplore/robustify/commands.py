@@ -50,6 +50,8 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         num_envs=args.num_envs,
         num_sil_envs=args.sil_envs,
         rollout_len=args.rollout_len,
+        epochs=args.epochs,
+        minibatches=args.minibatches,
         lr=args.lr,
         sil_coef=0.0 if args.no_sil else 0.1,
         warmup=args.warmup,
@@ -130,9 +132,11 @@ def evaluate_checkpoint(
     max_steps: int | None = None,
     stop_score: float | None = None,
     seed: int = 12345,
+    deterministic: bool = False,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start."""
+    """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start
+    (``deterministic``: the actor plays its mode, the env's actuator noise still applies)."""
     import torch
 
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
@@ -156,10 +160,12 @@ def evaluate_checkpoint(
         max_steps=max_steps,
         stop_score=stop_score,
         seed=seed,
+        deterministic=deterministic,
         progress=progress,
     )
     summary.update(
         checkpoint=str(file),
+        deterministic=deterministic,
         frames_trained=state["counters"]["frames"],
         sticky_prob=0.25 if task.kind == "atari" else config.sticky_prob,
         noise_std=config.noise_std,
@@ -181,6 +187,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         args.max_steps,
         args.stop_score,
         args.seed,
+        deterministic=args.deterministic,
         progress=True,
     )
     out = Path(args.out)
@@ -202,6 +209,13 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--num-envs", type=int, default=8, help="training envs")
     ro.add_argument("--sil-envs", type=int, default=1, help="SIL actors")
     ro.add_argument("--rollout-len", type=int, default=128, help="T of PPO")
+    ro.add_argument("--epochs", type=int, default=4, help="PPO epochs per batch")
+    ro.add_argument(
+        "--minibatches",
+        type=int,
+        default=1,
+        help="PPO minibatches per epoch (split over the training envs, <= --num-envs)",
+    )
     ro.add_argument("--lr", type=float, default=1e-4)
     ro.add_argument("--entropy", type=float, default=1e-5, help="entropy coefficient")
     ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
@@ -244,4 +258,9 @@ def add_commands(sub: Any) -> None:
     ev.add_argument("--stop-score", type=float, default=None, help="end episodes at this score")
     ev.add_argument("--threads", type=int, default=1, help="torch threads")
     ev.add_argument("--seed", type=int, default=12345)
+    ev.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="act with the policy's mode (sticky actions and action noise still apply)",
+    )
     ev.set_defaults(func=evaluate)

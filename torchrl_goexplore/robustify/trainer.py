@@ -271,10 +271,15 @@ def evaluate_actor(
     max_steps: int | None = None,
     stop_score: float | None = None,
     seed: int = 12345,
+    deterministic: bool = False,
     progress: bool = False,
 ) -> dict[str, Any]:
     """Plays ``episodes`` episodes of ``actor`` from the true start in ``num_envs``
-    evaluation envs (:func:`make_eval_env`) and summarises the scores."""
+    evaluation envs (:func:`make_eval_env`) and summarises the scores.
+
+    With ``deterministic`` the actor plays its distribution's mode; the env's actuator
+    noise (sticky actions, Gaussian noise, no-ops) applies either way.
+    """
     n = max(1, min(num_envs, episodes))
     fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
     env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
@@ -285,7 +290,13 @@ def evaluate_actor(
         bar = tqdm(total=episodes, unit="episode", desc="evaluate")
     try:
         scores, lengths = evaluate_policy(
-            env, actor, episodes, max_steps=max_steps, stop_score=stop_score, progress=bar
+            env,
+            actor,
+            episodes,
+            max_steps=max_steps,
+            stop_score=stop_score,
+            deterministic=deterministic,
+            progress=bar,
         )
     finally:
         env.close()
@@ -730,6 +741,7 @@ class Robustifier:
         cur = self.curriculum
         return {
             "task": self.task.to_dict(),
+            "config": asdict(self.config),
             "frames": self.frames,
             "policy_frames": self.policy_frames,
             "seconds": self.seconds,
