@@ -1,8 +1,9 @@
 """RobustifyTask: envs, observation pipelines, networks, defaults; DownsampleFrames."""
 
 import pytest
+from tensordict import TensorDict
 import torch
-from torchrl.envs import Compose, GymWrapper, TransformedEnv
+from torchrl.envs import Compose, GymWrapper, InitTracker, TransformedEnv
 
 from torchrl_goexplore.robustify import DownsampleFrames, RobustifyTask
 
@@ -25,8 +26,6 @@ def test_atari_pipeline_feeds_the_network(grey, channels):
         GymWrapper(task.gym_env(), categorical_action_encoding=True),
         Compose(*task.obs_transforms(), *primers),
     )
-    from torchrl.envs import InitTracker
-
     env.append_transform(InitTracker())
     td = env.reset()
     assert td["pixels"].shape == (channels, 105, 80)
@@ -84,3 +83,55 @@ def test_conv_dtype_reaches_the_network_and_is_checked():
     assert RobustifyTask(**task.to_dict()).conv_dtype == "bfloat16"
     with pytest.raises(ValueError, match="conv_dtype"):
         RobustifyTask("atari", "ALE/Pong-v5", conv_dtype="float16")
+
+
+def _fetch_demo(steps: int, offset: float) -> TensorDict:
+
+    obs = torch.arange(steps * 25, dtype=torch.float64).reshape(steps, 25) / 100 + offset
+    goal = torch.tensor([1.4, 0.8, 0.4], dtype=torch.float64).expand(steps, 3)
+    return TensorDict({"observation": obs, "desired_goal": goal}, [steps])
+
+
+def test_fetch_observation_norm_standardises_the_demo_inputs():
+    task = RobustifyTask("fetch", "FetchPickAndPlace-v4", seed=1)
+    demos = [_fetch_demo(7, 0.0), _fetch_demo(5, 1.0)]
+    normed = task.with_observation_norm(demos, min_std=1e-3)
+    assert task.obs_loc is None and len(normed.obs_loc) == len(normed.obs_scale) == 28
+    inputs = torch.cat([torch.cat([d["observation"], d["desired_goal"]], -1) for d in demos])
+    assert torch.allclose(torch.tensor(normed.obs_loc, dtype=torch.float64), inputs.mean(0))
+    assert normed.obs_scale[-1] == 1e-3  # the constant goal: floored std
+    norm, clip = normed.obs_transforms()[-2:]
+    out = clip(norm(TensorDict({"observation_vector": inputs.float()}, [12])))
+    x = out["observation_vector"]
+    assert torch.allclose(x[:, :25].mean(0), torch.zeros(25), atol=1e-4)
+    assert torch.allclose(x[:, :25].std(0, correction=0), torch.ones(25), atol=1e-4)
+    assert torch.equal(x[:, 25:], torch.zeros(12, 3))
+    far = clip(norm(TensorDict({"observation_vector": inputs[:1].float() + 100}, [1])))
+    assert far["observation_vector"].max() == normed.obs_clip
+    again = RobustifyTask(**normed.to_dict())  # checkpoints store the statistics
+    assert again.obs_loc == normed.obs_loc and again.obs_scale == normed.obs_scale
+
+
+def test_fetch_env_with_observation_norm_feeds_the_network():
+    task = RobustifyTask("fetch", "FetchPickAndPlace-v4", seed=1)
+    task = task.with_observation_norm([_fetch_demo(6, 0.5)])
+    actor, _, primers = task.make_networks()
+    transforms = Compose(*task.obs_transforms(), InitTracker(), *primers)
+    td = TransformedEnv(GymWrapper(task.gym_env()), transforms).rollout(3, actor)
+    assert td["observation_vector"].abs().max() <= task.obs_clip
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(obs_loc=(0.0,)), "together"),
+        (dict(obs_loc=(0.0, 1.0), obs_scale=(1.0,)), "same length"),
+        (dict(obs_loc=(0.0,), obs_scale=(0.0,)), "obs_scale"),
+        (dict(obs_loc=(0.0,), obs_scale=(1.0,), obs_clip=0.0), "obs_clip"),
+    ],
+)
+def test_bad_observation_norm_is_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        RobustifyTask("fetch", "FetchPickAndPlace-v4", **kwargs)
+    with pytest.raises(ValueError, match="fetch"):
+        RobustifyTask("corridor", "corridor").with_observation_norm([_fetch_demo(2, 0.0)])

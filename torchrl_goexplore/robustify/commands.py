@@ -97,6 +97,8 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
             grey=args.grey,
             conv_dtype=args.conv_dtype,
         )
+        if args.obs_norm:
+            task = task.with_observation_norm(demos)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "robustify.json").write_text(
@@ -236,6 +238,11 @@ def add_commands(sub: Any) -> None:
         choices=("float32", "bfloat16"),
         default="float32",
         help="Atari: precision of the convolutions (bfloat16: faster on CPUs with BF16)",
+    )
+    ro.add_argument(
+        "--obs-norm",
+        action="store_true",
+        help="Fetch: standardise the network inputs with the demonstrations' mean and std",
     )
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")

@@ -7,21 +7,29 @@ toy corridor) that builds
   stochastic one of the evaluation (Atari: ALE's sticky actions 0.25 and up to 30 no-ops;
   Fetch and the corridor: :class:`~torchrl_goexplore.robustify.transforms.StochasticActions`);
 * the TorchRL transforms from raw observations to network inputs (Atari: 4 stacked RGB
-  105x80 frames; Fetch: observation and goal concatenated);
+  105x80 frames; Fetch: observation and goal concatenated, optionally standardised with
+  the demonstrations' statistics, :meth:`RobustifyTask.with_observation_norm`);
 * the paper's networks, and the paper's per-domain defaults (discount, lag window, extra
   steps, start spread).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.envs import CatFrames, CatTensors, DoubleToFloat, Transform
+from torchrl.envs import (
+    CatFrames,
+    CatTensors,
+    ClipTransform,
+    DoubleToFloat,
+    ObservationNorm,
+    Transform,
+)
 
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
@@ -86,6 +94,11 @@ class RobustifyTask:
         grey: grey instead of RGB Atari frames (a third of the first layer's work).
         conv_dtype: ``"float32"`` or ``"bfloat16"``: precision of the Atari convolutions
             (:class:`~torchrl_goexplore.modules.AtariTorso`).
+        obs_loc, obs_scale: Fetch only: the network input becomes
+            ``clip((x - obs_loc) / obs_scale, -obs_clip, obs_clip)``, one entry per input
+            feature (``None``: raw inputs, as in the paper). See
+            :meth:`with_observation_norm`.
+        obs_clip: bound of the standardised inputs.
 
     Examples:
         >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
@@ -106,6 +119,9 @@ class RobustifyTask:
     widths: tuple[int, int, int] = (64, 128, 128)
     grey: bool = False
     conv_dtype: str = "float32"
+    obs_loc: tuple[float, ...] | None = None
+    obs_scale: tuple[float, ...] | None = None
+    obs_clip: float = 5.0
 
     def __post_init__(self) -> None:
         from torchrl_goexplore.modules.policies import CONV_DTYPES
@@ -120,6 +136,49 @@ class RobustifyTask:
             raise ValueError(f"an atari task needs an ALE/... env_id, got {self.env_id!r}")
         if self.kind == "fetch" and not is_robotics(self.env_id):
             raise ValueError(f"a fetch task needs a Fetch env_id, got {self.env_id!r}")
+        self._check_observation_norm()
+
+    def _check_observation_norm(self) -> None:
+        if self.obs_loc is None and self.obs_scale is None:
+            return
+        if self.kind != "fetch":
+            raise ValueError(f"obs_loc / obs_scale apply to fetch tasks only, got {self.kind!r}")
+        if self.obs_loc is None or self.obs_scale is None:
+            raise ValueError("obs_loc and obs_scale must be given together")
+        if len(self.obs_loc) != len(self.obs_scale):
+            raise ValueError(
+                f"obs_loc ({len(self.obs_loc)} entries) and obs_scale "
+                f"({len(self.obs_scale)}) must have the same length"
+            )
+        if min(self.obs_scale) <= 0:
+            raise ValueError(f"obs_scale entries must be > 0, got min {min(self.obs_scale)}")
+        if not self.obs_clip > 0:
+            raise ValueError(f"obs_clip must be > 0, got {self.obs_clip}")
+        self.obs_loc = tuple(float(v) for v in self.obs_loc)
+        self.obs_scale = tuple(float(v) for v in self.obs_scale)
+
+    def with_observation_norm(
+        self, demos: list[TensorDictBase], min_std: float = 1e-3
+    ) -> RobustifyTask:
+        """This Fetch task with its network inputs standardised by the mean and standard
+        deviation (floored at ``min_std``) of the inputs over the demonstrations' states.
+
+        Fetch observations mix positions of about 1 m with velocities and finger widths of
+        about 0.01; standardising them lets the first layer see the small ones. The
+        statistics are fixed (stored in the task, hence in checkpoints), so training and
+        evaluation see the same inputs.
+        """
+        if self.kind != "fetch":
+            raise ValueError(f"observation norm applies to fetch tasks only, got {self.kind!r}")
+        if not demos:
+            raise ValueError("with_observation_norm needs at least one demonstration")
+        if not min_std > 0:
+            raise ValueError(f"min_std must be > 0, got {min_std}")
+        inputs = torch.cat(
+            [torch.cat([d["observation"], d["desired_goal"]], -1).double() for d in demos]
+        )
+        std = inputs.std(0, correction=0).clamp(min=min_std)
+        return replace(self, obs_loc=tuple(inputs.mean(0).tolist()), obs_scale=tuple(std.tolist()))
 
     @classmethod
     def from_exploration_config(cls, config: dict[str, Any], **overrides: Any) -> RobustifyTask:
@@ -170,10 +229,22 @@ class RobustifyTask:
                 CatFrames(N=self.frame_stack, dim=-3, in_keys=["pixels"]),
             ]
         if self.kind == "fetch":
-            return [
+            transforms: list[Transform] = [
                 DoubleToFloat(),
                 CatTensors(["observation", "desired_goal"], "observation_vector", del_keys=False),
             ]
+            if self.obs_loc is not None:
+                key = ["observation_vector"]
+                transforms += [
+                    ObservationNorm(
+                        loc=torch.tensor(self.obs_loc),
+                        scale=torch.tensor(self.obs_scale),
+                        in_keys=key,
+                        standard_normal=True,
+                    ),
+                    ClipTransform(in_keys=key, low=-self.obs_clip, high=self.obs_clip),
+                ]
+            return transforms
         return []
 
     def defaults(self) -> dict[str, Any]:
