@@ -1,8 +1,8 @@
 """RobustifyTask: envs, observation pipelines, networks, defaults; DownsampleFrames."""
 
 import pytest
-from tensordict import TensorDict
 import torch
+from tensordict import TensorDict
 from torchrl.envs import Compose, GymWrapper, InitTracker, TransformedEnv
 
 from torchrl_goexplore.robustify import DownsampleFrames, RobustifyTask
