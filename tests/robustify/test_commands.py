@@ -36,8 +36,10 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     assert summary["config"]["epochs"] == 2 and summary["config"]["minibatches"] == 2
     assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
     assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
-    assert main(["robustify", "--resume", str(out), "--frames", "48"]) == 0
-    assert json.loads((out / "summary.json").read_text())["frames"] == 144
+    assert summary["config"]["lr"] == 1e-4
+    assert main(["robustify", "--resume", str(out), "--frames", "48", "--lr", "3e-5"]) == 0
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed["frames"] == 144 and resumed["config"]["lr"] == 3e-5
     ev = tmp_path / "eval"
     argv = ["evaluate", "--checkpoint", str(out), "--episodes", "6", "--out", str(ev)]
     assert main(argv + ["--num-envs", "3"]) == 0

@@ -102,6 +102,11 @@ def test_checkpoint_resume_round_trip(tmp_path):
     resumed.train(frames=64)
     assert resumed.frames == frames + 64
     resumed.close()
+    assert resumed.optimizer.param_groups[0]["lr"] == trainer.config.lr
+    slower = Robustifier.from_checkpoint(tmp_path, [demo], lr=1e-5)
+    assert slower.config.lr == 1e-5 and slower.optimizer.param_groups[0]["lr"] == 1e-5
+    assert slower.optimizer.state_dict()["state"]  # Adam's moments kept
+    slower.close()
     with pytest.raises(ValueError, match="unknown config"):
         Robustifier.from_checkpoint(tmp_path, [demo], colour="red")
 

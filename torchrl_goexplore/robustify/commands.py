@@ -52,7 +52,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         rollout_len=args.rollout_len,
         epochs=args.epochs,
         minibatches=args.minibatches,
-        lr=args.lr,
+        lr=args.lr if args.lr is not None else 1e-4,
         sil_coef=0.0 if args.no_sil else 0.1,
         warmup=args.warmup,
         threshold=args.threshold,
@@ -83,7 +83,8 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = json.loads((out / "robustify.json").read_text())
         demos, _ = load_demos(meta["demos"])
-        trainer = Robustifier.from_checkpoint(out, demos, out=out)
+        overrides = {} if args.lr is None else {"lr": args.lr}
+        trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
     else:
         if not args.demos or not args.out:
             raise SystemExit("give --demos and --out (or --resume)")
@@ -218,7 +219,9 @@ def add_commands(sub: Any) -> None:
         default=1,
         help="PPO minibatches per epoch (split over the training envs, <= --num-envs)",
     )
-    ro.add_argument("--lr", type=float, default=1e-4)
+    ro.add_argument(
+        "--lr", type=float, default=None, help="learning rate (1e-4; on --resume: a new rate)"
+    )
     ro.add_argument("--entropy", type=float, default=1e-5, help="entropy coefficient")
     ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
     ro.add_argument(

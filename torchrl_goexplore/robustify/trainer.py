@@ -690,6 +690,8 @@ class Robustifier:
             )
         self.loss.load_state_dict(state["networks"])
         self.optimizer.load_state_dict(state["optimizer"])
+        for group in self.optimizer.param_groups:  # a resumed run may set a new rate
+            group["lr"] = self.config.lr
         self.curriculum.load_state_dict(state["curriculum"])
         for key, value in state["counters"].items():
             setattr(self, key, value)
