@@ -116,7 +116,7 @@ A longer run with SIL and the faster loop (``goexplore robustify --demos runs/fe
 one Atari run): all start points reached 0 at 308k steps; 100-episode evaluations from the
 start give **0.40** (95% CI 0.30-0.49) at 1.32M steps and **0.30** (0.21-0.40) at 1.70M
 steps. The 20-episode evaluations of the run rose to 0.30-0.45 by 800k steps and then
-wandered between 0.25 and 0.60 without a trend: the policy stopped improving, and 50% is
+wandered between 0.25 and 0.60 without a trend: with raw inputs the policy stopped improving, and 50% is
 **not met**. The same 1.70M-step checkpoint playing its mode (``goexplore evaluate
 --checkpoint runs/fetch-sil-long --episodes 100 --deterministic --out
 runs/fetch-sil-long-eval-det``, sticky actions and noise unchanged) succeeds in **0.43**
@@ -125,6 +125,34 @@ runs/fetch-sil-long-eval-det``, sticky actions and noise unchanged) succeeds in 
 .. image:: images/fetch_sil_curriculum_long.png
    :width: 48%
 .. image:: images/fetch_sil_evaluation_long.png
+   :width: 70%
+
+**Standardised inputs: 50% met.** The runs above feed Fetch's raw observation to the
+network: positions of about 1 m next to velocities and finger widths of about 0.01. With
+the inputs standardised by the demonstrations' mean and standard deviation
+(``--obs-norm``), 16 training envs and 2 SIL actors, and 4 minibatches per PPO epoch (16
+gradient steps per batch instead of 4)::
+
+    goexplore robustify --demos runs/fetch0-demos10 --minutes 80 --out runs/fetch-mb4-norm \
+        --num-envs 16 --sil-envs 2 --minibatches 4 --epochs 4 --lr 5e-4 --obs-norm \
+        --eval-every 100000 --eval-episodes 20 --threads 1
+    goexplore evaluate --checkpoint runs/fetch-mb4-norm --episodes 100 --out runs/fetch-mb4-norm-eval
+    goexplore evaluate --checkpoint runs/fetch-mb4-norm --episodes 100 --deterministic \
+        --out runs/fetch-mb4-norm-eval-det
+
+80 minutes, 988,416 steps (213 steps/s: collection 279, optimisation 907, next to another
+Fetch run): nine of the ten start points reached 0 by 400k steps (demo 4, which flings the
+object onto the goal from 1.2 m up, stayed at step 88), and the policy succeeds from the
+true start in **0.88** of 100 episodes (95% CI 0.81-0.94) sampling its actions and
+**0.95** (0.90-0.99) playing its mode, under sticky actions 0.25 and action noise 0.05,
+mean episode length 63 and 43 steps. Target (>= 50%) **met**. The same command without
+``--obs-norm`` (``--minutes 100 --out runs/fetch-mb4``, side by side): 1,255,680 steps,
+start points as above, **0.10** (0.05-0.17) over 100 episodes: the standardisation, not the
+larger batch, made the difference.
+
+.. image:: images/fetch_sil_norm_curriculum.png
+   :width: 48%
+.. image:: images/fetch_sil_norm_evaluation.png
    :width: 70%
 
 SIL matters a great deal, as SI 3.7 found: without it the start points stop a few steps
@@ -179,6 +207,11 @@ run on the second core).
      - 1,274
      - 214
      - 313 / 1,567 / 261 (``runs/fetch-sil-long``)
+   * - Fetch, 16 envs + 2 SIL actors, 4 minibatches, ``--obs-norm``
+     -
+     -
+     -
+     - 279 / 907 / 213 (``runs/fetch-mb4-norm``)
 
 Collection is bound by Python per step (TorchRL's ``SerialEnv`` of transformed envs: about
 2 ms per env step on top of the simulator's 0.3 ms on ALE and 1.4 ms on Fetch);
