@@ -150,6 +150,18 @@ mean episode length 63 and 43 steps. Target (>= 50%) **met**. The same command w
 start points as above, **0.10** (0.05-0.17) over 100 episodes: the standardisation, not the
 larger batch, made the difference.
 
+Without SIL, same settings (``--no-sil --minutes 48 --out runs/fetch-mb4-norm-nosil``):
+630,784 steps, the start points stopped at 17, 31, 55, 44, 70, 14, 14, 64, 15, 18 and
+every 20-episode evaluation gave 0; 100 episodes from the start: **0.00** (0.00-0.00). With
+SIL the same run had all but demo 4 at 0 and 0.55 at 600k steps: SIL matters a great deal,
+as SI 3.7 reports. A second SIL seed (``--seed 1 --minutes 46 --out runs/fetch-mb4-norm-s1``,
+cut by the session's time) reached the same start points by 560k steps and **0.16**
+(0.09-0.23) over 100 episodes there, behind seed 0 at that budget; it was not run to 1M
+steps.
+
+.. image:: images/fetch_nosil_norm_curriculum.png
+   :width: 48%
+
 .. image:: images/fetch_sil_norm_curriculum.png
    :width: 48%
 .. image:: images/fetch_sil_norm_evaluation.png
