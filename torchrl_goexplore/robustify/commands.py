@@ -52,7 +52,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         rollout_len=args.rollout_len,
         epochs=args.epochs,
         minibatches=args.minibatches,
-        lr=args.lr if args.lr is not None else 1e-4,
+        lr=args.lr if args.lr is not None else RobustifyConfig.lr,
         sil_coef=0.0 if args.no_sil else 0.1,
         warmup=args.warmup,
         threshold=args.threshold,
