@@ -10,7 +10,13 @@ import pytest
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
-from torchrl_goexplore.cli import PITFALL_CELLS, build_collector, main, pitfall_cells
+from torchrl_goexplore.cli import (
+    PITFALL_CELLS,
+    build_collector,
+    main,
+    montezuma_cells,
+    pitfall_cells,
+)
 
 MR = "ALE/MontezumaRevenge-v5"
 SMALL = ["--cells-per-iteration", "10", "--steps", "20"]
@@ -229,6 +235,36 @@ def test_life_loss_flags(tmp_path, cells, flag, ends):
     assert main(argv + SMALL + flag) == 0
     assert _config(out)["end_on_life_loss"] is ends
     assert ("pitfall_cells" in _config(out)) is (cells == "pitfall")
+
+
+def test_montezuma_cell_options(tmp_path):
+    out = tmp_path / "mr"
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "2000", "--out", str(out)]
+    assert main(argv + SMALL + ["--x-repeat", "2", "--cell-lives", "--keep-lives"]) == 0
+    config = _config(out)
+    assert config["montezuma_cells"] == {"x_repeat": 2, "lives": True}
+    cells = montezuma_cells(config)
+    archive = Archive.load(out / "archive.npz", fields_fn=cells.decode)
+    fields = archive.fields()
+    valid = archive.cells != DONE_CELL
+    assert (fields["lives"][valid] == 5).any()
+    assert (fields["x"][valid] == 77 * 2 // 16).any()  # the start column, 8 pixels wide
+    assert main(["explore", "--resume", str(out), "--frames", "3000"]) == 0
+    assert _summary(out)["frames"] >= 3000
+    resumed = Archive.load(out / "archive.npz", fields_fn=cells.decode)
+    assert len(resumed) >= len(archive)
+
+
+def test_montezuma_legacy_runs_keep_their_cells():
+    assert montezuma_cells({}).fields == ("level", "room", "keys", "x", "y")
+    assert (montezuma_cells({}).x_repeat, montezuma_cells({}).lives) == (1, False)
+
+
+@pytest.mark.parametrize("flag", [["--x-repeat", "2"], ["--cell-lives"]])
+def test_montezuma_cell_options_need_montezuma(tmp_path, flag):
+    argv = ["explore", "--env", PF, "--cells", "pitfall", "--frames", "10", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="need --cells montezuma"):
+        main(argv + flag)
 
 
 def test_life_loss_flags_exclusive(tmp_path, capsys):

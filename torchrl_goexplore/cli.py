@@ -79,6 +79,18 @@ def pitfall_cells(config: dict[str, Any]) -> PitfallCells:
     return PitfallCells(**config.get("pitfall_cells", LEGACY_PITFALL_CELLS))
 
 
+def montezuma_cells(config: dict[str, Any]) -> MontezumaCells:
+    """The :class:`MontezumaCells` of a run configuration (no lives field for older runs).
+
+    Examples:
+        >>> montezuma_cells({"montezuma_cells": {"lives": True}}).fields
+        ('lives', 'level', 'room', 'keys', 'x', 'y')
+        >>> montezuma_cells({}).fields
+        ('level', 'room', 'keys', 'x', 'y')
+    """
+    return MontezumaCells(**config.get("montezuma_cells", {}))
+
+
 def build_collector(config: dict[str, Any]) -> GoExploreCollector:
     """Builds the collector that a run configuration describes (also used to resume)."""
     env_id, cells = config["env"], config["cells"]
@@ -106,7 +118,7 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         )
         frames_per_step = 4
         if cells == "montezuma":
-            cell_repr = MontezumaCells()
+            cell_repr = montezuma_cells(config)
             weights = SelectionWeights(
                 domain=None if config["generic_weights"] else "montezuma", reset_on_improve=True
             )
@@ -235,6 +247,12 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
         }
         if args.cells == "pitfall":
             config["pitfall_cells"] = dict(PITFALL_CELLS)
+        if args.cells == "montezuma":
+            config["montezuma_cells"] = {"x_repeat": args.x_repeat, "lives": args.cell_lives}
+        elif args.cell_lives or args.x_repeat != 1:
+            raise SystemExit(
+                f"--cell-lives and --x-repeat need --cells montezuma, got --cells {args.cells}"
+            )
         collector = build_collector(config)
     out.mkdir(parents=True, exist_ok=True)
     logger = CSVLogger(exp_name="logs", log_dir=str(out))
@@ -302,7 +320,9 @@ def plot(args: argparse.Namespace) -> None:
 
     out = Path(args.run)
     config = json.loads((out / "collector.json").read_text())["config"]
-    cells = {"montezuma": MontezumaCells(), "pitfall": pitfall_cells(config)}.get(config["cells"])
+    cells = {"montezuma": montezuma_cells(config), "pitfall": pitfall_cells(config)}.get(
+        config["cells"]
+    )
     history = json.loads((out / "history.json").read_text())
     plot_progress(history, out / "progress.png")
     if cells is not None:
@@ -428,6 +448,17 @@ def make_parser() -> argparse.ArgumentParser:
         action="store_const",
         const=False,
         help="end episodes on a lost life (the default except with --cells pitfall)",
+    )
+    ex.add_argument(
+        "--x-repeat",
+        type=int,
+        default=1,
+        help="montezuma: stretch x before the 16-pixel grid (2: the paper's 8-pixel columns)",
+    )
+    ex.add_argument(
+        "--cell-lives",
+        action="store_true",
+        help="montezuma: the spare lives are a field of the cell (use with --keep-lives)",
     )
     ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
     ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")

@@ -67,6 +67,41 @@ def test_montezuma_reads_next_observation_from_tensordict():
     assert torch.equal(custom(TensorDict({"ram": ram}, [2])), cells.cells(ram))
 
 
+def test_montezuma_x_repeat_and_lives_fields():
+    rng = np.random.default_rng(2)
+    ram = torch.from_numpy(rng.integers(0, 256, (500, 128), dtype=np.uint8))
+    ram[:, 58] = torch.from_numpy(rng.integers(0, 6, 500, dtype=np.uint8))
+    r = ram.numpy().astype(np.int64)
+    cells = MontezumaCells(x_repeat=2, lives=True)
+    f = cells.decode(cells.cells(ram).numpy())
+    assert list(f) == ["lives", "level", "room", "keys", "x", "y"]
+    np.testing.assert_array_equal(f["x"], r[:, 42] * 2 // 16)
+    np.testing.assert_array_equal(f["y"], r[:, 43] // 16)
+    np.testing.assert_array_equal(f["lives"], r[:, 58])
+    plain = MontezumaCells().decode(MontezumaCells().cells(ram).numpy())
+    for name in ("level", "room", "keys", "y"):
+        np.testing.assert_array_equal(f[name], plain[name])
+    # the lives sit above the other fields: the Montezuma weights read the same layout
+    keys = cells.cells(ram).numpy()
+    np.testing.assert_array_equal((keys >> 8) & 0xFF, f["x"])
+    np.testing.assert_array_equal((keys >> 16) & 0xFF, f["keys"])
+
+
+def test_montezuma_lives_tell_cells_apart():
+    ram = _ram(2)
+    ram[:, 3], ram[:, 42], ram[:, 43] = 1, 77, 235
+    ram[0, 58], ram[1, 58] = 5, 2
+    assert MontezumaCells().cells(ram)[0] == MontezumaCells().cells(ram)[1]
+    with_lives = MontezumaCells(lives=True).cells(ram)
+    assert with_lives[0] != with_lives[1]
+
+
+@pytest.mark.parametrize("x_repeat", [0, 17])
+def test_montezuma_x_repeat_validation(x_repeat):
+    with pytest.raises(ValueError, match="x_repeat"):
+        MontezumaCells(x_repeat=x_repeat)
+
+
 @pytest.mark.parametrize("cls", [MontezumaCells, PitfallCells])
 @pytest.mark.parametrize("grid", [0, -16])
 def test_grid_validation(cls, grid):

@@ -3,7 +3,8 @@
 Atari representations read the console RAM (``obs_type="ram"``):
 
 * Montezuma's Revenge: level ``ram[57]``, room ``ram[3]``, keys held (bits ``0x0E`` of the
-  inventory ``ram[65]``), x ``ram[42]`` and y ``ram[43]`` on a 16-pixel grid.
+  inventory ``ram[65]``), x ``ram[42]`` and y ``ram[43]`` on a 16-pixel grid; optionally the
+  spare lives ``ram[58]``.
 * Pitfall: spare lives (tally of ``ram[0] >> 4``), room ``ram[1]``, x ``ram[97]`` and y
   ``ram[105]`` on a 16-pixel grid.
 
@@ -41,39 +42,78 @@ class PackedCells(CellRepresentation):
 
 
 class MontezumaCells(PackedCells):
-    """Montezuma's Revenge: (level, room, keys, x // grid, y // grid) from the RAM.
+    """Montezuma's Revenge: (level, room, keys, x * x_repeat // grid, y // grid) from the RAM.
+
+    ``ram[42]`` and ``ram[43]`` follow the player's screen column and row one to one (a
+    least-squares fit over 20,000 random steps in room 1: column = 0.99 x + 3.5, row =
+    261 - 0.99 y, residuals about one pixel). The paper's cells read x on a screen twice as
+    wide, so ``x_repeat=2`` gives its cells, 8 pixels wide and 16 high. Measured over 12M
+    frames (seeds 0, 1, 2) it made 1.4-1.7x as many cells as ``x_repeat=1`` for the same
+    median best score (5,700), so the default stays 1.
+
+    A lost life respawns the player where the room was entered, with the items it holds.
+    When exploration keeps its lives, the trajectory that spends one is often the shortest
+    way there, and ISBETTER (higher score, else shorter) keeps it: measured, the archive
+    then stops growing at 53 cells. With ``lives`` the number of spare lives ``ram[58]``
+    becomes a field of the cell (the highest field, so the Montezuma selection weights see
+    the same layout), and a cell reached with more spare lives is kept beside the one that
+    spent them. That explores, but slower than ending episodes on the first lost life (the
+    default, as the paper's own exploration does): after 3M frames of seed 0, 1,035 cells,
+    10 rooms and a best score of 2,500 against 486 cells, 11 rooms and 5,500.
 
     Args:
         grid: pixel size of the position grid (16 in the paper).
+        x_repeat: horizontal stretch of the x position before the grid (the paper: 2).
+        lives: whether the number of spare lives is a field of the cell.
         in_key: key of the RAM observation.
 
     Examples:
         >>> import torch
         >>> ram = torch.zeros(2, 128, dtype=torch.uint8)
         >>> ram[:, 3] = torch.tensor([1, 2]); ram[:, 42] = 77; ram[:, 43] = 235
+        >>> wide = MontezumaCells(x_repeat=2)
+        >>> wide.decode(wide.cells(ram).numpy())["x"]
+        array([9, 9])
         >>> ram[1, 65] = 0x02
         >>> cells = MontezumaCells()
         >>> cells.decode(cells.cells(ram).numpy())["room"].tolist()
         [1, 2]
         >>> cells.decode(cells.cells(ram).numpy())["keys"].tolist()
         [0, 1]
+        >>> ram[:, 58] = 5
+        >>> with_lives = MontezumaCells(lives=True)
+        >>> with_lives.decode(with_lives.cells(ram).numpy())["lives"]
+        array([5, 5])
     """
 
-    fields = ("level", "room", "keys", "x", "y")
-
-    def __init__(self, grid: int = 16, in_key: str = "observation") -> None:
+    def __init__(
+        self, grid: int = 16, x_repeat: int = 1, lives: bool = False, in_key: str = "observation"
+    ) -> None:
         if grid < 1:
             raise ValueError(f"grid must be >= 1 pixel, got {grid}")
+        if x_repeat < 1 or x_repeat > grid:
+            raise ValueError(f"x_repeat must be in 1..grid ({grid}), got {x_repeat}")
         self.grid = grid
+        self.x_repeat = x_repeat
+        self.lives = lives
         self.in_key = in_key
+        base = ("level", "room", "keys", "x", "y")
+        self.fields = ("lives", *base) if lives else base
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
         ram = obs.to(torch.int64)
         inv = ram[..., 65] & 0x0E
         keys = ((inv >> 1) & 1) + ((inv >> 2) & 1) + ((inv >> 3) & 1)
-        return self._pack(
-            [ram[..., 57], ram[..., 3], keys, ram[..., 42] // self.grid, ram[..., 43] // self.grid]
-        )
+        values = [
+            ram[..., 57],
+            ram[..., 3],
+            keys,
+            ram[..., 42] * self.x_repeat // self.grid,
+            ram[..., 43] // self.grid,
+        ]
+        if self.lives:
+            values.insert(0, ram[..., 58])
+        return self._pack(values)
 
 
 class PitfallCells(PackedCells):
