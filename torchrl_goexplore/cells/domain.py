@@ -54,12 +54,13 @@ class MontezumaCells(PackedCells):
     A lost life respawns the player where the room was entered, with the items it holds.
     When exploration keeps its lives, the trajectory that spends one is often the shortest
     way there, and ISBETTER (higher score, else shorter) keeps it: measured on seed 0, the
-    archive stayed at 53 cells in one room from 0.4M to 0.8M frames. With ``lives`` the number of spare lives ``ram[58]``
-    becomes a field of the cell (the highest field, so the Montezuma selection weights see
-    the same layout), and a cell reached with more spare lives is kept beside the one that
-    spent them. That explores, but slower than ending episodes on the first lost life (the
-    default, as the paper's own exploration does): after 3M frames of seed 0, 1,035 cells,
-    10 rooms and a best score of 2,500 against 486 cells, 11 rooms and 5,500.
+    archive stayed at 53 cells in one room from 0.4M to 0.8M frames. With ``lives`` the
+    number of spare lives ``ram[58]`` becomes a field of the cell (the highest field, so the
+    Montezuma selection weights see the same layout), and a cell reached with more spare
+    lives is kept beside the one that spent them. That explores, but slower than ending
+    episodes on the first lost life (the default, as the paper's own exploration does):
+    after 3M frames of seed 0, 1,035 cells, 10 rooms and a best score of 2,500 against 486
+    cells, 11 rooms and 5,500.
 
     Args:
         grid: pixel size of the position grid (16 in the paper).
