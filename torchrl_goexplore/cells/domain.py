@@ -48,7 +48,7 @@ class MontezumaCells(PackedCells):
     least-squares fit over 20,000 random steps in room 1: column = 0.99 x + 3.5, row =
     261 - 0.99 y, residuals about one pixel). The paper's cells read x on a screen twice as
     wide, so ``x_repeat=2`` gives its cells, 8 pixels wide and 16 high. Measured over 12M
-    frames (seeds 0, 1, 2) it made 1.4-1.7x as many cells as ``x_repeat=1`` for the same
+    frames (seeds 0, 1, 2) it made 1.6-1.7x as many cells as ``x_repeat=1`` for the same
     median best score (5,700), so the default stays 1.
 
     A lost life respawns the player where the room was entered, with the items it holds.
