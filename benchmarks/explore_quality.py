@@ -1,7 +1,8 @@
 """Exploration quality over seeds: rooms, best scores, cells (median over seeds).
 
 Runs ``goexplore explore`` for each seed (sequentially, or reads finished runs with
-``--read``) and prints one JSON line with the per-seed summaries and their medians.
+``--read``) and prints one JSON line with the per-seed summaries and their medians. Options
+it does not know go to ``goexplore explore`` unchanged (e.g. ``--x-repeat 2``).
 
     python benchmarks/explore_quality.py --env ALE/MontezumaRevenge-v5 --cells montezuma \
         --frames 12000000 --seeds 0 1 2 --out runs/quality
@@ -28,7 +29,7 @@ def main() -> None:
     parser.add_argument("--out", default="runs/quality")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--read", nargs="*", help="summarise these finished run folders")
-    args = parser.parse_args()
+    args, explore_options = parser.parse_known_args()
     if args.read:
         folders = [Path(p) for p in args.read]
     else:
@@ -50,6 +51,7 @@ def main() -> None:
                     str(out),
                     "--workers",
                     str(args.workers),
+                    *explore_options,
                 ]
             )
             folders.append(out)
