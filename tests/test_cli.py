@@ -267,6 +267,14 @@ def test_montezuma_cell_options_need_montezuma(tmp_path, flag):
         main(argv + flag)
 
 
+@pytest.mark.parametrize("x_repeat", ["0", "17"])
+def test_montezuma_x_repeat_range(tmp_path, x_repeat):
+    out = str(tmp_path)
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "10", "--out", out]
+    with pytest.raises(SystemExit, match="--x-repeat must be in 1..16"):
+        main(argv + ["--x-repeat", x_repeat])
+
+
 def test_life_loss_flags_exclusive(tmp_path, capsys):
     argv = ["explore", "--env", PF, "--cells", "pitfall", "--frames", "10", "--out", str(tmp_path)]
     with pytest.raises(SystemExit) as err:

@@ -248,6 +248,8 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
         if args.cells == "pitfall":
             config["pitfall_cells"] = dict(PITFALL_CELLS)
         if args.cells == "montezuma":
+            if not 1 <= args.x_repeat <= 16:
+                raise SystemExit(f"--x-repeat must be in 1..16 (the grid), got {args.x_repeat}")
             config["montezuma_cells"] = {"x_repeat": args.x_repeat, "lives": args.cell_lives}
         elif args.cell_lives or args.x_repeat != 1:
             raise SystemExit(
