@@ -21,9 +21,71 @@ seed   rooms  cells  best score
 2      22     1,031  5,700
 =====  =====  =====  ==========
 
-Median: 22 rooms (target 20: met), best score 5,700 (target 6,000: **not met**). Continuing
-seed 0 (``--resume``) reached 9,100 at 22.0M frames (1,237 cells, still level 1); the run was
-stopped there for lack of time, so 50M frames is not measured yet.
+Median: 22 rooms (target 20: met), best score 5,700 (target 6,000: **not met**). Runs are
+deterministic per seed: seed 0 run again with later code gave the same 1,113 cells, 22
+rooms and 6,700.
+
+Three changes were measured against it, on the same seeds and budget:
+
+* the paper's cells, 8 pixels wide (``--x-repeat 2``; the ``x`` and ``y`` RAM bytes follow
+  the player's screen column and row one to one, and the paper reads x on a screen twice as
+  wide):
+
+  =====  =====  =====  ==========
+  seed   rooms  cells  best score
+  =====  =====  =====  ==========
+  0      22     1,904  7,100
+  1      22     1,882  3,900
+  2      22     1,605  5,700
+  =====  =====  =====  ==========
+
+  Median 5,700 again, with 1.6-1.7x the cells; all 22 rooms were found by about 4M frames
+  on every seed (the 16-pixel cells: 11 rooms at 3M on seed 0), but the score did not rise
+  faster;
+* episodes that keep their lives (``--keep-lives``): the shortest trajectory to a place is
+  often one that loses a life (a lost life respawns the player where the room was
+  entered), ISBETTER keeps it, and the archive stayed at 53 cells in one room from 0.4M to
+  0.8M frames (seed 0); with the spare lives in the cell as well (``--cell-lives``), 1,035
+  cells, 10 rooms and 2,500 at 3M frames against 486 cells, 11 rooms and 5,500 with the
+  defaults. The paper's exploration, too, ends the episode on a death;
+* the state of the rooms' objects in the cell (a hash of ``ram[67:79]``, which holds one
+  nibble per room whose bits clear as its key, jewel, door or enemy goes; tried on a
+  scratch copy, not in the library): 107 cells, 1 room and 100 at 1.7M frames against 164
+  cells, 5 rooms and 500.
+
+The selection weights and the exploration settings are those of the published runs (count
+weight 1 on times seen, 0.1 per missing horizontal neighbour, 1 when no cell at the same
+place holds more keys, 0.1 per level below the top, counters reset on improvement, 100
+cells of 100 steps an iteration, actions repeated 20 steps on average). With them the
+selection is close to uniform (the +1 of the keys term outweighs the count term, whose
+mean is about 0.2), and the best score climbs in steps with long plateaus (seed 1 of the
+8-pixel cells stayed at 3,600 from 3.3M to 9.8M frames), which makes three seeds a coarse
+measure of a 6,000 median.
+
+**Montezuma's Revenge, domain knowledge, 50M frames**, seed 0:
+
+* 16-pixel cells (the default; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells
+  montezuma --frames 50000000 --seed 0 --out runs/mr0-50m``, resumed at 22.6M frames with
+  ``--resume runs/mr0-50m --frames 50000000 --workers 2``): best end-of-episode score
+  **25,600** and best cell score 42,500 at 50.0M frames, 3,040 cells, level 1 solved at
+  38.2M frames, 43 rooms in all (level 1's 24 and 19 of level 2). The end-of-episode score
+  stayed at 11,100 from 23.8M to 38.2M frames, then went to 19,500 within 0.1M frames.
+  In 3,575 s (one worker to 22.6M frames, next to another run, then two workers):
+
+  .. image:: images/mr0_50m_progress.png
+     :width: 100%
+
+* 8-pixel cells (``--x-repeat 2``, the 12M run above resumed to 50M): **27,600**, 6,265
+  cells, level 1 solved and 22 of level 2's 24 rooms found (46 rooms in all). The score
+  stayed at 7,100 from 11.9M to 23.8M frames; level 2 was reached at 32.1M frames, where
+  the score went from 10,500 to 19,500 within 0.2M frames, and 27,600 at 49.9M. In 76 minutes on one core (10,960
+  frames/s):
+
+  .. image:: images/mr_x2_50m_progress.png
+     :width: 100%
+
+  .. image:: images/mr_x2_50m_rooms.png
+     :width: 80%
 
 **Pitfall, domain knowledge, 12M frames** (``goexplore explore --env ALE/Pitfall-v5 --cells
 pitfall --frames 12000000 --seed S``):
