@@ -93,6 +93,17 @@ def test_counters_kept_or_reset_on_improve():
         assert (a.seen.tolist(), a.chosen.tolist(), a.chosen_since_new.tolist()) == expected
 
 
+def test_reset_counters():
+    a = Archive()
+    for c in range(3):
+        a.offer(c, 0.0, 1, b"x", -1)
+    a.add_seen(np.array([0, 1, 2]), np.array([4, 5, 6]))
+    a.mark_chosen(np.array([0, 1, 2]))
+    a.reset_counters(np.array([2, 0]))
+    assert a.seen.tolist() == [0, 5, 0]
+    assert a.chosen.tolist() == [0, 1, 0] and a.chosen_since_new.tolist() == [0, 1, 0]
+
+
 def test_add_seen_with_counts_and_mark_chosen():
     a = Archive()
     for c in range(4):
@@ -195,13 +206,42 @@ def test_montezuma_weights_hand_computation():
         "A": (count(3) + 0.1 * 1 + 0) * level0,  # left (x=4) missing; C has more keys
         "B": (count(0) + 0.1 * 1 + 1) * level0,  # right (x=7) missing
         "C": (count(8) + 0.1 * 2 + 1) * level0,  # both neighbours (with 1 key) missing
-        "D": (count(1) + 0.1 * 1 + 1) * level1,  # x=0: no left neighbour to miss
+        # x=0 is the archive's leftmost column: its left neighbour is room 1's x=7 (E's column)
+        "D": (count(1) + 0.1 * 2 + 1) * level1,
         "E": (count(0) + 0.1 * 2 + 1) * level1,
         "F": (count(2) + 0.1 * 2 + 1) * level1,
     }
     for name, value in expected.items():
         assert w[row[name]] == pytest.approx(value), name
     assert w[a.row(DONE_CELL)] == 0.0
+
+
+def test_montezuma_neighbours_wrap_into_adjacent_rooms():
+    cells = MontezumaCells()
+    a = Archive(SelectionWeights(domain="montezuma"), fields_fn=cells.decode)
+    layout = {
+        "room1_right_edge": mz_key(0, 1, 0, 9, 5),
+        "room1_inner": mz_key(0, 1, 0, 8, 5),
+        "room2_left_edge": mz_key(0, 2, 0, 0, 5),  # room 2 is right of room 1 (pyramid row 0)
+        "room0_left_edge": mz_key(0, 0, 0, 0, 5),  # nothing left of room 0
+        "room2_other_row": mz_key(0, 2, 0, 9, 6),  # room 2's right: no room
+        "room1_keys": mz_key(0, 1, 1, 9, 5),  # same place as the edge cell, one key
+    }
+    for key in layout.values():
+        a.offer(key, 0.0, 1, b"x", -1)
+    w = a.selection_weights()
+    more_keys = {"room1_right_edge": 0, "room1_inner": 1}
+    missing = {
+        "room1_right_edge": 0,  # x=8 in room 1 and x=0 in room 2 (same row) both known
+        "room1_inner": 1,  # x=7 unknown
+        "room2_left_edge": 1,  # left: room 1's x=9 known; right: x=1 unknown
+        "room0_left_edge": 2,  # left: no room; right: x=1 unknown
+        "room2_other_row": 2,  # left x=8 unknown; right: no room beside room 2
+        "room1_keys": 2,  # room 2's x=0 with one key unknown; x=8 with one key unknown
+    }
+    for name, key in layout.items():
+        expected = 1.0 + 0.1 * missing[name] + more_keys.get(name, 1)
+        assert w[a.row(key)] == pytest.approx(expected), name
 
 
 def test_montezuma_level_factor_and_weights_parameters():

@@ -14,7 +14,8 @@ Selection weights (Methods, "Exploration phase"): ``sum_k w_k / sqrt(n_k + 1)`` 
 counters ``seen``, ``chosen`` and ``chosen_since_new``; with ``domain="montezuma"`` the
 domain-knowledge weights of SI 3.6 are used: ``(pos + counts) * level_factor ** (max_level -
 level)`` with ``pos = 0.1 * (missing horizontal neighbours) + [no cell at the same place with
-more keys]``.
+more keys]``; the horizontal neighbour of a cell in the archive's outermost column is the
+cell at the other end of the adjacent room of the level's pyramid.
 
 Save / load write one ``.npz`` file atomically (temporary file then rename), versioned, with
 snapshots as bytes, so a run resumes on another process or machine.
@@ -37,6 +38,31 @@ from torchrl_goexplore.cells.base import DONE_CELL
 __all__ = ["Archive", "SelectionWeights", "TrajectoryLog", "is_better"]
 
 FORMAT_VERSION = 1
+
+# Bit offsets of the Montezuma cell fields the domain weights read (MontezumaCells' layout).
+_X_SHIFT, _KEYS_SHIFT, _ROOM_SHIFT = 8, 16, 24
+# The rooms of a Montezuma's Revenge level as laid out on screen (SI Fig. 12; -1: no room).
+_MONTEZUMA_PYRAMID = (
+    (-1, -1, -1, 0, 1, 2, -1, -1, -1),
+    (-1, -1, 3, 4, 5, 6, 7, -1, -1),
+    (-1, 8, 9, 10, 11, 12, 13, 14, -1),
+    (15, 16, 17, 18, 19, 20, 21, 22, 23),
+)
+
+
+def _side_rooms(offset: int) -> np.ndarray:
+    """Room to the left (``offset=-1``) or right (``+1``) of each room number, -1 if none."""
+    side = np.full(256, -1, dtype=np.int64)
+    for row in _MONTEZUMA_PYRAMID:
+        for i, room in enumerate(row):
+            j = i + offset
+            if room >= 0 and 0 <= j < len(row):
+                side[room] = row[j]
+    side.flags.writeable = False
+    return side
+
+
+_LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
 _META_KEYS = {"format_version", "weights", "max_cells", "max_snapshot_bytes", "action_shape"}
 
 
@@ -338,10 +364,15 @@ class Archive:
         self.snapshots[row] = snapshot
         self.improvements += 1
         if self.weights.reset_on_improve:
-            self._seen.data[row] = 0
-            self._chosen.data[row] = 0
-            self._since_new.data[row] = 0
+            self.reset_counters(np.array([cell]))
         return True
+
+    def reset_counters(self, cells: np.ndarray) -> None:
+        """Sets the seen / chosen / chosen-since-new counters of ``cells`` (in the archive) to 0."""
+        rows = np.fromiter((self._index[int(c)] for c in cells), dtype=np.int64, count=len(cells))
+        self._seen.data[rows] = 0
+        self._chosen.data[rows] = 0
+        self._since_new.data[rows] = 0
 
     def add_finished(self, traj_entry: int, score: float, length: int) -> None:
         """Keeps a finished episode (e.g. every success on robotics) for demonstrations."""
@@ -399,12 +430,10 @@ class Archive:
             i = np.searchsorted(present, k).clip(max=max(len(present) - 1, 0))
             return (present[i] == k) if len(present) else np.zeros(len(k), dtype=bool)
 
-        x = f["x"]
-        # the x field is the second lowest byte of the packed key
-        left = np.where(x > 0, has(keys - 256), True)
-        right = np.where(x < 255, has(keys + 256), True)
-        missing = (~left).astype(np.float64) + (~right).astype(np.float64)
-        place = keys & ~np.int64(0xFF << 16)  # key without the keys field
+        missing = self._missing_side(keys, f, valid, has, -1) + self._missing_side(
+            keys, f, valid, has, +1
+        )
+        place = keys & ~np.int64(0xFF << _KEYS_SHIFT)  # key without the keys field
         order = np.argsort(place, kind="stable")
         uniq, inverse = np.unique(place[order], return_inverse=True)
         most = np.full(len(uniq), -1, dtype=np.int64)
@@ -414,6 +443,31 @@ class Archive:
         no_more_keys = (f["keys"] >= most_keys).astype(np.float64)
         pos = self.weights.neighbour_weight * missing + self.weights.more_keys_weight * no_more_keys
         return np.where(valid, pos, 0.0)
+
+    @staticmethod
+    def _missing_side(
+        keys: np.ndarray, f: dict[str, np.ndarray], valid: np.ndarray, has: Any, side: int
+    ) -> np.ndarray:
+        """1.0 where the horizontal neighbour on ``side`` (-1 left, +1 right) is not a cell.
+
+        The neighbour of a cell in the outermost column (over the whole archive) is the cell
+        at the other end of the adjacent room on the same row, with the same keys and level;
+        a cell whose room has no room on that side always misses it.
+        """
+        x, room = f["x"], f["room"]
+        if not valid.any():
+            return np.zeros(len(keys))
+        lo, hi = int(x[valid].min()), int(x[valid].max())
+        edge = x == (lo if side < 0 else hi)
+        side_room = (_LEFT_ROOM if side < 0 else _RIGHT_ROOM)[room.clip(0, 255)]
+        wrapped = (
+            keys & ~np.int64((0xFF << _ROOM_SHIFT) | (0xFF << _X_SHIFT))
+            | (side_room.clip(min=0) << _ROOM_SHIFT)
+            | np.int64((hi if side < 0 else lo) << _X_SHIFT)
+        )
+        neighbour = np.where(edge, wrapped, keys + side * (1 << _X_SHIFT))
+        exists = has(neighbour) & ~(edge & (side_room < 0))
+        return (~exists).astype(np.float64)
 
     def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
         """Draws ``k`` rows with replacement, proportionally to the selection weights."""

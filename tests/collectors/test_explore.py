@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.archive import Archive, SelectionWeights
 from torchrl_goexplore.cells import DONE_CELL, DownscaleCells, FetchCells, MontezumaCells
 from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
 from torchrl_goexplore.envs import (
@@ -458,3 +458,27 @@ def test_no_warnings_in_plain_run(mr_collector):
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         mr_collector.step()
+
+
+def test_reset_on_improve_zeroes_counters_of_cells_stored_this_iteration():
+    weights = SelectionWeights(domain="montezuma", reset_on_improve=True)
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0, weights=weights
+    )
+    try:
+        checked = 0
+        for _ in range(4):
+            a = c.archive
+            before = {int(k): (a.score[i], a.length[i]) for i, k in enumerate(a.cells)}
+            c.step()
+            a = c.archive
+            stored = [
+                i for i, k in enumerate(a.cells) if before.get(int(k)) != (a.score[i], a.length[i])
+            ]
+            # the rollouts that stored them visited them, yet they start again from zero
+            assert (a.seen[stored] == 0).all() and (a.chosen[stored] == 0).all()
+            checked += len(stored)
+        assert (a.seen > 0).any()  # cells left alone keep their counts
+    finally:
+        c.close()
+    assert checked > 5

@@ -577,6 +577,10 @@ class GoExploreCollector:
                 archive.add_finished(entry, score, int(start_length[env] + t + 1))
         archive.mark_chosen(rows, found_new)
         self._add_seen(batch["cells"], batch["valid"])
+        if archive.weights.reset_on_improve and changes:
+            # as the reference does: cells stored this iteration start again from zero
+            # counts, including the visits of the rollouts that stored them
+            archive.reset_counters(np.unique([c for c, _, _ in changes]))
         if batch["pool"] is not None and self.dynamic is not None:
             self.pool.add(batch["pool"])
         return changes
