@@ -11,43 +11,54 @@ command that produced it.
 
 **Montezuma's Revenge, domain knowledge, 12M frames** (``goexplore explore --env
 ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000 --seed S``, summary with
-``benchmarks/explore_quality.py --read``):
+``benchmarks/explore_quality.py --read``), with the paper's cells (8 pixels wide, 16 high:
+``--x-repeat 2``, the default) and its domain selection weights:
 
 =====  =====  =====  ==========
 seed   rooms  cells  best score
 =====  =====  =====  ==========
-0      22     1,113  6,700
-1      22     1,172  5,700
-2      22     1,031  5,700
+0      22     1,882  7,100
+1      22     1,999  7,900
+2      22     2,131  5,700
 =====  =====  =====  ==========
 
-Median: 22 rooms (target 20: met), best score 5,700 (target 6,000: **not met**). Runs are
-deterministic per seed: seed 0 run again with later code gave the same 1,113 cells, 22
-rooms and 6,700.
+Median: 22 rooms (target 20: met), **best score 7,100** (target 6,000: met), about 1,570 s
+per run (three runs at once on the two cores). SEEDS_3_4
 
-Three changes were measured against it, on the same seeds and budget:
+How the default got there, all on seeds 0, 1, 2 at 12M frames (best scores):
 
-* the paper's cells, 8 pixels wide (``--x-repeat 2``; the ``x`` and ``y`` RAM bytes follow
-  the player's screen column and row one to one, and the paper reads x on a screen twice as
-  wide):
+=========================================================  =====================  ======
+cells and selection                                        seeds 0 / 1 / 2        median
+=========================================================  =====================  ======
+16-pixel columns, earlier neighbour rule                   6,700 / 5,700 / 5,700  5,700
+8-pixel columns, earlier neighbour rule                    7,100 / 3,900 / 5,700  5,700
+16-pixel columns, wrapping neighbours, reset after counts  6,100 / 5,700 / 5,700  5,700
+8-pixel columns, wrapping neighbours, reset after counts   7,100 / 7,900 / 5,700  7,100
+=========================================================  =====================  ======
 
-  =====  =====  =====  ==========
-  seed   rooms  cells  best score
-  =====  =====  =====  ==========
-  0      22     1,904  7,100
-  1      22     1,882  3,900
-  2      22     1,605  5,700
-  =====  =====  =====  ==========
+The earlier neighbour rule looked for the missing horizontal neighbour only inside the
+room, so a cell in the rightmost column kept a permanent +0.1 and one in the leftmost
+column never got it; now, as in the published runs, the neighbour of the archive's
+outermost column is the cell at the other end of the adjacent room of the level's pyramid
+(and a room with nothing beside it always misses it). The counters of a cell stored by an
+iteration are now reset after that iteration's seen counts, so a new or improved cell
+starts at weight 1 + pos rather than 0.71 + pos, as in the published runs. With 16-pixel
+columns (``--x-repeat 1``) 1,197, 1,034 and 1,004 cells; 22 rooms on every run of the
+table. Each run is deterministic per seed (seed 0 of the first row, run again with later
+code, gave the same 1,113 cells and 6,700). Where the score stops is the same on most
+runs: 5,700 is the first key and door, the sword, the enemy it kills (2,000), two more keys
+and the three jewels of room 23, and the next reward is a door, to which the two keys
+must be carried back across the pyramid; the scores climb in steps with long plateaus,
+so three seeds remain a coarse measure of a 6,000 median.
 
-  Median 5,700 again, with 1.6-1.7x the cells; all 22 rooms were found by about 4M frames
-  on every seed (the 16-pixel cells: 11 rooms at 3M on seed 0), but the score did not rise
-  faster;
+Other changes measured (earlier neighbour rule, 16-pixel columns):
+
 * episodes that keep their lives (``--keep-lives``): the shortest trajectory to a place is
   often one that loses a life (a lost life respawns the player where the room was
   entered), ISBETTER keeps it, and the archive stayed at 53 cells in one room from 0.4M to
   0.8M frames (seed 0); with the spare lives in the cell as well (``--cell-lives``), 1,035
   cells, 10 rooms and 2,500 at 3M frames against 486 cells, 11 rooms and 5,500 with the
-  defaults. The paper's exploration, too, ends the episode on a death;
+  defaults of then. The paper's exploration, too, ends the episode on a death;
 * the state of the rooms' objects in the cell (a hash of ``ram[67:79]``, which holds one
   nibble per room whose bits clear as its key, jewel, door or enemy goes; tried on a
   scratch copy, not in the library): 107 cells, 1 room and 100 at 1.7M frames against 164
@@ -58,14 +69,18 @@ weight 1 on times seen, 0.1 per missing horizontal neighbour, 1 when no cell at 
 place holds more keys, 0.1 per level below the top, counters reset on improvement, 100
 cells of 100 steps an iteration, actions repeated 20 steps on average). With them the
 selection is close to uniform (the +1 of the keys term outweighs the count term, whose
-mean is about 0.2), and the best score climbs in steps with long plateaus (seed 1 of the
-8-pixel cells stayed at 3,600 from 3.3M to 9.8M frames), which makes three seeds a coarse
-measure of a 6,000 median.
+mean is about 0.2). A run can also stall for a while: seed 2 with 16-pixel columns and the
+wrapping neighbours stayed at 79 cells in room 1 from 1.8M to 2.3M frames, holding the
+first key but not past the rolling skull (one stored state per cell, and with it one
+position of the skull), before it went on.
 
 **Montezuma's Revenge, domain knowledge, 50M frames**, seed 0:
 
-* 16-pixel cells (the default; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells
-  montezuma --frames 50000000 --seed 0 --out runs/mr0-50m``, resumed at 22.6M frames with
+These two runs predate the wrapping neighbours and the 8-pixel default.
+
+* 16-pixel cells (then the default, now ``--x-repeat 1``; ``goexplore explore --env
+  ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --out runs/mr0-50m``,
+  resumed at 22.6M frames with
   ``--resume runs/mr0-50m --frames 50000000 --workers 2``): best end-of-episode score
   **25,600** and best cell score 42,500 at 50.0M frames, 3,040 cells, level 1 solved at
   38.2M frames, 43 rooms in all (level 1's 24 and 19 of level 2). The end-of-episode score

@@ -33,7 +33,7 @@ OUT = Path("runs/example_atari")
 # ---------------------------------------------------------------------------------------
 
 env_fn = AtariExploreEnvFactory(ENV_ID, obs_type="ram", end_on_life_loss=True)
-cells = MontezumaCells(grid=16)
+cells = MontezumaCells(grid=16, x_repeat=2)  # the paper's cells: 8 pixels wide, 16 high
 weights = SelectionWeights(domain="montezuma", reset_on_improve=True)
 collector = GoExploreCollector(
     env_fn,

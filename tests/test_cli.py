@@ -255,6 +255,17 @@ def test_montezuma_cell_options(tmp_path):
     assert len(resumed) >= len(archive)
 
 
+@pytest.mark.parametrize(("flag", "x_repeat"), [([], 2), (["--x-repeat", "1"], 1)])
+def test_montezuma_default_cells_are_the_papers(tmp_path, flag, x_repeat):
+    out = tmp_path / "mr"
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "400", "--out", str(out)]
+    assert main(argv + SMALL + flag) == 0
+    config = _config(out)
+    assert config["montezuma_cells"] == {"x_repeat": x_repeat, "lives": False}
+    archive = Archive.load(out / "archive.npz", fields_fn=montezuma_cells(config).decode)
+    assert (archive.fields()["x"][archive.cells != DONE_CELL] == 77 * x_repeat // 16).any()
+
+
 def test_montezuma_legacy_runs_keep_their_cells():
     assert montezuma_cells({}).fields == ("level", "room", "keys", "x", "y")
     assert (montezuma_cells({}).x_repeat, montezuma_cells({}).lives) == (1, False)

@@ -31,11 +31,14 @@ def test_montezuma_packing_by_hand():
             key = key * 256 + f
         return key
 
+    # x is read on a screen twice as wide (the paper's cells, the default)
     assert keys.tolist() == [
-        pack(0, 1, 0, 77 // 16, 235 // 16),
+        pack(0, 1, 0, 77 * 2 // 16, 235 // 16),
         pack(2, 23, 3, 0, 0),
-        pack(1, 5, 1, 159 // 16, 148 // 16),  # only bits 0x0E count as keys
+        pack(1, 5, 1, 159 * 2 // 16, 148 // 16),  # only bits 0x0E count as keys
     ]
+    narrow = MontezumaCells(x_repeat=1).cells(ram)
+    assert narrow.tolist()[0] == pack(0, 1, 0, 77 // 16, 235 // 16)
 
 
 def test_montezuma_decode_round_trip():
@@ -50,7 +53,7 @@ def test_montezuma_decode_round_trip():
     np.testing.assert_array_equal(f["room"], r[:, 3])
     inv = r[:, 65]
     np.testing.assert_array_equal(f["keys"], [bin(v & 0x0E).count("1") for v in inv])
-    np.testing.assert_array_equal(f["x"], r[:, 42] // 8)
+    np.testing.assert_array_equal(f["x"], r[:, 42] * 2 // 8)
     np.testing.assert_array_equal(f["y"], r[:, 43] // 8)
     assert (keys >= 0).all()
 
@@ -72,10 +75,10 @@ def test_montezuma_x_repeat_and_lives_fields():
     ram = torch.from_numpy(rng.integers(0, 256, (500, 128), dtype=np.uint8))
     ram[:, 58] = torch.from_numpy(rng.integers(0, 6, 500, dtype=np.uint8))
     r = ram.numpy().astype(np.int64)
-    cells = MontezumaCells(x_repeat=2, lives=True)
+    cells = MontezumaCells(x_repeat=1, lives=True)
     f = cells.decode(cells.cells(ram).numpy())
     assert list(f) == ["lives", "level", "room", "keys", "x", "y"]
-    np.testing.assert_array_equal(f["x"], r[:, 42] * 2 // 16)
+    np.testing.assert_array_equal(f["x"], r[:, 42] // 16)
     np.testing.assert_array_equal(f["y"], r[:, 43] // 16)
     np.testing.assert_array_equal(f["lives"], r[:, 58])
     plain = MontezumaCells().decode(MontezumaCells().cells(ram).numpy())
@@ -112,7 +115,8 @@ def test_grid_validation(cls, grid):
 def test_grid_one_keeps_pixels():
     ram = _ram(1)
     ram[0, 42], ram[0, 43] = 77, 200
-    f = MontezumaCells(grid=1).decode(MontezumaCells(grid=1).cells(ram).numpy())
+    cells = MontezumaCells(grid=1, x_repeat=1)
+    f = cells.decode(cells.cells(ram).numpy())
     assert (f["x"][0], f["y"][0]) == (77, 200)
 
 

@@ -3,8 +3,8 @@
 Atari representations read the console RAM (``obs_type="ram"``):
 
 * Montezuma's Revenge: level ``ram[57]``, room ``ram[3]``, keys held (bits ``0x0E`` of the
-  inventory ``ram[65]``), x ``ram[42]`` and y ``ram[43]`` on a 16-pixel grid; optionally the
-  spare lives ``ram[58]``.
+  inventory ``ram[65]``), x ``ram[42]`` (stretched 2x, as the paper) and y ``ram[43]`` on a
+  16-pixel grid; optionally the spare lives ``ram[58]``.
 * Pitfall: spare lives (tally of ``ram[0] >> 4``), room ``ram[1]``, x ``ram[97]`` and y
   ``ram[105]`` on a 16-pixel grid.
 
@@ -47,9 +47,10 @@ class MontezumaCells(PackedCells):
     ``ram[42]`` and ``ram[43]`` follow the player's screen column and row one to one (a
     least-squares fit over 20,000 random steps in room 1: column = 0.99 x + 3.5, row =
     261 - 0.99 y, residuals about one pixel). The paper's cells read x on a screen twice as
-    wide, so ``x_repeat=2`` gives its cells, 8 pixels wide and 16 high. Measured over 12M
-    frames (seeds 0, 1, 2) it made 1.6-1.7x as many cells as ``x_repeat=1`` for the same
-    median best score (5,700), so the default stays 1.
+    wide, so ``x_repeat=2`` (the default) gives its cells, 8 pixels wide and 16 high.
+    Measured over 12M frames (seeds 0, 1, 2, with the domain selection weights), the best
+    scores were 7,100 / 7,900 / 5,700 with it and 6,100 / 5,700 / 5,700 with
+    ``x_repeat=1`` (16-pixel columns), for 1.6-2x the cells.
 
     A lost life respawns the player where the room was entered, with the items it holds.
     When exploration keeps its lives, the trajectory that spends one is often the shortest
@@ -64,7 +65,8 @@ class MontezumaCells(PackedCells):
 
     Args:
         grid: pixel size of the position grid (16 in the paper).
-        x_repeat: horizontal stretch of the x position before the grid (the paper: 2).
+        x_repeat: horizontal stretch of the x position before the grid (the paper's 2, the
+            default; 1 reads 16-pixel columns).
         lives: whether the number of spare lives is a field of the cell.
         in_key: key of the RAM observation.
 
@@ -72,11 +74,13 @@ class MontezumaCells(PackedCells):
         >>> import torch
         >>> ram = torch.zeros(2, 128, dtype=torch.uint8)
         >>> ram[:, 3] = torch.tensor([1, 2]); ram[:, 42] = 77; ram[:, 43] = 235
-        >>> wide = MontezumaCells(x_repeat=2)
-        >>> wide.decode(wide.cells(ram).numpy())["x"]
-        array([9, 9])
-        >>> ram[1, 65] = 0x02
         >>> cells = MontezumaCells()
+        >>> cells.decode(cells.cells(ram).numpy())["x"]
+        array([9, 9])
+        >>> narrow = MontezumaCells(x_repeat=1)
+        >>> narrow.decode(narrow.cells(ram).numpy())["x"]
+        array([4, 4])
+        >>> ram[1, 65] = 0x02
         >>> cells.decode(cells.cells(ram).numpy())["room"].tolist()
         [1, 2]
         >>> cells.decode(cells.cells(ram).numpy())["keys"].tolist()
@@ -88,7 +92,7 @@ class MontezumaCells(PackedCells):
     """
 
     def __init__(
-        self, grid: int = 16, x_repeat: int = 1, lives: bool = False, in_key: str = "observation"
+        self, grid: int = 16, x_repeat: int = 2, lives: bool = False, in_key: str = "observation"
     ) -> None:
         if grid < 1:
             raise ValueError(f"grid must be >= 1 pixel, got {grid}")
