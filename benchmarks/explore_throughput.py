@@ -21,14 +21,17 @@ from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 
 
-def ram_cell(ram: np.ndarray, game: str) -> tuple[int, ...]:
+def ram_cell(ram: np.ndarray, game: str, x_repeat: int) -> tuple[int, ...]:
     if "Pitfall" in game:
         return (int(ram[1]), int(ram[97]) // 16, int(ram[105]) // 16)
     keys = bin(int(ram[65]) & 0x0E).count("1")
-    return (int(ram[57]), int(ram[3]), keys, int(ram[42]) // 16, int(ram[43]) // 16)
+    x = int(ram[42]) * x_repeat // 16
+    return (int(ram[57]), int(ram[3]), keys, x, int(ram[43]) // 16)
 
 
-def plain_loop(env_id: str, frames: int, seed: int, cells_per_iteration: int = 100) -> dict:
+def plain_loop(
+    env_id: str, frames: int, seed: int, x_repeat: int, cells_per_iteration: int = 100
+) -> dict:
     """The reference: one ALE instance, no TorchRL, no tensordicts."""
     env = AtariExploreEnvFactory(env_id)()
     ale = env.unwrapped.ale
@@ -36,7 +39,8 @@ def plain_loop(env_id: str, frames: int, seed: int, cells_per_iteration: int = 1
     n_actions = env.action_space.n
     env.reset(seed=seed)
     start = ale.cloneState()
-    archive = {ram_cell(ale.getRAM(), env_id): [start, 0.0, 0, 0]}  # state, score, len, seen
+    # cell -> [state, score, length, seen]
+    archive = {ram_cell(ale.getRAM(), env_id, x_repeat): [start, 0.0, 0, 0]}
     done_best = None
     done_frames = 0
     t0 = time.perf_counter()
@@ -61,7 +65,7 @@ def plain_loop(env_id: str, frames: int, seed: int, cells_per_iteration: int = 1
                     if done_best is None or score > done_best:
                         done_best = score
                     break
-                cell = ram_cell(ale.getRAM(), env_id)
+                cell = ram_cell(ale.getRAM(), env_id, x_repeat)
                 entry = archive.get(cell)
                 if entry is None or score > entry[1] or (score == entry[1] and length < entry[2]):
                     archive[cell] = [
@@ -82,8 +86,8 @@ def plain_loop(env_id: str, frames: int, seed: int, cells_per_iteration: int = 1
     }
 
 
-def collector_run(env_id: str, frames: int, seed: int, workers: int) -> dict:
-    cells = PitfallCells() if "Pitfall" in env_id else MontezumaCells()
+def collector_run(env_id: str, frames: int, seed: int, workers: int, x_repeat: int) -> dict:
+    cells = PitfallCells() if "Pitfall" in env_id else MontezumaCells(x_repeat=x_repeat)
     collector = GoExploreCollector(
         AtariExploreEnvFactory(env_id),
         cells,
@@ -114,11 +118,21 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-plain", action="store_true")
+    parser.add_argument(
+        "--x-repeat", type=int, default=2, help="Montezuma cells' x stretch (the default 2)"
+    )
     args = parser.parse_args()
-    result = {"env": args.env, "workers": args.workers, "frames_requested": args.frames}
+    result = {
+        "env": args.env,
+        "workers": args.workers,
+        "frames_requested": args.frames,
+        "x_repeat": args.x_repeat,
+    }
     if not args.skip_plain:
-        result["plain_loop"] = plain_loop(args.env, args.frames, args.seed)
-    result["collector"] = collector_run(args.env, args.frames, args.seed, args.workers)
+        result["plain_loop"] = plain_loop(args.env, args.frames, args.seed, args.x_repeat)
+    result["collector"] = collector_run(
+        args.env, args.frames, args.seed, args.workers, args.x_repeat
+    )
     if not args.skip_plain:
         result["ratio"] = (
             result["collector"]["frames_per_second"] / result["plain_loop"]["frames_per_second"]

@@ -19,7 +19,9 @@ Montezuma's Revenge, first key
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
 The demonstration is the exploration run ``goexplore explore --env ALE/MontezumaRevenge-v5
---cells montezuma --frames 3000000 --seed 1 --out runs/mr1`` (5,500 points, 12 rooms), cut
+--cells montezuma --frames 3000000 --seed 1 --out runs/mr1`` (5,500 points, 12 rooms; run
+with the exploration defaults of then, 16-pixel columns and the earlier neighbour rule, so
+the same command now gives another archive), cut
 at the first key: ``goexplore demos --archive runs/mr1 --until-score 100 --out runs/mr-key``
 (195 steps; it jumps from the start platform straight onto the rope at step 13). One hour
 of training, with the bfloat16 convolutions, next to one Fetch run on the other core::
