@@ -3,11 +3,19 @@ several runs, so wall-clock figures of the long runs are pessimistic); each come
 command that produced it.
 
 **Throughput** (``python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5
---frames 400000 --workers W``, other runs paused during the measurement):
+--frames 1200000 --workers W``, other runs paused during the measurement; both sides read
+the default cells, 8 pixels wide):
 
-* one worker: the collector runs at 11,683 frames/s, the plain Python loop over one ALE
-  instance doing the same work at 13,648 frames/s: **0.856x** (target 0.8x);
-* two workers: 21,571 frames/s, **1.85x** one worker (target 1.7x).
+* one worker, twice: the collector runs at 10,807 and 11,261 frames/s, the plain Python
+  loop over one ALE instance doing the same work at 12,740 and 13,049 frames/s:
+  **0.848x and 0.863x** (target 0.8x);
+* two workers: 20,481 frames/s, **1.86x** the mean of the one-worker runs (target 1.7x).
+
+This machine's speed drifts (the plain loop alone ran at 10,800-13,000 frames/s within a
+few minutes), and 400,000 frames are too few to average it out: one run each at that
+length gave 0.75x (8-pixel cells) and 0.92x (16-pixel cells, ``--x-repeat 1``) for one
+worker, so the 1.2M-frame runs above are the figures to read. With the 16-pixel cells of
+earlier versions an earlier session measured 0.856x and 1.85x at 400,000 frames.
 
 **Montezuma's Revenge, domain knowledge, 12M frames** (``goexplore explore --env
 ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000 --seed S``, summary with
@@ -23,7 +31,9 @@ seed   rooms  cells  best score
 =====  =====  =====  ==========
 
 Median: 22 rooms (target 20: met), **best score 7,100** (target 6,000: met), about 1,570 s
-per run (three runs at once on the two cores). SEEDS_3_4
+per run (three runs at once on the two cores). Seeds 3 and 4, run the same way for a wider
+view: 5,700 (1,911 cells) and 8,100 (2,285 cells), 22 rooms each; over the five seeds the
+median is 7,100, and two of the five stop at 5,700.
 
 How the default got there, all on seeds 0, 1, 2 at 12M frames (best scores):
 
