@@ -50,7 +50,7 @@ class MontezumaCells(PackedCells):
     wide, so ``x_repeat=2`` (the default) gives its cells, 8 pixels wide and 16 high.
     Measured over 12M frames (seeds 0, 1, 2, with the domain selection weights), the best
     scores were 7,100 / 7,900 / 5,700 with it and 6,100 / 5,700 / 5,700 with
-    ``x_repeat=1`` (16-pixel columns), for 1.6-2x the cells.
+    ``x_repeat=1`` (16-pixel columns), with 1.6-2.1x the cells.
 
     A lost life respawns the player where the room was entered, with the items it holds.
     When exploration keeps its lives, the trajectory that spends one is often the shortest
