@@ -86,7 +86,12 @@ position of the skull), before it went on.
 
 **Montezuma's Revenge, domain knowledge, 50M frames**, seed 0:
 
-These two runs predate the wrapping neighbours and the 8-pixel default.
+With the current defaults (the 12M run of seed 0 above resumed: ``goexplore explore
+--resume runs/mr-wrapx2-s0 --frames 50000000``): best score **14,500** at 50.0M frames,
+2,960 cells, the 22 rooms of the 12M run and no more: level 1 was not solved by 50M frames
+on this seed (the score rose from 7,100 at 12M to 10,200 at 38.3M and 14,500 at 46.3M).
+The two runs below predate the wrapping neighbours and the 8-pixel default; both solved
+level 1 on the same seed:
 
 * 16-pixel cells (then the default, now ``--x-repeat 1``; ``goexplore explore --env
   ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --out runs/mr0-50m``,
