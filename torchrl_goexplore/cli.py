@@ -53,7 +53,7 @@ LEGACY_PITFALL_CELLS = {"x_repeat": 1, "lives": False}
 # Montezuma cells of new runs: x read on a screen twice as wide, as the paper's cells (12M
 # frames, seeds 0-2: median best score 7,100 against 5,700 with 16-pixel columns). Runs
 # saved without "montezuma_cells" in their config used 16-pixel-wide cells.
-MONTEZUMA_X_REPEAT = 2
+MONTEZUMA_X_REPEAT = MontezumaCells().x_repeat  # 2
 LEGACY_MONTEZUMA_CELLS = {"x_repeat": 1, "lives": False}
 
 
