@@ -11,6 +11,7 @@ import pytest
 from torchrl_goexplore.archive import (
     FORMAT_VERSION,
     Archive,
+    ArchiveError,
     SelectionWeights,
     TrajectoryLog,
     is_better,
@@ -285,6 +286,17 @@ def test_max_cells_refuses_new_cells_but_allows_improvements():
     assert a.length[a.row(2)] == 5
 
 
+def test_max_cells_counts_cells_not_the_end_of_episode_row():
+    a = Archive(max_cells=2)
+    a.add_start(1, b"s")
+    assert a.offer(DONE_CELL, 3.0, 10, b"", 0)  # never refused, and not a cell
+    assert a.offer(2, 0.0, 10, b"t", 0)  # the second cell: the cap is 2 cells
+    assert a.stats()["cells"] == 2 and a.refused_cells == 0
+    with pytest.warns(UserWarning, match="archive cap reached"):
+        assert not a.offer(3, 0.0, 1, b"u", 0)
+    assert a.stats()["cells"] == 2 and a.refused_cells == 1
+
+
 def test_max_snapshot_bytes_cap():
     a = Archive(max_snapshot_bytes=10)
     a.add_start(1, b"12345")
@@ -381,7 +393,7 @@ def test_stats():
 def _filled_archive(action_shape=(), action_dtype=np.int64):
     a = Archive(
         SelectionWeights(seen=0.5, chosen=0.1, reset_on_improve=True),
-        max_cells=21,
+        max_cells=20,
         action_shape=action_shape,
         action_dtype=action_dtype,
     )
@@ -434,7 +446,7 @@ def test_save_load_round_trip(tmp_path, shape, dtype):
     b = Archive.load(path, fields_fn=MontezumaCells().decode)
     _assert_archives_equal(a, b)
     assert b.weights == a.weights
-    assert (b.max_cells, b.max_snapshot_bytes) == (21, None)
+    assert (b.max_cells, b.max_snapshot_bytes) == (20, None)
     assert (b.refused_cells, b.improvements) == (a.refused_cells, a.improvements) == (1, 1)
     assert b.user_metadata == {"note": "x", "n": 3}
     assert b.log.action_shape == shape
@@ -463,7 +475,7 @@ def test_save_overwrites_atomically(tmp_path):
 
 
 def test_load_missing_file(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no archive"):
+    with pytest.raises(ArchiveError, match="no archive"):
         Archive.load(tmp_path / "nope.npz")
 
 
@@ -482,18 +494,43 @@ def test_load_non_archive_file(tmp_path, kind):
         Archive.load(path)
 
 
-@pytest.mark.parametrize("kind", ["truncated_archive", "npy_file"])
-def test_load_damaged_or_npy_file_raises_value_error(tmp_path, kind):
-    path = tmp_path / "x.npz"
-    if kind == "truncated_archive":
-        _filled_archive().save(path)
-        data = path.read_bytes()
+def _damage(path, kind):
+    data = path.read_bytes()
+    if kind == "truncated":
         path.write_bytes(data[: len(data) // 2])
-    else:
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "flipped":  # inside the snapshot bytes: only the zip CRC can tell
+        with np.load(path) as arrays:
+            blob = arrays["snapshot_blob"].tobytes()
+        at = data.index(blob[:64]) + 10
+        path.write_bytes(data[:at] + bytes([data[at] ^ 0xFF]) + data[at + 1 :])
+    elif kind == "missing_column":
+        with np.load(path) as arrays:
+            kept = {k: arrays[k] for k in arrays.files if k != "log_reward"}
+        np.savez(path, **kept)
+    elif kind == "npy_file":
         with open(path, "wb") as fh:
             np.save(fh, np.zeros(3))
-    with pytest.raises(ValueError):
+
+
+@pytest.mark.parametrize(
+    ("kind", "match"),
+    [
+        ("truncated", "truncated or corrupt"),
+        ("empty", "empty"),
+        ("flipped", "truncated or corrupt"),
+        ("missing_column", "lacks the columns"),
+        ("npy_file", "not an archive"),
+    ],
+)
+def test_load_damaged_archive_names_the_file(tmp_path, kind, match):
+    path = tmp_path / "x.npz"
+    _filled_archive().save(path)
+    _damage(path, kind)
+    with pytest.raises(ArchiveError, match=match) as err:
         Archive.load(path)
+    assert str(path) in str(err.value)
 
 
 def test_load_wrong_format_version(tmp_path):

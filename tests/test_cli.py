@@ -152,7 +152,7 @@ def test_bad_arguments_exit(argv, match):
 
 
 def test_resume_without_checkpoint(tmp_path):
-    with pytest.raises(SystemExit, match="no checkpoint"):
+    with pytest.raises(SystemExit, match="no run there"):
         main(["explore", "--resume", str(tmp_path), "--frames", "100"])
 
 

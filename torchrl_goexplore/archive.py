@@ -27,6 +27,7 @@ import json
 import os
 import warnings
 import zipfile
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -35,9 +36,14 @@ import numpy as np
 
 from torchrl_goexplore.cells.base import DONE_CELL
 
-__all__ = ["Archive", "SelectionWeights", "TrajectoryLog", "is_better"]
+__all__ = ["Archive", "ArchiveError", "SelectionWeights", "TrajectoryLog", "is_better"]
 
 FORMAT_VERSION = 1
+
+
+class ArchiveError(ValueError):
+    """An archive file that cannot be read: missing, truncated, corrupt or of another format."""
+
 
 # Bit offsets of the Montezuma cell fields the domain weights read (MontezumaCells' layout).
 _X_SHIFT, _KEYS_SHIFT, _ROOM_SHIFT = 8, 16, 24
@@ -63,7 +69,36 @@ def _side_rooms(offset: int) -> np.ndarray:
 
 
 _LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
-_META_KEYS = {"format_version", "weights", "max_cells", "max_snapshot_bytes", "action_shape"}
+_META_KEYS = {
+    "format_version",
+    "weights",
+    "max_cells",
+    "max_snapshot_bytes",
+    "action_shape",
+    "action_dtype",
+    "refused_cells",
+    "improvements",
+    "user",
+}
+_COLUMNS = {
+    "meta",
+    "keys",
+    "score",
+    "length",
+    "seen",
+    "chosen",
+    "chosen_since_new",
+    "traj_entry",
+    "found_at",
+    "snapshot_lengths",
+    "snapshot_blob",
+    "log_parent",
+    "log_action",
+    "log_reward",
+    "finished_entry",
+    "finished_score",
+    "finished_length",
+}
 
 
 def is_better(score: float, length: int, old_score: float, old_length: int) -> bool:
@@ -187,8 +222,9 @@ class Archive:
 
     Args:
         weights: the selection rule (:class:`SelectionWeights`).
-        max_cells: cap on the number of cells; new cells beyond it are refused (counted in
-            ``stats()["refused_cells"]``), improvements of known cells still apply.
+        max_cells: cap on the number of cells (the end-of-episode row is not one); new cells
+            beyond it are refused (counted in ``stats()["refused_cells"]``), improvements of
+            known cells still apply.
         max_snapshot_bytes: cap on the bytes of stored snapshots, same policy.
         action_shape, action_dtype: layout of actions in the trajectory log.
         fields_fn: decodes keys into named fields (``CellRepresentation.decode``), used by
@@ -338,7 +374,9 @@ class Archive:
         cell = int(cell)
         row = self._index.get(cell)
         if row is None:
-            full = self.max_cells is not None and len(self) >= self.max_cells
+            # the end-of-episode row is not a cell: it neither counts nor is refused
+            cells = len(self) - (DONE_CELL in self._index)
+            full = cell != DONE_CELL and self.max_cells is not None and cells >= self.max_cells
             over = (
                 self.max_snapshot_bytes is not None
                 and self.snapshot_bytes + len(snapshot) > self.max_snapshot_bytes
@@ -598,26 +636,51 @@ class Archive:
         """Reads an archive written by :meth:`save`.
 
         Raises:
-            FileNotFoundError: no file at ``path``.
-            ValueError: not an archive, or a format version this library cannot read.
+            ArchiveError: no file at ``path``, or one that is empty, truncated, corrupt
+                (zip checksums), of another format version or lacking a column; the message
+                names the file.
         """
         path = Path(path)
-        if not path.exists():
-            raise FileNotFoundError(f"no archive at {path}")
+        if not path.is_file():
+            raise ArchiveError(f"no archive at {path}")
+        if path.stat().st_size == 0:
+            raise ArchiveError(f"{path} is empty (0 bytes): the write that made it was cut")
         try:
-            data = np.load(path, allow_pickle=False)
-            meta = json.loads(str(data["meta"]))
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore")
+            with loaded as data:
+                arrays = {name: data[name] for name in data.files}
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+            raise ArchiveError(
+                f"{path} is not an archive written by torchrl-goexplore, or it is truncated "
+                f"or corrupt ({type(err).__name__}: {err})"
+            ) from err
+        try:
+            meta = json.loads(str(arrays["meta"]))
             if not isinstance(meta, dict):
                 raise ValueError("metadata is not a mapping")
-        except (KeyError, ValueError, OSError, IndexError, TypeError, zipfile.BadZipFile) as err:
-            raise ValueError(f"{path} is not an archive written by torchrl-goexplore") from err
+        except (KeyError, ValueError, TypeError) as err:
+            raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore") from err
         if meta.get("format_version") != FORMAT_VERSION:
-            raise ValueError(
+            raise ArchiveError(
                 f"archive format version {meta.get('format_version')} at {path}; "
                 f"this library reads version {FORMAT_VERSION}"
             )
         if not _META_KEYS <= set(meta):
-            raise ValueError(f"{path}: archive metadata lacks {sorted(_META_KEYS - set(meta))}")
+            raise ArchiveError(f"{path}: archive metadata lacks {sorted(_META_KEYS - set(meta))}")
+        missing = sorted(_COLUMNS - set(arrays))
+        if missing:
+            raise ArchiveError(f"{path}: archive lacks the columns {missing}")
+        try:
+            return cls._from_arrays(arrays, meta, fields_fn)
+        except (ValueError, TypeError, IndexError) as err:
+            raise ArchiveError(f"{path}: inconsistent archive columns ({err})") from err
+
+    @classmethod
+    def _from_arrays(
+        cls, data: dict[str, np.ndarray], meta: dict[str, Any], fields_fn: Any
+    ) -> Archive:
         archive = cls(
             weights=SelectionWeights(**meta["weights"]),
             max_cells=meta["max_cells"],
@@ -640,14 +703,19 @@ class Archive:
             ("log_parent", archive.log.parent),
             ("log_action", archive.log.action),
             ("log_reward", archive.log.reward),
+            ("finished_entry", archive._fin_entry),
+            ("finished_score", archive._fin_score),
+            ("finished_length", archive._fin_length),
         ):
             col.extend(data[name])
-        if "finished_entry" in data.files:  # absent in archives written before 0.1.0
-            archive._fin_entry.extend(data["finished_entry"])
-            archive._fin_score.extend(data["finished_score"])
-            archive._fin_length.extend(data["finished_length"])
+        rows = len(archive.keys.view())
+        lengths = data["snapshot_lengths"]
+        if any(len(archive_col) != rows for archive_col in (archive.score, archive.length)):
+            raise ValueError("columns of different lengths")
+        if len(lengths) != rows or int(lengths.sum()) != len(data["snapshot_blob"]):
+            raise ValueError("snapshot lengths do not match the snapshot bytes")
         blob = data["snapshot_blob"].tobytes()
-        offsets = np.concatenate([[0], np.cumsum(data["snapshot_lengths"])])
+        offsets = np.concatenate([[0], np.cumsum(lengths)])
         archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
         archive.snapshot_bytes = int(offsets[-1])
         archive._index = {int(k): i for i, k in enumerate(archive.cells)}

@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from torchrl_goexplore.archive import SelectionWeights
+from torchrl_goexplore.archive import ArchiveError, SelectionWeights
 from torchrl_goexplore.cells import (
     DONE_CELL,
     CellRepresentation,
@@ -36,6 +38,13 @@ from torchrl_goexplore.envs import (
     FetchExploreEnvFactory,
     is_atari,
     is_robotics,
+)
+from torchrl_goexplore.runs import (
+    CheckpointError,
+    RunFolder,
+    RunFolderError,
+    read_json,
+    trim_csv_logs,
 )
 
 CELLS = ("montezuma", "pitfall", "downscaled", "fetch")
@@ -96,18 +105,45 @@ def montezuma_cells(config: dict[str, Any]) -> MontezumaCells:
     return MontezumaCells(**config.get("montezuma_cells", LEGACY_MONTEZUMA_CELLS))
 
 
-def build_collector(config: dict[str, Any]) -> GoExploreCollector:
-    """Builds the collector that a run configuration describes (also used to resume)."""
+def validate_config(config: dict[str, Any]) -> None:
+    """Refuses a run configuration whose env and cells do not go together, or bad counts.
+
+    Raises:
+        ValueError: naming the option and what it allows.
+
+    Examples:
+        >>> validate_config({"env": "ALE/Pong-v5", "cells": "montezuma"})
+        Traceback (most recent call last):
+        ...
+        ValueError: --cells montezuma: MontezumaCells reads the memory layout of ...
+    """
     env_id, cells = config["env"], config["cells"]
     if cells not in CELLS:
         raise ValueError(f"--cells must be one of {CELLS}, got {cells!r}")
+    if cells == "fetch" and not is_robotics(env_id):
+        raise ValueError(f"--cells fetch needs a Fetch env (FetchPickAndPlace-v4), got {env_id}")
+    if cells != "fetch" and not is_atari(env_id):
+        raise ValueError(f"--cells {cells} needs an ALE env (ALE/...-v5), got {env_id}")
+    domain = {"montezuma": MontezumaCells, "pitfall": PitfallCells}.get(cells)
+    if domain is not None:
+        try:
+            domain.check_env(env_id)
+        except ValueError as err:
+            raise ValueError(f"--cells {cells}: {err}") from None
+    for key in ("log_every", "checkpoint_every"):
+        if config.get(key) is not None and config[key] < 1:
+            raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {config[key]}")
+    if config.get("checkpoint_seconds") is not None and config["checkpoint_seconds"] <= 0:
+        raise ValueError(f"--checkpoint-seconds must be > 0, got {config['checkpoint_seconds']}")
+
+
+def build_collector(config: dict[str, Any]) -> GoExploreCollector:
+    """Builds the collector that a run configuration describes (also used to resume)."""
+    validate_config(config)
+    env_id, cells = config["env"], config["cells"]
     dynamic = None
     cell_repr: CellRepresentation
     if cells == "fetch":
-        if not is_robotics(env_id):
-            raise ValueError(
-                f"--cells fetch needs a Fetch env (FetchPickAndPlace-v4), got {env_id}"
-            )
         env_fn: Any = FetchExploreEnvFactory(
             env_id, seed=config["seed"], max_episode_steps=config["max_episode_steps"]
         )
@@ -115,8 +151,6 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         weights = SelectionWeights()
         frames_per_step = 1
     else:
-        if not is_atari(env_id):
-            raise ValueError(f"--cells {cells} needs an ALE env (ALE/...-v5), got {env_id}")
         obs_type = "grayscale" if cells == "downscaled" else "ram"
         env_fn = AtariExploreEnvFactory(
             env_id, obs_type=obs_type, end_on_life_loss=config["end_on_life_loss"]
@@ -167,6 +201,7 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
         workers=config["workers"],
         max_score=stats["max_score"],
         max_cell_score=stats["max_cell_score"],
+        refused_cells=stats["refused_cells"],
         archive_bytes=stats["archive_bytes"],
     )
     for key in ("rooms", "levels", "level_rooms", "representation"):
@@ -190,98 +225,227 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
     return summary
 
 
-def _write_outputs(collector: GoExploreCollector, config: dict[str, Any], out: Path) -> dict:
+# Options a resumed run may change; every other option is fixed when the run starts.
+RESUMABLE = (
+    "frames",
+    "workers",
+    "log_every",
+    "checkpoint_every",
+    "checkpoint_seconds",
+    "stop_score",
+)
+# Measured on Montezuma's Revenge (proportional set size of the worker processes, 100 cells
+# an iteration): 341 MB with 50 envs a worker, 294 MB with 25, i.e. ~250 MB + ~1.9 MB an env.
+WORKER_BASE_MB, WORKER_ENV_MB = 250, 1.9
+
+
+def new_run_config(args: argparse.Namespace) -> dict[str, Any]:
+    """Every option of a new exploration run (stored in ``run.json``; resume reads it back)."""
+    if not (args.env and args.cells and args.out and args.frames):
+        raise SystemExit("explore needs --env, --cells, --frames and --out (or --resume DIR)")
+    fetch = args.cells == "fetch"
+    config = {
+        "env": args.env,
+        "cells": args.cells,
+        "frames": args.frames,
+        "seed": 0 if args.seed is None else args.seed,
+        "workers": args.workers or 1,
+        "cells_per_iteration": args.cells_per_iteration or (16 if fetch else 100),
+        "steps": args.steps or (30 if fetch else 100),
+        "end_on_life_loss": default_end_on_life_loss(args.cells)
+        if args.keep_lives is None
+        else not args.keep_lives,
+        "generic_weights": bool(args.generic_weights),
+        "max_episode_steps": args.max_episode_steps or 300,
+        "max_cells": args.max_cells,
+        "fetch_grid": args.fetch_grid,
+        "recompute_first": args.recompute_first,
+        "recompute_every": args.recompute_every,
+        "recompute_cells": args.recompute_cells,
+        "log_every": args.log_every or 5,
+        "checkpoint_every": args.checkpoint_every or 100,
+        "checkpoint_seconds": 60.0 if args.checkpoint_seconds is None else args.checkpoint_seconds,
+        "stop_score": args.stop_score,
+    }
+    if args.cells == "pitfall":
+        config["pitfall_cells"] = dict(PITFALL_CELLS)
+    if args.cells == "montezuma":
+        x_repeat = MONTEZUMA_X_REPEAT if args.x_repeat is None else args.x_repeat
+        if not 1 <= x_repeat <= 16:
+            raise SystemExit(f"--x-repeat must be in 1..16 (the grid), got {x_repeat}")
+        config["montezuma_cells"] = {"x_repeat": x_repeat, "lives": bool(args.cell_lives)}
+    elif args.cell_lives or args.x_repeat is not None:
+        raise SystemExit(
+            f"--cell-lives and --x-repeat need --cells montezuma, got --cells {args.cells}"
+        )
+    return config
+
+
+def _fixed_options(args: argparse.Namespace) -> dict[str, tuple[str, Any]]:
+    """The fixed options given on the command line: option -> (config key, config value)."""
+    given = {}
+    for opt in (
+        "env",
+        "cells",
+        "seed",
+        "cells_per_iteration",
+        "steps",
+        "max_episode_steps",
+        "max_cells",
+        "fetch_grid",
+        "recompute_first",
+        "recompute_every",
+        "recompute_cells",
+    ):
+        if getattr(args, opt) is not None:
+            given[opt] = (opt, getattr(args, opt))
+    if args.generic_weights:
+        given["generic_weights"] = ("generic_weights", True)
+    if args.keep_lives is not None:
+        given["keep_lives / end_on_life_loss"] = ("end_on_life_loss", not args.keep_lives)
+    if args.x_repeat is not None:
+        given["x_repeat"] = ("montezuma_cells.x_repeat", args.x_repeat)
+    if args.cell_lives:
+        given["cell_lives"] = ("montezuma_cells.lives", True)
+    return given
+
+
+def _check_resume_options(args: argparse.Namespace, config: dict[str, Any], run: Path) -> None:
+    if args.out is not None or args.overwrite:
+        raise SystemExit(f"--resume {run} continues that folder: drop --out / --overwrite")
+    for opt, (key, value) in _fixed_options(args).items():
+        stored: Any = config
+        for part in key.split("."):
+            stored = stored.get(part) if isinstance(stored, dict) else None
+        if stored != value:
+            flag = "--" + opt.replace("_", "-")
+            raise SystemExit(
+                f"{flag} cannot change on resume: the run in {run} was started with "
+                f"{key}={stored!r}; a resume may change only "
+                + ", ".join("--" + k.replace("_", "-") for k in RESUMABLE)
+            )
+
+
+def _warn_resources(config: dict[str, Any]) -> None:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    workers = config["workers"]
+    if workers <= (cores or 1):
+        return
+    envs = config["cells_per_iteration"] / workers
+    estimate = workers * (WORKER_BASE_MB + WORKER_ENV_MB * envs) / 1024
+    print(
+        f"warning: --workers {workers} is more than the {cores} cores here: the workers share "
+        f"the cores (no faster than {cores}) and hold about {estimate:.1f} GB of memory "
+        f"({WORKER_BASE_MB} MB + {WORKER_ENV_MB} MB an env each)",
+        file=sys.stderr,
+    )
+
+
+def explore(args: argparse.Namespace) -> dict[str, Any]:
+    import torch
+
+    # the emulators are single-threaded and the tensors small: extra torch threads only
+    # compete with the emulator (and with other workers) for the cores
+    torch.set_num_threads(1)
+    if args.resume:
+        return _resume(args)
+    config = new_run_config(args)
+    validate_config(config)
+    run = RunFolder(args.out)
+    run.create(overwrite=args.overwrite)
+    with run.lock():
+        if args.overwrite:
+            run.clear()
+        run.write_config(config)
+        _warn_resources(config)
+        collector = build_collector(config)
+        return _run(collector, config, run)
+
+
+def _resume(args: argparse.Namespace) -> dict[str, Any]:
+    run = RunFolder(args.resume)
+    if not (run.path / "run.json").is_file():
+        raise SystemExit(f"--resume {run.path}: no run there (no run.json)")
+    with run.lock():
+        config = run.read_config()
+        _check_resume_options(args, config, run.path)
+        checkpoint = run.load_checkpoint() if run.has_checkpoint() else None
+        done = 0
+        if checkpoint is not None:
+            state = read_json(checkpoint / "collector.json", required=("collector",))
+            done = int(state["collector"].get("frames", 0))
+        target = config["frames"] if args.frames is None else args.frames
+        if done >= target:
+            print(
+                f"{run.path}: {done} frames done, at or beyond --frames {target}: nothing to do "
+                "(the run is left as it is)"
+            )
+            return {"frames": done, "nothing_to_do": True}
+        for key in RESUMABLE:
+            if getattr(args, key, None) is not None:
+                config[key] = getattr(args, key)
+        validate_config(config)
+        run.write_config(config)
+        _warn_resources(config)
+        collector = build_collector(config)
+        if checkpoint is not None:
+            collector.restore_from(checkpoint)
+            history_file = checkpoint / "history.json"
+            collector.history = json.loads(history_file.read_text())
+        trim_csv_logs(run.path / "logs", collector.frames)
+        return _run(collector, config, run)
+
+
+def _checkpoint(
+    collector: GoExploreCollector,
+    config: dict[str, Any],
+    run: RunFolder,
+    status: str = "running",
+) -> dict[str, Any]:
+    """Commits archive, collector state, history and summary as one checkpoint."""
+    summary = summarize(collector, config)
+    summary["status"] = status
+    summary["interrupted"] = status == "interrupted"
+
+    def write(folder: Path) -> None:
+        collector.save(folder, config)
+        (folder / "history.json").write_text(json.dumps(collector.history))
+        (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+
+    run.commit(write)
+    return summary
+
+
+def _run(collector: GoExploreCollector, config: dict[str, Any], run: RunFolder) -> dict:
+    from torchrl.record.loggers import CSVLogger
+
     from torchrl_goexplore.plot import plot_progress, plot_rooms
 
-    collector.save(out, config)
-    summary = summarize(collector, config)
+    out = run.path
+    logger = CSVLogger(exp_name="logs", log_dir=str(out))
+    bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
+    status = "finished"
+    # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        if not run.has_checkpoint():
+            _checkpoint(collector, config, run)
+        try:
+            _explore_loop(collector, config, run, logger, bar)
+        except KeyboardInterrupt:
+            status = "interrupted"
+        _log(logger, collector, collector.stats())
+        summary = _checkpoint(collector, config, run, status)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+        collector.close()
     if collector.history:
         plot_progress(collector.history, out / "progress.png")
     if config["cells"] in ("montezuma", "pitfall") and len(collector.archive) > 0:
         plot_rooms(
             collector.archive, config["env"], out / "rooms.png", config["cells"] == "montezuma"
         )
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    return summary
-
-
-def explore(args: argparse.Namespace) -> dict[str, Any]:
-    import torch
-    from torchrl.record.loggers import CSVLogger
-
-    # the emulators are single-threaded and the tensors small: extra torch threads only
-    # compete with the emulator (and with other workers) for the cores
-    torch.set_num_threads(1)
-
-    if args.resume:
-        out = Path(args.resume)
-        state_file = out / "collector.json"
-        if not state_file.exists():
-            raise SystemExit(f"--resume {out}: no checkpoint (collector.json) there")
-        config = json.loads(state_file.read_text())["config"]
-        if args.frames is not None:
-            config["frames"] = args.frames
-        if args.workers is not None:
-            config["workers"] = args.workers
-        collector = build_collector(config)
-        collector.restore_from(out)
-        collector.history = json.loads((out / "history.json").read_text())
-    else:
-        if not (args.env and args.cells and args.out and args.frames):
-            raise SystemExit("explore needs --env, --cells, --frames and --out (or --resume DIR)")
-        out = Path(args.out)
-        config = {
-            "env": args.env,
-            "cells": args.cells,
-            "frames": args.frames,
-            "seed": args.seed,
-            "workers": args.workers or 1,
-            "cells_per_iteration": args.cells_per_iteration
-            or (16 if args.cells == "fetch" else 100),
-            "steps": args.steps or (30 if args.cells == "fetch" else 100),
-            "end_on_life_loss": default_end_on_life_loss(args.cells)
-            if args.keep_lives is None
-            else not args.keep_lives,
-            "generic_weights": args.generic_weights,
-            "max_episode_steps": args.max_episode_steps,
-            "max_cells": args.max_cells,
-            "fetch_grid": args.fetch_grid,
-            "recompute_first": args.recompute_first,
-            "recompute_every": args.recompute_every,
-            "recompute_cells": args.recompute_cells,
-        }
-        if args.cells == "pitfall":
-            config["pitfall_cells"] = dict(PITFALL_CELLS)
-        if args.cells == "montezuma":
-            x_repeat = MONTEZUMA_X_REPEAT if args.x_repeat is None else args.x_repeat
-            if not 1 <= x_repeat <= 16:
-                raise SystemExit(f"--x-repeat must be in 1..16 (the grid), got {x_repeat}")
-            config["montezuma_cells"] = {"x_repeat": x_repeat, "lives": args.cell_lives}
-        elif args.cell_lives or args.x_repeat is not None:
-            raise SystemExit(
-                f"--cell-lives and --x-repeat need --cells montezuma, got --cells {args.cells}"
-            )
-        collector = build_collector(config)
-    out.mkdir(parents=True, exist_ok=True)
-    logger = CSVLogger(exp_name="logs", log_dir=str(out))
-    bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
-    interrupted = False
-    # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        try:
-            _explore_loop(collector, config, args, out, logger, bar)
-        except KeyboardInterrupt:
-            interrupted = True
-        _log(logger, collector, collector.stats())
-        (out / "history.json").write_text(json.dumps(collector.history))
-        summary = _write_outputs(collector, config, out)
-        summary["interrupted"] = interrupted
-        (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        bar.close()
-        collector.close()
     print(json.dumps(summary))
     return summary
 
@@ -290,20 +454,23 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _explore_loop(collector, config, args, out, logger, bar) -> None:
+def _explore_loop(collector, config, run, logger, bar) -> None:
+    last_checkpoint = time.monotonic()
     for _ in collector:
         bar.update(collector.frames - bar.n)
         stats = collector.stats()
         bar.set_postfix(
             cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
         )
-        if collector.iterations % args.log_every == 0:
+        if collector.iterations % config["log_every"] == 0:
             _log(logger, collector, stats)
-        if collector.iterations % args.checkpoint_every == 0:
-            collector.save(out, config)
-            (out / "history.json").write_text(json.dumps(collector.history))
+        due = collector.iterations % config["checkpoint_every"] == 0
+        if due or time.monotonic() - last_checkpoint >= config["checkpoint_seconds"]:
+            _checkpoint(collector, config, run)
+            last_checkpoint = time.monotonic()
         done_score = collector.archive.done_score
-        if args.stop_score is not None and done_score is not None and done_score >= args.stop_score:
+        stop = config.get("stop_score")
+        if stop is not None and done_score is not None and done_score >= stop:
             break
 
 
@@ -327,16 +494,32 @@ def plot(args: argparse.Namespace) -> None:
     from torchrl_goexplore.plot import plot_progress, plot_rooms
 
     out = Path(args.run)
-    config = json.loads((out / "collector.json").read_text())["config"]
+    checkpoint, config = exploration_checkpoint(out)
     cells = {"montezuma": montezuma_cells(config), "pitfall": pitfall_cells(config)}.get(
         config["cells"]
     )
-    history = json.loads((out / "history.json").read_text())
+    history = json.loads((checkpoint / "history.json").read_text())
     plot_progress(history, out / "progress.png")
     if cells is not None:
-        archive = Archive.load(out / "archive.npz", fields_fn=cells.decode)
+        archive = Archive.load(checkpoint / "archive.npz", fields_fn=cells.decode)
         plot_rooms(archive, config["env"], out / "rooms.png", config["cells"] == "montezuma")
     print(f"wrote pictures under {out}")
+
+
+def exploration_checkpoint(run_dir: str | Path) -> tuple[Path, dict[str, Any]]:
+    """The verified current checkpoint of an exploration run and the run's configuration.
+
+    Raises:
+        CheckpointError: not a run, or no intact checkpoint (the message names the file).
+    """
+    run = RunFolder(run_dir)
+    if not run.path.is_dir():
+        raise CheckpointError(f"{run.path} does not exist")
+    if not run.has_checkpoint():
+        raise CheckpointError(f"{run.path} is not an exploration run (no checkpoints/ there)")
+    checkpoint = run.load_checkpoint()
+    state = read_json(checkpoint / "collector.json", required=("config",))
+    return checkpoint, state["config"]
 
 
 def _replay_env_factory(config: dict[str, Any], obs_type: str) -> Any:
@@ -371,11 +554,8 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
     out = Path(args.out)
     trajectories, factories = [], []
     for run in args.archive:
-        run = Path(run)
-        if not (run / "collector.json").exists():
-            raise SystemExit(f"--archive {run}: not an exploration run (no collector.json)")
-        config = json.loads((run / "collector.json").read_text())["config"]
-        archive = Archive.load(run / "archive.npz")
+        checkpoint, config = exploration_checkpoint(run)
+        archive = Archive.load(checkpoint / "archive.npz")
         if config["cells"] == "fetch":
             found = extract_robotics_demos(archive, args.count, source=str(run))
         else:
@@ -433,10 +613,15 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--env", help="ALE/<Game>-v5 or FetchPickAndPlace-v4")
     ex.add_argument("--cells", choices=CELLS)
     ex.add_argument("--frames", type=int, help="frames to run (env steps for robotics)")
-    ex.add_argument("--seed", type=int, default=0)
-    ex.add_argument("--out", help="output folder")
+    ex.add_argument("--seed", type=int, default=None, help="seed (0)")
+    ex.add_argument("--out", help="output folder (must be empty, or see --overwrite)")
+    ex.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     ex.add_argument("--workers", type=int, default=None, help="exploration processes (1)")
-    ex.add_argument("--resume", help="continue the run saved in this folder")
+    ex.add_argument(
+        "--resume",
+        help="continue the run saved in this folder with the options it was started with; "
+        "only " + ", ".join("--" + k.replace("_", "-") for k in RESUMABLE) + " may change",
+    )
     ex.add_argument(
         "--cells-per-iteration", type=int, default=None, help="K (100 Atari, 16 robotics)"
     )
@@ -469,8 +654,10 @@ def make_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="montezuma: the spare lives are a field of the cell (use with --keep-lives)",
     )
-    ex.add_argument("--generic-weights", action="store_true", help="no domain weights (SI 3.6)")
-    ex.add_argument("--max-episode-steps", type=int, default=300, help="robotics time limit")
+    ex.add_argument(
+        "--generic-weights", action="store_true", default=None, help="no domain weights (SI 3.6)"
+    )
+    ex.add_argument("--max-episode-steps", type=int, default=None, help="robotics time limit (300)")
     ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
     ex.add_argument(
         "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.08)"
@@ -493,8 +680,16 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="stop once an episode ends with this score (1 = first success on Fetch)",
     )
-    ex.add_argument("--log-every", type=int, default=5, help="iterations between log lines")
-    ex.add_argument("--checkpoint-every", type=int, default=100, help="iterations between saves")
+    ex.add_argument("--log-every", type=int, default=None, help="iterations between logs (5)")
+    ex.add_argument(
+        "--checkpoint-every", type=int, default=None, help="iterations between checkpoints (100)"
+    )
+    ex.add_argument(
+        "--checkpoint-seconds",
+        type=float,
+        default=None,
+        help="seconds between checkpoints (60): a kill loses at most this much",
+    )
     ex.set_defaults(func=explore)
     de = sub.add_parser("demos", help="extract demonstrations from exploration runs")
     de.add_argument("--archive", action="append", required=True, help="an exploration run")
@@ -526,7 +721,11 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--frames must be >= 1, got {args.frames}")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise SystemExit(f"--workers must be >= 1, got {args.workers}")
-    args.func(args)
+    try:
+        args.func(args)
+    except (RunFolderError, CheckpointError, ArchiveError) as err:
+        # bad input (a folder in use, a damaged file): one line that names it, no traceback
+        raise SystemExit(f"goexplore {args.command}: {err}") from None
     return 0
 
 

@@ -237,7 +237,7 @@ def test_max_cells_cap_in_collector():
         with pytest.warns(UserWarning, match="archive cap"):
             for _ in range(3):
                 c.step()
-        assert len(c.archive) <= 4
+        assert c.stats()["cells"] == 4  # the end-of-episode row is not counted
         assert c.stats()["refused_cells"] > 0
         _assert_valid_archive(c.archive)
     finally:

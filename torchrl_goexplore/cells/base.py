@@ -34,6 +34,25 @@ class CellRepresentation(abc.ABC):
 
     in_key: str = "observation"
     fields: tuple[str, ...] = ()
+    games: tuple[str, ...] = ()
+    """Envs whose id contains one of these names (domain cells); empty: any env."""
+
+    @classmethod
+    def check_env(cls, env_id: str | None) -> None:
+        """Refuses an env that domain-knowledge cells do not know (their cells would mean
+        nothing there); representations without :attr:`games` accept any env.
+
+        Raises:
+            ValueError: naming the env and the games the representation supports.
+        """
+        if not cls.games or env_id is None:
+            return
+        if not any(game in env_id for game in cls.games):
+            raise ValueError(
+                f"{cls.__name__} reads the memory layout of {', '.join(cls.games)}; "
+                f"env {env_id!r} is not one of them (use cells made for that game, or "
+                "DownscaleCells, which work on any Atari game)"
+            )
 
     def __call__(self, tensordict: TensorDictBase) -> torch.Tensor:
         if ("next", self.in_key) in tensordict.keys(True):

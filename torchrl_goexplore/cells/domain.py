@@ -44,6 +44,9 @@ class PackedCells(CellRepresentation):
 class MontezumaCells(PackedCells):
     """Montezuma's Revenge: (level, room, keys, x * x_repeat // grid, y // grid) from the RAM.
 
+    Only Montezuma's Revenge (``ALE/MontezumaRevenge-v5``): :meth:`check_env` refuses other
+    games, whose RAM means something else.
+
     ``ram[42]`` and ``ram[43]`` follow the player's screen column and row one to one (a
     least-squares fit over 20,000 random steps in room 1: column = 0.99 x + 3.5, row =
     261 - 0.99 y, residuals about one pixel). The paper's cells read x on a screen twice as
@@ -91,6 +94,8 @@ class MontezumaCells(PackedCells):
         array([5, 5])
     """
 
+    games = ("MontezumaRevenge",)
+
     def __init__(
         self, grid: int = 16, x_repeat: int = 2, lives: bool = False, in_key: str = "observation"
     ) -> None:
@@ -124,6 +129,8 @@ class MontezumaCells(PackedCells):
 class PitfallCells(PackedCells):
     """Pitfall: (spare lives, room, x * x_repeat // grid, y // grid) from the RAM.
 
+    Only Pitfall (``ALE/Pitfall-v5``): :meth:`check_env` refuses other games.
+
     The room is ``ram[1]`` (the byte of Pitfall's room generator, 255 rooms in a ring), x
     ``ram[97]`` and y ``ram[105]`` (surface ``y`` is about 32, the tunnel about 86, so the y
     field tells the tunnel from the surface). The spare lives are the tally marks of
@@ -154,6 +161,8 @@ class PitfallCells(PackedCells):
         >>> PitfallCells(lives=False).decode(np.array([(196 * 256 + 2) * 256]))
         {'room': array([196]), 'x': array([2]), 'y': array([0])}
     """
+
+    games = ("Pitfall",)
 
     def __init__(
         self, grid: int = 16, x_repeat: int = 1, lives: bool = True, in_key: str = "observation"
@@ -209,6 +218,8 @@ class FetchCells(PackedCells):
     """
 
     fields = ("ox", "oy", "oz", "goal_bin", "near", "lifted", "at_target")
+
+    games = ("Fetch",)
 
     def __init__(
         self,

@@ -27,6 +27,7 @@ import json
 import multiprocessing as mp
 import os
 import time
+import zipfile
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -37,7 +38,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import TransformedEnv
 
-from torchrl_goexplore.archive import Archive, SelectionWeights
+from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
 from torchrl_goexplore.cells.domain import FetchCells
 from torchrl_goexplore.cells.downscale import (
@@ -52,6 +53,7 @@ from torchrl_goexplore.collectors.policies import (
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.restore import StateRestoreTransform
 from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot, snapshot_length
+from torchrl_goexplore.runs import CheckpointError, read_json
 
 __all__ = ["DynamicRepresentationConfig", "ExplorationKernel", "GoExploreCollector"]
 
@@ -390,6 +392,7 @@ class GoExploreCollector:
             raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
         if dynamic is not None and not isinstance(cell_repr, DownscaleCells):
             raise ValueError("dynamic representations need cell_repr=DownscaleCells(...)")
+        cell_repr.check_env(getattr(env_fn, "env_id", None))
         self.cell_repr = cell_repr
         self.num_cells, self.steps = num_cells, steps
         self.total_frames = total_frames
@@ -729,14 +732,31 @@ class GoExploreCollector:
         os.replace(tmp, out / "collector.json")
 
     def restore_from(self, out_dir: str | os.PathLike) -> None:
-        """Loads the archive and counters saved by :meth:`save` (resume)."""
+        """Loads the archive and counters saved by :meth:`save` (resume).
+
+        Raises:
+            CheckpointError: a file missing, truncated or corrupt (named in the message).
+        """
         out = Path(out_dir)
-        state = json.loads((out / "collector.json").read_text())
-        self.archive = Archive.load(out / "archive.npz", fields_fn=self.cell_repr.decode)
-        self.load_state_dict(state["collector"])
+        state = read_json(out / "collector.json", required=("collector", "config"))
+        try:
+            self.archive = Archive.load(out / "archive.npz", fields_fn=self.cell_repr.decode)
+        except ArchiveError as err:
+            raise CheckpointError(str(err)) from err
+        try:
+            self.load_state_dict(state["collector"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise CheckpointError(
+                f"{out / 'collector.json'}: collector state unreadable ({err!r})"
+            ) from err
         if self.dynamic is not None and (out / "pool.npz").exists():
+            try:
+                with np.load(out / "pool.npz", allow_pickle=False) as pool:
+                    frames = pool["frames"]
+            except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as err:
+                raise CheckpointError(f"{out / 'pool.npz'} is truncated or corrupt") from err
             self.pool.clear()
-            self.pool.add(np.load(out / "pool.npz")["frames"])
+            self.pool.add(frames)
 
     def close(self) -> None:
         """Stops the worker processes and closes the envs."""
