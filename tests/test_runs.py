@@ -1,0 +1,247 @@
+"""Run folders: creation rules, the lock, atomic checkpoints, verification, log trimming."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from torchrl_goexplore.runs import (
+    CheckpointError,
+    RunFolder,
+    RunFolderError,
+    atomic_write_text,
+    read_json,
+    trim_csv_logs,
+)
+
+
+def _write_state(value):
+    def write(folder):
+        (folder / "state.json").write_text(json.dumps({"value": value}))
+        (folder / "blob.bin").write_bytes(bytes(range(256)) * 4)
+
+    return write
+
+
+def _state(path):
+    return json.loads((path / "state.json").read_text())["value"]
+
+
+@pytest.fixture
+def run(tmp_path):
+    folder = RunFolder(tmp_path / "run")
+    folder.create(overwrite=False)
+    return folder
+
+
+# -- creation ----------------------------------------------------------------------------
+def test_create_refuses_a_non_empty_folder(tmp_path):
+    (tmp_path / "mine.txt").write_text("my notes")
+    with pytest.raises(RunFolderError, match="not empty.*--resume.*--overwrite"):
+        RunFolder(tmp_path).create(overwrite=False)
+    with pytest.raises(RunFolderError, match="not a goexplore run"):
+        RunFolder(tmp_path).create(overwrite=True)
+    assert (tmp_path / "mine.txt").read_text() == "my notes"
+
+
+def test_overwrite_clears_a_run(run):
+    with run.lock():
+        run.write_config({"frames": 1})
+        run.commit(_write_state(1))
+    with pytest.raises(RunFolderError, match="holds a run"):
+        run.create(overwrite=False)
+    run.create(overwrite=True)
+    with run.lock():
+        run.clear()
+        assert sorted(p.name for p in run.path.iterdir()) == [".lock"]
+
+
+def test_create_refuses_a_file(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(RunFolderError, match="is a file"):
+        RunFolder(tmp_path / "f").create(overwrite=False)
+
+
+def test_keep_must_be_positive(tmp_path):
+    with pytest.raises(ValueError, match="keep must be >= 1"):
+        RunFolder(tmp_path, keep=0)
+
+
+# -- lock --------------------------------------------------------------------------------
+def test_second_process_fails_at_once_naming_the_holder(run):
+    holder = textwrap.dedent(
+        f"""
+        import sys, time
+        from torchrl_goexplore.runs import RunFolder
+        with RunFolder({str(run.path)!r}).lock():
+            print("locked", flush=True)
+            time.sleep(30)
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", holder], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        start = time.monotonic()
+        with pytest.raises(RunFolderError) as err:
+            with run.lock():
+                pass
+        assert time.monotonic() - start < 1.0
+        assert str(run.path) in str(err.value) and f"process {proc.pid}" in str(err.value)
+    finally:
+        proc.kill()
+        proc.wait()
+    with run.lock():  # released by the holder's death
+        pass
+
+
+def test_writes_need_the_lock(run):
+    with pytest.raises(RuntimeError, match="lock"):
+        run.commit(_write_state(1))
+    with pytest.raises(RuntimeError, match="lock"):
+        run.write_config({})
+
+
+# -- checkpoints -------------------------------------------------------------------------
+def test_commit_switches_the_current_checkpoint_and_links_files(run):
+    with run.lock():
+        first = run.commit(_write_state(1))
+        second = run.commit(_write_state(2))
+    assert (first.name, second.name) == ("000001", "000002")
+    assert os.readlink(run.path / "checkpoint") == "checkpoints/000002"
+    assert _state(run.path) == 2  # run/state.json follows the current checkpoint
+    manifest = read_json(second / "manifest.json")
+    assert sorted(manifest["files"]) == ["blob.bin", "state.json"]
+    assert run.load_checkpoint() == second
+
+
+def test_old_checkpoints_are_pruned_to_keep(tmp_path):
+    run = RunFolder(tmp_path / "r", keep=2)
+    run.create(overwrite=False)
+    with run.lock():
+        for i in range(5):
+            run.commit(_write_state(i))
+    assert sorted(p.name for p in (run.path / "checkpoints").iterdir()) == ["000004", "000005"]
+
+
+def test_a_failed_write_leaves_the_previous_checkpoint_current(run):
+    def broken(folder):
+        (folder / "state.json").write_text("{half")
+        raise OSError("disk full")
+
+    with run.lock():
+        run.commit(_write_state(1))
+        with pytest.raises(OSError, match="disk full"):
+            run.commit(broken)
+    assert _state(run.load_checkpoint()) == 1
+    assert [p.name for p in (run.path / "checkpoints").iterdir()] == ["000001"]
+
+
+def test_stale_staging_and_temporary_files_are_removed_by_the_next_lock(run):
+    with run.lock():
+        run.commit(_write_state(1))
+    stale = run.path / "checkpoints" / ".staging-999-abcd"
+    stale.mkdir()
+    (stale / "archive.npz").write_bytes(b"partial")
+    (run.path / "run.json.999.abcd.tmp").write_text("{")
+    (run.path / ".checkpoint.abcd").symlink_to("checkpoints/000001")
+    with run.lock():
+        pass
+    assert not stale.exists()
+    assert not list(run.path.glob("*.tmp")) and not list(run.path.glob(".checkpoint.*"))
+
+
+@pytest.mark.parametrize("damage", ["truncated", "flipped", "missing", "manifest_garbage"])
+def test_a_damaged_checkpoint_falls_back_to_the_previous_one(run, damage, capsys):
+    with run.lock():
+        run.commit(_write_state(1))
+        current = run.commit(_write_state(2))
+    blob = current / "blob.bin"
+    if damage == "truncated":
+        blob.write_bytes(blob.read_bytes()[:100])
+    elif damage == "flipped":
+        data = bytearray(blob.read_bytes())
+        data[500] ^= 0x01
+        blob.write_bytes(bytes(data))
+    elif damage == "missing":
+        blob.unlink()
+    else:
+        (current / "manifest.json").write_text("not json")
+    chosen = run.load_checkpoint()
+    assert _state(chosen) == 1
+    err = capsys.readouterr().err
+    assert "resuming from the previous checkpoint" in err and str(current) in err
+
+
+def test_no_intact_checkpoint_is_refused_by_name(run):
+    with run.lock():
+        only = run.commit(_write_state(1))
+    (only / "blob.bin").write_bytes(b"")
+    with pytest.raises(CheckpointError, match="blob.bin has 0 bytes.*--overwrite"):
+        run.load_checkpoint()
+
+
+def test_no_checkpoint_at_all(run):
+    assert not run.has_checkpoint()
+    with pytest.raises(CheckpointError, match="has no checkpoint"):
+        run.load_checkpoint()
+
+
+def test_a_copy_that_followed_the_links_still_commits(run, tmp_path):
+    import shutil
+
+    with run.lock():
+        run.commit(_write_state(1))
+    copy = RunFolder(tmp_path / "copy")
+    shutil.copytree(run.path, copy.path)  # the links become files and a directory
+    assert not (copy.path / "checkpoint").is_symlink()
+    with copy.lock():
+        assert _state(copy.load_checkpoint()) == 1
+        copy.commit(_write_state(2))
+    assert os.readlink(copy.path / "checkpoint") == "checkpoints/000002"
+    assert _state(copy.path) == 2
+
+
+# -- small files -------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (None, "is missing"),
+        ("", "not valid JSON"),
+        ('{"config": {"env": ', "not valid JSON"),
+        ("[1, 2]", "does not hold a JSON object"),
+        ('{"other": 1}', r"lacks \['config'\]"),
+        (b"\xff\xfe\x00garbage", "not a text file"),
+    ],
+)
+def test_read_json_refuses_by_name(tmp_path, content, match):
+    path = tmp_path / "collector.json"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    with pytest.raises(CheckpointError, match=match) as err:
+        read_json(path, required=("config",))
+    assert str(path) in str(err.value)
+
+
+def test_atomic_write_leaves_no_temporary_file(tmp_path):
+    atomic_write_text(tmp_path / "a.txt", "one")
+    atomic_write_text(tmp_path / "a.txt", "two")
+    assert (tmp_path / "a.txt").read_text() == "two"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_trim_csv_logs_drops_rows_after_the_checkpoint_and_repeats(tmp_path):
+    scalars = tmp_path / "scalars"
+    scalars.mkdir()
+    (scalars / "cells.csv").write_text("100,1.0\n200,2.0\n300,3.0\n200,2.0\n400,4")
+    (scalars / "rooms.csv").write_text("100,1.0\n")
+    assert trim_csv_logs(tmp_path, 200) == 3
+    assert (scalars / "cells.csv").read_text() == "100,1.0\n200,2.0\n"
+    assert (scalars / "rooms.csv").read_text() == "100,1.0\n"
