@@ -334,3 +334,21 @@ def test_namespace_of_a_new_run_has_no_hidden_defaults():
     config = new_run_config(args)
     assert config["seed"] == 0 and config["checkpoint_every"] == 100
     assert config["log_every"] == 5 and config["max_episode_steps"] == 300
+
+
+# -- workers on Ray ----------------------------------------------------------------------
+def test_explore_on_ray_with_two_workers(tmp_path):
+    pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
+    import ray
+
+    out = tmp_path / "ray"
+    assert _explore(out, 4000, "--workers", "2", "--backend", "ray") == 0
+    s = _summary(out)
+    assert s["frames"] >= 4000 and s["workers"] == 2 and s["cells"] > 1
+    assert json.loads((out / "run.json").read_text())["backend"] == "ray"
+    assert not ray.is_initialized()  # the local instance it started is shut down
+
+
+def test_address_needs_the_ray_backend(tmp_path):
+    with pytest.raises(ValueError, match="--address needs --backend ray"):
+        _explore(tmp_path / "x", 100, "--address", "auto")

@@ -33,6 +33,7 @@ from torchrl_goexplore.cells import (
     PitfallCells,
 )
 from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
+from torchrl_goexplore.collectors.workers import BACKENDS, WorkerError
 from torchrl_goexplore.envs import (
     AtariExploreEnvFactory,
     FetchExploreEnvFactory,
@@ -130,6 +131,10 @@ def validate_config(config: dict[str, Any]) -> None:
             domain.check_env(env_id)
         except ValueError as err:
             raise ValueError(f"--cells {cells}: {err}") from None
+    if config.get("address") is not None and config.get("backend") != "ray":
+        raise ValueError("--address needs --backend ray")
+    if config.get("worker_timeout") is not None and config["worker_timeout"] <= 0:
+        raise ValueError(f"--worker-timeout must be > 0, got {config['worker_timeout']}")
     for key in ("log_every", "checkpoint_every"):
         if config.get(key) is not None and config[key] < 1:
             raise ValueError(f"--{key.replace('_', '-')} must be >= 1, got {config[key]}")
@@ -187,6 +192,9 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         dynamic=dynamic,
         record_finished_min_score=1.0 if cells == "fetch" else None,
         seed=config["seed"],
+        backend=config.get("backend", "process"),
+        worker_timeout=config.get("worker_timeout", 600.0),
+        ray_address=config.get("address"),
     )
 
 
@@ -229,6 +237,9 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
 RESUMABLE = (
     "frames",
     "workers",
+    "backend",
+    "address",
+    "worker_timeout",
     "log_every",
     "checkpoint_every",
     "checkpoint_seconds",
@@ -250,6 +261,9 @@ def new_run_config(args: argparse.Namespace) -> dict[str, Any]:
         "frames": args.frames,
         "seed": 0 if args.seed is None else args.seed,
         "workers": args.workers or 1,
+        "backend": args.backend or "process",
+        "address": args.address,
+        "worker_timeout": args.worker_timeout or 600.0,
         "cells_per_iteration": args.cells_per_iteration or (16 if fetch else 100),
         "steps": args.steps or (30 if fetch else 100),
         "end_on_life_loss": default_end_on_life_loss(args.cells)
@@ -616,7 +630,25 @@ def make_parser() -> argparse.ArgumentParser:
     ex.add_argument("--seed", type=int, default=None, help="seed (0)")
     ex.add_argument("--out", help="output folder (must be empty, or see --overwrite)")
     ex.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
-    ex.add_argument("--workers", type=int, default=None, help="exploration processes (1)")
+    ex.add_argument("--workers", type=int, default=None, help="exploration workers (1)")
+    ex.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="where workers run: local processes (default) or Ray actors ('ray' extra)",
+    )
+    ex.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster to join ('auto', 'ray://HOST:10001'); "
+        "default: a local Ray instance",
+    )
+    ex.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=None,
+        help="seconds to wait for a worker's iteration before failing (600)",
+    )
     ex.add_argument(
         "--resume",
         help="continue the run saved in this folder with the options it was started with; "
@@ -723,7 +755,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--workers must be >= 1, got {args.workers}")
     try:
         args.func(args)
-    except (RunFolderError, CheckpointError, ArchiveError) as err:
+    except (RunFolderError, CheckpointError, ArchiveError, WorkerError) as err:
         # bad input (a folder in use, a damaged file): one line that names it, no traceback
         raise SystemExit(f"goexplore {args.command}: {err}") from None
     return 0

@@ -277,7 +277,7 @@ def test_two_workers():
         assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
     finally:
         c.close()
-    for k in c._kernels:  # the worker processes exit on close
+    for k in c._workers:  # the worker processes exit on close
         k.proc.join(timeout=10)
         assert k.proc.exitcode is not None
 

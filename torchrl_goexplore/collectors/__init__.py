@@ -1,14 +1,12 @@
 """The Go-Explore collector and its exploration policies."""
 
-from torchrl_goexplore.collectors.explore import (
-    DynamicRepresentationConfig,
-    ExplorationKernel,
-    GoExploreCollector,
-)
+from torchrl_goexplore.collectors.explore import DynamicRepresentationConfig, GoExploreCollector
+from torchrl_goexplore.collectors.kernel import ExplorationKernel
 from torchrl_goexplore.collectors.policies import (
     RepeatedRandomContinuousPolicy,
     RepeatedRandomDiscretePolicy,
 )
+from torchrl_goexplore.collectors.workers import WorkerError
 
 __all__ = [
     "DynamicRepresentationConfig",
@@ -16,4 +14,5 @@ __all__ = [
     "GoExploreCollector",
     "RepeatedRandomContinuousPolicy",
     "RepeatedRandomDiscretePolicy",
+    "WorkerError",
 ]

@@ -24,7 +24,6 @@ process from a pool of frames that the workers sample.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import time
 import zipfile
@@ -36,26 +35,20 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.envs import TransformedEnv
 
 from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
-from torchrl_goexplore.cells.domain import FetchCells
 from torchrl_goexplore.cells.downscale import (
     DownscaleCells,
     DynamicDownscaleSearch,
     FramePool,
 )
-from torchrl_goexplore.collectors.policies import (
-    RepeatedRandomContinuousPolicy,
-    RepeatedRandomDiscretePolicy,
-)
-from torchrl_goexplore.envs.batched import BatchedGymEnv
-from torchrl_goexplore.envs.restore import StateRestoreTransform
-from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot, snapshot_length
+from torchrl_goexplore.collectors.kernel import ExplorationKernel
+from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
+from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot
 from torchrl_goexplore.runs import CheckpointError, read_json
 
-__all__ = ["DynamicRepresentationConfig", "ExplorationKernel", "GoExploreCollector"]
+__all__ = ["DynamicRepresentationConfig", "GoExploreCollector"]
 
 
 @dataclass
@@ -82,245 +75,6 @@ class DynamicRepresentationConfig:
     min_means: tuple[float, float, float] = (8.0, 10.5, 12.0)
 
 
-def _cells_of(cell_repr: CellRepresentation, td: TensorDictBase) -> torch.Tensor:
-    return cell_repr(td)
-
-
-class ExplorationKernel:
-    """Restores, explores and finds candidate cells for one batch of envs.
-
-    It runs in the collector's process (one worker) or inside a worker process. It keeps
-    a local view ``cell -> (score, length)`` of the archive to decide where to snapshot.
-
-    Args:
-        env_fn: picklable factory of one gymnasium env.
-        cell_repr: the cell representation.
-        num_envs: batch size of this kernel.
-        repeat_prob: action-repeat probability of the exploration policy.
-        seed: seed of the policy and the pool sampling.
-        continuous_std: std of the continuous exploration policy.
-        snapshot_size: fixed size of snapshots.
-        env_seed: seed of the first reset of the envs.
-    """
-
-    def __init__(
-        self,
-        env_fn: Callable[[], Any],
-        cell_repr: CellRepresentation,
-        num_envs: int,
-        repeat_prob: float | None = None,
-        seed: int = 0,
-        continuous_std: float = 2.0,
-        snapshot_size: int | None = None,
-        env_seed: int | None = None,
-    ) -> None:
-        self.cell_repr = cell_repr
-        self.num_envs = num_envs
-        base = BatchedGymEnv(env_fn, num_envs, seed=env_seed)
-        self.env = TransformedEnv(base, StateRestoreTransform(snapshot_size=snapshot_size))
-        self.restore = self.env.transform
-        gen = torch.Generator().manual_seed(seed)
-        if base._discrete:
-            n = int(base.action_spec.space.n)
-            self.policy = RepeatedRandomDiscretePolicy(
-                n, 0.95 if repeat_prob is None else repeat_prob, num_envs, gen
-            )
-            self.action_shape: tuple[int, ...] = ()
-            self.action_dtype = np.int64
-        else:
-            dim = int(base.action_spec.shape[-1])
-            self.policy = RepeatedRandomContinuousPolicy(
-                dim, 0.9 if repeat_prob is None else repeat_prob, continuous_std, num_envs, gen
-            )
-            self.action_shape = (dim,)
-            self.action_dtype = np.float32
-        self.rng = np.random.default_rng(seed + 7919)
-        self.view: dict[int, tuple[float, int]] = {}
-        self.is_fetch = isinstance(cell_repr, FetchCells)
-
-    # -- initial state --------------------------------------------------------------
-    def start(self) -> tuple[int, bytes, TensorDictBase]:
-        """Resets all envs; returns the start cell, its snapshot and the reset tensordict."""
-        td = self.env.reset()
-        cell = int(_cells_of(self.cell_repr, td[:1])[0])
-        snap = self.restore.snapshot(0).numpy()
-        return cell, snap[: snapshot_length(snap)].tobytes(), td
-
-    def sync(self, changes: list[tuple[int, float, int]], reset: bool = False) -> None:
-        """Applies archive changes ``(cell, score, length)`` to the local view."""
-        if reset:
-            self.view = {}
-        for cell, score, length in changes:
-            self.view[int(cell)] = (float(score), int(length))
-
-    def set_params(self, state: dict[str, Any]) -> None:
-        self.cell_repr.load_state_dict(state)
-
-    # -- one iteration --------------------------------------------------------------
-    def run(
-        self,
-        snapshots: list[bytes],
-        scores: np.ndarray,
-        lengths: np.ndarray,
-        steps: int,
-        pool_prob: float = 0.0,
-    ) -> dict[str, Any]:
-        """Restores to ``snapshots`` and explores ``steps`` steps; returns numpy results."""
-        b = self.num_envs
-        size = self.restore.snapshot_size
-        padded = np.zeros((b, size), dtype=np.uint8)
-        for i, s in enumerate(snapshots):
-            padded[i, : len(s)] = np.frombuffer(s, dtype=np.uint8)
-        td = self._reset_to(padded).exclude("sim_state")
-
-        actions = np.zeros((b, steps, *self.action_shape), dtype=self.action_dtype)
-        rewards = np.zeros((b, steps), dtype=np.float32)
-        cells = np.full((b, steps), DONE_CELL, dtype=np.int64)
-        valid = np.zeros((b, steps), dtype=bool)
-        done_steps = np.zeros((b, steps), dtype=bool)
-        score = np.asarray(scores, dtype=np.float64).copy()
-        length = np.asarray(lengths, dtype=np.int64).copy()
-        active = np.ones(b, dtype=bool)
-        cand: list[tuple[int, int, int, float, int]] = []
-        cand_snaps: list[bytes] = []
-        pool: list[np.ndarray] = []
-        view = self.view
-        obs_key = self.cell_repr.in_key
-
-        for t in range(steps):
-            if not active.any():
-                break
-            self.policy(td)
-            out = self.env.step(td)
-            nxt = out.get("next")
-            act = td.get("action").numpy()
-            r = nxt.get("reward").view(b).numpy()
-            done = nxt.get("done").view(b).numpy()
-            keys = _cells_of(self.cell_repr, out).numpy()
-            keys = np.where(done, DONE_CELL, keys)
-
-            idx = np.flatnonzero(active)
-            actions[idx, t] = act[idx]
-            rewards[idx, t] = r[idx]
-            cells[idx, t] = keys[idx]
-            valid[idx, t] = True
-            done_steps[idx, t] = done[idx]
-            score[idx] += r[idx]
-            length[idx] += 1
-
-            snap_idx = []
-            for i in idx:
-                key = int(keys[i])
-                known = view.get(key)
-                s, n = score[i], int(length[i])
-                if known is None or s > known[0] or (s == known[0] and n < known[1]):
-                    view[key] = (s, n)
-                    cand.append((int(i), t, key, float(s), n))
-                    if key == DONE_CELL:
-                        cand_snaps.append(b"")
-                    else:
-                        snap_idx.append(len(cand_snaps))
-                        cand_snaps.append(int(i))  # placeholder, filled below
-            if snap_idx:
-                envs = [cand_snaps[j] for j in snap_idx]
-                arr = self.restore.snapshot(envs).numpy()
-                for j, a in zip(snap_idx, arr):
-                    cand_snaps[j] = a[: snapshot_length(a)].tobytes()
-            if pool_prob > 0:
-                take = idx[self.rng.random(len(idx)) < pool_prob]
-                if len(take):
-                    frames = nxt.get(obs_key).numpy()[take]
-                    pool.append(frames.copy())
-            active &= ~done
-            td = nxt.exclude("reward", "done", "terminated", "truncated")
-            td.set("prev_action", torch.from_numpy(act))
-
-        if cand:
-            arr = np.array(cand, dtype=np.float64)
-            cand_env = arr[:, 0].astype(np.int64)
-            cand_step = arr[:, 1].astype(np.int64)
-            cand_cell = np.array([c[2] for c in cand], dtype=np.int64)
-            cand_score = arr[:, 3]
-            cand_length = arr[:, 4].astype(np.int64)
-        else:
-            cand_env = cand_step = cand_cell = cand_length = np.zeros(0, dtype=np.int64)
-            cand_score = np.zeros(0, dtype=np.float64)
-        return {
-            "actions": actions,
-            "rewards": rewards,
-            "cells": cells,
-            "valid": valid,
-            "done": done_steps,
-            "cand_env": cand_env,
-            "cand_step": cand_step,
-            "cand_cell": cand_cell,
-            "cand_score": cand_score,
-            "cand_length": cand_length,
-            "cand_snapshots": cand_snaps,
-            "pool": np.concatenate(pool) if pool else None,
-            "steps": int(valid.sum()),
-        }
-
-    def _reset_to(self, padded: np.ndarray) -> TensorDictBase:
-        b = self.num_envs
-        reset = torch.ones(b, 1, dtype=torch.bool)
-        return self.env.reset(
-            TensorDict({"sim_state": torch.from_numpy(padded), "_reset": reset}, batch_size=[b])
-        )
-
-    def close(self) -> None:
-        self.env.close()
-
-
-def _worker_main(conn: Any, kwargs: dict[str, Any]) -> None:
-    torch.set_num_threads(1)
-    kernel = ExplorationKernel(**kwargs)
-    try:
-        while True:
-            cmd, payload = conn.recv()
-            if cmd == "run":
-                changes, reset_view, params, args = payload
-                if params is not None:
-                    kernel.set_params(params)
-                kernel.sync(changes, reset=reset_view)
-                conn.send(kernel.run(*args))
-            elif cmd == "start":
-                cell, snap, _ = kernel.start()
-                conn.send((cell, snap))
-            elif cmd == "close":
-                break
-    finally:
-        kernel.close()
-        conn.close()
-
-
-class _RemoteKernel:
-    def __init__(self, kwargs: dict[str, Any]) -> None:
-        ctx = mp.get_context("spawn")
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, kwargs), daemon=True)
-        self.proc.start()
-        child.close()
-
-    def send(self, cmd: str, payload: Any = None) -> None:
-        self.conn.send((cmd, payload))
-
-    def recv(self) -> Any:
-        if not self.conn.poll(600):
-            raise RuntimeError("exploration worker did not answer within 600 s")
-        return self.conn.recv()
-
-    def close(self) -> None:
-        try:
-            self.send("close")
-        except (BrokenPipeError, OSError):
-            # the worker already exited (it crashed or was killed): only reap it below
-            self.conn.close()
-        self.proc.join(timeout=10)
-        if self.proc.is_alive():
-            self.proc.terminate()
-
-
 class GoExploreCollector:
     """The exploration phase of Go-Explore with simulator restoration.
 
@@ -345,6 +99,13 @@ class GoExploreCollector:
             (all successes on robotics, for diverse demonstrations); ``None`` keeps only the
             best one, in the end-of-episode cell.
         seed: seed of selection, policies and envs.
+        backend: where workers run: ``"process"`` (spawned processes of this machine; one
+            worker runs in the collector's own process) or ``"ray"`` (Ray actors, see
+            :mod:`~torchrl_goexplore.collectors.workers`).
+        worker_timeout: seconds to wait for a worker's iteration before raising
+            :class:`~torchrl_goexplore.collectors.workers.WorkerError`.
+        ray_address: the Ray cluster to join (``"auto"``, ``"ray://host:10001"``); ``None``
+            starts a local Ray instance unless Ray is already initialised.
 
     Examples:
         >>> from torchrl_goexplore.envs import AtariExploreEnvFactory
@@ -379,6 +140,9 @@ class GoExploreCollector:
         snapshot_size: int | None = None,
         record_finished_min_score: float | None = None,
         seed: int = 0,
+        backend: str = "process",
+        worker_timeout: float = 600.0,
+        ray_address: str | None = None,
     ) -> None:
         if num_cells < 1:
             raise ValueError(f"num_cells must be >= 1, got {num_cells}")
@@ -417,32 +181,38 @@ class GoExploreCollector:
             continuous_std=continuous_std,
             snapshot_size=snapshot_size,
         )
-        self._kernels: list[Any] = []
-        for w, (a, b) in enumerate(self._splits):
-            kwargs = dict(base_kwargs, num_envs=b - a, seed=seed * 1000 + w, env_seed=seed)
-            if num_workers == 1:
-                self._kernels.append(ExplorationKernel(**kwargs))
-            else:
-                self._kernels.append(_RemoteKernel(kwargs))
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.backend = backend
+        self._started_ray = backend == "ray" and init_ray(ray_address, num_workers)
+        in_process = num_workers == 1 and backend == "process"
+        self._workers: list[Worker] = [
+            make_worker(
+                backend,
+                w,
+                dict(base_kwargs, num_envs=b - a, seed=seed * 1000 + w, env_seed=seed),
+                worker_timeout,
+                in_process=in_process,
+            )
+            for w, (a, b) in enumerate(self._splits)
+        ]
         self.num_workers = num_workers
-        self._local = num_workers == 1
         if dynamic is not None:
             self.pool = FramePool(dynamic.pool_size, dynamic.sample_prob)
             self.search = DynamicDownscaleSearch(
                 dynamic.proposals, dynamic.target_fraction, dynamic.min_means
             )
             self.next_recompute = dynamic.first_recompute_steps
-        first = self._kernels[0]
-        if self._local:
-            start_cell, start_snap, _ = first.start()
-            action_shape, action_dtype = first.action_shape, first.action_dtype
+        for worker in self._workers:
+            worker.submit("start_cell")
+        start_cell, start_snap = [worker.result() for worker in self._workers][0]
+        if in_process:
+            kernel = self._workers[0].kernel
         else:
-            for k in self._kernels:
-                k.send("start")
-            start_cell, start_snap = [k.recv() for k in self._kernels][0]
-            probe = ExplorationKernel(**dict(base_kwargs, num_envs=1, seed=0))
-            action_shape, action_dtype = probe.action_shape, probe.action_dtype
-            probe.close()
+            kernel = ExplorationKernel(**dict(base_kwargs, num_envs=1, seed=0))
+        action_shape, action_dtype = kernel.action_shape, kernel.action_dtype
+        if not in_process:
+            kernel.close()
         self.start_snapshot = start_snap
         if archive is None:
             archive = Archive(
@@ -483,18 +253,10 @@ class GoExploreCollector:
         changes = self._full_view() if self._pending_reset else self._pending_changes
         reset, params = self._pending_reset, self._pending_params
         pool_prob = self.dynamic.sample_prob if self.dynamic is not None else 0.0
-        results = []
-        for kernel, (a, b) in zip(self._kernels, self._splits):
+        for worker, (a, b) in zip(self._workers, self._splits):
             args = (snaps[a:b], scores[a:b], lengths[a:b], self.steps, pool_prob)
-            if self._local:
-                if params is not None:
-                    kernel.set_params(params)
-                kernel.sync(changes, reset=reset)
-                results.append(kernel.run(*args))
-            else:
-                kernel.send("run", (changes, reset, params, args))
-        if not self._local:
-            results = [k.recv() for k in self._kernels]
+            worker.submit("iterate", changes, reset, params, args)
+        results = [worker.result() for worker in self._workers]
         self._pending_reset, self._pending_params = False, None
         batch = self._merge(results)
         batch["start_scores"] = np.asarray(scores, dtype=np.float64).copy()
@@ -759,9 +521,14 @@ class GoExploreCollector:
             self.pool.add(frames)
 
     def close(self) -> None:
-        """Stops the worker processes and closes the envs."""
-        for k in self._kernels:
-            k.close()
+        """Stops the workers and closes the envs (and a Ray instance it started)."""
+        for worker in self._workers:
+            worker.close()
+        if self._started_ray:
+            import ray
+
+            ray.shutdown()
+            self._started_ray = False
 
 
 def _json_default(obj: Any) -> Any:

@@ -1,0 +1,150 @@
+"""Exploration workers: in-process, local processes and Ray actors; failures reach the driver."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from torchrl_goexplore.cells import MontezumaCells
+from torchrl_goexplore.collectors import GoExploreCollector, WorkerError
+from torchrl_goexplore.collectors.workers import (
+    InProcessWorker,
+    ProcessWorker,
+    make_worker,
+)
+from torchrl_goexplore.envs import AtariExploreEnvFactory
+
+MR = "ALE/MontezumaRevenge-v5"
+
+
+def _kwargs(env_id=MR):
+    return dict(
+        env_fn=AtariExploreEnvFactory(env_id), cell_repr=MontezumaCells(), num_envs=2, seed=0
+    )
+
+
+def _archive_of(collector):
+    a = collector.archive
+    return a.cells.copy(), a.score.copy(), a.length.copy(), list(a.snapshots)
+
+
+def _run(backend, iterations=3, workers=2):
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR),
+        MontezumaCells(),
+        num_cells=6,
+        steps=15,
+        num_workers=workers,
+        backend=backend,
+        seed=1,
+    )
+    try:
+        for _ in range(iterations):
+            c.step()
+        return _archive_of(c), c.frames
+    finally:
+        c.close()
+
+
+# -- local processes -----------------------------------------------------------------------
+def test_in_process_and_process_workers_give_the_same_results():
+    local, remote = InProcessWorker(0, _kwargs()), ProcessWorker(0, _kwargs(), timeout=120)
+    try:
+        for w in (local, remote):
+            w.submit("start_cell")
+        assert local.result() == remote.result()
+    finally:
+        local.close()
+        remote.close()
+
+
+def test_a_worker_that_fails_raises_with_its_traceback():
+    worker = ProcessWorker(3, _kwargs("ALE/NoSuchGame-v5"), timeout=120)
+    try:
+        worker.submit("start_cell")
+        with pytest.raises(WorkerError, match="worker 3 failed") as err:
+            worker.result()
+        assert "Traceback" in str(err.value) and "NoSuchGame" in str(err.value)
+    finally:
+        worker.close()
+
+
+def test_a_killed_worker_is_reported_not_waited_for():
+    worker = ProcessWorker(1, _kwargs(), timeout=120)
+    try:
+        worker.submit("start_cell")
+        worker.result()
+        os.kill(worker.proc.pid, signal.SIGKILL)
+        worker.proc.join(timeout=10)
+        with pytest.raises(WorkerError, match=r"worker 1 \(pid \d+\) died"):
+            worker.submit("start_cell")
+            worker.result()
+    finally:
+        worker.close()
+
+
+def test_a_worker_that_does_not_answer_times_out():
+    worker = ProcessWorker(2, _kwargs(), timeout=0.5)
+    try:
+        worker.proc.join(timeout=0)  # still starting: no answer within 0.5 s
+        os.kill(worker.proc.pid, signal.SIGSTOP)
+        worker.submit("start_cell")
+        with pytest.raises(WorkerError, match="did not answer within 0.5 s"):
+            worker.result()
+    finally:
+        os.kill(worker.proc.pid, signal.SIGCONT)
+        worker.close()
+
+
+def test_bad_backend_and_timeout():
+    with pytest.raises(ValueError, match="backend must be one of"):
+        make_worker("mpi", 0, _kwargs(), 10.0)
+    with pytest.raises(ValueError, match="timeout must be > 0"):
+        ProcessWorker(0, _kwargs(), timeout=0)
+
+
+# -- Ray -----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_workers_explore_like_local_processes(local_ray):
+    (cells_p, score_p, length_p, snaps_p), frames_p = _run("process")
+    (cells_r, score_r, length_r, snaps_r), frames_r = _run("ray")
+    assert frames_p == frames_r > 0
+    np.testing.assert_array_equal(cells_p, cells_r)
+    np.testing.assert_array_equal(score_p, score_r)
+    np.testing.assert_array_equal(length_p, length_r)
+    assert snaps_p == snaps_r
+    assert local_ray.is_initialized()  # the collector leaves a Ray it did not start
+
+
+def test_a_failing_ray_worker_raises_with_its_traceback(local_ray):
+    worker = make_worker("ray", 4, _kwargs("ALE/NoSuchGame-v5"), 120.0)
+    try:
+        worker.submit("start_cell")
+        with pytest.raises(WorkerError, match="worker 4") as err:
+            worker.result()
+        assert "NoSuchGame" in str(err.value)
+    finally:
+        worker.close()
+
+
+def test_a_killed_ray_worker_is_reported(local_ray):
+    worker = make_worker("ray", 5, _kwargs(), 120.0)
+    try:
+        worker.submit("start_cell")
+        worker.result()
+        local_ray.kill(worker.actor)
+        worker.submit("start_cell")
+        with pytest.raises(WorkerError, match="worker 5 .*died"):
+            worker.result()
+    finally:
+        worker.close()

@@ -1,0 +1,271 @@
+"""Where the exploration kernels run: in the collector's process, in processes, on Ray.
+
+Every worker holds one :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel` and
+answers the same two calls, ``start_cell()`` and ``iterate(...)``, asynchronously: the
+collector submits a call to every worker, then collects the results, so the workers run at
+the same time. The archive stays with the collector; a worker receives only the start
+snapshots of its rollouts and the archive changes since its last call.
+
+* :class:`InProcessWorker`: the kernel in the collector's process (one worker, no copies).
+* :class:`ProcessWorker`: a spawned process on this machine, talking through a pipe.
+* :class:`RayWorker`: a Ray actor, on this machine or anywhere in a Ray cluster
+  (``pip install torchrl-goexplore[ray]``).
+
+A worker that fails raises :class:`WorkerError` in the collector's process with the
+worker's own traceback; one that dies (killed, out of memory) or does not answer within
+``timeout`` seconds raises it too, naming the worker.
+"""
+
+from __future__ import annotations
+
+import abc
+import multiprocessing as mp
+import os
+import time
+import traceback
+from typing import Any
+
+import torch
+
+from torchrl_goexplore.collectors.kernel import ExplorationKernel
+
+__all__ = [
+    "BACKENDS",
+    "InProcessWorker",
+    "ProcessWorker",
+    "RayWorker",
+    "Worker",
+    "WorkerError",
+    "make_worker",
+]
+
+BACKENDS = ("process", "ray")
+
+
+class WorkerError(RuntimeError):
+    """An exploration worker failed, died or did not answer in time."""
+
+
+class Worker(abc.ABC):
+    """One exploration kernel somewhere, called asynchronously.
+
+    Args:
+        index: the worker's number (in error messages).
+        kwargs: the :class:`ExplorationKernel` arguments.
+        timeout: seconds to wait for a result before :class:`WorkerError`.
+    """
+
+    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float) -> None:
+        if timeout <= 0:
+            raise ValueError(f"timeout must be > 0 seconds, got {timeout}")
+        self.index = index
+        self.timeout = timeout
+
+    @abc.abstractmethod
+    def submit(self, method: str, *args: Any) -> None:
+        """Starts ``kernel.method(*args)``; :meth:`result` returns what it returns."""
+
+    @abc.abstractmethod
+    def result(self) -> Any:
+        """The result of the last :meth:`submit` (raises :class:`WorkerError`)."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Stops the worker and frees its envs."""
+
+
+class InProcessWorker(Worker):
+    """The kernel in the caller's process: ``submit`` runs the call at once."""
+
+    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float = 600.0) -> None:
+        super().__init__(index, kwargs, timeout)
+        self.kernel = ExplorationKernel(**kwargs)
+        self._result: Any = None
+
+    def submit(self, method: str, *args: Any) -> None:
+        self._result = getattr(self.kernel, method)(*args)
+
+    def result(self) -> Any:
+        return self._result
+
+    def close(self) -> None:
+        self.kernel.close()
+
+
+def _serve(conn: Any, kwargs: dict[str, Any]) -> None:
+    """The loop of a :class:`ProcessWorker`: one call in, one result (or error) out."""
+    torch.set_num_threads(1)
+    kernel = None
+    try:
+        kernel = ExplorationKernel(**kwargs)
+        while True:
+            method, args = conn.recv()
+            if method == "close":
+                break
+            try:
+                conn.send(("ok", getattr(kernel, method)(*args)))
+            except Exception:  # noqa: BLE001 - sent to the collector, which raises it
+                conn.send(("error", traceback.format_exc()))
+    except Exception:  # noqa: BLE001 - the kernel could not be built
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        if kernel is not None:
+            kernel.close()
+        conn.close()
+
+
+class ProcessWorker(Worker):
+    """The kernel in a spawned process of this machine."""
+
+    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float = 600.0) -> None:
+        super().__init__(index, kwargs, timeout)
+        ctx = mp.get_context("spawn")
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve, args=(child, kwargs), daemon=True)
+        self.proc.start()
+        child.close()
+
+    def submit(self, method: str, *args: Any) -> None:
+        try:
+            self.conn.send((method, args))
+        except (BrokenPipeError, OSError) as err:
+            raise self._died() from err
+
+    def _died(self) -> WorkerError:
+        self.proc.join(timeout=1)
+        return WorkerError(
+            f"exploration worker {self.index} (pid {self.proc.pid}) died "
+            f"(exit code {self.proc.exitcode}): killed, or out of memory?"
+        )
+
+    def result(self) -> Any:
+        deadline = time.monotonic() + self.timeout
+        while not self.conn.poll(0.2):
+            if not self.proc.is_alive() and not self.conn.poll(0):
+                raise self._died()
+            if time.monotonic() > deadline:
+                raise WorkerError(
+                    f"exploration worker {self.index} (pid {self.proc.pid}) did not answer "
+                    f"within {self.timeout:g} s (raise worker_timeout for slow envs)"
+                )
+        try:
+            status, value = self.conn.recv()
+        except (EOFError, OSError) as err:
+            raise self._died() from err
+        if status == "error":
+            raise WorkerError(f"exploration worker {self.index} failed:\n{value}")
+        return value
+
+    def close(self) -> None:
+        try:
+            self.conn.send(("close", ()))
+        except (BrokenPipeError, OSError):
+            pass  # already gone: only reap it below
+        self.proc.join(timeout=10)
+        if self.proc.is_alive():
+            self.proc.terminate()
+        self.conn.close()
+
+
+def _ray() -> Any:
+    try:
+        import ray
+    except ImportError as err:
+        raise ImportError(
+            "the Ray backend needs Ray: pip install 'torchrl-goexplore[ray]'"
+        ) from err
+    return ray
+
+
+class _KernelActor:
+    """The body of the Ray actor (decorated with ``ray.remote`` when first used)."""
+
+    def __init__(self, kwargs: dict[str, Any]) -> None:
+        torch.set_num_threads(1)
+        self.kernel = ExplorationKernel(**kwargs)
+
+    def call(self, method: str, args: tuple[Any, ...]) -> Any:
+        return getattr(self.kernel, method)(*args)
+
+    def close(self) -> None:
+        self.kernel.close()
+
+
+def init_ray(address: str | None, num_workers: int) -> bool:
+    """Connects to Ray (``address``) or starts a local instance; returns whether it started.
+
+    A local instance gets at least ``num_workers`` CPUs so that every actor is scheduled.
+    """
+    ray = _ray()
+    if ray.is_initialized():
+        return False
+    if address is None:
+        cpus = max(os.cpu_count() or 1, num_workers)
+        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    return True
+
+
+class RayWorker(Worker):
+    """The kernel in a Ray actor (one CPU); Ray must be initialised (see :func:`init_ray`)."""
+
+    def __init__(
+        self,
+        index: int,
+        kwargs: dict[str, Any],
+        timeout: float = 600.0,
+        actor_options: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(index, kwargs, timeout)
+        ray = _ray()
+        actor = ray.remote(_KernelActor).options(**(actor_options or {"num_cpus": 1}))
+        self.actor = actor.remote(kwargs)
+        self._ref: Any = None
+
+    def submit(self, method: str, *args: Any) -> None:
+        self._ref = self.actor.call.remote(method, args)
+
+    def result(self) -> Any:
+        ray = _ray()
+        try:
+            return ray.get(self._ref, timeout=self.timeout)
+        except ray.exceptions.GetTimeoutError as err:
+            raise WorkerError(
+                f"exploration worker {self.index} (Ray actor) did not answer within "
+                f"{self.timeout:g} s (raise worker_timeout for slow envs)"
+            ) from err
+        except ray.exceptions.RayActorError as err:
+            raise WorkerError(f"exploration worker {self.index} (Ray actor) died: {err}") from err
+        except ray.exceptions.RayTaskError as err:
+            message = f"exploration worker {self.index} (Ray actor) failed:\n{err}"
+            raise WorkerError(message) from err
+
+    def close(self) -> None:
+        ray = _ray()
+        try:
+            ray.get(self.actor.close.remote(), timeout=10)
+        except (ray.exceptions.RayError, ray.exceptions.GetTimeoutError):
+            pass  # dead or stuck: killed below
+        ray.kill(self.actor)
+
+
+def make_worker(
+    backend: str,
+    index: int,
+    kwargs: dict[str, Any],
+    timeout: float,
+    in_process: bool = False,
+) -> Worker:
+    """A worker of ``backend`` (``"process"`` or ``"ray"``), or in this process.
+
+    Raises:
+        ValueError: an unknown backend.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if in_process:
+        return InProcessWorker(index, kwargs, timeout)
+    if backend == "ray":
+        return RayWorker(index, kwargs, timeout)
+    return ProcessWorker(index, kwargs, timeout)
