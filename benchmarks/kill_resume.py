@@ -88,7 +88,10 @@ def _start(cmd: list[str], log: Path) -> subprocess.Popen:
 
 
 def _kill(proc: subprocess.Popen) -> None:
-    os.killpg(proc.pid, signal.SIGKILL)
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass  # it had exited already (a failed resume: counted by the caller)
     proc.wait()
 
 
