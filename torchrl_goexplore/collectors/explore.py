@@ -245,6 +245,18 @@ class GoExploreCollector:
         """Runs one iteration and returns its transitions."""
         t0 = time.perf_counter()
         self._maybe_recompute()
+        rows, requests = self.plan_iteration()
+        for worker, request in zip(self._workers, requests):
+            worker.submit("iterate", *request)
+        results = [worker.result() for worker in self._workers]
+        td = self.absorb_results(rows, results)
+        self.seconds += time.perf_counter() - t0
+        return td
+
+    def plan_iteration(self) -> tuple[np.ndarray, list[tuple[Any, ...]]]:
+        """Selects the iteration's cells; returns their rows and each worker's request
+        (archive changes since the last iteration, new representation parameters or None,
+        then the start snapshots, scores and lengths of its share of the cells)."""
         archive = self.archive
         rows = archive.sample(self.num_cells, self.rng)
         snaps = [archive.snapshots[r] for r in rows]
@@ -253,20 +265,23 @@ class GoExploreCollector:
         changes = self._full_view() if self._pending_reset else self._pending_changes
         reset, params = self._pending_reset, self._pending_params
         pool_prob = self.dynamic.sample_prob if self.dynamic is not None else 0.0
-        for worker, (a, b) in zip(self._workers, self._splits):
-            args = (snaps[a:b], scores[a:b], lengths[a:b], self.steps, pool_prob)
-            worker.submit("iterate", changes, reset, params, args)
-        results = [worker.result() for worker in self._workers]
+        requests = [
+            (changes, reset, params, (snaps[a:b], scores[a:b], lengths[a:b], self.steps, pool_prob))
+            for a, b in self._splits
+        ]
         self._pending_reset, self._pending_params = False, None
+        return rows, requests
+
+    def absorb_results(self, rows: np.ndarray, results: list[dict[str, Any]]) -> TensorDictBase:
+        """Merges the workers' results into the archive and counters; returns the batch."""
         batch = self._merge(results)
-        batch["start_scores"] = np.asarray(scores, dtype=np.float64).copy()
+        batch["start_scores"] = self.archive.score[rows].astype(np.float64)
         self._pending_changes = self._update(rows, batch)
         steps = int(batch["valid"].sum())
         self.env_steps += steps
         self.frames += steps * self.frames_per_step
         self._track_milestones()
         self.iterations += 1
-        self.seconds += time.perf_counter() - t0
         return self._to_tensordict(batch, rows)
 
     def _track_milestones(self) -> None:
