@@ -610,10 +610,8 @@ class Archive:
             "finished_length": self._fin_length.view().copy(),
         }
 
-    def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
-        """Writes the archive to ``path`` (``.npz``) atomically."""
-        path = Path(path)
-        meta = {
+    def _meta(self, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+        return {
             "format_version": FORMAT_VERSION,
             "weights": asdict(self.weights),
             "max_cells": self.max_cells,
@@ -624,7 +622,29 @@ class Archive:
             "action_dtype": str(self.log.action.data.dtype),
             "user": metadata or {},
         }
-        tmp = path.with_name(path.name + ".tmp")
+
+    def state_dict(self) -> dict[str, Any]:
+        """The archive in memory: ``meta`` (a JSON-able dict) and ``arrays`` (numpy).
+
+        Examples:
+            >>> a = Archive()
+            >>> _ = a.add_start(3, b"s")
+            >>> b = Archive.from_state_dict(a.state_dict())
+            >>> b.cells.tolist(), b.snapshots
+            ([3], [b's'])
+        """
+        return {"meta": self._meta(getattr(self, "user_metadata", None)), "arrays": self.state()}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any], fields_fn: Any = None) -> Archive:
+        """The archive of :meth:`state_dict`."""
+        return cls._from_arrays(state["arrays"], state["meta"], fields_fn)
+
+    def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
+        """Writes the archive to ``path`` (``.npz``) atomically."""
+        path = Path(path)
+        meta = self._meta(metadata)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), **self.state())
             fh.flush()

@@ -86,21 +86,30 @@ def test_montezuma_collector_iterations(mr_collector):
         batch = c.step()
         assert batch.batch_size == (8, 20)
         assert batch["action"].shape == (8, 20) and batch["action"].dtype == torch.int64
-        assert batch["reward"].shape == (8, 20, 1) and batch["done"].shape == (8, 20, 1)
-        assert batch["cell"].shape == (8, 20) and batch["mask"].dtype == torch.bool
-        mask = batch["mask"]
+        nxt = batch["next"]
+        assert nxt["reward"].shape == (8, 20, 1) and nxt["done"].shape == (8, 20, 1)
+        assert batch["cell"].shape == (8, 20) and batch["collector", "mask"].dtype == torch.bool
+        mask = batch["collector", "mask"]
         # frames = 4 x valid steps; a rollout stops at its episode's end
         assert c.frames - frames_before == 4 * int(mask.sum())
-        done = batch["done"].squeeze(-1)
+        done = nxt["done"].squeeze(-1)
+        terminated, truncated = nxt["terminated"].squeeze(-1), nxt["truncated"].squeeze(-1)
+        assert torch.equal(done[mask], (terminated | truncated)[mask])
         for row in range(8):
             valid = mask[row].nonzero().flatten()
             n = len(valid)
             assert torch.equal(valid, torch.arange(n))
-            if n < 20:
-                assert done[row, n - 1] and batch["cell"][row, n - 1] == DONE_CELL
-            assert not done[row, : max(n - 1, 0)].any()
+            # every rollout ends done: its episode ended (the end-of-episode cell), or the
+            # step budget cut it (truncated: the collector does not continue it)
+            assert done[row, n - 1] and not done[row, : n - 1].any()
+            if nxt["cell"][row, n - 1] != DONE_CELL:
+                assert n == 20 and truncated[row, n - 1] and not terminated[row, n - 1]
+            # the root cell is the cell the action was taken in
+            assert batch["cell"][row, 0] == batch["start_cell"][row, 0]
+            assert torch.equal(batch["cell"][row, 1:n], nxt["cell"][row, : n - 1])
+        assert batch["collector", "traj_ids"][:, 0].tolist() == list(range(8 * it, 8 * it + 8))
         # every visited cell is in the archive
-        for cell in batch["cell"][mask].unique().tolist():
+        for cell in nxt["cell"][mask].unique().tolist():
             assert cell in c.archive
         stats = batch["stats"]
         assert stats["frames"] == c.frames and stats["iterations"] == it + 1
@@ -162,7 +171,7 @@ def test_save_restore_from(mr_collector, tmp_path):
         size = len(c.archive)
         a, b = c.step(), fresh.step()
         assert torch.equal(a["start_cell"], b["start_cell"])
-        assert fresh.iterations == 4 and fresh.frames > c.frames - int(a["mask"].sum()) * 4
+        assert fresh.iterations == 4 and fresh.frames > c.frames - int(a["collector", "mask"].sum()) * 4
         assert len(fresh.archive) >= size
         for _ in range(2):
             fresh.step()
@@ -205,7 +214,9 @@ def test_record_finished_episodes():
         n_done = 0
         for _ in range(3):
             batch = c.step()
-            n_done += int(batch["done"].sum())
+            # episodes that ended (not rollouts cut by the step budget)
+            ended = (batch["next", "cell"] == DONE_CELL) & batch["collector", "mask"]
+            n_done += int(ended.sum())
         f = c.archive.finished
         assert n_done > 0 and len(f["entry"]) == n_done
         env = AtariExploreEnvFactory(MR)()
@@ -255,8 +266,8 @@ def test_batch_score_uses_score_at_selection_time(mr_collector):
     first = batch["start_cell"][:, 0].tolist()
     assert set(first) == {start, start + 1}
     for row, cell in enumerate(first):
-        expected = scores_before[cell] + batch["reward"][row, :, 0].double().cumsum(0)
-        assert torch.equal(batch["score"][row], expected)
+        expected = scores_before[cell] + batch["next", "reward"][row, :, 0].double().cumsum(0)
+        assert torch.equal(batch["next", "score"][row], expected)
 
 
 # -- several workers ---------------------------------------------------------------------
@@ -270,7 +281,7 @@ def test_two_workers():
             before = c.frames
             batch = c.step()
             assert batch.batch_size == (4, 10)
-            assert c.frames - before == 4 * int(batch["mask"].sum())
+            assert c.frames - before == 4 * int(batch["collector", "mask"].sum())
         a = c.archive
         assert len(a) > 1 and a.chosen.sum() == 12
         _assert_valid_archive(a)
@@ -372,7 +383,7 @@ def test_recompute_representation_rekeys_archive():
             r = new.row(key)
             assert (new.score[r], -new.length[r]) >= (old.score[row], -old.length[row])
         batch = c.step()
-        assert batch["mask"].any()
+        assert batch["collector", "mask"].any()
         _assert_keys_match_screens(c)
     finally:
         c.close()
@@ -429,9 +440,9 @@ def test_fetch_collector():
             assert batch.batch_size == (4, 10)
             assert batch["action"].shape == (4, 10, 4)
             assert batch["action"].dtype == torch.float32
-            valid = batch["action"][batch["mask"]]
+            valid = batch["action"][batch["collector", "mask"]]
             assert valid.abs().max() <= 1.0
-            assert c.frames - before == int(batch["mask"].sum())
+            assert c.frames - before == int(batch["collector", "mask"].sum())
         a = c.archive
         assert len(a) > 1 and a.chosen.sum() == 8
         assert a.log.action_shape == (4,) and a.log.action.view().dtype == np.float32

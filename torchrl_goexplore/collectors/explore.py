@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import BaseCollector
 
 from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
@@ -75,7 +76,7 @@ class DynamicRepresentationConfig:
     min_means: tuple[float, float, float] = (8.0, 10.5, 12.0)
 
 
-class GoExploreCollector:
+class GoExploreCollector(BaseCollector):
     """The exploration phase of Go-Explore with simulator restoration.
 
     Args:
@@ -144,6 +145,7 @@ class GoExploreCollector:
         worker_timeout: float = 600.0,
         ray_address: str | None = None,
     ) -> None:
+        super().__init__()
         if num_cells < 1:
             raise ValueError(f"num_cells must be >= 1, got {num_cells}")
         if steps < 1:
@@ -160,6 +162,8 @@ class GoExploreCollector:
         self.cell_repr = cell_repr
         self.num_cells, self.steps = num_cells, steps
         self.total_frames = total_frames
+        # a batch holds up to num_cells x steps env steps (fewer when episodes end)
+        self.frames_per_batch = self.requested_frames_per_batch = num_cells * steps
         self.frames_per_step = frames_per_step
         self.dynamic = dynamic
         self.record_finished_min_score = record_finished_min_score
@@ -233,9 +237,30 @@ class GoExploreCollector:
         self._pending_params: dict[str, Any] | None = None
 
     # -- iteration ------------------------------------------------------------------
-    def __iter__(self) -> Iterator[TensorDictBase]:
+    def iterator(self) -> Iterator[TensorDictBase]:
+        """Yields one batch an iteration until ``total_frames`` (never, if ``-1``)."""
         while self.total_frames < 0 or self.frames < self.total_frames:
             yield self.step()
+
+    def set_seed(self, seed: int, static_seed: bool = False) -> int:
+        """Reseeds cell selection and every worker's exploration policy; returns ``seed``.
+
+        Worker ``w`` gets ``seed * 1000 + w``, as at construction, so a collector built with
+        ``seed=s`` and one reseeded with ``set_seed(s)`` before its first batch explore alike.
+        """
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        for w, worker in enumerate(self._workers):
+            worker.submit("reseed", seed * 1000 + w)
+        for worker in self._workers:
+            worker.result()
+        return seed
+
+    def shutdown(
+        self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True
+    ) -> None:
+        """Stops the workers (TorchRL's name for :meth:`close`)."""
+        self.close()
 
     def _full_view(self) -> list[tuple[int, float, int]]:
         a = self.archive
@@ -294,7 +319,7 @@ class GoExploreCollector:
     def _merge(results: list[dict[str, Any]]) -> dict[str, Any]:
         out: dict[str, Any] = {}
         offset = 0
-        for name in ("actions", "rewards", "cells", "valid", "done"):
+        for name in ("actions", "rewards", "cells", "valid", "done", "terminated"):
             out[name] = np.concatenate([r[name] for r in results])
         envs, snaps, pools = [], [], []
         for r in results:
@@ -377,20 +402,39 @@ class GoExploreCollector:
 
     def _to_tensordict(self, batch: dict[str, Any], rows: np.ndarray) -> TensorDictBase:
         b, steps = batch["rewards"].shape
+        valid = batch["valid"]
+        start_cells = self.archive.cells[rows]
+        next_cells = batch["cells"]
+        cells = np.concatenate([start_cells[:, None], next_cells[:, :-1]], axis=1)
         start_scores = batch["start_scores"][:, None]  # as selected, before this update
+        score = start_scores + np.cumsum(batch["rewards"], axis=1, dtype=np.float64)
+        done = batch["done"]
+        # a rollout the step budget cuts is abandoned by the collector: truncated, as a
+        # TorchRL collector marks the end of a trajectory it will not continue
+        last = valid.sum(1) - 1
+        cut = np.zeros_like(done)
+        ends = np.flatnonzero((last >= 0) & ~done[np.arange(b), np.maximum(last, 0)])
+        cut[ends, last[ends]] = True
+        terminated = batch["terminated"]
+        truncated = (done & ~terminated) | cut
+        traj_ids = self.iterations * self.num_cells - self.num_cells + np.arange(b)
         td = TensorDict(
             {
                 "action": torch.from_numpy(batch["actions"]),
-                "reward": torch.from_numpy(batch["rewards"]).unsqueeze(-1),
-                "done": torch.from_numpy(batch["done"]).unsqueeze(-1),
-                "cell": torch.from_numpy(batch["cells"]),
-                "mask": torch.from_numpy(batch["valid"]),
-                "score": torch.from_numpy(
-                    start_scores + np.cumsum(batch["rewards"], axis=1, dtype=np.float64)
-                ),
-                "start_cell": torch.from_numpy(self.archive.cells[rows])
-                .unsqueeze(-1)
-                .expand(b, steps),
+                "cell": torch.from_numpy(cells),
+                "start_cell": torch.from_numpy(start_cells).unsqueeze(-1).expand(b, steps),
+                "next": {
+                    "reward": torch.from_numpy(batch["rewards"]).unsqueeze(-1),
+                    "done": torch.from_numpy(done | cut).unsqueeze(-1),
+                    "terminated": torch.from_numpy(terminated).unsqueeze(-1),
+                    "truncated": torch.from_numpy(truncated).unsqueeze(-1),
+                    "cell": torch.from_numpy(next_cells),
+                    "score": torch.from_numpy(score),
+                },
+                "collector": {
+                    "mask": torch.from_numpy(valid),
+                    "traj_ids": torch.from_numpy(traj_ids).unsqueeze(-1).expand(b, steps),
+                },
             },
             batch_size=[b, steps],
         )
@@ -462,7 +506,7 @@ class GoExploreCollector:
             out["representation"] = list(self.cell_repr.params)
         return out
 
-    def state_dict(self) -> dict[str, Any]:
+    def counters(self) -> dict[str, Any]:
         """Counters, RNG state and representation parameters (JSON-serialisable)."""
         return {
             "frames": self.frames,
@@ -476,8 +520,8 @@ class GoExploreCollector:
             "next_recompute": getattr(self, "next_recompute", None),
         }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores :meth:`state_dict`."""
+    def load_counters(self, state: dict[str, Any]) -> None:
+        """Restores :meth:`counters`."""
         self.frames = state["frames"]
         self.env_steps = state["env_steps"]
         self.iterations = state["iterations"]
@@ -491,6 +535,24 @@ class GoExploreCollector:
         if state.get("next_recompute") is not None:
             self.next_recompute = state["next_recompute"]
 
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a resume needs: :meth:`counters`, the archive and the frame pool."""
+        state: dict[str, Any] = {
+            "counters": self.counters(),
+            "archive": self.archive.state_dict(),
+        }
+        if self.dynamic is not None:
+            state["pool"] = self.pool.data()
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """Restores :meth:`state_dict` (the workers get the whole archive view next)."""
+        self.archive = Archive.from_state_dict(state_dict["archive"], self.cell_repr.decode)
+        self.load_counters(state_dict["counters"])
+        if self.dynamic is not None and state_dict.get("pool") is not None:
+            self.pool.clear()
+            self.pool.add(state_dict["pool"])
+
     def save(self, out_dir: str | os.PathLike, config: dict[str, Any] | None = None) -> None:
         """Writes ``archive.npz``, ``collector.json`` (and the frame pool) under ``out_dir``."""
         out = Path(out_dir)
@@ -501,7 +563,7 @@ class GoExploreCollector:
                 np.savez(fh, frames=self.pool.data())
             os.replace(tmp, out / "pool.npz")
         self.archive.save(out / "archive.npz")
-        state = {"collector": self.state_dict(), "config": config or {}}
+        state = {"collector": self.counters(), "config": config or {}}
         if self.dynamic is not None:
             state["dynamic"] = asdict(self.dynamic)
         tmp = out / "collector.json.tmp"
@@ -521,7 +583,7 @@ class GoExploreCollector:
         except ArchiveError as err:
             raise CheckpointError(str(err)) from err
         try:
-            self.load_state_dict(state["collector"])
+            self.load_counters(state["collector"])
         except (KeyError, TypeError, ValueError) as err:
             raise CheckpointError(
                 f"{out / 'collector.json'}: collector state unreadable ({err!r})"

@@ -125,6 +125,7 @@ class ExplorationKernel:
         cells = np.full((b, steps), DONE_CELL, dtype=np.int64)
         valid = np.zeros((b, steps), dtype=bool)
         done_steps = np.zeros((b, steps), dtype=bool)
+        terminated_steps = np.zeros((b, steps), dtype=bool)
         score = np.asarray(scores, dtype=np.float64).copy()
         length = np.asarray(lengths, dtype=np.int64).copy()
         active = np.ones(b, dtype=bool)
@@ -143,6 +144,7 @@ class ExplorationKernel:
             act = td.get("action").numpy()
             r = nxt.get("reward").view(b).numpy()
             done = nxt.get("done").view(b).numpy()
+            terminated = nxt.get("terminated").view(b).numpy()
             keys = _cells_of(self.cell_repr, out).numpy()
             keys = np.where(done, DONE_CELL, keys)
 
@@ -152,6 +154,7 @@ class ExplorationKernel:
             cells[idx, t] = keys[idx]
             valid[idx, t] = True
             done_steps[idx, t] = done[idx]
+            terminated_steps[idx, t] = terminated[idx]
             score[idx] += r[idx]
             length[idx] += 1
 
@@ -198,6 +201,7 @@ class ExplorationKernel:
             "cells": cells,
             "valid": valid,
             "done": done_steps,
+            "terminated": terminated_steps,
             "cand_env": cand_env,
             "cand_step": cand_step,
             "cand_cell": cand_cell,
@@ -231,6 +235,11 @@ class ExplorationKernel:
             self.set_params(params)
         self.sync(changes, reset=reset_view)
         return self.run(*args)
+
+    def reseed(self, seed: int) -> None:
+        """Reseeds the exploration policy and the frame-pool sampling."""
+        self.policy.generator = torch.Generator().manual_seed(seed)
+        self.rng = np.random.default_rng(seed + 7919)
 
     def start_cell(self) -> tuple[int, bytes]:
         """:meth:`start` without the tensordict (what a remote worker sends back)."""
