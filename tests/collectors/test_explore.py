@@ -171,7 +171,10 @@ def test_save_restore_from(mr_collector, tmp_path):
         size = len(c.archive)
         a, b = c.step(), fresh.step()
         assert torch.equal(a["start_cell"], b["start_cell"])
-        assert fresh.iterations == 4 and fresh.frames > c.frames - int(a["collector", "mask"].sum()) * 4
+        assert (
+            fresh.iterations == 4
+            and fresh.frames > c.frames - int(a["collector", "mask"].sum()) * 4
+        )
         assert len(fresh.archive) >= size
         for _ in range(2):
             fresh.step()
