@@ -1,4 +1,4 @@
-"""GoExploreCollector: Supplementary Algorithm 1 as an iterable TorchRL-style collector.
+"""GoExploreCollector: Supplementary Algorithm 1 as a TorchRL collector (a ``BaseCollector``).
 
 Each iteration:
 
@@ -10,11 +10,17 @@ Each iteration:
    (ISBETTER) than what is known;
 4. merges the candidates into the archive, extends the trajectory log with the steps that
    lead to stored cells, updates the seen / chosen counters;
-5. yields a ``TensorDict[num_cells, steps]`` of the transitions (``action``, ``reward``,
-   ``done``, ``cell``, ``mask``, ``score``) with the archive statistics in its ``"stats"``
-   non-tensor entry.
+5. yields a ``TensorDict[num_cells, steps]`` in TorchRL's layout: at the root
+   what the action was taken in (``action``, ``cell``, ``start_cell``); under ``"next"``
+   what followed (``reward``, ``done``, ``terminated``, ``truncated``, ``cell``, ``score``
+   the cumulative score); under ``"collector"`` ``mask`` (the steps taken) and
+   ``traj_ids``; the archive statistics in the non-tensor ``"stats"`` entry. A rollout
+   that the step budget cuts ends ``truncated``, one whose episode ended ``terminated``
+   (or ``truncated`` by the env's time limit), so TorchRL's value estimators bootstrap
+   where they should.
 
-With ``num_workers > 1`` the batch is split across worker processes, each with its own
+With ``num_workers > 1`` the batch is split across workers (processes or Ray actors, see
+:mod:`~torchrl_goexplore.collectors.workers`), each with its own
 batched env; the archive stays in the collector's process and workers receive the archive
 changes of the previous iteration, so they snapshot only what may be new or better.
 The dynamic downscaling representation (SI 3.2-3.5) is recomputed in the collector's
