@@ -29,8 +29,8 @@ import time
 
 import numpy as np
 
-from torchrl_goexplore.archive import Archive, SelectionWeights
-from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells import DONE_CELL, MontezumaCells, MontezumaSelectionWeights
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 
@@ -73,7 +73,7 @@ def montezuma_keys(n: int, rng: np.random.Generator) -> np.ndarray:
 
 def synthetic_archive(n: int, snapshot_bytes: int, rng: np.random.Generator) -> Archive:
     archive = Archive(
-        SelectionWeights(domain="montezuma", reset_on_improve=True),
+        MontezumaSelectionWeights(reset_on_improve=True),
         fields_fn=MontezumaCells().decode,
     )
     block = rng.integers(0, 256, snapshot_bytes + 64, dtype=np.uint8).tobytes()
@@ -126,7 +126,7 @@ def driver(cells_per_iteration: int, workers: int, steps: int) -> GoExploreColle
     """A collector whose own single env is never stepped: the benchmark plays its workers."""
     collector = GoExploreCollector(
         AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells(), num_cells=1,
-        steps=steps, weights=SelectionWeights(domain="montezuma", reset_on_improve=True),
+        steps=steps, weights=MontezumaSelectionWeights(reset_on_improve=True),
     )  # fmt: skip
     collector.num_cells = cells_per_iteration
     split = np.array_split(np.arange(cells_per_iteration), workers)

@@ -10,8 +10,7 @@ from pathlib import Path
 from torchrl.record.loggers import CSVLogger
 from tqdm import tqdm
 
-from torchrl_goexplore.archive import SelectionWeights
-from torchrl_goexplore.cells import MontezumaCells
+from torchrl_goexplore.cells import MontezumaCells, MontezumaSelectionWeights
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import (
     DemoBuffer,
@@ -34,7 +33,7 @@ OUT = Path("runs/example_atari")
 
 env_fn = AtariExploreEnvFactory(ENV_ID, obs_type="ram", end_on_life_loss=True)
 cells = MontezumaCells(grid=16, x_repeat=2)  # the paper's cells: 8 pixels wide, 16 high
-weights = SelectionWeights(domain="montezuma", reset_on_improve=True)
+weights = MontezumaSelectionWeights(reset_on_improve=True)
 collector = GoExploreCollector(
     env_fn,
     cells,

@@ -16,7 +16,7 @@ from torchrl_goexplore.archive import (
     TrajectoryLog,
     is_better,
 )
-from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
+from torchrl_goexplore.cells import DONE_CELL, MontezumaCells, MontezumaSelectionWeights
 
 COLUMNS = (
     "cells",
@@ -176,7 +176,7 @@ def test_sample_frequencies_follow_weights():
 
 def _montezuma_archive():
     cells = MontezumaCells()
-    a = Archive(SelectionWeights(domain="montezuma"), fields_fn=cells.decode)
+    a = Archive(MontezumaSelectionWeights(), fields_fn=cells.decode)
     layout = {
         "A": (mz_key(0, 1, 0, 5, 3), 3),
         "B": (mz_key(0, 1, 0, 6, 3), 0),  # right neighbour of A
@@ -219,7 +219,7 @@ def test_montezuma_weights_hand_computation():
 
 def test_montezuma_neighbours_wrap_into_adjacent_rooms():
     cells = MontezumaCells()
-    a = Archive(SelectionWeights(domain="montezuma"), fields_fn=cells.decode)
+    a = Archive(MontezumaSelectionWeights(), fields_fn=cells.decode)
     layout = {
         "room1_right_edge": mz_key(0, 1, 0, 9, 5),
         "room1_inner": mz_key(0, 1, 0, 8, 5),
@@ -247,8 +247,8 @@ def test_montezuma_neighbours_wrap_into_adjacent_rooms():
 
 def test_montezuma_level_factor_and_weights_parameters():
     cells = MontezumaCells()
-    weights = SelectionWeights(
-        domain="montezuma", neighbour_weight=0.5, more_keys_weight=2.0, level_factor=0.5
+    weights = MontezumaSelectionWeights(
+        neighbour_weight=0.5, more_keys_weight=2.0, level_factor=0.5
     )
     a = Archive(weights, fields_fn=cells.decode)
     a.offer(mz_key(0, 1, 0, 3, 3), 0.0, 1, b"x", -1)
@@ -260,8 +260,8 @@ def test_montezuma_level_factor_and_weights_parameters():
 
 
 def test_selection_weights_validation():
-    with pytest.raises(ValueError, match="domain"):
-        SelectionWeights(domain="pitfall")
+    with pytest.raises(ValueError, match="kind must be one of"):
+        SelectionWeights.from_dict({"kind": "pitfall"})
     with pytest.raises(ValueError, match="seen weight"):
         SelectionWeights(seen=-1)
     with pytest.raises(ValueError, match="max_cells"):

@@ -178,12 +178,12 @@ def test_build_collector_kinds():
     base = SMALL_CONFIG
     c = build_collector(dict(base, env=MR, cells="montezuma"))
     try:
-        assert c.archive.weights.domain == "montezuma" and c.frames_per_step == 4
+        assert c.archive.weights.kind == "montezuma" and c.frames_per_step == 4
     finally:
         c.close()
     c = build_collector(dict(base, env=MR, cells="montezuma", generic_weights=True))
     try:
-        assert c.archive.weights.domain is None
+        assert c.archive.weights.kind == "counts"
     finally:
         c.close()
     c = build_collector(dict(base, env="FetchPickAndPlace-v4", cells="fetch"))

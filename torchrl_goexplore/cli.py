@@ -32,6 +32,7 @@ from torchrl_goexplore.cells import (
     MontezumaCells,
     PitfallCells,
 )
+from torchrl_goexplore.cells.domain import MontezumaSelectionWeights
 from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
 from torchrl_goexplore.collectors.workers import BACKENDS, WorkerError
 from torchrl_goexplore.envs import (
@@ -163,9 +164,8 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
         frames_per_step = 4
         if cells == "montezuma":
             cell_repr = montezuma_cells(config)
-            weights = SelectionWeights(
-                domain=None if config["generic_weights"] else "montezuma", reset_on_improve=True
-            )
+            rule = SelectionWeights if config["generic_weights"] else MontezumaSelectionWeights
+            weights = rule(reset_on_improve=True)
         elif cells == "pitfall":
             cell_repr = pitfall_cells(config)
             weights = SelectionWeights()

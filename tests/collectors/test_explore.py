@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_goexplore.archive import Archive, SelectionWeights
-from torchrl_goexplore.cells import DONE_CELL, DownscaleCells, FetchCells, MontezumaCells
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells import (
+    DONE_CELL,
+    DownscaleCells,
+    FetchCells,
+    MontezumaCells,
+    MontezumaSelectionWeights,
+)
 from torchrl_goexplore.collectors import DynamicRepresentationConfig, GoExploreCollector
 from torchrl_goexplore.envs import (
     ALEBackend,
@@ -475,7 +481,7 @@ def test_no_warnings_in_plain_run(mr_collector):
 
 
 def test_reset_on_improve_zeroes_counters_of_cells_stored_this_iteration():
-    weights = SelectionWeights(domain="montezuma", reset_on_improve=True)
+    weights = MontezumaSelectionWeights(reset_on_improve=True)
     c = GoExploreCollector(
         AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0, weights=weights
     )

@@ -1,7 +1,13 @@
 """Cell representations: domain knowledge (Montezuma, Pitfall, Fetch) and downscaled frames."""
 
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
-from torchrl_goexplore.cells.domain import FetchCells, MontezumaCells, PackedCells, PitfallCells
+from torchrl_goexplore.cells.domain import (
+    FetchCells,
+    MontezumaCells,
+    MontezumaSelectionWeights,
+    PackedCells,
+    PitfallCells,
+)
 from torchrl_goexplore.cells.downscale import (
     DownscaleCells,
     DynamicDownscaleSearch,
@@ -21,6 +27,7 @@ __all__ = [
     "FetchCells",
     "FramePool",
     "MontezumaCells",
+    "MontezumaSelectionWeights",
     "PackedCells",
     "PitfallCells",
     "area_downscale",

@@ -14,12 +14,50 @@ the Montezuma selection weights of SI 3.6).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
+
 import numpy as np
 import torch
 
-from torchrl_goexplore.cells.base import CellRepresentation
+from torchrl_goexplore.archive.selection import SelectionWeights
+from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
 
-__all__ = ["FetchCells", "MontezumaCells", "PackedCells", "PitfallCells"]
+if TYPE_CHECKING:
+    from torchrl_goexplore.archive.table import Archive
+
+__all__ = [
+    "FetchCells",
+    "MontezumaCells",
+    "MontezumaSelectionWeights",
+    "PackedCells",
+    "PitfallCells",
+]
+
+# Bit offsets of the Montezuma cell fields the domain weights read (MontezumaCells' layout).
+_X_SHIFT, _KEYS_SHIFT, _ROOM_SHIFT = 8, 16, 24
+# The rooms of a Montezuma's Revenge level as laid out on screen (SI Fig. 12; -1: no room).
+_MONTEZUMA_PYRAMID = (
+    (-1, -1, -1, 0, 1, 2, -1, -1, -1),
+    (-1, -1, 3, 4, 5, 6, 7, -1, -1),
+    (-1, 8, 9, 10, 11, 12, 13, 14, -1),
+    (15, 16, 17, 18, 19, 20, 21, 22, 23),
+)
+
+
+def _side_rooms(offset: int) -> np.ndarray:
+    """Room to the left (``offset=-1``) or right (``+1``) of each room number, -1 if none."""
+    side = np.full(256, -1, dtype=np.int64)
+    for row in _MONTEZUMA_PYRAMID:
+        for i, room in enumerate(row):
+            j = i + offset
+            if room >= 0 and 0 <= j < len(row):
+                side[room] = row[j]
+    side.flags.writeable = False
+    return side
+
+
+_LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
 
 
 class PackedCells(CellRepresentation):
@@ -124,6 +162,102 @@ class MontezumaCells(PackedCells):
         if self.lives:
             values.insert(0, ram[..., 58])
         return self._pack(values)
+
+
+@dataclass
+class MontezumaSelectionWeights(SelectionWeights):
+    """The domain-knowledge selection rule of Montezuma's Revenge (SI 3.6).
+
+    ``(pos + counts) * level_factor ** (max_level - level)`` with ``pos =
+    neighbour_weight * (missing horizontal neighbours) + more_keys_weight * [no cell at the
+    same place holds more keys]``. The horizontal neighbour of a cell in the archive's
+    outermost column is the cell at the other end of the adjacent room of the level's
+    pyramid (SI Fig. 12). It reads the fields of :class:`MontezumaCells` keys.
+
+    Attributes:
+        neighbour_weight: weight of each missing horizontal neighbour.
+        more_keys_weight: bonus when no cell at the same place holds more keys.
+        level_factor: multiplier per level below the highest one reached.
+
+    Examples:
+        >>> from torchrl_goexplore.archive import Archive
+        >>> cells = MontezumaCells()
+        >>> key = lambda room, x: int(cells.cells(_ram(room, x))[0])
+        >>> a = Archive(MontezumaSelectionWeights(), fields_fn=cells.decode)
+        >>> _ = a.add_start(key(1, 40), b"s")
+        >>> _ = a.offer(key(1, 48), 0.0, 1, b"t", -1)
+        >>> a.selection_weights().round(2).tolist()  # each misses its outer neighbour
+        [2.1, 2.1]
+    """
+
+    kind: ClassVar[str] = "montezuma"
+
+    neighbour_weight: float = 0.1
+    more_keys_weight: float = 1.0
+    level_factor: float = 0.1
+
+    def __call__(self, archive: Archive) -> np.ndarray:
+        weight = self.counts(archive) + self.bonus(archive)
+        level = archive.fields()["level"]
+        valid = archive.cells != DONE_CELL
+        top = level[valid].max() if valid.any() else 0
+        weight = weight * np.power(self.level_factor, (top - level).clip(min=0))
+        return np.where(valid, weight, 0.0)
+
+    def bonus(self, archive: Archive) -> np.ndarray:
+        """``pos`` of every row: missing horizontal neighbours and the most-keys bonus."""
+        keys = archive.cells
+        f = archive.fields()
+        valid = keys != DONE_CELL
+        present = np.sort(keys[valid])
+
+        def has(k: np.ndarray) -> np.ndarray:
+            i = np.searchsorted(present, k).clip(max=max(len(present) - 1, 0))
+            return (present[i] == k) if len(present) else np.zeros(len(k), dtype=bool)
+
+        missing = _missing_side(keys, f, valid, has, -1) + _missing_side(keys, f, valid, has, +1)
+        place = keys & ~np.int64(0xFF << _KEYS_SHIFT)  # key without the keys field
+        order = np.argsort(place, kind="stable")
+        uniq, inverse = np.unique(place[order], return_inverse=True)
+        most = np.full(len(uniq), -1, dtype=np.int64)
+        np.maximum.at(most, inverse, f["keys"][order])
+        most_keys = np.empty_like(most, shape=len(keys))
+        most_keys[order] = most[inverse]
+        no_more_keys = (f["keys"] >= most_keys).astype(np.float64)
+        pos = self.neighbour_weight * missing + self.more_keys_weight * no_more_keys
+        return np.where(valid, pos, 0.0)
+
+
+def _missing_side(
+    keys: np.ndarray, f: dict[str, np.ndarray], valid: np.ndarray, has: Any, side: int
+) -> np.ndarray:
+    """1.0 where the horizontal neighbour on ``side`` (-1 left, +1 right) is not a cell.
+
+    The neighbour of a cell in the outermost column (over the whole archive) is the cell
+    at the other end of the adjacent room on the same row, with the same keys and level;
+    a cell whose room has no room on that side always misses it.
+    """
+    x, room = f["x"], f["room"]
+    if not valid.any():
+        return np.zeros(len(keys))
+    lo, hi = int(x[valid].min()), int(x[valid].max())
+    edge = x == (lo if side < 0 else hi)
+    side_room = (_LEFT_ROOM if side < 0 else _RIGHT_ROOM)[room.clip(0, 255)]
+    wrapped = (
+        keys & ~np.int64((0xFF << _ROOM_SHIFT) | (0xFF << _X_SHIFT))
+        | (side_room.clip(min=0) << _ROOM_SHIFT)
+        | np.int64((hi if side < 0 else lo) << _X_SHIFT)
+    )
+    neighbour = np.where(edge, wrapped, keys + side * (1 << _X_SHIFT))
+    exists = has(neighbour) & ~(edge & (side_room < 0))
+    return (~exists).astype(np.float64)
+
+
+def _ram(room: int, x: int) -> torch.Tensor:
+    """A Montezuma RAM with the player in ``room`` at ``x`` (for the examples)."""
+    ram = torch.zeros(1, 128, dtype=torch.uint8)
+    ram[0, 3], ram[0, 42], ram[0, 43] = room, x, 148
+    return ram
 
 
 class PitfallCells(PackedCells):

@@ -2,103 +2,38 @@
 
 Per cell it keeps the simulator snapshot (bytes, trimmed of padding), the score and the
 trajectory length of the best way found to reach it, the seen / chosen / chosen-since-new
-counters and a link into :class:`TrajectoryLog`, a pointer-linked log of
-``(parent, action, reward)`` entries in which every step is stored once, however many cells
-share it as a prefix.
+counters and a link into :class:`~torchrl_goexplore.archive.log.TrajectoryLog`, a
+pointer-linked log of ``(parent, action, reward)`` entries in which every step is stored
+once, however many cells share it as a prefix.
 
 ``ISBETTER`` (Supplementary Algorithm 1, line 23): a higher score, or an equal score and a
 shorter trajectory. The virtual end-of-episode cell (:data:`~torchrl_goexplore.cells.DONE_CELL`,
 SI 16) follows the same rule, keeps the best finished score and is never selected.
 
-Selection weights (Methods, "Exploration phase"): ``sum_k w_k / sqrt(n_k + 1)`` over the
-counters ``seen``, ``chosen`` and ``chosen_since_new``; with ``domain="montezuma"`` the
-domain-knowledge weights of SI 3.6 are used: ``(pos + counts) * level_factor ** (max_level -
-level)`` with ``pos = 0.1 * (missing horizontal neighbours) + [no cell at the same place with
-more keys]``; the horizontal neighbour of a cell in the archive's outermost column is the
-cell at the other end of the adjacent room of the level's pyramid.
-
-Save / load write one ``.npz`` file atomically (temporary file then rename), versioned, with
-snapshots as bytes, so a run resumes on another process or machine.
+Which cells are selected is the business of a selection rule
+(:mod:`~torchrl_goexplore.archive.selection`), and files that of
+:mod:`~torchrl_goexplore.archive.io`.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import warnings
-import zipfile
-import zlib
-from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from torchrl_goexplore.archive.io import (
+    FORMAT_VERSION,
+    ArchiveError,
+    read_archive_file,
+    write_archive_file,
+)
+from torchrl_goexplore.archive.log import TrajectoryLog, _Growable
+from torchrl_goexplore.archive.selection import SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL
 
-__all__ = ["Archive", "ArchiveError", "SelectionWeights", "TrajectoryLog", "is_better"]
-
-FORMAT_VERSION = 1
-
-
-class ArchiveError(ValueError):
-    """An archive file that cannot be read: missing, truncated, corrupt or of another format."""
-
-
-# Bit offsets of the Montezuma cell fields the domain weights read (MontezumaCells' layout).
-_X_SHIFT, _KEYS_SHIFT, _ROOM_SHIFT = 8, 16, 24
-# The rooms of a Montezuma's Revenge level as laid out on screen (SI Fig. 12; -1: no room).
-_MONTEZUMA_PYRAMID = (
-    (-1, -1, -1, 0, 1, 2, -1, -1, -1),
-    (-1, -1, 3, 4, 5, 6, 7, -1, -1),
-    (-1, 8, 9, 10, 11, 12, 13, 14, -1),
-    (15, 16, 17, 18, 19, 20, 21, 22, 23),
-)
-
-
-def _side_rooms(offset: int) -> np.ndarray:
-    """Room to the left (``offset=-1``) or right (``+1``) of each room number, -1 if none."""
-    side = np.full(256, -1, dtype=np.int64)
-    for row in _MONTEZUMA_PYRAMID:
-        for i, room in enumerate(row):
-            j = i + offset
-            if room >= 0 and 0 <= j < len(row):
-                side[room] = row[j]
-    side.flags.writeable = False
-    return side
-
-
-_LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
-_META_KEYS = {
-    "format_version",
-    "weights",
-    "max_cells",
-    "max_snapshot_bytes",
-    "action_shape",
-    "action_dtype",
-    "refused_cells",
-    "improvements",
-    "user",
-}
-_COLUMNS = {
-    "meta",
-    "keys",
-    "score",
-    "length",
-    "seen",
-    "chosen",
-    "chosen_since_new",
-    "traj_entry",
-    "found_at",
-    "snapshot_lengths",
-    "snapshot_blob",
-    "log_parent",
-    "log_action",
-    "log_reward",
-    "finished_entry",
-    "finished_score",
-    "finished_length",
-}
+__all__ = ["Archive", "is_better"]
 
 
 def is_better(score: float, length: int, old_score: float, old_length: int) -> bool:
@@ -109,112 +44,6 @@ def is_better(score: float, length: int, old_score: float, old_length: int) -> b
         (True, True, False)
     """
     return score > old_score or (score == old_score and length < old_length)
-
-
-class _Growable:
-    """A numpy array with amortised O(1) append along the first axis."""
-
-    def __init__(self, dtype: Any, shape: tuple[int, ...] = (), capacity: int = 1024) -> None:
-        self.data = np.zeros((capacity, *shape), dtype=dtype)
-        self.size = 0
-
-    def extend(self, values: np.ndarray) -> int:
-        n = len(values)
-        start = self.size
-        if start + n > len(self.data):
-            new = max(2 * len(self.data), start + n)
-            grown = np.zeros((new, *self.data.shape[1:]), dtype=self.data.dtype)
-            grown[:start] = self.data[:start]
-            self.data = grown
-        self.data[start : start + n] = values
-        self.size += n
-        return start
-
-    def view(self) -> np.ndarray:
-        return self.data[: self.size]
-
-    def nbytes(self) -> int:
-        return self.size * self.data[:1].nbytes
-
-
-class TrajectoryLog:
-    """Pointer-linked log of transitions: entry ``i`` is ``(parent[i], action[i], reward[i])``.
-
-    Entry ``-1`` is the start of the episode. A cell points at the entry of the step that
-    reached it; following parents back to ``-1`` gives its trajectory.
-
-    Examples:
-        >>> log = TrajectoryLog()
-        >>> a = log.append_chain(-1, np.array([1, 2]), np.array([0.0, 1.0]))
-        >>> b = log.append_chain(a, np.array([3]), np.array([5.0]))
-        >>> log.trajectory(b)[0].tolist(), log.trajectory(b)[1].tolist()
-        ([1, 2, 3], [0.0, 1.0, 5.0])
-    """
-
-    def __init__(self, action_shape: tuple[int, ...] = (), action_dtype: Any = np.int64) -> None:
-        self.action_shape = tuple(action_shape)
-        self.parent = _Growable(np.int64)
-        self.action = _Growable(action_dtype, self.action_shape)
-        self.reward = _Growable(np.float32)
-
-    def __len__(self) -> int:
-        return self.parent.size
-
-    def append_chain(self, parent: int, actions: np.ndarray, rewards: np.ndarray) -> int:
-        """Appends consecutive steps after ``parent``; returns the entry of the last one."""
-        n = len(actions)
-        if n == 0:
-            return parent
-        start = self.parent.size
-        parents = np.arange(start - 1, start + n - 1, dtype=np.int64)
-        parents[0] = parent
-        self.parent.extend(parents)
-        self.action.extend(np.asarray(actions).reshape(n, *self.action_shape))
-        self.reward.extend(np.asarray(rewards, dtype=np.float32))
-        return start + n - 1
-
-    def trajectory(self, entry: int) -> tuple[np.ndarray, np.ndarray]:
-        """Actions and rewards from the episode start to ``entry`` (inclusive)."""
-        idx = []
-        parent = self.parent.view()
-        while entry >= 0:
-            idx.append(entry)
-            entry = int(parent[entry])
-        idx = np.array(idx[::-1], dtype=np.int64)
-        return self.action.view()[idx], self.reward.view()[idx]
-
-    def nbytes(self) -> int:
-        return self.parent.nbytes() + self.action.nbytes() + self.reward.nbytes()
-
-
-@dataclass
-class SelectionWeights:
-    """Weights of the cell-selection rule.
-
-    Attributes:
-        seen, chosen, chosen_since_new: ``w_k`` of ``sum_k w_k / sqrt(n_k + 1)``.
-        domain: ``None`` for the generic rule or ``"montezuma"`` for SI 3.6.
-        neighbour_weight: weight of each missing horizontal neighbour (domain rule).
-        more_keys_weight: bonus when no cell at the same place holds more keys.
-        level_factor: multiplier per level below the highest one reached.
-        reset_on_improve: reset a cell's counters when its entry is improved.
-    """
-
-    seen: float = 1.0
-    chosen: float = 0.0
-    chosen_since_new: float = 0.0
-    domain: str | None = None
-    neighbour_weight: float = 0.1
-    more_keys_weight: float = 1.0
-    level_factor: float = 0.1
-    reset_on_improve: bool = False
-
-    def __post_init__(self) -> None:
-        if self.domain not in (None, "montezuma"):
-            raise ValueError(f"domain must be None or 'montezuma', got {self.domain!r}")
-        for name in ("seen", "chosen", "chosen_since_new"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} weight must be >= 0, got {getattr(self, name)}")
 
 
 class Archive:
@@ -443,69 +272,7 @@ class Archive:
 
     def selection_weights(self) -> np.ndarray:
         """Unnormalised selection weight of every row (0 for the end-of-episode cell)."""
-        w = self.weights
-        weight = (
-            w.seen / np.sqrt(self.seen + 1.0)
-            + w.chosen / np.sqrt(self.chosen + 1.0)
-            + w.chosen_since_new / np.sqrt(self.chosen_since_new + 1.0)
-        )
-        if w.domain == "montezuma":
-            weight = weight + self._montezuma_pos()
-            level = self.fields()["level"]
-            valid = self.cells != DONE_CELL
-            top = level[valid].max() if valid.any() else 0
-            weight = weight * np.power(w.level_factor, (top - level).clip(min=0))
-        weight = np.where(self.cells == DONE_CELL, 0.0, weight)
-        return weight
-
-    def _montezuma_pos(self) -> np.ndarray:
-        keys = self.cells
-        f = self.fields()
-        valid = keys != DONE_CELL
-        present = np.sort(keys[valid])
-
-        def has(k: np.ndarray) -> np.ndarray:
-            i = np.searchsorted(present, k).clip(max=max(len(present) - 1, 0))
-            return (present[i] == k) if len(present) else np.zeros(len(k), dtype=bool)
-
-        missing = self._missing_side(keys, f, valid, has, -1) + self._missing_side(
-            keys, f, valid, has, +1
-        )
-        place = keys & ~np.int64(0xFF << _KEYS_SHIFT)  # key without the keys field
-        order = np.argsort(place, kind="stable")
-        uniq, inverse = np.unique(place[order], return_inverse=True)
-        most = np.full(len(uniq), -1, dtype=np.int64)
-        np.maximum.at(most, inverse, f["keys"][order])
-        most_keys = np.empty_like(most, shape=len(keys))
-        most_keys[order] = most[inverse]
-        no_more_keys = (f["keys"] >= most_keys).astype(np.float64)
-        pos = self.weights.neighbour_weight * missing + self.weights.more_keys_weight * no_more_keys
-        return np.where(valid, pos, 0.0)
-
-    @staticmethod
-    def _missing_side(
-        keys: np.ndarray, f: dict[str, np.ndarray], valid: np.ndarray, has: Any, side: int
-    ) -> np.ndarray:
-        """1.0 where the horizontal neighbour on ``side`` (-1 left, +1 right) is not a cell.
-
-        The neighbour of a cell in the outermost column (over the whole archive) is the cell
-        at the other end of the adjacent room on the same row, with the same keys and level;
-        a cell whose room has no room on that side always misses it.
-        """
-        x, room = f["x"], f["room"]
-        if not valid.any():
-            return np.zeros(len(keys))
-        lo, hi = int(x[valid].min()), int(x[valid].max())
-        edge = x == (lo if side < 0 else hi)
-        side_room = (_LEFT_ROOM if side < 0 else _RIGHT_ROOM)[room.clip(0, 255)]
-        wrapped = (
-            keys & ~np.int64((0xFF << _ROOM_SHIFT) | (0xFF << _X_SHIFT))
-            | (side_room.clip(min=0) << _ROOM_SHIFT)
-            | np.int64((hi if side < 0 else lo) << _X_SHIFT)
-        )
-        neighbour = np.where(edge, wrapped, keys + side * (1 << _X_SHIFT))
-        exists = has(neighbour) & ~(edge & (side_room < 0))
-        return (~exists).astype(np.float64)
+        return self.weights(self)
 
     def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
         """Draws ``k`` rows with replacement, proportionally to the selection weights."""
@@ -613,7 +380,7 @@ class Archive:
     def _meta(self, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
         return {
             "format_version": FORMAT_VERSION,
-            "weights": asdict(self.weights),
+            "weights": self.weights.to_dict(),
             "max_cells": self.max_cells,
             "max_snapshot_bytes": self.max_snapshot_bytes,
             "refused_cells": self.refused_cells,
@@ -641,15 +408,8 @@ class Archive:
         return cls._from_arrays(state["arrays"], state["meta"], fields_fn)
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
-        """Writes the archive to ``path`` (``.npz``) atomically."""
-        path = Path(path)
-        meta = self._meta(metadata)
-        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **self.state())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        """Writes the archive to ``path`` (``.npz``) atomically (see :mod:`.io`)."""
+        write_archive_file(path, self._meta(metadata), self.state())
 
     @classmethod
     def load(cls, path: str | os.PathLike, fields_fn: Any = None) -> Archive:
@@ -660,49 +420,18 @@ class Archive:
                 (zip checksums), of another format version or lacking a column; the message
                 names the file.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise ArchiveError(f"no archive at {path}")
-        if path.stat().st_size == 0:
-            raise ArchiveError(f"{path} is empty (0 bytes): the write that made it was cut")
-        try:
-            loaded = np.load(path, allow_pickle=False)
-            if not isinstance(loaded, np.lib.npyio.NpzFile):
-                raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore")
-            with loaded as data:
-                arrays = {name: data[name] for name in data.files}
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise ArchiveError(
-                f"{path} is not an archive written by torchrl-goexplore, or it is truncated "
-                f"or corrupt ({type(err).__name__}: {err})"
-            ) from err
-        try:
-            meta = json.loads(str(arrays["meta"]))
-            if not isinstance(meta, dict):
-                raise ValueError("metadata is not a mapping")
-        except (KeyError, ValueError, TypeError) as err:
-            raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore") from err
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise ArchiveError(
-                f"archive format version {meta.get('format_version')} at {path}; "
-                f"this library reads version {FORMAT_VERSION}"
-            )
-        if not _META_KEYS <= set(meta):
-            raise ArchiveError(f"{path}: archive metadata lacks {sorted(_META_KEYS - set(meta))}")
-        missing = sorted(_COLUMNS - set(arrays))
-        if missing:
-            raise ArchiveError(f"{path}: archive lacks the columns {missing}")
+        meta, arrays = read_archive_file(path)
         try:
             return cls._from_arrays(arrays, meta, fields_fn)
-        except (ValueError, TypeError, IndexError) as err:
-            raise ArchiveError(f"{path}: inconsistent archive columns ({err})") from err
+        except (ValueError, TypeError, IndexError, KeyError) as err:
+            raise ArchiveError(f"{path}: inconsistent archive ({err})") from err
 
     @classmethod
     def _from_arrays(
         cls, data: dict[str, np.ndarray], meta: dict[str, Any], fields_fn: Any
     ) -> Archive:
         archive = cls(
-            weights=SelectionWeights(**meta["weights"]),
+            weights=SelectionWeights.from_dict(meta["weights"]),
             max_cells=meta["max_cells"],
             max_snapshot_bytes=meta["max_snapshot_bytes"],
             action_shape=tuple(meta["action_shape"]),
