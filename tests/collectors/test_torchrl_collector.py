@@ -113,3 +113,50 @@ def test_worker_batches_have_the_same_layout(workers):
         assert torch.equal(ended, (batch["next", "terminated"].squeeze(-1) & ended))
     finally:
         c.shutdown()
+
+
+class _LinearRamPolicy(torch.nn.Module):
+    """A deterministic learned-policy stand-in: argmax of a linear map of the RAM."""
+
+    def __init__(self, num_actions: int = 18) -> None:
+        super().__init__()
+        self.linear = torch.nn.Linear(128, num_actions)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.linear(observation.float() / 255).argmax(-1)
+
+
+def _policy(seed):
+    torch.manual_seed(seed)
+    return TensorDictModule(_LinearRamPolicy(), in_keys=["observation"], out_keys=["action"])
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_learned_policy_explores_and_takes_new_weights(workers):
+    policy = _policy(0)
+    c = _collector(num_workers=workers, policy=policy)
+    try:
+        batch = c.step()
+        obs_actions = batch["action"][batch["collector", "mask"]]
+        assert obs_actions.dtype == torch.int64 and obs_actions.max() < 18
+        # new weights: every worker acts as a fresh copy of the new policy would
+        new = _policy(1)
+        c.update_policy_weights_(new)
+        reference = _collector(num_workers=workers, policy=_policy(1), seed=0)
+        try:
+            reference.load_state_dict(c.state_dict())
+            x, y = c.step(), reference.step()
+            assert torch.equal(x["action"], y["action"])
+        finally:
+            reference.shutdown()
+    finally:
+        c.shutdown()
+
+
+def test_the_random_policy_has_no_weights_to_update():
+    c = _collector()
+    try:
+        with pytest.raises(RuntimeError, match="repeated-random policy, which has no weights"):
+            c.update_policy_weights_()
+    finally:
+        c.shutdown()

@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
 from torchrl.collectors import BaseCollector
 
 from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
@@ -111,6 +113,10 @@ class GoExploreCollector(BaseCollector):
             :mod:`~torchrl_goexplore.collectors.workers`).
         worker_timeout: seconds to wait for a worker's iteration before raising
             :class:`~torchrl_goexplore.collectors.workers.WorkerError`.
+        policy: the exploration policy (a ``TensorDictModuleBase`` writing ``"action"``, see
+            :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`); ``None`` for the
+            repeated-random policy of SI 3.1. :meth:`update_policy_weights_` sends it new
+            weights.
         ray_address: the Ray cluster to join (``"auto"``, ``"ray://host:10001"``); ``None``
             starts a local Ray instance unless Ray is already initialised.
 
@@ -150,6 +156,7 @@ class GoExploreCollector(BaseCollector):
         backend: str = "process",
         worker_timeout: float = 600.0,
         ray_address: str | None = None,
+        policy: TensorDictModuleBase | None = None,
     ) -> None:
         super().__init__()
         if num_cells < 1:
@@ -184,8 +191,10 @@ class GoExploreCollector(BaseCollector):
         self.representation_history: list[dict[str, Any]] = []
         split = np.array_split(np.arange(num_cells), num_workers)
         self._splits = [(int(s[0]), int(s[-1]) + 1) for s in split]
+        self.policy = policy
         base_kwargs = dict(
             env_fn=env_fn,
+            policy=policy,
             cell_repr=cell_repr,
             repeat_prob=repeat_prob,
             continuous_std=continuous_std,
@@ -261,6 +270,50 @@ class GoExploreCollector(BaseCollector):
         for worker in self._workers:
             worker.result()
         return seed
+
+    def update_policy_weights_(
+        self,
+        policy_or_weights: TensorDictBase | nn.Module | dict | None = None,
+        *,
+        weights: TensorDictBase | dict | None = None,
+        policy: nn.Module | None = None,
+        worker_ids: int | list[int] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        """Sends policy weights to the workers (all of them, or ``worker_ids``).
+
+        Args:
+            policy_or_weights: a module whose weights to send, or the weights
+                (``TensorDict.from_module`` layout, or a dict of the same); ``None`` sends
+                the weights of the collector's own ``policy``.
+            weights, policy: the same, by keyword.
+            worker_ids: the workers to update.
+
+        Raises:
+            RuntimeError: the collector explores with the built-in repeated-random policy,
+                which has no weights.
+        """
+        if self.policy is None:
+            raise RuntimeError(
+                "this collector explores with the repeated-random policy, which has no "
+                "weights; build it with policy=... to explore with a learned one"
+            )
+        source = next(
+            (x for x in (policy_or_weights, weights, policy) if x is not None), self.policy
+        )
+        if isinstance(source, nn.Module):
+            source = TensorDict.from_module(source)
+        elif isinstance(source, dict):
+            source = TensorDict(source).unflatten_keys(".")
+        source = source.detach().cpu()
+        if worker_ids is None:
+            ids = list(range(len(self._workers)))
+        else:
+            ids = [worker_ids] if isinstance(worker_ids, int) else list(worker_ids)
+        for i in ids:
+            self._workers[i].submit("load_policy_weights", source)
+        for i in ids:
+            self._workers[i].result()
 
     def shutdown(
         self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import TransformedEnv
 
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
@@ -48,6 +49,10 @@ class ExplorationKernel:
         continuous_std: std of the continuous exploration policy.
         snapshot_size: fixed size of snapshots.
         env_seed: seed of the first reset of the envs.
+        policy: the exploration policy, a ``TensorDictModuleBase`` that reads the env's
+            observation keys (and ``"prev_action"``, the previous action, absent at a
+            rollout's start) and writes ``"action"``; ``None`` for the repeated-random
+            policy of SI 3.1. Its weights change with :meth:`load_policy_weights`.
     """
 
     def __init__(
@@ -60,6 +65,7 @@ class ExplorationKernel:
         continuous_std: float = 2.0,
         snapshot_size: int | None = None,
         env_seed: int | None = None,
+        policy: TensorDictModuleBase | None = None,
     ) -> None:
         self.cell_repr = cell_repr
         self.num_envs = num_envs
@@ -81,6 +87,10 @@ class ExplorationKernel:
             )
             self.action_shape = (dim,)
             self.action_dtype = np.float32
+        if policy is not None:
+            # a learned policy samples with torch's global generator: seed it per worker
+            torch.manual_seed(seed)
+            self.policy = policy
         self.rng = np.random.default_rng(seed + 7919)
         self.view: dict[int, tuple[float, int]] = {}
         self.is_fetch = isinstance(cell_repr, FetchCells)
@@ -238,8 +248,16 @@ class ExplorationKernel:
 
     def reseed(self, seed: int) -> None:
         """Reseeds the exploration policy and the frame-pool sampling."""
-        self.policy.generator = torch.Generator().manual_seed(seed)
+        if hasattr(self.policy, "generator"):
+            self.policy.generator = torch.Generator().manual_seed(seed)
+        else:
+            torch.manual_seed(seed)
         self.rng = np.random.default_rng(seed + 7919)
+
+    def load_policy_weights(self, weights: TensorDictBase) -> None:
+        """Copies ``weights`` (``TensorDict.from_module`` of the policy) into the policy."""
+        with torch.no_grad():
+            weights.to_module(self.policy, inplace=True)
 
     def start_cell(self) -> tuple[int, bytes]:
         """:meth:`start` without the tensordict (what a remote worker sends back)."""
