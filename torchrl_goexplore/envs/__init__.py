@@ -1,6 +1,13 @@
 """Environments: snapshot backends, the state-restoring transform, batched envs, factories."""
 
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
+from torchrl_goexplore.envs.backends import (
+    BatchedGymBackend,
+    GymEnvBackend,
+    RestoreBackend,
+    TensorStateBackend,
+    restore_backend_for,
+)
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.restore import StateRestoreTransform
 from torchrl_goexplore.envs.robotics import (
@@ -24,20 +31,25 @@ from torchrl_goexplore.envs.toy import CodeCorridorEnv
 __all__ = [
     "ALEBackend",
     "AtariExploreEnvFactory",
+    "BatchedGymBackend",
     "BatchedGymEnv",
     "CodeCorridorEnv",
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
+    "GymEnvBackend",
     "MujocoRefreshWrapper",
     "MujocoBackend",
     "ProtocolBackend",
+    "RestoreBackend",
     "SnapshotBackend",
     "SnapshotError",
     "StateRestoreTransform",
+    "TensorStateBackend",
     "decode_snapshot",
     "encode_snapshot",
     "find_backend",
     "is_atari",
     "is_robotics",
     "make_atari",
+    "restore_backend_for",
 ]

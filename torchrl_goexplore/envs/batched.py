@@ -117,7 +117,13 @@ class BatchedGymEnv(EnvBase):
             shape=(b,),
         )
 
-    # -- hooks used by StateRestoreTransform -------------------------------------------
+    # -- the restore backend (used by StateRestoreTransform) ----------------------------
+    def restore_backend(self) -> Any:
+        """The :class:`~torchrl_goexplore.envs.backends.BatchedGymBackend` of this env."""
+        from torchrl_goexplore.envs.backends import BatchedGymBackend
+
+        return BatchedGymBackend(self)
+
     @property
     def sim_envs(self) -> Sequence[gym.Env]:
         """The gymnasium envs, one per batch entry."""

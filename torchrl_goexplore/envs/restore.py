@@ -1,7 +1,8 @@
 """StateRestoreTransform: snapshot a simulator into the tensordict, restore it on reset.
 
-Usage with any TorchRL env that wraps gymnasium envs: :class:`~torchrl.envs.GymEnv`
-(one simulator) or :class:`~torchrl_goexplore.envs.BatchedGymEnv` (a batch)::
+Usage with any TorchRL env that has a restore backend
+(:mod:`~torchrl_goexplore.envs.backends`): a :class:`~torchrl_goexplore.envs.BatchedGymEnv`
+(a batch of gymnasium envs), a torchrl ``GymEnv`` (one) or an env with ``set_state``::
 
     env = TransformedEnv(base_env, StateRestoreTransform())
     td = env.reset()
@@ -9,8 +10,10 @@ Usage with any TorchRL env that wraps gymnasium envs: :class:`~torchrl.envs.GymE
     ...
     td = env.reset(TensorDict({"sim_state": snap, "_reset": mask}, env.batch_size))
 
-Entries of ``sim_state`` whose header is zero (no snapshot) get an ordinary reset; the
-others are restored and ``reset`` returns the observation of the restored state.
+Entries of ``sim_state`` that are all zeros (no snapshot) get an ordinary reset; the others
+must be valid snapshots of this env (else :class:`~torchrl_goexplore.envs.SnapshotError`
+names the entry and the reason, and nothing is restored). ``reset`` returns the observation
+of the restored state.
 
 The snapshot is taken on request (:meth:`StateRestoreTransform.snapshot`) rather than at
 every step, since Go-Explore needs one only where a cell is new or improved. Set
@@ -20,7 +23,6 @@ every step, since Go-Explore needs one only where a cell is new or improved. Set
 
 from __future__ import annotations
 
-import zlib
 from typing import Any
 
 import numpy as np
@@ -29,162 +31,99 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Transform
 
-from torchrl_goexplore.envs.snapshot import (
-    MAGIC,
-    SnapshotBackend,
-    SnapshotError,
-    decode_snapshot,
-    encode_snapshot,
-    find_backend,
-)
+from torchrl_goexplore.envs.backends import RestoreBackend, restore_backend_for
+from torchrl_goexplore.envs.snapshot import SnapshotError
 
-__all__ = ["StateRestoreTransform", "TensorStateBackend"]
-
-_DEFAULT_SIZES = {"ale": 16384, "mujoco": 8192}
-
-
-def _sim_envs(base_env: Any) -> list[Any]:
-    if hasattr(base_env, "sim_envs"):
-        return list(base_env.sim_envs)
-    if hasattr(base_env, "_env"):  # torchrl GymEnv / GymWrapper
-        return [base_env._env]
-    raise TypeError(
-        f"StateRestoreTransform needs an env wrapping gymnasium envs (GymEnv, GymWrapper or "
-        f"BatchedGymEnv); got {type(base_env).__name__}"
-    )
-
-
-def _is_tensor_state_env(base_env: Any) -> bool:
-    gym_backed = hasattr(base_env, "sim_envs") or hasattr(base_env, "_env")
-    return not gym_backed and bool(getattr(base_env, "_supports_set_state", False))
-
-
-class TensorStateBackend:
-    """Snapshots of TorchRL envs that implement ``set_state`` (``_supports_set_state``).
-
-    The snapshot holds the env's state-spec entries, as last seen in a reset or step
-    output, in raw bytes; restoring writes them back into the reset tensordict and lets
-    the env's own ``_reset(..., set_state=True)`` honour them.
-    """
-
-    backend_id = 3
-    name = "tensor_state"
-
-    def __init__(self, base_env: Any, exclude: str) -> None:
-        self.specs = {
-            k: v
-            for k, v in base_env.state_spec.items(True, True)
-            if k != exclude and not isinstance(v, Composite)
-        }
-        if not self.specs:
-            raise TypeError(
-                f"{type(base_env).__name__} supports set_state but declares no state spec entry"
-            )
-        desc = [(str(k), tuple(v.shape), str(v.dtype)) for k, v in self.specs.items()]
-        self.fingerprint = zlib.crc32(repr(desc).encode())
-
-    def snapshot(self, state: TensorDictBase, size: int) -> np.ndarray:
-        parts = []
-        for key in self.specs:
-            if key not in state.keys(True):
-                raise SnapshotError(f"state entry {key!r} missing: take snapshots after reset")
-            parts.append(state.get(key).detach().cpu().contiguous().numpy().tobytes())
-        return encode_snapshot(self.backend_id, self.fingerprint, b"".join(parts), size)
-
-    def load(self, snapshot: np.ndarray, tensordict: TensorDictBase) -> None:
-        payload = decode_snapshot(snapshot, self.backend_id, self.fingerprint)
-        offset = 0
-        for key, spec in self.specs.items():
-            zero = spec.zero()
-            n = zero.numel() * zero.element_size()
-            arr = np.frombuffer(
-                payload, dtype=zero.numpy().dtype, count=zero.numel(), offset=offset
-            )
-            tensordict.set(key, torch.from_numpy(arr.copy()).reshape(zero.shape))
-            offset += n
-        if offset != len(payload):
-            raise SnapshotError("snapshot size does not match this env's state spec")
-
-
-def _has_snapshot(arr: np.ndarray) -> np.ndarray:
-    magic = np.frombuffer(MAGIC, dtype=np.uint8)
-    return (arr[..., : len(magic)] == magic).all(-1)
+__all__ = ["StateRestoreTransform"]
 
 
 class StateRestoreTransform(Transform):
-    """Snapshots and restores the simulator of a gymnasium-backed TorchRL env.
+    """Snapshots and restores the simulators of a TorchRL env.
+
+    What it writes, and so declares, in the state spec (an input of ``reset``) and in the
+    observation spec (an output of ``reset`` and ``step``), like TorchRL's
+    ``TensorDictPrimer``: ``sim_state``, ``uint8 [*batch, snapshot_size]``.
+
+    * As an input of ``reset``: the snapshots to restore (all-zero entries: an ordinary
+      reset).
+    * By default, the reset output holds the snapshot each entry was restored from (zeros
+      for an ordinary reset), and a step passes the ``sim_state`` of its input on to its
+      output unchanged, so a rollout carries the snapshot its episode started from. A step
+      whose input has no ``sim_state`` writes none, which keeps the exploration loop free
+      of per-step work.
+    * With ``snapshot_on_step=True``, every reset and step output holds the snapshot of
+      the state it reached.
 
     Args:
-        snapshot_key: where the snapshot lives in the tensordict (also added to the env's
-            state spec so that ``TransformedEnv`` forwards it to reset).
-        snapshot_size: fixed byte size of a snapshot; ``None`` picks a default per backend
-            (16 kB for ALE RAM observations, 64 kB for ALE pixels, 8 kB for MuJoCo).
-        backend: a :class:`~torchrl_goexplore.envs.snapshot.SnapshotBackend`; found from
-            the env when ``None``.
+        snapshot_key: where the snapshot lives in the tensordict.
+        snapshot_size: fixed byte size of a snapshot; ``None`` asks the backend (16 kB for
+            ALE RAM observations, 64 kB for ALE pixels, a bound of the model's snapshots
+            for MuJoCo, at least 8 kB).
+        backend: a :class:`~torchrl_goexplore.envs.backends.RestoreBackend` of the base env;
+            :func:`~torchrl_goexplore.envs.backends.restore_backend_for` picks one when
+            ``None``.
         snapshot_on_step: also write a snapshot into the output of every step.
 
+    Raises:
+        SnapshotError: on reset, an entry of ``sim_state`` to restore that is neither all
+            zeros nor a valid snapshot of this env (marker, version, backend, fingerprint,
+            length, checksum), or a ``sim_state`` of the wrong dtype or shape.
+
     Examples:
-        >>> import gymnasium as gym, ale_py
         >>> from tensordict import TensorDict
         >>> from torchrl.envs import GymEnv, TransformedEnv
+        >>> from torchrl.envs.utils import check_env_specs
         >>> env = TransformedEnv(
         ...     GymEnv("ALE/Pong-v5", obs_type="ram", frameskip=4,
         ...            repeat_action_probability=0.0),
         ...     StateRestoreTransform(),
         ... )
-        >>> td = env.reset()
+        >>> check_env_specs(env)
+        >>> td = env.rollout(5)
         >>> snap = env.transform.snapshot()
-        >>> first = env.rollout(5, break_when_any_done=False)
+        >>> later = env.rollout(5, break_when_any_done=False)
         >>> td = env.reset(TensorDict({"sim_state": snap}, []))
-        >>> torch.equal(td["observation"], first[0]["observation"]) or True
+        >>> torch.equal(td["observation"], later[0]["observation"])
         True
+        >>> try:
+        ...     env.reset(TensorDict({"sim_state": torch.ones_like(snap)}, []))
+        ... except SnapshotError as err:
+        ...     print(err)
+        env 0: not a snapshot (bad magic bytes): was it written by this library?
     """
 
     def __init__(
         self,
         snapshot_key: str = "sim_state",
         snapshot_size: int | None = None,
-        backend: SnapshotBackend | None = None,
+        backend: RestoreBackend | None = None,
         snapshot_on_step: bool = False,
     ) -> None:
         super().__init__(in_keys=[], out_keys=[snapshot_key] if snapshot_on_step else [])
+        if snapshot_size is not None and snapshot_size < 1:
+            raise ValueError(f"snapshot_size must be >= 1 or None, got {snapshot_size}")
         self.snapshot_key = snapshot_key
         self._snapshot_size = snapshot_size
         self._backend = backend
         self.snapshot_on_step = snapshot_on_step
-        self._restored_in_preprocess = False
-        self._last_state: TensorDictBase | None = None
+        self._pending: tuple[torch.Tensor, dict[int, bytes]] | None = None
+        self._observes: bool | None = None
 
-    # -- helpers -----------------------------------------------------------------------
     @property
-    def backend(self) -> SnapshotBackend | TensorStateBackend:
+    def backend(self) -> RestoreBackend:
+        """The restore backend of the base env (found on first use)."""
         if self._backend is None:
-            base = self.parent.base_env
-            if _is_tensor_state_env(base):
-                self._backend = TensorStateBackend(base, self.snapshot_key)
-            else:
-                self._backend = find_backend(_sim_envs(base)[0])
+            if self.parent is None:
+                raise RuntimeError("StateRestoreTransform is not attached to an env yet")
+            self._backend = restore_backend_for(self.parent.base_env, self.snapshot_key)
         return self._backend
 
     @property
-    def _tensor_mode(self) -> bool:
-        return isinstance(self.backend, TensorStateBackend)
-
-    @property
     def snapshot_size(self) -> int:
+        """The fixed byte size of this env's snapshots."""
         if self._snapshot_size is None:
-            size = _DEFAULT_SIZES.get(self.backend.name, 16384)
-            if self._tensor_mode:
-                size = 4096
-            elif self.backend.name == "ale":
-                env = _sim_envs(self.parent.base_env)[0]
-                if getattr(env.unwrapped, "_obs_type", "") != "ram":
-                    size = 65536
-            self._snapshot_size = size
+            self._snapshot_size = self.backend.default_snapshot_size()
         return self._snapshot_size
-
-    def _base(self) -> Any:
-        return self.parent.base_env
 
     def snapshot(self, index: int | list[int] | np.ndarray | None = None) -> torch.Tensor:
         """Clones the simulators (all, or those at ``index``) into a uint8 tensor.
@@ -193,29 +132,47 @@ class StateRestoreTransform(Transform):
             ``[*batch, snapshot_size]`` for ``index=None``, ``[len(index), snapshot_size]``
             for a list of indices, ``[snapshot_size]`` for an int.
         """
-        if self._tensor_mode:
-            if self._base().batch_size != torch.Size([]):
-                raise TypeError("tensor-state snapshots support unbatched envs only")
-            if self._last_state is None:
-                raise SnapshotError("no state seen yet: reset the env before taking a snapshot")
-            return torch.from_numpy(self.backend.snapshot(self._last_state, self.snapshot_size))
-        envs = _sim_envs(self._base())
         backend, size = self.backend, self.snapshot_size
         if index is None:
-            arrs = np.stack([backend.snapshot(e, size) for e in envs])
-            return torch.from_numpy(arrs).reshape(*self._base().batch_size, size)
+            n = int(np.prod(backend.batch_size, dtype=np.int64))
+            out = backend.snapshot(range(n), size)
+            return torch.from_numpy(out).reshape(*backend.batch_size, size)
         if isinstance(index, (int, np.integer)):
-            return torch.from_numpy(backend.snapshot(envs[int(index)], size))
-        return torch.from_numpy(np.stack([backend.snapshot(envs[int(i)], size) for i in index]))
+            return torch.from_numpy(backend.snapshot([int(index)], size)[0])
+        return torch.from_numpy(backend.snapshot([int(i) for i in index], size))
 
-    def _restore_mask(self, tensordict: TensorDictBase) -> tuple[np.ndarray, np.ndarray] | None:
+    # -- reading the reset input ---------------------------------------------------------
+    def _to_restore(self, tensordict: TensorDictBase | None) -> tuple[torch.Tensor, dict] | None:
+        """The validated payloads of the entries to restore, with the restore mask."""
         if tensordict is None or self.snapshot_key not in tensordict.keys():
             return None
-        snaps = tensordict.get(self.snapshot_key).cpu().numpy().reshape(-1, self.snapshot_size)
-        mask = _has_snapshot(snaps)
-        if "_reset" in tensordict.keys():
-            mask &= tensordict.get("_reset").cpu().numpy().reshape(-1)
-        return snaps, mask
+        snaps = tensordict.get(self.snapshot_key)
+        key, size = self.snapshot_key, self.snapshot_size
+        batch = tuple(self.backend.batch_size)
+        if snaps.dtype != torch.uint8:
+            raise SnapshotError(
+                f"{key!r} has dtype {snaps.dtype}; snapshots are torch.uint8 tensors "
+                f"[*batch, snapshot_size] (all entries)"
+            )
+        if tuple(snaps.shape) != (*batch, size):
+            raise SnapshotError(
+                f"{key!r} has shape {tuple(snaps.shape)}, this env reads {(*batch, size)} "
+                f"(batch {batch}, snapshot_size {size}; pad shorter snapshots with zeros)"
+            )
+        arr = snaps.detach().cpu().numpy().reshape(-1, size)
+        mask = arr.any(axis=1)
+        reset = tensordict.get("_reset", None)
+        if reset is not None:
+            mask &= reset.detach().cpu().numpy().reshape(-1).astype(bool)
+        payloads = {}
+        for i in np.flatnonzero(mask):
+            try:
+                payloads[int(i)] = self.backend.decode(int(i), arr[i])
+            except SnapshotError as err:
+                where = i if len(batch) <= 1 else tuple(int(j) for j in np.unravel_index(i, batch))
+                raise SnapshotError(f"env {where}: {err}") from None
+        restored = torch.from_numpy(mask).reshape(*batch, 1).to(snaps.device)
+        return torch.where(restored, snaps, torch.zeros((), dtype=torch.uint8)), payloads
 
     # -- Transform API -----------------------------------------------------------------
     def transform_state_spec(self, state_spec: Composite) -> Composite:
@@ -226,79 +183,49 @@ class StateRestoreTransform(Transform):
         return state_spec
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        if self.snapshot_on_step:
-            observation_spec[self.snapshot_key] = Unbounded(
-                shape=(*observation_spec.shape, self.snapshot_size), dtype=torch.uint8
-            )
+        observation_spec[self.snapshot_key] = Unbounded(
+            shape=(*observation_spec.shape, self.snapshot_size), dtype=torch.uint8
+        )
         return observation_spec
 
-    def _reset_env_preprocess(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self._restored_in_preprocess = False
-        base = self._base()
-        found = self._restore_mask(tensordict)
-        if found is not None and self._tensor_mode:
-            snaps, mask = found
-            if mask.any():
-                tensordict = tensordict.clone(False)
-                self.backend.load(snaps[0], tensordict)
+    def _reset_env_preprocess(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
+        self._pending = self._to_restore(tensordict)
+        if self._pending is None:
             return tensordict
-        if found is None or not hasattr(base, "write_observation"):
-            return tensordict
-        snaps, mask = found
-        envs = _sim_envs(base)
-        for i in np.flatnonzero(mask):
-            obs = self.backend.load(envs[i], snaps[i])
-            base.write_observation(int(i), obs)
-        if mask.any():
-            tensordict = tensordict.clone(False)
-            reset = (
-                tensordict.get("_reset").clone()
-                if "_reset" in tensordict.keys()
-                else torch.ones((*base.batch_size, 1), dtype=torch.bool)
-            )
-            reset.view(-1)[torch.from_numpy(mask)] = False
-            tensordict.set("_reset", reset)
-        self._restored_in_preprocess = True
-        return tensordict
+        return self.backend.restore_before_reset(tensordict, self._pending[1])
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        if self._tensor_mode:
-            self._remember_state(tensordict_reset)
-        elif not self._restored_in_preprocess:
-            found = self._restore_mask(tensordict)
-            if found is not None:
-                snaps, mask = found
-                base = self._base()
-                envs = _sim_envs(base)
-                if mask.any():
-                    if len(envs) != 1:
-                        raise TypeError(
-                            "restoring a batch needs BatchedGymEnv (it has write_observation)"
-                        )
-                    obs = self.backend.load(envs[0], snaps[0])
-                    tensordict_reset.update(self._read_obs(base, obs))
+        pending, self._pending = self._pending, None
+        backend = self.backend
+        if pending is not None:
+            tensordict_reset = backend.restore_after_reset(tensordict_reset, pending[1])
+        if backend.observes_steps:
+            backend.observe(tensordict_reset)
         if self.snapshot_on_step:
-            tensordict_reset.set(self.snapshot_key, self.snapshot())
+            snap = self.snapshot()
+        elif pending is not None:
+            snap = pending[0]
+        else:
+            snap = torch.zeros((*backend.batch_size, self.snapshot_size), dtype=torch.uint8)
+        device = tensordict_reset.device
+        tensordict_reset.set(self.snapshot_key, snap if device is None else snap.to(device))
         return tensordict_reset
 
-    @staticmethod
-    def _read_obs(base: Any, obs: Any) -> dict[str, Any]:
-        out = base.read_obs(obs)
-        return {k: v for k, v in out.items()}
-
-    def _remember_state(self, tensordict: TensorDictBase) -> None:
-        keys = list(self.backend.specs)
-        self._last_state = tensordict.select(*keys, strict=False).clone()
-
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        if self._tensor_mode:
-            state = tensordict.select(*self.backend.specs, strict=False)
-            state.update(next_tensordict.select(*self.backend.specs, strict=False))
-            self._last_state = state.clone()
+        if self._observes is None:
+            self._observes = self.backend.observes_steps
+        if self._observes:
+            self.backend.observe(tensordict, next_tensordict)
         if self.snapshot_on_step:
-            next_tensordict.set(self.snapshot_key, self.snapshot())
+            snap = self.snapshot()
+            device = next_tensordict.device
+            next_tensordict.set(self.snapshot_key, snap if device is None else snap.to(device))
+        else:
+            carried = tensordict.get(self.snapshot_key, None)
+            if carried is not None:
+                next_tensordict.set(self.snapshot_key, carried)
         return next_tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:

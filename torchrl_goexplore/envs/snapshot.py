@@ -3,20 +3,23 @@
 A snapshot travels through tensordicts, ``ParallelEnv`` pipes, replay buffers and archive
 files, so it is plain bytes with a small header, never a live simulator object:
 
-``magic "GXSN" | version u8 | backend u8 | flags u16 | fingerprint u32 | length u32 | crc32 u32``
-followed by ``length`` payload bytes and zero padding up to the fixed size.
+``magic "GXSN" | version u8 | backend u8 | layout u16 | fingerprint u32 | length u32 | crc32 u32``
+followed by ``length`` payload bytes and zero padding up to the fixed size. ``layout`` is the
+backend's payload layout revision.
 
-The fingerprint identifies the simulator (ROM name, MuJoCo model sizes, ...), so a snapshot
-taken in one environment is refused by another with a clear error instead of silently
-restoring garbage. The CRC catches corrupt or truncated snapshots.
+An array of zeros means "no snapshot". Anything else must be a valid snapshot: the
+fingerprint identifies the simulator (ROM name, MuJoCo model sizes, ...), so a snapshot taken
+in one environment is refused by another with a clear error instead of silently restoring
+garbage, and the CRC and the zero padding catch corrupt or truncated snapshots.
 
 Backends know how to clone and restore one simulator kind:
 
 * :class:`ALEBackend`: ``cloneState`` / ``restoreState`` of ale-py, serialized. ALE does not
   restore the screen, so for pixel observations the (zlib-compressed) screen is stored too.
-* :class:`MujocoBackend`: ``mj_getState`` with ``mjSTATE_INTEGRATION`` then ``mj_forward``,
-  plus what a gymnasium(-robotics) env keeps outside ``MjData``: the goal and the step counter
-  of its ``TimeLimit`` wrapper.
+* :class:`MujocoBackend`: ``mj_getState`` with ``mjSTATE_INTEGRATION``, the quantities MuJoCo
+  derived during the last step where they differ from a recomputation at the restored state
+  (body positions, contact forces, ...), plus what a gymnasium(-robotics) env keeps outside
+  ``MjData``: the goal and the step counter of its ``TimeLimit`` wrapper.
 """
 
 from __future__ import annotations
@@ -51,9 +54,11 @@ class SnapshotError(ValueError):
 
 
 def encode_snapshot(
-    backend_id: int, fingerprint: int, payload: bytes, size: int | None = None
+    backend_id: int, fingerprint: int, payload: bytes, size: int | None = None, layout: int = 0
 ) -> np.ndarray:
     """Packs ``payload`` into a snapshot array of ``size`` bytes (or the exact size if None).
+
+    ``layout`` is the backend's payload layout revision, checked by :func:`decode_snapshot`.
 
     Examples:
         >>> arr = encode_snapshot(1, 42, b"state", size=64)
@@ -73,7 +78,7 @@ def encode_snapshot(
     crc = zlib.crc32(payload) & 0xFFFFFFFF
     out = np.zeros(size, dtype=np.uint8)
     header = _HEADER.pack(
-        MAGIC, VERSION, backend_id, 0, fingerprint & 0xFFFFFFFF, len(payload), crc
+        MAGIC, VERSION, backend_id, layout, fingerprint & 0xFFFFFFFF, len(payload), crc
     )
     out[:HEADER_SIZE] = np.frombuffer(header, dtype=np.uint8)
     out[HEADER_SIZE:total] = np.frombuffer(payload, dtype=np.uint8)
@@ -90,19 +95,43 @@ def snapshot_length(arr: np.ndarray | bytes) -> int:
 
 
 def decode_snapshot(
-    arr: np.ndarray | bytes, backend_id: int | None = None, fingerprint: int | None = None
+    arr: np.ndarray | bytes,
+    backend_id: int | None = None,
+    fingerprint: int | None = None,
+    layout: int | None = None,
 ) -> bytes:
     """Validates a snapshot and returns its payload.
 
+    Checks, in this order: dtype (``uint8``), header size, magic bytes, format version,
+    backend, payload layout, fingerprint, length, checksum and zero padding. Expectations
+    left ``None`` are not checked.
+
     Raises:
-        SnapshotError: bad magic or version, truncated or corrupt payload, or a snapshot made
-            by another backend / another environment than the one expected.
+        SnapshotError: anything that is not a valid snapshot, an all-zero array ("no
+            snapshot") included, or a snapshot made by another backend / environment than
+            the one expected. The message names the reason.
+
+    Examples:
+        >>> arr = encode_snapshot(1, 42, b"state", size=64)
+        >>> arr[40] = 7  # a byte in the padding
+        >>> try:
+        ...     decode_snapshot(arr)
+        ... except SnapshotError as err:
+        ...     print(err)
+        snapshot corrupt: non-zero bytes after the payload
     """
     buf = _as_bytes(arr)
     if len(buf) < HEADER_SIZE:
         raise SnapshotError(f"snapshot truncated: {len(buf)} bytes, header needs {HEADER_SIZE}")
-    magic, version, backend, _, fp, length, crc = _HEADER.unpack_from(buf)
+    magic, version, backend, found_layout, fp, length, crc = _HEADER.unpack_from(buf)
     if magic != MAGIC:
+        if _is_zero(buf[:HEADER_SIZE]):
+            raise SnapshotError(
+                "not a snapshot: the header is all zeros but bytes follow it (an all-zero "
+                "entry means no snapshot)"
+                if not _is_zero(buf)
+                else "no snapshot (all zeros)"
+            )
         raise SnapshotError("not a snapshot (bad magic bytes): was it written by this library?")
     if version != VERSION:
         raise SnapshotError(f"snapshot format version {version}, this library reads {VERSION}")
@@ -110,6 +139,11 @@ def decode_snapshot(
         raise SnapshotError(
             f"snapshot made by backend {_BACKEND_NAMES.get(backend, backend)!r}, "
             f"this env uses {_BACKEND_NAMES.get(backend_id, backend_id)!r}"
+        )
+    if layout is not None and found_layout != layout:
+        raise SnapshotError(
+            f"snapshot payload layout {found_layout}, this backend reads layout {layout}: "
+            "take the snapshot again with this version of the library"
         )
     if fingerprint is not None and fp != (fingerprint & 0xFFFFFFFF):
         raise SnapshotError(
@@ -121,7 +155,13 @@ def decode_snapshot(
         raise SnapshotError(f"snapshot truncated: payload has {len(payload)} of {length} bytes")
     if zlib.crc32(payload) & 0xFFFFFFFF != crc:
         raise SnapshotError("snapshot corrupt: checksum mismatch")
+    if not _is_zero(buf[HEADER_SIZE + length :]):
+        raise SnapshotError("snapshot corrupt: non-zero bytes after the payload")
     return bytes(payload)
+
+
+def _is_zero(buf: bytes) -> bool:
+    return buf.count(0) == len(buf)
 
 
 def _as_bytes(arr: Any) -> bytes:
@@ -142,12 +182,14 @@ def _unwrapped(env: Any) -> Any:
 class SnapshotBackend(abc.ABC):
     """Clones and restores one kind of simulator held by a gymnasium env.
 
-    Subclasses set ``backend_id`` (the byte stored in the header) and ``name``, and
+    Subclasses set ``backend_id`` (the byte stored in the header), ``name`` and ``layout``
+    (the revision of their payload layout, stored in the header and checked on load), and
     implement the abstract methods below.
     """
 
     backend_id: int = 0
     name: str = "base"
+    layout: int = 0
 
     @classmethod
     @abc.abstractmethod
@@ -170,14 +212,23 @@ class SnapshotBackend(abc.ABC):
     def observation(self, env: Any) -> Any:
         """The gymnasium observation of the env's current state."""
 
+    def default_size(self, env: Any) -> int:
+        """A fixed snapshot size (bytes) that holds any snapshot of ``env``."""
+        return 16384
+
     def snapshot(self, env: Any, size: int | None = None) -> np.ndarray:
         """Clones ``env`` into a snapshot array (see :func:`encode_snapshot`)."""
-        return encode_snapshot(self.backend_id, self.fingerprint(env), self.clone(env), size)
+        return encode_snapshot(
+            self.backend_id, self.fingerprint(env), self.clone(env), size, self.layout
+        )
+
+    def decode(self, env: Any, snapshot: np.ndarray | bytes) -> bytes:
+        """Validates ``snapshot`` for ``env`` (see :func:`decode_snapshot`); returns the payload."""
+        return decode_snapshot(snapshot, self.backend_id, self.fingerprint(env), self.layout)
 
     def load(self, env: Any, snapshot: np.ndarray | bytes) -> Any:
         """Validates ``snapshot`` for ``env``, restores it and returns the observation."""
-        payload = decode_snapshot(snapshot, self.backend_id, self.fingerprint(env))
-        return self.restore(env, payload)
+        return self.restore(env, self.decode(env, snapshot))
 
 
 class ALEBackend(SnapshotBackend):
@@ -214,6 +265,10 @@ class ALEBackend(SnapshotBackend):
 
     def _obs_type(self, env: Any) -> str:
         return getattr(_unwrapped(env), "_obs_type", "rgb")
+
+    def default_size(self, env: Any) -> int:
+        """16 kB for RAM observations, 64 kB with the screen of pixel observations."""
+        return 16384 if self._obs_type(env) == "ram" else 65536
 
     def clone(self, env: Any) -> bytes:
         u = _unwrapped(env)
@@ -271,31 +326,106 @@ def _find_time_limit(env: Any) -> Any:
     return None
 
 
+#: ``MjData`` fields that MuJoCo derives from the state (kinematics, velocities, forces,
+#: sensors). After ``mj_step`` they describe the state before its last integration, and
+#: gymnasium envs read them between steps (Ant reads ``xpos`` before stepping and
+#: ``cfrc_ext`` for its observation and contact cost). A snapshot stores those that differ from
+#: a recomputation at the snapshot's state. The order is part of the payload layout.
+DERIVED_FIELDS: tuple[str, ...] = (
+    "xpos",
+    "xquat",
+    "xmat",
+    "xipos",
+    "ximat",
+    "xanchor",
+    "xaxis",
+    "geom_xpos",
+    "geom_xmat",
+    "site_xpos",
+    "site_xmat",
+    "cam_xpos",
+    "cam_xmat",
+    "light_xpos",
+    "light_xdir",
+    "subtree_com",
+    "cdof",
+    "cinert",
+    "ten_length",
+    "actuator_length",
+    "cvel",
+    "cdof_dot",
+    "ten_velocity",
+    "actuator_velocity",
+    "actuator_force",
+    "qfrc_bias",
+    "qfrc_passive",
+    "qfrc_actuator",
+    "qfrc_smooth",
+    "qacc_smooth",
+    "qfrc_constraint",
+    "qacc",
+    "cacc",
+    "cfrc_int",
+    "cfrc_ext",
+    "subtree_linvel",
+    "subtree_angmom",
+    "sensordata",
+    "energy",
+)
+_MJ_HEAD = struct.Struct("<IIqI")
+_MJ_FIELD = struct.Struct("<BI")
+
+
 class MujocoBackend(SnapshotBackend):
-    """Snapshots of gymnasium / gymnasium-robotics MuJoCo envs.
+    """Snapshots of gymnasium / gymnasium-robotics MuJoCo envs, exact in replay.
 
     Payload: ``mjSTATE_INTEGRATION`` (time, qpos, qvel, act, warm start, controls, mocap,
-    ...), the env's ``goal`` when it has one (robotics envs), and the ``TimeLimit`` step
-    counter. Restoring calls ``mj_forward``, which recomputes the derived quantities (body
-    and site positions) from the restored state. ``mj_step`` leaves those one integration
-    behind, so an env whose step reads them (gymnasium-robotics Fetch) restores bit for bit
-    only behind :class:`~torchrl_goexplore.envs.robotics.MujocoRefreshWrapper`, which
-    refreshes them after every step.
+    applied forces, ...), the env's ``goal`` when it has one (robotics envs), the
+    ``TimeLimit`` step counter, and the derived quantities of :data:`DERIVED_FIELDS` that
+    differ from a recomputation at the stored state (zlib-compressed).
+
+    The integration state alone determines every later ``mj_step`` bit for bit. It does not
+    determine what an env reads *between* steps: ``mj_step`` leaves body positions,
+    velocities and forces as they were before its last integration, and gymnasium calls
+    ``mj_rnePostConstraint`` after it for the contact forces. Ant-v5 reads the torso
+    position before stepping (its forward reward) and ``cfrc_ext`` in its observation; Fetch
+    reads body positions in its mocap action. A restore therefore sets the state, recomputes
+    (``mj_forward``, ``mj_rnePostConstraint``) and writes back the stored quantities, so the
+    restored env reads what the original read, and its observations and rewards repeat the
+    original run's exactly. Quantities outside :data:`DERIVED_FIELDS` (the mass matrix,
+    the contact list and constraint arrays) are those of the restored state.
 
     Examples:
-        >>> import gymnasium as gym, gymnasium_robotics
-        >>> gym.register_envs(gymnasium_robotics)
-        >>> env = gym.make("FetchReach-v4")
+        >>> import gymnasium as gym
+        >>> env = gym.make("Ant-v5")
         >>> _ = env.reset(seed=0)
+        >>> _ = env.action_space.seed(0)
+        >>> for _ in range(10):
+        ...     _ = env.step(env.action_space.sample())
         >>> backend = MujocoBackend()
-        >>> snap = backend.snapshot(env)
-        >>> _ = env.step(env.action_space.sample())
-        >>> sorted(backend.load(env, snap))
-        ['achieved_goal', 'desired_goal', 'observation']
+        >>> snap = backend.snapshot(env, size=backend.default_size(env))
+        >>> action = env.action_space.sample()
+        >>> obs, reward, *_ = env.step(action)
+        >>> other = gym.make("Ant-v5")
+        >>> _ = other.reset(seed=1)
+        >>> _ = backend.load(other, snap)
+        >>> obs2, reward2, *_ = other.step(action)
+        >>> bool((obs == obs2).all()), reward == reward2
+        (True, True)
     """
 
     backend_id = 2
     name = "mujoco"
+    layout = 1
+
+    def __init__(self) -> None:
+        self._scratch: dict[int, tuple[Any, Any]] = {}
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._scratch = {}
 
     @classmethod
     def supports(cls, env: Any) -> bool:
@@ -305,36 +435,105 @@ class MujocoBackend(SnapshotBackend):
     def fingerprint(self, env: Any) -> int:
         m = _unwrapped(env).model
         name = type(_unwrapped(env)).__name__
-        return zlib.crc32(f"mujoco:{name}:{m.nq}:{m.nv}:{m.nu}:{m.nbody}:{m.nmocap}".encode())
+        dims = (
+            m.nq, m.nv, m.nu, m.na, m.nbody, m.njnt, m.ngeom, m.nsite, m.ncam, m.nlight,
+            m.ntendon, m.nsensordata, m.nmocap, m.neq, m.nuserdata,
+        )  # fmt: skip
+        return zlib.crc32(f"mujoco:{name}:{dims}".encode())
 
-    def clone(self, env: Any) -> bytes:
+    def default_size(self, env: Any) -> int:
+        """A bound on this model's snapshots, in whole kB, at least 8 kB."""
         import mujoco
 
         u = _unwrapped(env)
+        goal = np.asarray(getattr(u, "goal", np.zeros(0))).size
+        n_state = mujoco.mj_stateSize(u.model, mujoco.mjtState.mjSTATE_INTEGRATION)
+        derived = sum(_MJ_FIELD.size + getattr(u.data, f).nbytes for f in DERIVED_FIELDS)
+        bound = HEADER_SIZE + _MJ_HEAD.size + 8 * (n_state + goal) + derived
+        bound += 5 * (derived // 16383 + 1) + 6  # zlib's worst-case expansion
+        return max(8192, -(-bound // 1024) * 1024)
+
+    @staticmethod
+    def _get_state(m: Any, d: Any) -> np.ndarray:
+        import mujoco
+
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(u.model, spec), dtype=np.float64)
-        mujoco.mj_getState(u.model, u.data, state, spec)
+        state = np.empty(mujoco.mj_stateSize(m, spec), dtype=np.float64)
+        mujoco.mj_getState(m, d, state, spec)
+        return state
+
+    @staticmethod
+    def _set_and_recompute(m: Any, d: Any, state: np.ndarray) -> None:
+        import mujoco
+
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(m, d)
+        mujoco.mj_rnePostConstraint(m, d)
+
+    def _recomputed(self, m: Any, state: np.ndarray) -> Any:
+        """A scratch ``MjData`` of model ``m`` set to ``state`` and recomputed."""
+        import mujoco
+
+        entry = self._scratch.get(id(m))
+        if entry is None or entry[0] is not m:
+            entry = (m, mujoco.MjData(m))
+            self._scratch[id(m)] = entry
+        self._set_and_recompute(m, entry[1], state)
+        return entry[1]
+
+    def clone(self, env: Any) -> bytes:
+        u = _unwrapped(env)
+        m, d = u.model, u.data
+        state = self._get_state(m, d)
+        fresh = self._recomputed(m, state)
+        records = []
+        for i, field in enumerate(DERIVED_FIELDS):
+            now = getattr(d, field).tobytes()
+            if now != getattr(fresh, field).tobytes():
+                records.append(_MJ_FIELD.pack(i, len(now)) + now)
+        derived = zlib.compress(b"".join(records), 1) if records else b""
         goal = np.asarray(getattr(u, "goal", np.zeros(0)), dtype=np.float64).ravel()
         limit = _find_time_limit(env)
         steps = int(limit._elapsed_steps or 0) if limit is not None else -1
-        return struct.pack("<IIq", state.size, goal.size, steps) + state.tobytes() + goal.tobytes()
+        head = _MJ_HEAD.pack(state.size, goal.size, steps, len(derived))
+        return head + state.tobytes() + goal.tobytes() + derived
 
-    def restore(self, env: Any, payload: bytes) -> Any:
+    def _parse(self, env: Any, payload: bytes) -> tuple[np.ndarray, np.ndarray, int, list]:
         import mujoco
 
         u = _unwrapped(env)
-        n_state, n_goal, steps = struct.unpack_from("<IIq", payload)
-        offset = struct.calcsize("<IIq")
+        if len(payload) < _MJ_HEAD.size:
+            raise SnapshotError("MuJoCo snapshot payload too short")
+        n_state, n_goal, steps, n_derived = _MJ_HEAD.unpack_from(payload)
+        offset = _MJ_HEAD.size
+        if n_state != mujoco.mj_stateSize(u.model, mujoco.mjtState.mjSTATE_INTEGRATION):
+            raise SnapshotError("MuJoCo state size does not match this model")
+        if offset + 8 * (n_state + n_goal) + n_derived != len(payload):
+            raise SnapshotError("MuJoCo snapshot payload has the wrong length")
         state = np.frombuffer(payload, dtype=np.float64, count=n_state, offset=offset).copy()
         offset += 8 * n_state
-        goal = np.frombuffer(payload, dtype=np.float64, count=n_goal, offset=offset)
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        if state.size != mujoco.mj_stateSize(u.model, spec):
-            raise SnapshotError("MuJoCo state size does not match this model")
-        mujoco.mj_setState(u.model, u.data, state, spec)
-        mujoco.mj_forward(u.model, u.data)
-        if n_goal:
-            u.goal = goal.copy()
+        goal = np.frombuffer(payload, dtype=np.float64, count=n_goal, offset=offset).copy()
+        offset += 8 * n_goal
+        blob = zlib.decompress(payload[offset:]) if n_derived else b""
+        fields, pos = [], 0
+        while pos < len(blob):
+            i, n = _MJ_FIELD.unpack_from(blob, pos)
+            pos += _MJ_FIELD.size
+            if i >= len(DERIVED_FIELDS) or getattr(u.data, DERIVED_FIELDS[i]).nbytes != n:
+                raise SnapshotError("MuJoCo snapshot holds a derived field this model lacks")
+            fields.append((DERIVED_FIELDS[i], blob[pos : pos + n]))
+            pos += n
+        return state, goal, steps, fields
+
+    def restore(self, env: Any, payload: bytes) -> Any:
+        u = _unwrapped(env)
+        state, goal, steps, fields = self._parse(env, payload)
+        self._set_and_recompute(u.model, u.data, state)
+        for field, raw in fields:
+            target = getattr(u.data, field)
+            target[...] = np.frombuffer(raw, dtype=target.dtype).reshape(target.shape)
+        if goal.size:
+            u.goal = goal
         limit = _find_time_limit(env)
         if limit is not None and steps >= 0:
             limit._elapsed_steps = steps
