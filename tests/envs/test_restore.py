@@ -269,7 +269,7 @@ def test_fetch_restore_replay_is_bitwise_deterministic(fetch2):
     td = env.reset()
     _, _, td = _rollout(env, td, _fetch_actions(12, seed=0), FETCH_KEYS)
     snap = env.transform.snapshot()
-    assert snap.shape == (2, 8192)
+    assert snap.shape == (2, env.transform.snapshot_size)
     actions = _fetch_actions(20, seed=1)
     replays = []
     for _ in range(3):
@@ -374,6 +374,6 @@ class _NotGym(EnvBase):
 
 def test_non_gym_env_raises_type_error():
     env = TransformedEnv(_NotGym(), StateRestoreTransform(snapshot_size=64))
-    with pytest.raises(TypeError, match="needs an env wrapping gymnasium envs"):
+    with pytest.raises(TypeError, match="needs an env with a restore backend"):
         env.reset()
         env.transform.snapshot()

@@ -61,7 +61,7 @@ def test_bad_magic():
     arr[0] ^= 0xFF
     with pytest.raises(SnapshotError, match="bad magic"):
         decode_snapshot(arr, 1, 42)
-    with pytest.raises(SnapshotError, match="bad magic"):
+    with pytest.raises(SnapshotError, match="no snapshot"):
         decode_snapshot(np.zeros(1024, dtype=np.uint8))
 
 
@@ -314,20 +314,41 @@ def test_mujoco_restore_behind_refresh_wrapper_reproduces_continuation():
     np.testing.assert_array_equal(restored["observation"], obs["observation"])
 
 
-def test_mujoco_restore_plain_fetch_env_drifts_as_documented():
-    """Without the refresh, mj_step's stale kinematics make a restored Fetch env diverge."""
+def test_mujoco_restore_plain_fetch_env_reproduces_continuation():
+    """Without the refresh wrapper too: the snapshot carries mj_step's stale kinematics."""
     src, dst = _raw_fetch(), _raw_fetch()
     src.reset(seed=0)
-    dst.reset(seed=0)
+    dst.reset(seed=3)
     rng = np.random.default_rng(0)
     for _ in range(10):
-        src.step(rng.uniform(-1, 1, 4))
+        obs, *_ = src.step(rng.uniform(-1, 1, 4))
     backend = MujocoBackend()
-    backend.load(dst, backend.snapshot(src))
+    restored = backend.load(dst, backend.snapshot(src))
     actions = rng.uniform(-1, 1, (10, 4))
     a = np.stack([src.step(x)[0]["observation"] for x in actions])
     b = np.stack([dst.step(x)[0]["observation"] for x in actions])
-    assert not np.array_equal(a, b)
+    np.testing.assert_array_equal(b, a)
+    np.testing.assert_array_equal(restored["observation"], obs["observation"])
+
+
+def test_mujoco_snapshot_of_old_layout_refused():
+    env = FetchExploreEnvFactory("FetchReach-v4")()
+    env.reset()
+    backend = MujocoBackend()
+    snap = encode_snapshot(backend.backend_id, backend.fingerprint(env), b"x" * 64, layout=0)
+    with pytest.raises(SnapshotError, match="layout 0, this backend reads layout 1"):
+        backend.load(env, snap)
+
+
+def test_mujoco_default_size_holds_a_snapshot_of_a_plain_env():
+    env = _raw_fetch()
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.full(4, 0.5))
+    backend = MujocoBackend()
+    size = backend.default_size(env)
+    assert size % 1024 == 0 and size >= 8192
+    assert snapshot_length(backend.snapshot(env, size)) <= size
 
 
 def test_mujoco_fingerprint_distinguishes_models():

@@ -79,11 +79,11 @@ class StateRestoreTransform(Transform):
         ...     StateRestoreTransform(),
         ... )
         >>> check_env_specs(env)
-        >>> td = env.rollout(5)
-        >>> snap = env.transform.snapshot()
-        >>> later = env.rollout(5, break_when_any_done=False)
+        >>> rollout = env.rollout(5)
+        >>> snap = env.transform.snapshot()              # the state after the 5th step
+        >>> _ = env.rollout(5)
         >>> td = env.reset(TensorDict({"sim_state": snap}, []))
-        >>> torch.equal(td["observation"], later[0]["observation"])
+        >>> torch.equal(td["observation"], rollout[-1]["next", "observation"])
         True
         >>> try:
         ...     env.reset(TensorDict({"sim_state": torch.ones_like(snap)}, []))

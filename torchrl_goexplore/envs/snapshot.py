@@ -410,7 +410,7 @@ class MujocoBackend(SnapshotBackend):
         >>> _ = other.reset(seed=1)
         >>> _ = backend.load(other, snap)
         >>> obs2, reward2, *_ = other.step(action)
-        >>> bool((obs == obs2).all()), reward == reward2
+        >>> bool((obs == obs2).all()), bool(reward == reward2)
         (True, True)
     """
 
