@@ -40,7 +40,8 @@ class _Factory:
 
             gym.register_envs(gymnasium_robotics)
         return TransformedEnv(
-            GymEnv(self.env_id, **kwargs), StateRestoreTransform(snapshot_on_step=self.snapshot_on_step)
+            GymEnv(self.env_id, **kwargs),
+            StateRestoreTransform(snapshot_on_step=self.snapshot_on_step),
         )
 
 

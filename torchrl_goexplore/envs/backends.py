@@ -106,6 +106,7 @@ class RestoreBackend(abc.ABC):
     ) -> None:
         """Sees a reset output, or a step's input and output (for backends whose state
         lives in the tensordicts). The default does nothing."""
+        return None
 
 
 class _GymSimBackend(RestoreBackend):

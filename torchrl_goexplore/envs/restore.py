@@ -23,8 +23,6 @@ every step, since Go-Explore needs one only where a cell is new or improved. Set
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -99,7 +97,7 @@ class StateRestoreTransform(Transform):
         backend: RestoreBackend | None = None,
         snapshot_on_step: bool = False,
     ) -> None:
-        super().__init__(in_keys=[], out_keys=[snapshot_key] if snapshot_on_step else [])
+        super().__init__(in_keys=[], out_keys=[snapshot_key])
         if snapshot_size is not None and snapshot_size < 1:
             raise ValueError(f"snapshot_size must be >= 1 or None, got {snapshot_size}")
         self.snapshot_key = snapshot_key

@@ -24,12 +24,26 @@ class MujocoRefreshWrapper(gym.Wrapper):
     """Recomputes MuJoCo's derived quantities (``mj_forward``) after every step.
 
     ``mj_step`` leaves position-dependent quantities (body and site positions, velocities of
-    frames) as they were before its last integration. Envs whose step or observation reads
-    them (gymnasium-robotics Fetch reads body positions in its mocap action code) cannot be
-    restored exactly from the integration state alone, since a restore recomputes them.
-    Behind this wrapper every observed state has fresh derived quantities, so
-    :class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` restores and replays bit for bit.
-    The observation is read again after the refresh (``env.unwrapped._get_obs()``).
+    frames) as they were before its last integration. gymnasium-robotics Fetch reads body
+    positions in its mocap action code, so without this wrapper each action is applied
+    relative to the gripper pose of one integration before; behind it, relative to the
+    current pose. The observation is read again after the refresh
+    (``env.unwrapped._get_obs()``).
+
+    Restores are exact with or without it
+    (:class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` stores the stale quantities);
+    behind it a Fetch snapshot is smaller (2.5 kB instead of 11.6 kB for
+    FetchPickAndPlace), since every derived quantity is then that of the current state.
+    The refresh costs one ``mj_forward`` per step.
+
+    Examples:
+        >>> import gymnasium as gym, gymnasium_robotics
+        >>> gym.register_envs(gymnasium_robotics)
+        >>> env = MujocoRefreshWrapper(gym.make("FetchReach-v4"))
+        >>> _ = env.reset(seed=0)
+        >>> obs, *_ = env.step(env.action_space.sample())
+        >>> sorted(obs)
+        ['achieved_goal', 'desired_goal', 'observation']
     """
 
     def step(self, action):
@@ -47,9 +61,8 @@ class FetchSuccessWrapper(gym.Wrapper):
     Every reset uses the same ``seed``, so every env of a run shares one object start and
     one goal (the goal is fixed for the run). The info dict keeps ``is_success``.
 
-    Wrap it around a :class:`MujocoRefreshWrapper`, as :class:`FetchExploreEnvFactory` does:
-    without the refresh a restored Fetch env drifts from the one it was cloned from (by about
-    1e-3 in the gripper position after one step).
+    :class:`FetchExploreEnvFactory` wraps it around a :class:`MujocoRefreshWrapper`, so
+    that actions move the gripper from its current pose and snapshots stay small.
     """
 
     def __init__(self, env: gym.Env, seed: int) -> None:

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "DERIVED_FIELDS",
     "ALEBackend",
     "MujocoBackend",
     "ProtocolBackend",
