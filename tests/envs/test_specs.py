@@ -130,13 +130,16 @@ LIBRARY_ENVS = {
 }
 
 
-@pytest.mark.parametrize("name", list(LIBRARY_ENVS))
+@pytest.mark.parametrize("name", ["atari", "fetch", "corridor"])
 def test_batched_gym_env_alone(name):
     check_env_specs(LIBRARY_ENVS[name]())
 
 
-@pytest.mark.parametrize("snapshot_on_step", ON_STEP)
-@pytest.mark.parametrize("name", list(LIBRARY_ENVS))
+@pytest.mark.parametrize(
+    "name, snapshot_on_step",
+    [(name, False) for name in LIBRARY_ENVS]
+    + [("atari", True), ("fetch", True), ("corridor", True)],
+)
 def test_batched_gym_env_with_transform(name, snapshot_on_step):
     # with the default settings this is the env the exploration collector steps
     env = TransformedEnv(

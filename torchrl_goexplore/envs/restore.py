@@ -169,8 +169,10 @@ class StateRestoreTransform(Transform):
             except SnapshotError as err:
                 where = i if len(batch) <= 1 else tuple(int(j) for j in np.unravel_index(i, batch))
                 raise SnapshotError(f"env {where}: {err}") from None
-        restored = torch.from_numpy(mask).reshape(*batch, 1).to(snaps.device)
-        return torch.where(restored, snaps, torch.zeros((), dtype=torch.uint8)), payloads
+        if not mask.all():
+            snaps = snaps.clone()
+            snaps.view(-1, size)[torch.from_numpy(~mask).to(snaps.device)] = 0
+        return snaps, payloads
 
     # -- Transform API -----------------------------------------------------------------
     def transform_state_spec(self, state_spec: Composite) -> Composite:
