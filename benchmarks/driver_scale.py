@@ -55,11 +55,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def montezuma_keys(n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` distinct Montezuma cell keys (level, room, keys, x, y fields in range)."""
+    """``n`` distinct Montezuma cell keys (level, room, keys, x, y fields in range).
+
+    One level holds at most 24 rooms x 4 key counts x 20 columns x 16 rows = 30,720 cells,
+    so 100,000 cells span the first five levels.
+    """
     cells = MontezumaCells()
+    levels = 5
+    if n > levels * 24 * 4 * 20 * 16:
+        raise ValueError(f"at most {levels * 24 * 4 * 20 * 16} distinct cells, asked {n}")
     keys: set[int] = set()
     while len(keys) < n:
-        level = rng.integers(0, 3, n)
+        level = rng.integers(0, levels, n)
         room = rng.integers(0, 24, n)
         held = rng.integers(0, 4, n) * 2  # key bits 0x0E
         x = rng.integers(0, 20, n)
