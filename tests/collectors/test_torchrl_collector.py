@@ -160,3 +160,28 @@ def test_the_random_policy_has_no_weights_to_update():
             c.update_policy_weights_()
     finally:
         c.shutdown()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_observations_kept_on_request(workers):
+    c = _collector(num_workers=workers, keep_observations=True)
+    try:
+        batch = c.step()
+    finally:
+        c.shutdown()
+    obs, nxt = batch["observation"], batch["next", "observation"]
+    assert obs.shape == (6, 25, 128) and obs.dtype == torch.uint8
+    mask = batch["collector", "mask"]
+    # the root observation of a step is the one that followed the step before
+    assert torch.equal(obs[:, 1:][mask[:, 1:]], nxt[:, :-1][mask[:, 1:]])
+    # and the cells are the cells of those observations
+    cells = MontezumaCells()
+    for row in range(6):
+        n = int(mask[row].sum())
+        assert torch.equal(cells.cells(nxt[row, :n])[: n - 1], batch["next", "cell"][row, : n - 1])
+        assert cells.cells(obs[row, :1])[0] == batch["cell"][row, 0]
+    default = _collector()
+    try:
+        assert "observation" not in default.step().keys()
+    finally:
+        default.shutdown()

@@ -117,6 +117,9 @@ class GoExploreCollector(BaseCollector):
             :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`); ``None`` for the
             repeated-random policy of SI 3.1. :meth:`update_policy_weights_` sends it new
             weights.
+        keep_observations: put the observations in the batches (root: before each action,
+            ``"next"``: after it), for learners that train on them; off by default, as
+            exploration reads only cells.
         ray_address: the Ray cluster to join (``"auto"``, ``"ray://host:10001"``); ``None``
             starts a local Ray instance unless Ray is already initialised.
 
@@ -157,6 +160,7 @@ class GoExploreCollector(BaseCollector):
         worker_timeout: float = 600.0,
         ray_address: str | None = None,
         policy: TensorDictModuleBase | None = None,
+        keep_observations: bool = False,
     ) -> None:
         super().__init__()
         if num_cells < 1:
@@ -195,6 +199,7 @@ class GoExploreCollector(BaseCollector):
         base_kwargs = dict(
             env_fn=env_fn,
             policy=policy,
+            keep_observations=keep_observations,
             cell_repr=cell_repr,
             repeat_prob=repeat_prob,
             continuous_std=continuous_std,
@@ -392,6 +397,13 @@ class GoExploreCollector(BaseCollector):
             out[name] = np.concatenate([r[name] for r in results])
         out["cand_snapshots"] = snaps
         out["pool"] = np.concatenate(pools) if pools else None
+        if results[0]["observations"] is not None:
+            firsts = [r["observations"][0] for r in results]
+            nexts = [r["observations"][1] for r in results]
+            out["observations"] = (
+                {k: np.concatenate([f[k] for f in firsts]) for k in firsts[0]},
+                {k: np.concatenate([n[k] for n in nexts]) for k in nexts[0]},
+            )
         return out
 
     def _update(self, rows: np.ndarray, batch: dict[str, Any]) -> list[tuple[int, float, int]]:
@@ -497,6 +509,12 @@ class GoExploreCollector(BaseCollector):
             },
             batch_size=[b, steps],
         )
+        if "observations" in batch:
+            first, nxt = batch["observations"]
+            for key, values in nxt.items():
+                before = np.concatenate([first[key][:, None], values[:, :-1]], axis=1)
+                td.set(key, torch.from_numpy(before))
+                td.set(("next", key), torch.from_numpy(values))
         td.set_non_tensor("stats", self.stats())
         return td
 

@@ -53,6 +53,8 @@ class ExplorationKernel:
             observation keys (and ``"prev_action"``, the previous action, absent at a
             rollout's start) and writes ``"action"``; ``None`` for the repeated-random
             policy of SI 3.1. Its weights change with :meth:`load_policy_weights`.
+        keep_observations: also return every step's observations (all observation keys
+            but the snapshot), for learners that train on the batches.
     """
 
     def __init__(
@@ -66,6 +68,7 @@ class ExplorationKernel:
         snapshot_size: int | None = None,
         env_seed: int | None = None,
         policy: TensorDictModuleBase | None = None,
+        keep_observations: bool = False,
     ) -> None:
         self.cell_repr = cell_repr
         self.num_envs = num_envs
@@ -91,6 +94,11 @@ class ExplorationKernel:
             # a learned policy samples with torch's global generator: seed it per worker
             torch.manual_seed(seed)
             self.policy = policy
+        self.obs_keys = (
+            [k for k in self.env.observation_spec.keys(True, True) if k != "sim_state"]
+            if keep_observations
+            else []
+        )
         self.rng = np.random.default_rng(seed + 7919)
         self.view: dict[int, tuple[float, int]] = {}
         self.is_fetch = isinstance(cell_repr, FetchCells)
@@ -129,6 +137,10 @@ class ExplorationKernel:
         for i, s in enumerate(snapshots):
             padded[i, : len(s)] = np.frombuffer(s, dtype=np.uint8)
         td = self._reset_to(padded).exclude("sim_state")
+        first_obs = {k: td.get(k).numpy().copy() for k in self.obs_keys}
+        next_obs = {
+            k: np.zeros((b, steps, *v.shape[1:]), dtype=v.dtype) for k, v in first_obs.items()
+        }
 
         actions = np.zeros((b, steps, *self.action_shape), dtype=self.action_dtype)
         rewards = np.zeros((b, steps), dtype=np.float32)
@@ -165,6 +177,8 @@ class ExplorationKernel:
             valid[idx, t] = True
             done_steps[idx, t] = done[idx]
             terminated_steps[idx, t] = terminated[idx]
+            for k, arr in next_obs.items():
+                arr[idx, t] = nxt.get(k).numpy()[idx]
             score[idx] += r[idx]
             length[idx] += 1
 
@@ -212,6 +226,7 @@ class ExplorationKernel:
             "valid": valid,
             "done": done_steps,
             "terminated": terminated_steps,
+            "observations": (first_obs, next_obs) if self.obs_keys else None,
             "cand_env": cand_env,
             "cand_step": cand_step,
             "cand_cell": cand_cell,
