@@ -109,3 +109,139 @@ def test_gradients_reach_both_networks():
     sum(v for v in out.values()).backward()
     assert all(p.grad is not None for p in actor.parameters())
     assert all(p.grad is not None for p in critic.parameters())
+
+
+def _sil_batch(n=5, action="action", returns="returns", mask="sil_mask"):
+    g = torch.Generator().manual_seed(2)
+    return TensorDict(
+        {
+            "observation": torch.randn(n, 3, generator=g),
+            action: torch.randint(4, (n,), generator=g),
+            returns: torch.randn(n, 1, generator=g) + 1.0,
+            mask: torch.arange(n) % 2 == 0,
+        },
+        [n],
+    )
+
+
+RENAMED = {
+    "advantage": "adv2",
+    "value_target": "vt2",
+    "value": "v2",
+    "sample_log_prob": "lp2",
+    "action": "act2",
+    "reward": "rew2",
+    "done": "done2",
+    "terminated": "term2",
+    "sil_action": "demo_act2",
+    "returns": "demo_ret2",
+    "sil_mask": "sil_mask2",
+}
+
+
+def _renamed(batch, names):
+    out = batch.clone()
+    for key in ("sample_log_prob", "action"):
+        old = "action_log_prob" if key == "sample_log_prob" else "action"
+        out.rename_key_(old, names[key])
+    for key in ("reward", "done", "terminated"):
+        out.rename_key_(("next", key), ("next", names[key]))
+    return out
+
+
+def test_set_keys_round_trip_reads_the_renamed_entries():
+    actor, critic = _nets()
+    renamed_critic = ValueOperator(critic.module, in_keys=["observation"], out_keys=["v2"])
+    mask = torch.tensor([True] * 12 + [False] * 4)
+    batch = _batch(mask=mask)
+    batch["next", "done"][5] = True
+    batch["next", "terminated"][5] = True
+    batch["next", "done"][9] = True  # a truncation
+    reference = PPOSILLoss(actor, critic, gamma=0.9)
+    ref = reference(batch, _sil_batch())
+    loss = PPOSILLoss(actor, renamed_critic, gamma=0.9)
+    loss.set_keys(**RENAMED)
+    sil = _sil_batch(action="demo_act2", returns="demo_ret2", mask="sil_mask2")
+    out = loss(_renamed(batch, RENAMED), sil)
+    assert set(out.keys()) == set(ref.keys())
+    for key in ref.keys():
+        if key.startswith("loss_"):
+            assert out[key].item() == pytest.approx(ref[key].item(), rel=1e-6), key
+    # the estimator wrote the renamed entries, which the loss then read
+    data = _renamed(batch, RENAMED)
+    loss.value_estimator(data)
+    assert {"adv2", "vt2", "v2"} <= set(data.keys()) and "advantage" not in data.keys()
+    # a given advantage under the renamed key is used (a plain "advantage" is not read)
+    data["adv2"] = -data["adv2"]
+    data["advantage"] = torch.zeros(16, 1)
+    flipped = loss(data)
+    assert flipped["loss_objective"].item() != pytest.approx(out["loss_objective"].item())
+    # the SIL term reads its renamed mask: without it every step counts
+    unmasked = loss(_renamed(batch, RENAMED), sil.exclude("sil_mask2"))
+    assert unmasked["loss_sil_policy"].item() != pytest.approx(out["loss_sil_policy"].item())
+    loss.set_keys(advantage="adv3")  # the case: one key renamed on its own
+    assert loss.value_estimator.tensor_keys.advantage == "adv3"
+    assert torch.isfinite(loss(_renamed(batch, RENAMED))["loss_objective"])
+    with pytest.raises(ValueError, match="accepted"):
+        loss.set_keys(colour="red")
+
+
+def test_bootstrap_truncated_selects_the_estimators_terminal_entry():
+    actor, critic = _nets()
+    loss = PPOSILLoss(actor, critic, gamma=0.9, lmbda=0.8)
+    assert loss.bootstrap_truncated is False
+    assert loss.value_estimator.tensor_keys.terminated == "done"
+    loss.set_keys(done="done2")  # the terminal entry follows a renamed done
+    assert loss.value_estimator.tensor_keys.terminated == "done2"
+    loss.set_keys(done="done")
+    loss.bootstrap_truncated = True
+    assert loss.value_estimator.tensor_keys.terminated == "terminated"
+    batch = _batch()
+    batch["next", "done"][4] = True  # truncation at t = 4
+    batch["next", "done"][10] = True  # termination at t = 10
+    batch["next", "terminated"][10] = True
+    results = {}
+    for flag in (False, True):
+        loss.bootstrap_truncated = flag
+        data = batch.clone()
+        loss.value_estimator(data)
+        results[flag] = data
+    with torch.no_grad():
+        next_value = critic(batch["next"].clone())["state_value"]
+    value = results[False]["state_value"]
+    done = batch["next", "done"].float()
+
+    def deltas(data):  # delta_t = A_t - gamma * lambda * (1 - done_t) * A_{t+1}
+        adv = data["advantage"]
+        following = torch.cat([adv[1:], torch.zeros(1, 1)])
+        return adv - 0.9 * 0.8 * (1 - done) * following
+
+    gap = deltas(results[True]) - deltas(results[False])
+    expected = torch.zeros(16, 1)
+    expected[4] = 0.9 * next_value[4]  # only the truncated step bootstraps
+    torch.testing.assert_close(gap, expected, rtol=0, atol=1e-5)
+    assert torch.equal(results[True]["advantage"][5:], results[False]["advantage"][5:])
+    assert torch.equal(results[True]["state_value"], value)
+    with pytest.raises(TypeError, match="bootstrap_truncated"):
+        PPOSILLoss(actor, critic, bootstrap_truncated="yes")
+
+
+def test_make_value_estimator_replaces_the_estimator_and_keeps_the_option():
+    actor, critic = _nets()
+    loss = PPOSILLoss(actor, critic)
+    loss.make_value_estimator(ValueEstimators.TDLambda, gamma=0.9, lmbda=0.5)
+    assert type(loss.value_estimator).__name__ == "TDLambdaEstimator"
+    assert loss.value_estimator.tensor_keys.terminated == "done"
+    assert torch.isfinite(loss(_batch())["loss_objective"])
+    # values recorded elsewhere (a recurrent critic's): GAE without a value network
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=0.9, lmbda=0.5, value_network=None)
+    batch = _batch()
+    with torch.no_grad():
+        batch["state_value"] = critic(batch.clone())["state_value"]
+        batch["next", "state_value"] = critic(batch["next"].clone())["state_value"]
+    recorded = batch.clone()
+    loss.value_estimator(recorded)
+    computed = batch.exclude("state_value", ("next", "state_value"))
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=0.9, lmbda=0.5)
+    loss.value_estimator(computed)
+    torch.testing.assert_close(recorded["advantage"], computed["advantage"])

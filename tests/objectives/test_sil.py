@@ -83,9 +83,16 @@ def test_mask_key_restricts_the_averages_to_masked_steps():
     data = TensorDict(
         {"observation": obs, "action": action, "returns": returns, "sil_mask": mask}, [6]
     )
-    masked = SILLoss(actor, critic, mask_key="sil_mask")(data)
-    subset = SILLoss(actor, critic)(data[mask])
+    masked = SILLoss(actor, critic)(data)  # the mask entry counts when the batch holds it
+    subset = SILLoss(actor, critic)(data[mask].exclude("sil_mask"))
     for key in masked.keys():
         assert masked[key].item() == pytest.approx(subset[key].item(), rel=1e-5)
-    unmasked = SILLoss(actor, critic)(data)
+    unmasked = SILLoss(actor, critic)(data.exclude("sil_mask"))
     assert unmasked["loss_sil_value"].item() != pytest.approx(masked["loss_sil_value"].item())
+    renamed = SILLoss(actor, critic)
+    renamed.set_keys(mask="valid")  # the mask is an accepted key: a renamed one is read
+    out = renamed(data.rename_key_("sil_mask", "valid"))
+    for key in masked.keys():
+        assert out[key].item() == pytest.approx(masked[key].item(), rel=1e-5)
+    with pytest.raises(TypeError):
+        SILLoss(actor, critic, mask_key="sil_mask")  # keys are set with set_keys

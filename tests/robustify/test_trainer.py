@@ -194,3 +194,54 @@ def test_shared_transforms_keep_per_env_episode_scores():
             running += float(reward[b, t])
             assert float(score[b, t]) == pytest.approx(running)
     trainer.close()
+
+
+def _hand_advantages(trainer, batch):
+    """The trainer's GAE before TorchRL's estimator: recorded values, every done terminal."""
+    from torchrl.objectives.value.functional import generalized_advantage_estimate
+
+    value = batch["state_value"]
+    with torch.no_grad():
+        last = batch["next"][:, -1].clone()
+        if "is_init" not in last.keys():
+            last["is_init"] = torch.zeros_like(last["done"])
+        bootstrap = trainer.critic(last)["state_value"]
+    next_value = torch.cat([value[:, 1:], bootstrap.unsqueeze(1)], 1)
+    done = batch["next", "done"]
+    cfg = trainer.config
+    return generalized_advantage_estimate(
+        cfg.gamma, cfg.lmbda, value, next_value, batch["next", "reward"], done, done, time_dim=-2
+    )
+
+
+def test_torchrl_gae_reproduces_the_hand_computation_and_bootstraps_only_truncations():
+    config = _config(num_envs=4, num_sil_envs=0, rollout_len=64, warmup=0)
+    trainer = Robustifier(TASK, [_demo()], config)
+    batch = trainer._collect().exclude(*trainer._stale_keys())
+    nxt = batch["next"]
+    truncated = (nxt["truncated"] & ~nxt["terminated"]).squeeze(-1)
+    assert truncated[:, :-1].any() and nxt["terminated"].any()  # both kinds of episode end
+    adv, target = _hand_advantages(trainer, batch)
+    default = batch.clone()
+    trainer._advantages(default)
+    assert torch.equal(default["advantage"], adv) and torch.equal(default["value_target"], target)
+
+    trainer.loss.bootstrap_truncated = True
+    boot = batch.clone()
+    trainer._advantages(boot)
+    cfg = trainer.config
+    done = nxt["done"].float()
+
+    def deltas(a):  # delta_t = A_t - gamma * lambda * (1 - done_t) * A_{t+1}
+        following = torch.cat([a[:, 1:], torch.zeros_like(a[:, :1])], 1)
+        return a - cfg.gamma * cfg.lmbda * (1 - done) * following
+
+    with torch.no_grad():
+        states = nxt[truncated].clone()
+        last_value = trainer.critic(states)["state_value"]
+    expected = torch.zeros_like(adv)
+    expected[truncated] = cfg.gamma * last_value
+    gap = deltas(boot["advantage"]) - deltas(default["advantage"])
+    torch.testing.assert_close(gap, expected, rtol=0, atol=1e-5)
+    assert (gap[truncated].abs() > 0).all()  # the corridor critic's values are not zero
+    trainer.close()

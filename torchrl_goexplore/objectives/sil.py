@@ -39,8 +39,10 @@ class SILLoss(LossModule):
         sil_coef: ``w_SIL`` (0.1 in the paper).
         value_coef: ``w_SIL-VF`` (0.01).
         entropy_coef: ``w_SIL-ENT`` (1e-5).
-        mask_key: an optional boolean entry; only the steps where it is True count
-            (e.g. ``"sil_mask"`` of a SIL actor's batch).
+
+    The entries it reads are set with :meth:`set_keys` (see :class:`SILLoss._AcceptedKeys`);
+    the ``mask`` entry is optional: when the batch holds it, only the steps where it is
+    True count (a SIL actor's ``"sil_mask"``), otherwise every step does.
 
     Examples:
         >>> import torch
@@ -59,6 +61,11 @@ class SILLoss(LossModule):
         >>> out = loss(data)
         >>> sorted(out.keys())
         ['loss_sil_entropy', 'loss_sil_policy', 'loss_sil_value']
+        >>> loss.set_keys(returns="demo_return", mask="valid")
+        >>> data = data.rename_key_("returns", "demo_return")
+        >>> data["valid"] = torch.arange(5) < 3
+        >>> sorted(loss(data).keys())
+        ['loss_sil_entropy', 'loss_sil_policy', 'loss_sil_value']
     """
 
     @dataclass
@@ -69,11 +76,13 @@ class SILLoss(LossModule):
             action: the replayed action ("action").
             returns: the discounted return ``R`` ("returns").
             value: the critic's output ("state_value").
+            mask: the optional boolean entry selecting the steps that count ("sil_mask").
         """
 
         action: NestedKey = "action"
         returns: NestedKey = "returns"
         value: NestedKey = "state_value"
+        mask: NestedKey = "sil_mask"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -94,10 +103,8 @@ class SILLoss(LossModule):
         sil_coef: float = 0.1,
         value_coef: float = 0.01,
         entropy_coef: float = 1e-5,
-        mask_key: NestedKey | None = None,
     ) -> None:
         super().__init__()
-        self.mask_key = mask_key
         for name, value in (
             ("sil_coef", sil_coef),
             ("value_coef", value_coef),
@@ -131,8 +138,9 @@ class SILLoss(LossModule):
         value = value.reshape(returns.shape)
         advantage = (returns - value).clamp(min=0.0)
         weight = torch.ones_like(returns)
-        if self.mask_key is not None and self.mask_key in data.keys(True):
-            weight = data.get(self.mask_key).reshape(returns.shape).to(returns.dtype)
+        mask = data.get(self.tensor_keys.mask, None)
+        if mask is not None:
+            weight = mask.reshape(returns.shape).to(returns.dtype)
         count = weight.sum().clamp_min(1.0)
 
         def mean(x: torch.Tensor) -> torch.Tensor:

@@ -10,9 +10,11 @@ transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-st
 An ordinary TorchRL :class:`~torchrl.collectors.Collector` gathers ``[B, T]`` batches; the
 trainer reports finished episodes to its
 :class:`~torchrl_goexplore.robustify.curriculum.BackwardCurriculum`, copies the new start
-points into the tensors the envs read, computes GAE from the values the collector recorded
-and optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss` (PPO on the training rows,
-SIL on the SIL actors' rows), with the recurrent modules in recurrent mode.
+points into the tensors the envs read, computes GAE (TorchRL's
+:class:`~torchrl.objectives.value.GAE`) from the values the collector recorded
+(:func:`next_state_values`) and optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss`
+(PPO on the training rows, SIL on the SIL actors' rows), with the recurrent modules in
+recurrent mode.
 
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, curriculum,
 counters), written every ``checkpoint_every_s`` seconds and at the end; a run resumes from it.
@@ -47,7 +49,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 from torchrl.modules import set_recurrent_mode
-from torchrl.objectives.value.functional import generalized_advantage_estimate
+from torchrl.objectives import ValueEstimators
 
 from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
@@ -65,6 +67,7 @@ __all__ = [
     "evaluate_actor",
     "make_eval_env",
     "make_train_env",
+    "next_state_values",
     "shared_transforms",
 ]
 
@@ -80,6 +83,9 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
+    ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
+    ``False`` (the published runs' choice) treats the curriculum's budget and lag cuts as
+    terminal, ``True`` bootstraps them from their last state.
     """
 
     num_envs: int = 8
@@ -89,6 +95,7 @@ class RobustifyConfig:
     minibatches: int = 1
     gamma: float | None = None
     lmbda: float = 0.95
+    bootstrap_truncated: bool = False
     clip_epsilon: float = 0.1
     clip_value: float = 0.1
     lr: float = 1e-4
@@ -305,6 +312,53 @@ def evaluate_actor(
     return summarise_scores(scores, config.success_score, lengths)
 
 
+def next_state_values(
+    batch: TensorDictBase,
+    critic: nn.Module,
+    *,
+    bootstrap_truncated: bool = False,
+    value_key: str = "state_value",
+) -> torch.Tensor:
+    """``V(s_{t+1})`` for every step of a ``[B, T]`` batch, mostly from recorded values.
+
+    A recurrent critic's value of a state depends on its hidden state, which the collector
+    recorded with the value (``value_key``) of each state it acted from; rerunning the critic
+    over the batch would need the whole sequence. So the next value of step ``t`` is the
+    recorded value of step ``t + 1``, and the critic runs (one step, from the hidden state
+    stored beside the next state) only where that is not the next state's value: at the
+    last step, and, with ``bootstrap_truncated``, at the steps whose episode was truncated
+    (step ``t + 1`` then holds the reset state). Other episode ends are terminal, so their
+    next value is never used.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.modules import ValueOperator
+        >>> critic = ValueOperator(nn.Linear(2, 1), in_keys=["observation"])
+        >>> batch = TensorDict({"observation": torch.zeros(1, 3, 2),
+        ...     "state_value": torch.tensor([[[1.0], [2.0], [3.0]]]),
+        ...     "next": {"observation": torch.zeros(1, 3, 2),
+        ...              "truncated": torch.zeros(1, 3, 1, dtype=torch.bool)}}, [1, 3])
+        >>> next_state_values(batch, critic)[0, :2].squeeze(-1).tolist()
+        [2.0, 3.0]
+    """
+    value = batch.get(value_key)
+    nxt = batch.get("next")
+    evaluate = torch.zeros(batch.shape, dtype=torch.bool, device=value.device)
+    evaluate[:, -1] = True
+    if bootstrap_truncated:
+        truncated = nxt.get("truncated", None)
+        if truncated is not None:
+            evaluate |= truncated.reshape(batch.shape)
+    states = nxt[evaluate].clone()
+    if "is_init" not in states.keys():
+        states.set("is_init", torch.zeros(*states.shape, 1, dtype=torch.bool))
+    with torch.no_grad():
+        computed = critic(states).get(value_key)
+    next_value = torch.cat([value[:, 1:], torch.zeros_like(value[:, :1])], 1)
+    next_value[evaluate] = computed.to(next_value.dtype)
+    return next_value
+
+
 def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
     """The actor followed by the part of the critic it does not already compute.
 
@@ -390,8 +444,13 @@ class Robustifier:
             sil_entropy_coef=cfg.sil_entropy_coef,
             gamma=cfg.gamma,
             lmbda=cfg.lmbda,
+            bootstrap_truncated=cfg.bootstrap_truncated,
         )
-        self.loss.sil.set_keys(action="demo_action", returns="demo_return")
+        self.loss.set_keys(sil_action="demo_action", returns="demo_return")
+        # the recurrent critic's values come from the collection (next_state_values)
+        self.loss.make_value_estimator(
+            ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=None
+        )
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 and cfg.curriculum else 0
         self.env = self._make_batched_env()
@@ -550,27 +609,13 @@ class Robustifier:
         self.virtual_prob.fill_(self._virtual_prob())
 
     def _advantages(self, batch: TensorDictBase) -> None:
-        """GAE from the values recorded during collection (recurrent-safe)."""
-        value = batch.get("state_value")
-        with torch.no_grad():
-            last = batch.get("next")[:, -1].clone()
-            if "is_init" not in last.keys():
-                last.set("is_init", torch.zeros_like(last.get("done")))
-            bootstrap = self.critic(last).get("state_value")
-        next_value = torch.cat([value[:, 1:], bootstrap.unsqueeze(1)], 1)
-        done = batch.get(("next", "done"))
-        adv, target = generalized_advantage_estimate(
-            self.config.gamma,
-            self.config.lmbda,
-            value,
-            next_value,
-            batch.get(("next", "reward")),
-            done,
-            done,
-            time_dim=-2,
+        """GAE (the loss's TorchRL estimator) from the values recorded during collection."""
+        key = self.loss.tensor_keys.value
+        next_value = next_state_values(
+            batch, self.critic, bootstrap_truncated=self.loss.bootstrap_truncated, value_key=key
         )
-        batch.set("advantage", adv)
-        batch.set("value_target", target)
+        batch.set(("next", key), next_value)
+        self.loss.value_estimator(batch)
 
     def _stale_keys(self) -> list[str]:
         """Root entries the actor computes on the way to its action (features, logits):
