@@ -17,6 +17,7 @@ everything, and :func:`reward_multiplier` (SI 15.2) reads the stored returns.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,14 @@ from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 from torchrl.envs import RewardScaling
 
-__all__ = ["DemoBuffer", "DemoSampler", "reward_multiplier", "reward_scaling_transform"]
+__all__ = [
+    "DemoBuffer",
+    "DemoBufferError",
+    "DemoBufferFileMissing",
+    "DemoSampler",
+    "reward_multiplier",
+    "reward_scaling_transform",
+]
 
 _MODES = ("steps", "slices", "demos")
 
@@ -122,6 +130,58 @@ class DemoSampler(Sampler):
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self.set_mode(state_dict["mode"], state_dict["slice_len"])
         self.demo_key = state_dict["demo_key"]
+
+
+class DemoBufferError(OSError):
+    """A saved buffer that cannot be read; the message (one line) starts with the file."""
+
+
+class DemoBufferFileMissing(DemoBufferError, FileNotFoundError):
+    """A file of a saved buffer is missing."""
+
+
+def _read_json(file: Path, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    if not file.is_file():
+        raise DemoBufferFileMissing(f"{file}: missing")
+    try:
+        data = json.loads(file.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        kind = "empty (0 bytes)" if file.stat().st_size == 0 else "not valid JSON (truncated?)"
+        raise DemoBufferError(f"{file}: {kind}: {str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise DemoBufferError(f"{file}: a JSON object expected, got {type(data).__name__}")
+    missing = [key for key in required if key not in data]
+    if missing:
+        raise DemoBufferError(f"{file}: no {', '.join(missing)} entry")
+    return data
+
+
+def _check_memmap_folder(folder: Path) -> None:
+    """Every tensor ``meta.json`` lists has its ``.memmap`` file, of the listed size.
+
+    A short file would otherwise be read as zeros past its end; a pickled field (which
+    tensordict would unpickle, running code) is refused.
+    """
+    pickled = sorted(str(p) for p in folder.rglob("*") if p.suffix in (".pickle", ".pkl"))
+    if pickled:
+        raise DemoBufferError(f"{pickled[0]}: pickled data is never loaded (it could run code)")
+    meta = _read_json(folder / "meta.json")
+    for key, entry in meta.items():
+        if isinstance(entry, dict) and "dtype" in entry and "shape" in entry:
+            file = folder / f"{key}.memmap"
+            dtype = getattr(torch, str(entry["dtype"]).removeprefix("torch."), None)
+            if not isinstance(dtype, torch.dtype):
+                raise DemoBufferError(f"{folder / 'meta.json'}: unknown dtype {entry['dtype']!r}")
+            expected = math.prod(int(n) for n in entry["shape"]) * dtype.itemsize
+            if not file.is_file():
+                raise DemoBufferFileMissing(f"{file}: missing")
+            if file.stat().st_size != expected:
+                raise DemoBufferError(
+                    f"{file}: {file.stat().st_size} bytes where {expected} are expected "
+                    "(truncated or corrupt)"
+                )
+        elif isinstance(entry, dict):
+            _check_memmap_folder(folder / key)
 
 
 class DemoBuffer(TensorDictReplayBuffer):
@@ -224,16 +284,46 @@ class DemoBuffer(TensorDictReplayBuffer):
         meta = {"sources": self.sources, "max_steps": int(self._storage.max_size)}
         (path / "demos.json").write_text(json.dumps(meta))
 
+    def loads(self, path: str | os.PathLike) -> None:
+        """Reads the storage, sampler and writer that :meth:`dumps` wrote.
+
+        Unlike TorchRL's ``loads`` it never unpickles the prefetch queue (a
+        ``DemoBuffer`` does not prefetch, and a pickle could run code).
+        """
+        path = Path(path)
+        self._storage.loads(path / "storage")
+        self._sampler.loads(path / "sampler")
+        self._writer.loads(path / "writer")
+
     @classmethod
     def load(cls, path: str | os.PathLike, memmap: bool = True) -> DemoBuffer:
-        """Reads a buffer written by :meth:`save`."""
+        """Reads a buffer written by :meth:`save`.
+
+        Raises:
+            DemoBufferError: a file is missing, empty, truncated or corrupt, misses
+                entries, or holds pickled data (the message names the file).
+        """
         path = Path(path)
-        if not (path / "demos.json").exists():
-            raise FileNotFoundError(f"no demonstration buffer at {path}")
-        meta = json.loads((path / "demos.json").read_text())
+        meta = _read_json(path / "demos.json", ("sources", "max_steps"))
+        _read_json(path / "sampler" / "sampler.json", ("mode", "slice_len", "demo_key"))
+        _read_json(path / "storage" / "storage_metadata.json")
+        _check_memmap_folder(path / "storage")
+        if not isinstance(meta["max_steps"], int) or meta["max_steps"] < 1:
+            raise DemoBufferError(f"{path / 'demos.json'}: max_steps must be a positive int")
         buf = cls(meta["max_steps"], scratch_dir=None, memmap=memmap)
-        buf.loads(path)
-        buf.sources = meta["sources"]
+        try:
+            buf.loads(path)
+        except (OSError, ValueError, KeyError, TypeError, RuntimeError) as err:
+            first = str(err).strip().splitlines()[0][:160] if str(err).strip() else ""
+            raise DemoBufferError(
+                f"{path}: the saved buffer cannot be read ({type(err).__name__}: {first})"
+            ) from None
+        buf.sources = list(meta["sources"])
+        if len(buf.sources) != buf.num_demos:
+            raise DemoBufferError(
+                f"{path / 'demos.json'}: {len(buf.sources)} sources for {buf.num_demos} "
+                "demonstrations in the storage"
+            )
         return buf
 
 

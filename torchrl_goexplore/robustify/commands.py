@@ -7,6 +7,9 @@ it); ``--resume runs/mr-rob`` continues a run from its checkpoint. ``goexplore e
 start with sticky actions (0.25) and up to 30 no-ops (Atari) or sticky actions and actuator
 noise (Fetch) and writes ``summary.json`` (``mean_score``, ``ci95``, ``scores``,
 ``success_rate`` for robotics).
+
+A demonstrations folder or a checkpoint that cannot be used (missing, empty, truncated,
+corrupt, foreign, or missing entries) stops the command with one line naming the file.
 """
 
 from __future__ import annotations
@@ -16,28 +19,67 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_commands", "evaluate_checkpoint", "load_demos"]
+__all__ = ["DEMO_ENTRIES", "add_commands", "evaluate_checkpoint", "load_demos"]
+
+#: The entries robustification reads from every demonstration step.
+DEMO_ENTRIES = ("action", "score", "returns", "sim_chunk", "snapshot_every")
+
+
+def _read_json(file: Path, what: str, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A JSON object from ``file``; ``SystemExit`` with one line naming it otherwise."""
+    if not file.is_file():
+        raise SystemExit(f"{what} {file}: missing")
+    try:
+        data = json.loads(file.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        kind = "empty (0 bytes)" if file.stat().st_size == 0 else "not valid JSON (truncated?)"
+        raise SystemExit(f"{what} {file}: {kind}: {str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise SystemExit(f"{what} {file}: a JSON object expected, got {type(data).__name__}")
+    missing = [key for key in required if key not in data]
+    if missing:
+        raise SystemExit(f"{what} {file}: no {', '.join(missing)} entry")
+    return data
 
 
 def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
     """The demonstrations of a ``goexplore demos`` folder and its report (with the
-    exploration config of the runs they come from under ``"exploration"``)."""
+    exploration config of the runs they come from under ``"exploration"``).
+
+    Raises:
+        SystemExit: a missing, empty, truncated or corrupt file, or missing entries
+            (one line naming the file; remake the folder with ``goexplore demos``).
+    """
     from torchrl_goexplore.data import DemoBuffer
+    from torchrl_goexplore.data.buffer import DemoBufferError
 
     folder = Path(folder)
+    remake = "make the folder again with `goexplore demos`"
     if not (folder / "buffer").exists():
-        raise SystemExit(f"--demos {folder}: no buffer/ (make one with `goexplore demos`)")
-    buffer = DemoBuffer.load(folder / "buffer")
-    report = json.loads((folder / "report.json").read_text())
+        raise SystemExit(f"--demos {folder}: no buffer/ ({remake})")
+    report = _read_json(folder / "report.json", "--demos")
+    try:
+        buffer = DemoBuffer.load(folder / "buffer")
+    except DemoBufferError as err:
+        raise SystemExit(f"--demos {err} ({remake})") from None
+    if buffer.num_demos == 0:
+        raise SystemExit(f"--demos {folder / 'buffer'}: no demonstrations ({remake})")
     if "exploration" not in report:
-        source = Path(buffer.sources[0])
-        if not (source / "collector.json").exists():
+        source = Path(buffer.sources[0]) if buffer.sources else None
+        if source is None or not (source / "collector.json").exists():
             raise SystemExit(
-                f"--demos {folder}: the report names no env and the source run {source} "
-                "is gone; give --env"
+                f"--demos {folder / 'report.json'}: the report names no env and the source "
+                f"run {source} is gone; give --env"
             )
-        report["exploration"] = json.loads((source / "collector.json").read_text())["config"]
+        collector = _read_json(source / "collector.json", "--demos", ("config",))
+        report["exploration"] = collector["config"]
     demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
+    missing = [key for key in DEMO_ENTRIES if key not in demos[0].keys()]
+    if missing:
+        raise SystemExit(
+            f"--demos {folder / 'buffer'}: the demonstrations have no {', '.join(missing)} "
+            f"entries ({remake})"
+        )
     return demos, report
 
 
@@ -80,11 +122,16 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
     if args.minutes is None and args.frames is None:
         raise SystemExit("give --minutes or --frames")
     if args.resume:
+        from torchrl_goexplore.robustify.checkpoint import CheckpointError
+
         out = Path(args.resume)
-        meta = json.loads((out / "robustify.json").read_text())
+        meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
         overrides = {} if args.lr is None else {"lr": args.lr}
-        trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
+        try:
+            trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
+        except CheckpointError as err:
+            raise SystemExit(f"--resume {err}") from None
     else:
         if not args.demos or not args.out:
             raise SystemExit("give --demos and --out (or --resume)")
@@ -140,20 +187,29 @@ def evaluate_checkpoint(
 ) -> dict[str, Any]:
     """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start
     (``deterministic``: the actor plays its mode, the env's actuator noise still applies)."""
-    import torch
+    from torchrl_goexplore.robustify.checkpoint import (
+        CheckpointError,
+        checkpoint_file,
+        load_checkpoint,
+    )
+    from torchrl_goexplore.robustify.trainer import checkpoint_task_and_config, evaluate_actor
 
-    from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
-    from torchrl_goexplore.robustify.trainer import evaluate_actor
-
-    path = Path(checkpoint)
-    file = path / "checkpoint.pt" if path.is_dir() else path
-    if not file.exists():
-        raise SystemExit(f"--checkpoint {checkpoint}: no checkpoint.pt")
-    state = torch.load(file, weights_only=False)
-    task = RobustifyTask(**state["task"])
-    config = RobustifyConfig(**state["config"])
+    file = checkpoint_file(checkpoint)
+    try:
+        state = load_checkpoint(file)
+        task, config = checkpoint_task_and_config(state, file)
+    except CheckpointError as err:
+        raise SystemExit(f"--checkpoint {err}") from None
     actor, _, _ = task.make_networks()
-    actor.load_state_dict(state["actor"])
+    try:
+        actor.load_state_dict(state["actor"])
+    except (RuntimeError, TypeError, KeyError) as err:
+        first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+        raise SystemExit(
+            f"--checkpoint {file}: the stored actor does not fit the stored task "
+            f"({type(err).__name__}: {first}); give the output folder of a "
+            "`goexplore robustify` run"
+        ) from None
     summary = evaluate_actor(
         task,
         config,
@@ -169,7 +225,7 @@ def evaluate_checkpoint(
     summary.update(
         checkpoint=str(file),
         deterministic=deterministic,
-        frames_trained=state["counters"]["frames"],
+        frames_trained=(state["counters"] or {}).get("frames"),
         sticky_prob=0.25 if task.kind == "atari" else config.sticky_prob,
         noise_std=config.noise_std,
         noop_max=config.noop_max,

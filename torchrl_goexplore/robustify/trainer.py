@@ -18,6 +18,8 @@ recurrent mode.
 
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, curriculum,
 counters), written every ``checkpoint_every_s`` seconds and at the end; a run resumes from it.
+It holds only tensors and plain containers and is read with ``weights_only=True``
+(:mod:`~torchrl_goexplore.robustify.checkpoint`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,12 @@ from torchrl.modules import set_recurrent_mode
 from torchrl.objectives import ValueEstimators
 
 from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
+from torchrl_goexplore.robustify.checkpoint import (
+    CHECKPOINT_VERSION,
+    CheckpointError,
+    load_checkpoint,
+    save_checkpoint,
+)
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
 from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.tasks import RobustifyTask
@@ -59,6 +67,7 @@ from torchrl_goexplore.robustify.transforms import (
     BackwardStartTransform,
     NoopStart,
     StochasticActions,
+    worker_demos,
 )
 
 __all__ = [
@@ -67,11 +76,10 @@ __all__ = [
     "evaluate_actor",
     "make_eval_env",
     "make_train_env",
+    "checkpoint_task_and_config",
     "next_state_values",
     "shared_transforms",
 ]
-
-CHECKPOINT_VERSION = 1
 
 
 @dataclass
@@ -161,7 +169,9 @@ class RobustifyConfig:
 @dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
 class _EnvFactory:
     """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
-    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env."""
+    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env.
+    ``demos`` are the workers' copies (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`): a worker receives only the entries it reads."""
 
     task: RobustifyTask
     demos: list[Any]
@@ -372,6 +382,27 @@ def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequenti
     return TensorDictSequential(actor, *parts)
 
 
+def checkpoint_task_and_config(
+    state: dict[str, Any], file: str | Path
+) -> tuple[RobustifyTask, RobustifyConfig]:
+    """The task and config stored in a loaded checkpoint.
+
+    Raises:
+        CheckpointError: they are not a task's and a config's entries (named with ``file``).
+    """
+    try:
+        task = RobustifyTask(**state["task"])
+        config = RobustifyConfig(**state["config"])
+    except (TypeError, ValueError) as err:
+        message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+        raise CheckpointError(
+            f"{file}: the checkpoint's task or config is not one of this package "
+            f"({type(err).__name__}: {message}); give the output folder of a "
+            "`goexplore robustify` run"
+        ) from None
+    return task, config
+
+
 class Robustifier:
     """Trains a policy from demonstrations with the backward curriculum, PPO and SIL.
 
@@ -499,10 +530,11 @@ class Robustifier:
     def _make_batched_env(self) -> Any:
         cfg = self.config
         roles = ["train"] * cfg.num_envs + ["sil"] * self.num_sil
+        demos = worker_demos(self.demos)
         fns = [
             _EnvFactory(
                 self.task,
-                self.demos,
+                demos,
                 self.start_points,
                 self.virtual_prob,
                 cfg,
@@ -710,7 +742,6 @@ class Robustifier:
             "version": CHECKPOINT_VERSION,
             "task": self.task.to_dict(),
             "config": asdict(self.config),
-            "networks": self.loss.state_dict(),
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
@@ -729,11 +760,9 @@ class Robustifier:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(
-                f"checkpoint version {state.get('version')} is not {CHECKPOINT_VERSION}"
-            )
-        self.loss.load_state_dict(state["networks"])
+        # the loss shares the actor's and critic's parameters
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         for group in self.optimizer.param_groups:  # a resumed run may set a new rate
             group["lr"] = self.config.lr
@@ -752,9 +781,7 @@ class Robustifier:
         if folder is None:
             raise ValueError("no output folder: give path or construct with out=")
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / "checkpoint.pt.tmp"
-        torch.save(self.state_dict(), tmp)
-        tmp.replace(folder / "checkpoint.pt")
+        save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
         from torchrl_goexplore.plot import plot_robustify
 
@@ -770,18 +797,31 @@ class Robustifier:
         out: str | Path | None = None,
         **config_overrides: Any,
     ) -> Robustifier:
-        """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder)."""
-        path = Path(path)
-        file = path / "checkpoint.pt" if path.is_dir() else path
-        state = torch.load(file, weights_only=False)
-        task = RobustifyTask(**state["task"])
+        """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder).
+
+        Raises:
+            CheckpointError: the checkpoint cannot be read or does not fit ``demos``
+                (see :func:`~torchrl_goexplore.robustify.checkpoint.load_checkpoint`).
+        """
         names = {f.name for f in fields(RobustifyConfig)}
         unknown = set(config_overrides) - names
         if unknown:
             raise ValueError(f"unknown config entries {sorted(unknown)}; allowed: {sorted(names)}")
-        config = RobustifyConfig(**{**state["config"], **config_overrides})
+        state = load_checkpoint(path)
+        file = Path(path) / "checkpoint.pt" if Path(path).is_dir() else Path(path)
+        task, config = checkpoint_task_and_config(state, file)
+        config = RobustifyConfig(**{**asdict(config), **config_overrides})
         trainer = cls(task, demos, config, out=out if out is not None else file.parent)
-        trainer.load_state_dict(state)
+        try:
+            trainer.load_state_dict(state)
+        except (KeyError, ValueError, TypeError, RuntimeError) as err:
+            trainer.close()
+            message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+            raise CheckpointError(
+                f"{file}: the checkpoint does not fit this run or its demonstrations "
+                f"({type(err).__name__}: {message}); resume with the demonstrations it was "
+                "trained on"
+            ) from None
         return trainer
 
     def summary(self) -> dict[str, Any]:

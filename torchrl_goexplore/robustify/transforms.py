@@ -19,7 +19,9 @@ each state carries ``demo_action`` and the scaled demonstration return ``demo_re
 SIL loss. Training and SIL envs have the same specs, so they share one batched env.
 
 Workers read the curriculum through two tensors, ``start_points`` and ``virtual_prob``
-(shared memory when the env runs in another process), and never write them.
+(shared memory when the env runs in another process), and never write them. Of the
+demonstrations they read only :data:`DEMO_KEYS` (:func:`worker_demos`): the observations,
+RGB frames on Atari, stay in the driver.
 """
 
 from __future__ import annotations
@@ -36,7 +38,26 @@ from torchrl.envs import Transform
 from torchrl_goexplore.data.demos import restore_demo
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
 
-__all__ = ["BackwardStartTransform", "NoopStart", "StochasticActions"]
+__all__ = ["DEMO_KEYS", "BackwardStartTransform", "NoopStart", "StochasticActions", "worker_demos"]
+
+#: The demonstration entries :class:`BackwardStartTransform` reads: the actions, scores
+#: and returns, and the snapshot chunks that ``restore_demo`` restores states from.
+DEMO_KEYS = ("action", "score", "returns", "sim_chunk", "snapshot_every")
+
+
+def worker_demos(demos: list[TensorDictBase]) -> list[TensorDictBase]:
+    """Compact copies of the demonstrations holding only :data:`DEMO_KEYS`, for the env
+    workers (a ``ParallelEnv`` pickles its env factories, demonstrations included, into
+    every worker).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> demo = TensorDict({"action": torch.zeros(3), "score": torch.zeros(3, 1),
+        ...     "returns": torch.zeros(3, 1), "observation": torch.zeros(3, 210, 160, 3)}, [3])
+        >>> sorted(worker_demos([demo])[0].keys())
+        ['action', 'returns', 'score']
+    """
+    return [d.select(*DEMO_KEYS, strict=False).clone() for d in demos]
 
 
 class BackwardStartTransform(Transform):
@@ -96,7 +117,10 @@ class BackwardStartTransform(Transform):
             raise ValueError(
                 f"sil_before must be >= 0 and sil_after >= 1, got {sil_before}, {sil_after}"
             )
-        self.demos = demos
+        missing = [k for k in ("action", "score", "returns") if k not in demos[0].keys()]
+        if missing:
+            raise ValueError(f"the demonstrations have no {', '.join(missing)} entries")
+        self.demos = [d.select(*DEMO_KEYS, strict=False) for d in demos]
         self.start_points = start_points
         self.virtual_prob = virtual_prob
         self.warmup, self.lag_window, self.extra_coef = warmup, lag_window, extra_coef
