@@ -57,6 +57,7 @@ from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
 from torchrl_goexplore.robustify.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
+    checkpoint_file,
     load_checkpoint,
     save_checkpoint,
 )
@@ -75,9 +76,13 @@ __all__ = [
     "Robustifier",
     "evaluate_actor",
     "make_eval_env",
+    "make_loss",
+    "make_networks",
+    "make_robustify_env",
     "make_train_env",
     "checkpoint_task_and_config",
     "next_state_values",
+    "num_sil_envs",
     "shared_transforms",
 ]
 
@@ -382,6 +387,107 @@ def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequenti
     return TensorDictSequential(actor, *parts)
 
 
+def num_sil_envs(config: RobustifyConfig) -> int:
+    """The SIL actors a run has: none without the SIL loss or in the plain-PPO control."""
+    return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
+
+
+def make_robustify_env(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+) -> TransformedEnv:
+    """The batched env of a robustification run: ``config.num_envs`` training envs then
+    :func:`num_sil_envs` SIL actors (:func:`make_train_env`), in a ``SerialEnv`` or, with
+    ``config.env_workers``, a ``ParallelEnv``, wrapped in :func:`shared_transforms`.
+
+    The envs start episodes from ``start_points`` / ``virtual_prob`` (the curriculum's, read
+    at every reset: give memory-mapped tensors to worker processes) and receive only the
+    demonstration entries they read (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`). ``config`` must hold the task's defaults (:meth:`RobustifyConfig.
+    resolved`).
+
+    Examples:
+        >>> import numpy as np
+        >>> from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
+        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 4})
+        >>> code = task.gym_env().code.copy()
+        >>> demo = replay_demonstration(
+        ...     task.gym_env, ArchiveTrajectory(code, np.array([0, 0, 0, 1.0]), 1.0),
+        ...     snapshot_every=1)
+        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1).resolved(task)
+        >>> env = make_robustify_env(task, [demo], torch.tensor([3]), torch.tensor([0.0]), config)
+        >>> env.batch_size, env.reset()["sil_mask"].tolist()
+        (torch.Size([3]), [False, False, True])
+        >>> env.close()
+    """
+    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
+    lean = worker_demos(demos)
+    fns = [
+        _EnvFactory(task, lean, start_points, virtual_prob, config, role, config.seed * 1000 + i)
+        for i, role in enumerate(roles)
+    ]
+    if config.env_workers > 0:
+        batched = ParallelEnv(len(fns), fns, num_threads=1)
+    else:
+        batched = SerialEnv(len(fns), fns)
+    return TransformedEnv(batched, Compose(*shared_transforms(task, config)))
+
+
+def make_networks(task: RobustifyTask) -> tuple[nn.Module, nn.Module, TensorDictSequential]:
+    """The task's actor and critic and the collection policy (:func:`collection_policy`).
+
+    Examples:
+        >>> actor, critic, policy = make_networks(RobustifyTask("corridor", "corridor"))
+        >>> "state_value" in policy.out_keys
+        True
+    """
+    actor, critic, _ = task.make_networks()
+    return actor, critic, collection_policy(actor, critic)
+
+
+def make_loss(actor: nn.Module, critic: nn.Module, config: RobustifyConfig) -> PPOSILLoss:
+    """:class:`~torchrl_goexplore.objectives.PPOSILLoss` with ``config``'s weights, the SIL
+    keys of the SIL actors (``demo_action``, ``demo_return``) and TorchRL's GAE on the
+    values recorded during collection (``value_network=None``; the trainer fills
+    ``("next", "state_value")`` with :func:`next_state_values`).
+
+    Raises:
+        ValueError: ``config.gamma`` is not set (resolve the config with the task first).
+
+    Examples:
+        >>> task = RobustifyTask("corridor", "corridor")
+        >>> actor, critic, _ = make_networks(task)
+        >>> loss = make_loss(actor, critic, RobustifyConfig().resolved(task))
+        >>> loss.tensor_keys.returns, loss.value_estimator.value_network is None
+        ('demo_return', True)
+    """
+    if config.gamma is None:
+        raise ValueError("config.gamma is None: resolve the config first (config.resolved(task))")
+    loss = PPOSILLoss(
+        actor,
+        critic,
+        clip_epsilon=config.clip_epsilon,
+        clip_value=config.clip_value,
+        entropy_coeff=config.entropy_coeff,
+        critic_coeff=config.critic_coeff,
+        l2_coeff=config.l2_coeff,
+        sil_coef=config.sil_coef,
+        sil_value_coef=config.sil_value_coef,
+        sil_entropy_coef=config.sil_entropy_coef,
+        gamma=config.gamma,
+        lmbda=config.lmbda,
+        bootstrap_truncated=config.bootstrap_truncated,
+    )
+    loss.set_keys(sil_action="demo_action", returns="demo_return")
+    loss.make_value_estimator(
+        ValueEstimators.GAE, gamma=config.gamma, lmbda=config.lmbda, value_network=None
+    )
+    return loss
+
+
 def checkpoint_task_and_config(
     state: dict[str, Any], file: str | Path
 ) -> tuple[RobustifyTask, RobustifyConfig]:
@@ -460,31 +566,11 @@ class Robustifier:
         self._shared_dir = None
         self.start_points = self._shared(self.curriculum.start_points.clone(), "start_points")
         self.virtual_prob = self._shared(torch.tensor([self._virtual_prob()]), "virtual_prob")
-        self.actor, self.critic, _ = task.make_networks()
-        self.policy = collection_policy(self.actor, self.critic)
-        self.loss = PPOSILLoss(
-            self.actor,
-            self.critic,
-            clip_epsilon=cfg.clip_epsilon,
-            clip_value=cfg.clip_value,
-            entropy_coeff=cfg.entropy_coeff,
-            critic_coeff=cfg.critic_coeff,
-            l2_coeff=cfg.l2_coeff,
-            sil_coef=cfg.sil_coef,
-            sil_value_coef=cfg.sil_value_coef,
-            sil_entropy_coef=cfg.sil_entropy_coef,
-            gamma=cfg.gamma,
-            lmbda=cfg.lmbda,
-            bootstrap_truncated=cfg.bootstrap_truncated,
-        )
-        self.loss.set_keys(sil_action="demo_action", returns="demo_return")
-        # the recurrent critic's values come from the collection (next_state_values)
-        self.loss.make_value_estimator(
-            ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=None
-        )
+        self.actor, self.critic, self.policy = make_networks(task)
+        self.loss = make_loss(self.actor, self.critic, cfg)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 and cfg.curriculum else 0
-        self.env = self._make_batched_env()
+        self.num_sil = num_sil_envs(cfg)
+        self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
         self.collector = Collector(
             self.env,
             self.policy,
@@ -526,28 +612,6 @@ class Robustifier:
 
     def _virtual_prob(self) -> float:
         return self.curriculum.virtual_prob() if self.config.curriculum else 1.0
-
-    def _make_batched_env(self) -> Any:
-        cfg = self.config
-        roles = ["train"] * cfg.num_envs + ["sil"] * self.num_sil
-        demos = worker_demos(self.demos)
-        fns = [
-            _EnvFactory(
-                self.task,
-                demos,
-                self.start_points,
-                self.virtual_prob,
-                cfg,
-                role,
-                cfg.seed * 1000 + i,
-            )
-            for i, role in enumerate(roles)
-        ]
-        if cfg.env_workers > 0:
-            batched = ParallelEnv(len(fns), fns, num_threads=1)
-        else:
-            batched = SerialEnv(len(fns), fns)
-        return TransformedEnv(batched, Compose(*shared_transforms(self.task, cfg)))
 
     # -- training ------------------------------------------------------------------
     def train(
@@ -808,7 +872,7 @@ class Robustifier:
         if unknown:
             raise ValueError(f"unknown config entries {sorted(unknown)}; allowed: {sorted(names)}")
         state = load_checkpoint(path)
-        file = Path(path) / "checkpoint.pt" if Path(path).is_dir() else Path(path)
+        file = checkpoint_file(path)
         task, config = checkpoint_task_and_config(state, file)
         config = RobustifyConfig(**{**asdict(config), **config_overrides})
         trainer = cls(task, demos, config, out=out if out is not None else file.parent)
