@@ -19,10 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEMO_ENTRIES", "add_commands", "evaluate_checkpoint", "load_demos"]
-
-#: The entries robustification reads from every demonstration step.
-DEMO_ENTRIES = ("action", "score", "returns", "sim_chunk", "snapshot_every")
+__all__ = ["add_commands", "evaluate_checkpoint", "load_demos"]
 
 
 def _read_json(file: Path, what: str, required: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -52,6 +49,7 @@ def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
     """
     from torchrl_goexplore.data import DemoBuffer
     from torchrl_goexplore.data.buffer import DemoBufferError
+    from torchrl_goexplore.robustify.transforms import DEMO_KEYS
 
     folder = Path(folder)
     remake = "make the folder again with `goexplore demos`"
@@ -74,7 +72,7 @@ def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
         collector = _read_json(source / "collector.json", "--demos", ("config",))
         report["exploration"] = collector["config"]
     demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
-    missing = [key for key in DEMO_ENTRIES if key not in demos[0].keys()]
+    missing = [key for key in DEMO_KEYS if key not in demos[0].keys()]
     if missing:
         raise SystemExit(
             f"--demos {folder / 'buffer'}: the demonstrations have no {', '.join(missing)} "
