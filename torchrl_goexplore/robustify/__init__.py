@@ -1,5 +1,6 @@
 """Robustification (Supplementary Algorithm 2): curriculum, env transforms, trainer, evaluation."""
 
+from torchrl_goexplore.robustify.checkpoint import CheckpointError, load_checkpoint
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum, sample_start
 from torchrl_goexplore.robustify.evaluate import bootstrap_ci, evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.tasks import DownsampleFrames, RobustifyTask
@@ -7,7 +8,11 @@ from torchrl_goexplore.robustify.trainer import (
     Robustifier,
     RobustifyConfig,
     make_eval_env,
+    make_loss,
+    make_networks,
+    make_robustify_env,
     make_train_env,
+    next_state_values,
     shared_transforms,
 )
 from torchrl_goexplore.robustify.transforms import (
@@ -20,6 +25,7 @@ __all__ = [
     "VIRTUAL_DEMO",
     "BackwardCurriculum",
     "BackwardStartTransform",
+    "CheckpointError",
     "DownsampleFrames",
     "NoopStart",
     "Robustifier",
@@ -28,8 +34,13 @@ __all__ = [
     "StochasticActions",
     "bootstrap_ci",
     "evaluate_policy",
+    "load_checkpoint",
     "make_eval_env",
+    "make_loss",
+    "make_networks",
+    "make_robustify_env",
     "make_train_env",
+    "next_state_values",
     "sample_start",
     "shared_transforms",
     "summarise_scores",
