@@ -10,12 +10,16 @@ transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-st
 An ordinary TorchRL :class:`~torchrl.collectors.Collector` gathers ``[B, T]`` batches; the
 trainer reports finished episodes to its
 :class:`~torchrl_goexplore.robustify.curriculum.BackwardCurriculum`, copies the new start
-points into the tensors the envs read, computes GAE from the values the collector recorded
-and optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss` (PPO on the training rows,
-SIL on the SIL actors' rows), with the recurrent modules in recurrent mode.
+points into the tensors the envs read, computes GAE (TorchRL's
+:class:`~torchrl.objectives.value.GAE`) from the values the collector recorded
+(:func:`next_state_values`) and optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss`
+(PPO on the training rows, SIL on the SIL actors' rows), with the recurrent modules in
+recurrent mode.
 
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, curriculum,
 counters), written every ``checkpoint_every_s`` seconds and at the end; a run resumes from it.
+It holds only tensors and plain containers and is read with ``weights_only=True``
+(:mod:`~torchrl_goexplore.robustify.checkpoint`).
 """
 
 from __future__ import annotations
@@ -47,9 +51,16 @@ from torchrl.envs import (
     TransformedEnv,
 )
 from torchrl.modules import set_recurrent_mode
-from torchrl.objectives.value.functional import generalized_advantage_estimate
+from torchrl.objectives import ValueEstimators
 
 from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
+from torchrl_goexplore.robustify.checkpoint import (
+    CHECKPOINT_VERSION,
+    CheckpointError,
+    checkpoint_file,
+    load_checkpoint,
+    save_checkpoint,
+)
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
 from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.tasks import RobustifyTask
@@ -57,6 +68,7 @@ from torchrl_goexplore.robustify.transforms import (
     BackwardStartTransform,
     NoopStart,
     StochasticActions,
+    worker_demos,
 )
 
 __all__ = [
@@ -64,11 +76,15 @@ __all__ = [
     "Robustifier",
     "evaluate_actor",
     "make_eval_env",
+    "make_loss",
+    "make_networks",
+    "make_robustify_env",
     "make_train_env",
+    "checkpoint_task_and_config",
+    "next_state_values",
+    "num_sil_envs",
     "shared_transforms",
 ]
-
-CHECKPOINT_VERSION = 1
 
 
 @dataclass
@@ -80,6 +96,9 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
+    ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
+    ``False`` (the published runs' choice) treats the curriculum's budget and lag cuts as
+    terminal, ``True`` bootstraps them from their last state.
     """
 
     num_envs: int = 8
@@ -89,6 +108,7 @@ class RobustifyConfig:
     minibatches: int = 1
     gamma: float | None = None
     lmbda: float = 0.95
+    bootstrap_truncated: bool = False
     clip_epsilon: float = 0.1
     clip_value: float = 0.1
     lr: float = 1e-4
@@ -154,7 +174,9 @@ class RobustifyConfig:
 @dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
 class _EnvFactory:
     """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
-    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env."""
+    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env.
+    ``demos`` are the workers' copies (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`): a worker receives only the entries it reads."""
 
     task: RobustifyTask
     demos: list[Any]
@@ -305,6 +327,53 @@ def evaluate_actor(
     return summarise_scores(scores, config.success_score, lengths)
 
 
+def next_state_values(
+    batch: TensorDictBase,
+    critic: nn.Module,
+    *,
+    bootstrap_truncated: bool = False,
+    value_key: str = "state_value",
+) -> torch.Tensor:
+    """``V(s_{t+1})`` for every step of a ``[B, T]`` batch, mostly from recorded values.
+
+    A recurrent critic's value of a state depends on its hidden state, which the collector
+    recorded with the value (``value_key``) of each state it acted from; rerunning the critic
+    over the batch would need the whole sequence. So the next value of step ``t`` is the
+    recorded value of step ``t + 1``, and the critic runs (one step, from the hidden state
+    stored beside the next state) only where that is not the next state's value: at the
+    last step, and, with ``bootstrap_truncated``, at the steps whose episode was truncated
+    (step ``t + 1`` then holds the reset state). Other episode ends are terminal, so their
+    next value is never used.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.modules import ValueOperator
+        >>> critic = ValueOperator(nn.Linear(2, 1), in_keys=["observation"])
+        >>> batch = TensorDict({"observation": torch.zeros(1, 3, 2),
+        ...     "state_value": torch.tensor([[[1.0], [2.0], [3.0]]]),
+        ...     "next": {"observation": torch.zeros(1, 3, 2),
+        ...              "truncated": torch.zeros(1, 3, 1, dtype=torch.bool)}}, [1, 3])
+        >>> next_state_values(batch, critic)[0, :2].squeeze(-1).tolist()
+        [2.0, 3.0]
+    """
+    value = batch.get(value_key)
+    nxt = batch.get("next")
+    evaluate = torch.zeros(batch.shape, dtype=torch.bool, device=value.device)
+    evaluate[:, -1] = True
+    if bootstrap_truncated:
+        truncated = nxt.get("truncated", None)
+        if truncated is not None:
+            evaluate |= truncated.reshape(batch.shape)
+    states = nxt[evaluate].clone()
+    if "is_init" not in states.keys():
+        states.set("is_init", torch.zeros(*states.shape, 1, dtype=torch.bool))
+    with torch.no_grad():
+        computed = critic(states).get(value_key)
+    next_value = torch.cat([value[:, 1:], torch.zeros_like(value[:, :1])], 1)
+    next_value[evaluate] = computed.to(next_value.dtype)
+    return next_value
+
+
 def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
     """The actor followed by the part of the critic it does not already compute.
 
@@ -316,6 +385,128 @@ def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequenti
     while parts and id(parts[0]) in shared:
         parts.pop(0)
     return TensorDictSequential(actor, *parts)
+
+
+def num_sil_envs(config: RobustifyConfig) -> int:
+    """The SIL actors a run has: none without the SIL loss or in the plain-PPO control."""
+    return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
+
+
+def make_robustify_env(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+) -> TransformedEnv:
+    """The batched env of a robustification run: ``config.num_envs`` training envs then
+    :func:`num_sil_envs` SIL actors (:func:`make_train_env`), in a ``SerialEnv`` or, with
+    ``config.env_workers``, a ``ParallelEnv``, wrapped in :func:`shared_transforms`.
+
+    The envs start episodes from ``start_points`` / ``virtual_prob`` (the curriculum's, read
+    at every reset: give memory-mapped tensors to worker processes) and receive only the
+    demonstration entries they read (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`). ``config`` must hold the task's defaults (:meth:`RobustifyConfig.
+    resolved`).
+
+    Examples:
+        >>> import numpy as np
+        >>> from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
+        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 4})
+        >>> code = task.gym_env().code.copy()
+        >>> demo = replay_demonstration(
+        ...     task.gym_env, ArchiveTrajectory(code, np.array([0, 0, 0, 1.0]), 1.0),
+        ...     snapshot_every=1)
+        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1).resolved(task)
+        >>> env = make_robustify_env(task, [demo], torch.tensor([3]), torch.tensor([0.0]), config)
+        >>> env.batch_size, env.reset()["sil_mask"].tolist()
+        (torch.Size([3]), [False, False, True])
+        >>> env.close()
+    """
+    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
+    lean = worker_demos(demos)
+    fns = [
+        _EnvFactory(task, lean, start_points, virtual_prob, config, role, config.seed * 1000 + i)
+        for i, role in enumerate(roles)
+    ]
+    if config.env_workers > 0:
+        batched = ParallelEnv(len(fns), fns, num_threads=1)
+    else:
+        batched = SerialEnv(len(fns), fns)
+    return TransformedEnv(batched, Compose(*shared_transforms(task, config)))
+
+
+def make_networks(task: RobustifyTask) -> tuple[nn.Module, nn.Module, TensorDictSequential]:
+    """The task's actor and critic and the collection policy (:func:`collection_policy`).
+
+    Examples:
+        >>> actor, critic, policy = make_networks(RobustifyTask("corridor", "corridor"))
+        >>> "state_value" in policy.out_keys
+        True
+    """
+    actor, critic, _ = task.make_networks()
+    return actor, critic, collection_policy(actor, critic)
+
+
+def make_loss(actor: nn.Module, critic: nn.Module, config: RobustifyConfig) -> PPOSILLoss:
+    """:class:`~torchrl_goexplore.objectives.PPOSILLoss` with ``config``'s weights, the SIL
+    keys of the SIL actors (``demo_action``, ``demo_return``) and TorchRL's GAE on the
+    values recorded during collection (``value_network=None``; the trainer fills
+    ``("next", "state_value")`` with :func:`next_state_values`).
+
+    Raises:
+        ValueError: ``config.gamma`` is not set (resolve the config with the task first).
+
+    Examples:
+        >>> task = RobustifyTask("corridor", "corridor")
+        >>> actor, critic, _ = make_networks(task)
+        >>> loss = make_loss(actor, critic, RobustifyConfig().resolved(task))
+        >>> loss.tensor_keys.returns, loss.value_estimator.value_network is None
+        ('demo_return', True)
+    """
+    if config.gamma is None:
+        raise ValueError("config.gamma is None: resolve the config first (config.resolved(task))")
+    loss = PPOSILLoss(
+        actor,
+        critic,
+        clip_epsilon=config.clip_epsilon,
+        clip_value=config.clip_value,
+        entropy_coeff=config.entropy_coeff,
+        critic_coeff=config.critic_coeff,
+        l2_coeff=config.l2_coeff,
+        sil_coef=config.sil_coef,
+        sil_value_coef=config.sil_value_coef,
+        sil_entropy_coef=config.sil_entropy_coef,
+        gamma=config.gamma,
+        lmbda=config.lmbda,
+        bootstrap_truncated=config.bootstrap_truncated,
+    )
+    loss.set_keys(sil_action="demo_action", returns="demo_return")
+    loss.make_value_estimator(
+        ValueEstimators.GAE, gamma=config.gamma, lmbda=config.lmbda, value_network=None
+    )
+    return loss
+
+
+def checkpoint_task_and_config(
+    state: dict[str, Any], file: str | Path
+) -> tuple[RobustifyTask, RobustifyConfig]:
+    """The task and config stored in a loaded checkpoint.
+
+    Raises:
+        CheckpointError: they are not a task's and a config's entries (named with ``file``).
+    """
+    try:
+        task = RobustifyTask(**state["task"])
+        config = RobustifyConfig(**state["config"])
+    except (TypeError, ValueError) as err:
+        message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+        raise CheckpointError(
+            f"{file}: the checkpoint's task or config is not one of this package "
+            f"({type(err).__name__}: {message}); give the output folder of a "
+            "`goexplore robustify` run"
+        ) from None
+    return task, config
 
 
 class Robustifier:
@@ -375,26 +566,11 @@ class Robustifier:
         self._shared_dir = None
         self.start_points = self._shared(self.curriculum.start_points.clone(), "start_points")
         self.virtual_prob = self._shared(torch.tensor([self._virtual_prob()]), "virtual_prob")
-        self.actor, self.critic, _ = task.make_networks()
-        self.policy = collection_policy(self.actor, self.critic)
-        self.loss = PPOSILLoss(
-            self.actor,
-            self.critic,
-            clip_epsilon=cfg.clip_epsilon,
-            clip_value=cfg.clip_value,
-            entropy_coeff=cfg.entropy_coeff,
-            critic_coeff=cfg.critic_coeff,
-            l2_coeff=cfg.l2_coeff,
-            sil_coef=cfg.sil_coef,
-            sil_value_coef=cfg.sil_value_coef,
-            sil_entropy_coef=cfg.sil_entropy_coef,
-            gamma=cfg.gamma,
-            lmbda=cfg.lmbda,
-        )
-        self.loss.sil.set_keys(action="demo_action", returns="demo_return")
+        self.actor, self.critic, self.policy = make_networks(task)
+        self.loss = make_loss(self.actor, self.critic, cfg)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 and cfg.curriculum else 0
-        self.env = self._make_batched_env()
+        self.num_sil = num_sil_envs(cfg)
+        self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
         self.collector = Collector(
             self.env,
             self.policy,
@@ -436,27 +612,6 @@ class Robustifier:
 
     def _virtual_prob(self) -> float:
         return self.curriculum.virtual_prob() if self.config.curriculum else 1.0
-
-    def _make_batched_env(self) -> Any:
-        cfg = self.config
-        roles = ["train"] * cfg.num_envs + ["sil"] * self.num_sil
-        fns = [
-            _EnvFactory(
-                self.task,
-                self.demos,
-                self.start_points,
-                self.virtual_prob,
-                cfg,
-                role,
-                cfg.seed * 1000 + i,
-            )
-            for i, role in enumerate(roles)
-        ]
-        if cfg.env_workers > 0:
-            batched = ParallelEnv(len(fns), fns, num_threads=1)
-        else:
-            batched = SerialEnv(len(fns), fns)
-        return TransformedEnv(batched, Compose(*shared_transforms(self.task, cfg)))
 
     # -- training ------------------------------------------------------------------
     def train(
@@ -550,27 +705,13 @@ class Robustifier:
         self.virtual_prob.fill_(self._virtual_prob())
 
     def _advantages(self, batch: TensorDictBase) -> None:
-        """GAE from the values recorded during collection (recurrent-safe)."""
-        value = batch.get("state_value")
-        with torch.no_grad():
-            last = batch.get("next")[:, -1].clone()
-            if "is_init" not in last.keys():
-                last.set("is_init", torch.zeros_like(last.get("done")))
-            bootstrap = self.critic(last).get("state_value")
-        next_value = torch.cat([value[:, 1:], bootstrap.unsqueeze(1)], 1)
-        done = batch.get(("next", "done"))
-        adv, target = generalized_advantage_estimate(
-            self.config.gamma,
-            self.config.lmbda,
-            value,
-            next_value,
-            batch.get(("next", "reward")),
-            done,
-            done,
-            time_dim=-2,
+        """GAE (the loss's TorchRL estimator) from the values recorded during collection."""
+        key = self.loss.tensor_keys.value
+        next_value = next_state_values(
+            batch, self.critic, bootstrap_truncated=self.loss.bootstrap_truncated, value_key=key
         )
-        batch.set("advantage", adv)
-        batch.set("value_target", target)
+        batch.set(("next", key), next_value)
+        self.loss.value_estimator(batch)
 
     def _stale_keys(self) -> list[str]:
         """Root entries the actor computes on the way to its action (features, logits):
@@ -665,7 +806,6 @@ class Robustifier:
             "version": CHECKPOINT_VERSION,
             "task": self.task.to_dict(),
             "config": asdict(self.config),
-            "networks": self.loss.state_dict(),
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
@@ -684,11 +824,9 @@ class Robustifier:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(
-                f"checkpoint version {state.get('version')} is not {CHECKPOINT_VERSION}"
-            )
-        self.loss.load_state_dict(state["networks"])
+        # the loss shares the actor's and critic's parameters
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         for group in self.optimizer.param_groups:  # a resumed run may set a new rate
             group["lr"] = self.config.lr
@@ -707,9 +845,7 @@ class Robustifier:
         if folder is None:
             raise ValueError("no output folder: give path or construct with out=")
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / "checkpoint.pt.tmp"
-        torch.save(self.state_dict(), tmp)
-        tmp.replace(folder / "checkpoint.pt")
+        save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
         from torchrl_goexplore.plot import plot_robustify
 
@@ -725,18 +861,31 @@ class Robustifier:
         out: str | Path | None = None,
         **config_overrides: Any,
     ) -> Robustifier:
-        """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder)."""
-        path = Path(path)
-        file = path / "checkpoint.pt" if path.is_dir() else path
-        state = torch.load(file, weights_only=False)
-        task = RobustifyTask(**state["task"])
+        """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder).
+
+        Raises:
+            CheckpointError: the checkpoint cannot be read or does not fit ``demos``
+                (see :func:`~torchrl_goexplore.robustify.checkpoint.load_checkpoint`).
+        """
         names = {f.name for f in fields(RobustifyConfig)}
         unknown = set(config_overrides) - names
         if unknown:
             raise ValueError(f"unknown config entries {sorted(unknown)}; allowed: {sorted(names)}")
-        config = RobustifyConfig(**{**state["config"], **config_overrides})
+        state = load_checkpoint(path)
+        file = checkpoint_file(path)
+        task, config = checkpoint_task_and_config(state, file)
+        config = RobustifyConfig(**{**asdict(config), **config_overrides})
         trainer = cls(task, demos, config, out=out if out is not None else file.parent)
-        trainer.load_state_dict(state)
+        try:
+            trainer.load_state_dict(state)
+        except (KeyError, ValueError, TypeError, RuntimeError) as err:
+            trainer.close()
+            message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+            raise CheckpointError(
+                f"{file}: the checkpoint does not fit this run or its demonstrations "
+                f"({type(err).__name__}: {message}); resume with the demonstrations it was "
+                "trained on"
+            ) from None
         return trainer
 
     def summary(self) -> dict[str, Any]:
