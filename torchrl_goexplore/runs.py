@@ -69,8 +69,9 @@ class RunFolderError(RuntimeError):
     """A run folder that cannot be used as asked (not empty, in use, not a run)."""
 
 
-class CheckpointError(RuntimeError):
-    """A checkpoint file that is missing, truncated, corrupt or not what it should be."""
+class CheckpointError(ValueError):
+    """A checkpoint file that is missing, truncated, corrupt or not what it should be; the
+    message (one line) names the file."""
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -96,11 +97,22 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def read_json(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[str, Any]:
+def read_json(
+    path: str | os.PathLike,
+    required: tuple[str, ...] = (),
+    error: type[Exception] = CheckpointError,
+    missing_error: type[Exception] | None = None,
+) -> dict[str, Any]:
     """Reads a JSON object, refusing a missing, empty, malformed or incomplete file by name.
 
+    Args:
+        path: the file.
+        required: keys the object must have.
+        error: the exception raised for a damaged file.
+        missing_error: the one raised for a missing file (``error`` if None).
+
     Raises:
-        CheckpointError: naming ``path`` and what is wrong with it.
+        CheckpointError: (or ``error``) naming ``path`` and what is wrong with it.
 
     Examples:
         >>> import tempfile
@@ -117,18 +129,19 @@ def read_json(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[s
     """
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path} is missing")
+        raise (missing_error or error)(f"{path} is missing")
     try:
         data = json.loads(path.read_text())
     except UnicodeDecodeError as err:
-        raise CheckpointError(f"{path} is not a text file (corrupt)") from err
+        raise error(f"{path} is not a text file (corrupt)") from err
     except json.JSONDecodeError as err:
-        raise CheckpointError(f"{path} is not valid JSON (truncated or corrupt: {err})") from err
+        empty = " (0 bytes)" if path.stat().st_size == 0 else ""
+        raise error(f"{path} is not valid JSON{empty} (truncated or corrupt: {err})") from err
     if not isinstance(data, dict):
-        raise CheckpointError(f"{path} does not hold a JSON object")
+        raise error(f"{path} does not hold a JSON object")
     missing = [k for k in required if k not in data]
     if missing:
-        raise CheckpointError(f"{path} lacks {missing}")
+        raise error(f"{path} lacks {missing}")
     return data
 
 

@@ -30,6 +30,8 @@ from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 from torchrl.envs import RewardScaling
 
+from torchrl_goexplore.runs import read_json
+
 __all__ = [
     "DemoBuffer",
     "DemoBufferError",
@@ -141,19 +143,7 @@ class DemoBufferFileMissing(DemoBufferError, FileNotFoundError):
 
 
 def _read_json(file: Path, required: tuple[str, ...] = ()) -> dict[str, Any]:
-    if not file.is_file():
-        raise DemoBufferFileMissing(f"{file}: missing")
-    try:
-        data = json.loads(file.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        kind = "empty (0 bytes)" if file.stat().st_size == 0 else "not valid JSON (truncated?)"
-        raise DemoBufferError(f"{file}: {kind}: {str(err).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise DemoBufferError(f"{file}: a JSON object expected, got {type(data).__name__}")
-    missing = [key for key in required if key not in data]
-    if missing:
-        raise DemoBufferError(f"{file}: no {', '.join(missing)} entry")
-    return data
+    return read_json(file, required, error=DemoBufferError, missing_error=DemoBufferFileMissing)
 
 
 def _check_memmap_folder(folder: Path) -> None:

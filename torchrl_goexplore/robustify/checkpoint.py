@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from torchrl_goexplore.runs import CheckpointError
+
 __all__ = [
     "CHECKPOINT_VERSION",
     "REQUIRED_ENTRIES",
-    "CheckpointError",
     "checkpoint_file",
     "load_checkpoint",
     "save_checkpoint",
@@ -51,10 +52,6 @@ REQUIRED_ENTRIES = (
 )
 
 _NEXT_STEP = "give the output folder of a `goexplore robustify` run (or its checkpoint.pt)"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used; the message (one line) names the file."""
 
 
 def to_plain(obj: Any) -> Any:

@@ -19,24 +19,17 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.runs import CheckpointError, read_json
+
 __all__ = ["add_commands", "evaluate_checkpoint", "load_demos"]
 
 
 def _read_json(file: Path, what: str, required: tuple[str, ...] = ()) -> dict[str, Any]:
     """A JSON object from ``file``; ``SystemExit`` with one line naming it otherwise."""
-    if not file.is_file():
-        raise SystemExit(f"{what} {file}: missing")
     try:
-        data = json.loads(file.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        kind = "empty (0 bytes)" if file.stat().st_size == 0 else "not valid JSON (truncated?)"
-        raise SystemExit(f"{what} {file}: {kind}: {str(err).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise SystemExit(f"{what} {file}: a JSON object expected, got {type(data).__name__}")
-    missing = [key for key in required if key not in data]
-    if missing:
-        raise SystemExit(f"{what} {file}: no {', '.join(missing)} entry")
-    return data
+        return read_json(file, required)
+    except CheckpointError as err:
+        raise SystemExit(f"{what} {err}") from None
 
 
 def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
