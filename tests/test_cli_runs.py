@@ -14,7 +14,7 @@ import pytest
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells import MontezumaCells, PitfallCells
-from torchrl_goexplore.cli import _warn_resources, exploration_checkpoint, main
+from torchrl_goexplore.cli import RESUMABLE, _warn_resources, exploration_checkpoint, main
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 
@@ -315,7 +315,9 @@ def test_help_lists_what_a_resume_may_change(capsys):
     with pytest.raises(SystemExit):
         main(["explore", "--help"])
     out = "".join(capsys.readouterr().out.split())  # argparse wraps lines at hyphens too
-    assert "only--frames,--workers,--log-every,--checkpoint-every" in out
+    flags = ",".join("--" + k.replace("_", "-") for k in RESUMABLE)
+    assert f"only{flags}maychange" in out
+    assert {"frames", "workers", "checkpoint_every", "checkpoint_seconds"} <= set(RESUMABLE)
 
 
 def test_resume_rejects_out_and_overwrite(run_copy, tmp_path):
