@@ -37,6 +37,9 @@ from torchrl_goexplore.envs import (
     is_atari,
     is_robotics,
 )
+from torchrl_goexplore.extras import run_command
+from torchrl_goexplore.loggers import LOGGERS, log_demos_report, make_logger
+from torchrl_goexplore.progress import explore_postfix
 
 CELLS = ("montezuma", "pitfall", "downscaled", "fetch")
 
@@ -207,7 +210,6 @@ def _write_outputs(collector: GoExploreCollector, config: dict[str, Any], out: P
 
 def explore(args: argparse.Namespace) -> dict[str, Any]:
     import torch
-    from torchrl.record.loggers import CSVLogger
 
     # the emulators are single-threaded and the tensors small: extra torch threads only
     # compete with the emulator (and with other workers) for the cores
@@ -263,7 +265,7 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             )
         collector = build_collector(config)
     out.mkdir(parents=True, exist_ok=True)
-    logger = CSVLogger(exp_name="logs", log_dir=str(out))
+    logger = make_logger(args.logger, out, "logs")
     bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
     interrupted = False
     # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
@@ -294,9 +296,7 @@ def _explore_loop(collector, config, args, out, logger, bar) -> None:
     for _ in collector:
         bar.update(collector.frames - bar.n)
         stats = collector.stats()
-        bar.set_postfix(
-            cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
-        )
+        bar.set_postfix(explore_postfix(stats, fetch=config["cells"] == "fetch"))
         if collector.iterations % args.log_every == 0:
             _log(logger, collector, stats)
         if collector.iterations % args.checkpoint_every == 0:
@@ -417,6 +417,7 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
 
         report["minari"] = export_minari(buffer, args.minari, factories[0], out / "minari")
     (out / "report.json").write_text(json.dumps(report, indent=1))
+    log_demos_report(make_logger(args.logger, out, "logs"), report)
     import shutil
 
     shutil.rmtree(out / "scratch", ignore_errors=True)
@@ -425,7 +426,9 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from torchrl_goexplore.report import add_commands as add_report_commands
     from torchrl_goexplore.robustify.commands import add_commands as add_robustify_commands
+    from torchrl_goexplore.video import add_commands as add_video_commands
 
     parser = argparse.ArgumentParser(prog="goexplore", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -495,6 +498,7 @@ def make_parser() -> argparse.ArgumentParser:
     )
     ex.add_argument("--log-every", type=int, default=5, help="iterations between log lines")
     ex.add_argument("--checkpoint-every", type=int, default=100, help="iterations between saves")
+    ex.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ex.set_defaults(func=explore)
     de = sub.add_parser("demos", help="extract demonstrations from exploration runs")
     de.add_argument("--archive", action="append", required=True, help="an exploration run")
@@ -512,11 +516,14 @@ def make_parser() -> argparse.ArgumentParser:
     )
     de.add_argument("--reward-c", type=float, default=10.0, help="C of the reward scaling")
     de.add_argument("--minari", default=None, help="also export a Minari dataset of this id")
+    de.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     de.set_defaults(func=demos)
     add_robustify_commands(sub)
     pl = sub.add_parser("plot", help="redraw the pictures of a run")
     pl.add_argument("run")
     pl.set_defaults(func=plot)
+    add_video_commands(sub)
+    add_report_commands(sub)
     return parser
 
 
@@ -526,7 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--frames must be >= 1, got {args.frames}")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise SystemExit(f"--workers must be >= 1, got {args.workers}")
-    args.func(args)
+    run_command(args)
     return 0
 
 

@@ -74,6 +74,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
     """Trains (or resumes training) a robust policy from demonstrations."""
     import torch
 
+    from torchrl_goexplore.loggers import make_logger
     from torchrl_goexplore.robustify import Robustifier, RobustifyTask
 
     torch.set_num_threads(args.threads)
@@ -85,6 +86,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         demos, _ = load_demos(meta["demos"])
         overrides = {} if args.lr is None else {"lr": args.lr}
         trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
+        trainer.logger = make_logger(args.logger, out, "robustify")
     else:
         if not args.demos or not args.out:
             raise SystemExit("give --demos and --out (or --resume)")
@@ -105,17 +107,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         (out / "robustify.json").write_text(
             json.dumps({"demos": str(args.demos), "argv": vars(args)}, indent=1, default=str)
         )
-        logger = None
-        if args.logger == "tensorboard":
-            try:
-                import tensorboard  # noqa: F401
-            except ImportError as err:
-                raise SystemExit(
-                    "--logger tensorboard needs the tensorboard package: pip install tensorboard"
-                ) from err
-            from torchrl.record.loggers import TensorboardLogger
-
-            logger = TensorboardLogger("robustify", log_dir=str(out))
+        logger = make_logger(args.logger, out, "robustify")
         trainer = Robustifier(task, demos, _config_from_args(args, report, task), out, logger)
     try:
         trainer.train(frames=args.frames, minutes=args.minutes, progress=True)
@@ -182,6 +174,8 @@ def evaluate_checkpoint(
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     import torch
 
+    from torchrl_goexplore.loggers import log_scalars, make_logger
+
     torch.set_num_threads(args.threads)
     summary = evaluate_checkpoint(
         args.checkpoint,
@@ -196,12 +190,15 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    log_scalars(make_logger(args.logger, out, "logs"), summary, step=summary["frames_trained"])
     print(json.dumps({k: v for k, v in summary.items() if k != "scores"}))
     return summary
 
 
 def add_commands(sub: Any) -> None:
     """Adds ``robustify`` and ``evaluate`` to the ``goexplore`` sub-parsers."""
+    from torchrl_goexplore.loggers import LOGGERS
+
     ro = sub.add_parser("robustify", help="train a robust policy from demonstrations")
     ro.add_argument("--demos", help="a `goexplore demos` output folder")
     ro.add_argument("--out", help="output folder (checkpoint, logs, plots, summary.json)")
@@ -255,7 +252,7 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--eval-episodes", type=int, default=10)
     ro.add_argument("--eval-max-steps", type=int, default=None)
     ro.add_argument("--eval-stop-score", type=float, default=None)
-    ro.add_argument("--logger", choices=("csv", "tensorboard"), default="csv")
+    ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ro.add_argument("--threads", type=int, default=1, help="torch threads")
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=robustify)
@@ -273,4 +270,5 @@ def add_commands(sub: Any) -> None:
         action="store_true",
         help="act with the policy's mode (sticky actions and action noise still apply)",
     )
+    ev.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ev.set_defaults(func=evaluate)

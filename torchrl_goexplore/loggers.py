@@ -1,0 +1,97 @@
+"""Experiment loggers of the ``goexplore`` commands, built with TorchRL's ``get_logger``.
+
+``--logger csv`` (the default) writes ``<log_dir>/<exp_name>/scalars/*.csv``;
+``tensorboard`` writes event files under ``<log_dir>/<exp_name>``; ``wandb`` writes a run
+under ``<log_dir>/wandb`` (offline, no network, unless ``WANDB_MODE`` says otherwise);
+``mlflow`` writes a file store under ``<log_dir>/mlruns``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from torchrl_goexplore.extras import MissingExtraError
+
+__all__ = ["LOGGERS", "log_demos_report", "log_scalars", "make_logger"]
+
+LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
+
+# the module each backend imports, and the package that brings it
+_BACKEND_PACKAGES = {
+    "tensorboard": ("tensorboard", "tensorboard"),
+    "wandb": ("wandb", "wandb"),
+    "mlflow": ("mlflow", "mlflow-skinny"),
+}
+
+
+def make_logger(kind: str, log_dir: str | Path, exp_name: str) -> Any:
+    """A TorchRL logger of ``kind`` writing under ``log_dir``.
+
+    Args:
+        kind: one of ``"csv"``, ``"tensorboard"``, ``"wandb"``, ``"mlflow"``.
+        log_dir: the run folder.
+        exp_name: the experiment name (the sub-folder of CSV and TensorBoard logs).
+
+    Raises:
+        ValueError: an unknown ``kind``.
+        MissingExtraError: the backend's package is not installed.
+
+    Examples:
+        >>> import tempfile
+        >>> folder = tempfile.mkdtemp()
+        >>> logger = make_logger("csv", folder, "logs")
+        >>> logger.log_scalar("cells", 3.0, step=100)
+        >>> sorted(p.name for p in (Path(folder) / "logs" / "scalars").iterdir())
+        ['cells.csv']
+    """
+    from torchrl.record.loggers import get_logger
+
+    if kind not in LOGGERS:
+        raise ValueError(f"--logger must be one of {LOGGERS}, got {kind!r}")
+    log_dir = Path(log_dir)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    kwargs: dict[str, Any] = {}
+    if kind in _BACKEND_PACKAGES:
+        import importlib.util
+
+        module, package = _BACKEND_PACKAGES[kind]
+        if importlib.util.find_spec(module) is None:
+            raise MissingExtraError(f"--logger {kind}: needs {package}: pip install {package}")
+    if kind == "wandb":
+        # offline unless the user chose a mode: a run must not need an account or a network
+        mode = os.environ.get("WANDB_MODE", "offline")
+        kwargs["wandb_kwargs"] = {"project": "torchrl-goexplore", "mode": mode}
+        return get_logger("wandb", str(log_dir), exp_name, **kwargs)
+    if kind == "mlflow":
+        return get_logger("mlflow", str(log_dir / "mlruns"), exp_name)
+    return get_logger(kind, str(log_dir), exp_name)
+
+
+def log_scalars(logger: Any, values: dict[str, Any], step: int) -> None:
+    """Logs every number of ``values`` (``None`` and non-numbers are skipped) at ``step``.
+
+    Examples:
+        >>> import tempfile
+        >>> logger = make_logger("csv", tempfile.mkdtemp(), "logs")
+        >>> log_scalars(logger, {"mean_score": 2.5, "note": "x", "ci": None}, step=0)
+    """
+    for key, value in values.items():
+        if isinstance(value, bool) or isinstance(value, int | float):
+            logger.log_scalar(key, float(value), step=step)
+
+
+def log_demos_report(logger: Any, report: dict[str, Any]) -> None:
+    """Logs a ``goexplore demos`` report: totals at step 0, then each demonstration's length
+    and score at its index.
+
+    Examples:
+        >>> import tempfile
+        >>> logger = make_logger("csv", tempfile.mkdtemp(), "logs")
+        >>> log_demos_report(logger, {"steps": 12, "demos": [{"length": 12, "score": 1.0}]})
+    """
+    totals = {k: report.get(k) for k in ("steps", "reward_multiplier", "disk_bytes_per_1000_steps")}
+    log_scalars(logger, {"demos": len(report["demos"]), **totals}, step=0)
+    for i, demo in enumerate(report["demos"]):
+        log_scalars(logger, {"demo_length": demo["length"], "demo_score": demo["score"]}, step=i)
