@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 TORCH_SPEC := torch==2.13.0
 
-.PHONY: demo test lint docs bench clean
+.PHONY: demo report test lint docs bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ demo: $(STAMP)
 	$(VENV)/bin/goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma \
 		--frames 3000000 --seed 0 --out runs/demo
 	@echo "demo outputs in runs/demo: summary.json, progress.png, rooms.png, logs/, archive.npz"
+	@echo "a page about the run: make report (runs/demo/report.html)"
+
+report: $(STAMP)
+	$(VENV)/bin/goexplore report runs/demo --out runs/demo/report.html
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check torchrl_goexplore tests benchmarks examples

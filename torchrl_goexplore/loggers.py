@@ -8,7 +8,9 @@ under ``<log_dir>/wandb`` (offline, no network, unless ``WANDB_MODE`` says other
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -65,8 +67,23 @@ def make_logger(kind: str, log_dir: str | Path, exp_name: str) -> Any:
         kwargs["wandb_kwargs"] = {"project": "torchrl-goexplore", "mode": mode}
         return get_logger("wandb", str(log_dir), exp_name, **kwargs)
     if kind == "mlflow":
-        return get_logger("mlflow", str(log_dir / "mlruns"), exp_name)
+        # a file store in the run folder, as TorchRL's get_logger makes it; MLflow 3 asks
+        # for an explicit opt-in to file stores, given here for this store only
+        with _environ(MLFLOW_ALLOW_FILE_STORE="true"):
+            return get_logger("mlflow", str(log_dir / "mlruns"), exp_name)
     return get_logger(kind, str(log_dir), exp_name)
+
+
+@contextlib.contextmanager
+def _environ(**values: str) -> Iterator[None]:
+    """Sets environment variables the user has not set, for the ``with`` block only."""
+    added = {k: v for k, v in values.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for key in added:
+            os.environ.pop(key, None)
 
 
 def log_scalars(logger: Any, values: dict[str, Any], step: int) -> None:

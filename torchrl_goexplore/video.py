@@ -244,6 +244,24 @@ def best_cell(archive: Any) -> int:
     return int(cells[rows[order[0]]])
 
 
+def best_trajectory(archive: Any) -> tuple[int, np.ndarray, float]:
+    """``(cell, actions, score)`` of the best trajectory: that of :func:`best_cell`, or a
+    finished episode that the archive kept (``record_finished_min_score``, the successes on
+    Fetch; the shortest of the best) when it scores higher."""
+    from torchrl_goexplore.cells.base import DONE_CELL
+
+    key = best_cell(archive)
+    actions, _ = archive.trajectory(key)
+    score = float(archive.score[archive.row(key)])
+    fin = archive.finished
+    if len(fin["score"]) and fin["score"].max() > score:
+        best = np.flatnonzero(fin["score"] == fin["score"].max())
+        i = best[np.argmin(fin["length"][best])]
+        actions, _ = archive.log.trajectory(int(fin["entry"][i]))
+        key, score = DONE_CELL, float(fin["score"][i])
+    return key, actions, score
+
+
 def video_of_archive(
     run: str | Path, out: str | Path, cell: str = "BEST", fps: float | None = None
 ) -> dict[str, Any]:
@@ -251,22 +269,30 @@ def video_of_archive(
     into a video; returns what it wrote (``frames``, ``score``, the archive's ``expected``
     score of the cell)."""
     from torchrl_goexplore.archive import Archive
+    from torchrl_goexplore.cells.base import DONE_CELL
 
     run = Path(run)
     config = json.loads((run / "collector.json").read_text())["config"]
     archive = Archive.load(run / "archive.npz")
     if len(archive) == 0:
         raise ValueError(f"{run}: the archive is empty")
-    key = best_cell(archive) if str(cell).upper() == "BEST" else int(cell)
-    if key not in archive:
-        raise ValueError(f"--cell {cell}: no such cell in {run}/archive.npz (BEST or a cell id)")
-    actions, _ = archive.trajectory(key)
-    expected = float(archive.score[archive.row(key)])
+    if str(cell).upper() == "BEST":
+        key, actions, expected = best_trajectory(archive)
+    else:
+        try:
+            key = int(cell)
+        except ValueError:
+            key = None
+        if key not in archive:
+            raise ValueError(f"--cell {cell}: no such cell in {run}/archive.npz (BEST or an id)")
+        actions, _ = archive.trajectory(key)
+        expected = float(archive.score[archive.row(key)])
+    label = "best episode" if key == DONE_CELL else f"cell {key}"
     env = _env_of(config)
     scores: list[float] = []
 
     def frames() -> Iterator[np.ndarray]:
-        for frame, score in replay_frames(env, actions, f"cell {key}", archive.snapshots[0]):
+        for frame, score in replay_frames(env, actions, label, archive.snapshots[0]):
             scores.append(score)
             yield frame
 
