@@ -9,11 +9,11 @@ import os
 import re
 import subprocess
 import sys
-import tomllib
 import zipfile
 from pathlib import Path
 
 import pytest
+import tomllib
 
 import torchrl_goexplore
 
@@ -60,7 +60,9 @@ def test_build_and_install_beside_torch(tmp_path):
     assert wheel.name.startswith(f"torchrl_goexplore-{version}-") and version in sdist.name
     with zipfile.ZipFile(wheel) as z:
         meta = z.read(f"torchrl_goexplore-{version}.dist-info/METADATA").decode()
-    requires = [line.split(": ", 1)[1] for line in meta.splitlines() if line.startswith("Requires-Dist")]
+    requires = [
+        line.split(": ", 1)[1] for line in meta.splitlines() if line.startswith("Requires-Dist")
+    ]
     for name in RANGED:
         (spec,) = [r for r in requires if re.match(rf"{name}\b(?![-_])", r)]
         assert "==" not in spec and ">=" in spec and "<" in spec, spec
@@ -78,10 +80,22 @@ def test_build_and_install_beside_torch(tmp_path):
     goexplore = str(venv / "bin" / "goexplore")
     assert "explore" in _run(goexplore, "--help").stdout
     missing = subprocess.run(
-        [goexplore, "explore", "--env", "ALE/Pong-v5", "--cells", "downscaled", "--frames",
-         "10", "--out", str(tmp_path / "run")],
-        capture_output=True, text=True, env=_env(),
-    )  # fmt: skip
+        [
+            goexplore,
+            "explore",
+            "--env",
+            "ALE/Pong-v5",
+            "--cells",
+            "downscaled",
+            "--frames",
+            "10",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(),
+    )
     assert missing.returncode != 0
     assert missing.stderr.strip().splitlines()[-1] == (
         "goexplore explore --env ALE/Pong-v5: needs the 'atari' extra: "
@@ -89,5 +103,11 @@ def test_build_and_install_beside_torch(tmp_path):
     )
     # the sdist builds and installs too
     _run(*pip, "install", "--force-reinstall", "--no-deps", str(sdist))
-    assert _run(str(venv / "bin" / "python"), "-c",
-                "import torchrl_goexplore as t; print(t.__version__)").stdout.strip() == version  # fmt: skip
+    assert (
+        _run(
+            str(venv / "bin" / "python"),
+            "-c",
+            "import torchrl_goexplore as t; print(t.__version__)",
+        ).stdout.strip()
+        == version
+    )

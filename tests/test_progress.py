@@ -15,8 +15,11 @@ def test_fetch_success_shows_after_the_episode_ends():
     archive.add_start(1, b"")
     entry = archive.log.append_chain(-1, np.zeros((3, 4), np.float32), np.array([0, 0, 1.0]))
     archive.offer(2, 0.0, 2, b"", entry)
-    assert explore_postfix(archive.stats(), fetch=True) == {"cells": 2, "score": 0.0,
-                                                            "success": "no"}  # fmt: skip
+    assert explore_postfix(archive.stats(), fetch=True) == {
+        "cells": 2,
+        "score": 0.0,
+        "success": "no",
+    }
     archive.offer(DONE_CELL, 1.0, 3, b"", entry)
     stats = archive.stats()
     assert stats["max_cell_score"] == 0.0 and stats["max_score"] == 1.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import re
 import shutil
 import tempfile
@@ -11,6 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+pytest.importorskip("imageio_ffmpeg", reason="the video encoder comes with the report extra")
 
 from torchrl_goexplore.cli import main
 from torchrl_goexplore.report import build_report, report_kind, summary_rows
@@ -53,8 +56,13 @@ def test_report_of_a_demos_folder(fetch_success_archive, tmp_path):
     run = tmp_path / "fetch"
     run.mkdir()
     fetch_success_archive.save(run / "archive.npz")
-    config = {"env": "FetchPickAndPlace-v4", "cells": "fetch", "seed": 0,
-              "max_episode_steps": 300, "end_on_life_loss": False}  # fmt: skip
+    config = {
+        "env": "FetchPickAndPlace-v4",
+        "cells": "fetch",
+        "seed": 0,
+        "max_episode_steps": 300,
+        "end_on_life_loss": False,
+    }
     (run / "collector.json").write_text(json.dumps({"config": config}))
     demos = tmp_path / "demos"
     argv = ["demos", "--archive", str(run), "--out", str(demos), "--count", "2"]
@@ -81,18 +89,29 @@ def _chromium() -> str | None:
     reason="no Chromium here: apt-get install chromium chromium-driver (.ci/run does)",
 )
 def test_page_in_headless_chromium(mr_run, tmp_path):
+    """GOEXPLORE_REPORT_RUN=runs/demo opens the page of that exploration run instead."""
     webdriver = pytest.importorskip("selenium.webdriver", reason="selenium (the dev extra)")
     from selenium.webdriver.chrome.service import Service
 
     page = tmp_path / "report.html"
-    assert main(["report", str(mr_run), "--out", str(page)]) == 0
+    run = os.environ.get("GOEXPLORE_REPORT_RUN") or str(mr_run)
+    assert main(["report", run, "--out", str(page)]) == 0
     options = webdriver.ChromeOptions()
     options.binary_location = _chromium()
     profile = tempfile.mkdtemp(prefix="chromium-profile-")
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                 "--no-first-run", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--window-size=1200,2000",
-                 "--autoplay-policy=no-user-gesture-required", f"--user-data-dir={profile}"):  # fmt: skip
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--window-size=1200,2000",
+        "--autoplay-policy=no-user-gesture-required",
+        f"--user-data-dir={profile}",
+    ):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(options=options, service=Service(shutil.which("chromedriver")))

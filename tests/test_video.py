@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import json
 
-import imageio.v2 as iio
 import numpy as np
 import pytest
+
+pytest.importorskip("imageio_ffmpeg", reason="the video encoder comes with the report extra")
+import imageio.v2 as iio  # noqa: E402
 
 from torchrl_goexplore.cli import main
 from torchrl_goexplore.video import best_trajectory, overlay, write_video
 
-FETCH_CONFIG = {"env": "FetchPickAndPlace-v4", "cells": "fetch", "seed": 0,
-                "max_episode_steps": 300, "end_on_life_loss": False}  # fmt: skip
+FETCH_CONFIG = {
+    "env": "FetchPickAndPlace-v4",
+    "cells": "fetch",
+    "seed": 0,
+    "max_episode_steps": 300,
+    "end_on_life_loss": False,
+}
 
 
 @pytest.fixture(scope="module")

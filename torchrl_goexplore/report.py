@@ -76,8 +76,9 @@ def summary_rows(summary: dict[str, Any], skip: tuple[str, ...] = ()) -> list[tu
             continue
         if isinstance(value, dict):
             rows += summary_rows({f"{key}.{k}": v for k, v in value.items()})
-        elif isinstance(value, list) and (len(value) > 8 or any(isinstance(v, list | dict)
-                                                                for v in value)):  # fmt: skip
+        elif isinstance(value, list) and (
+            len(value) > 8 or any(isinstance(v, list | dict) for v in value)
+        ):
             rows.append((key, f"{len(value)} values"))
         elif isinstance(value, list):
             rows.append((key, ", ".join(_fmt(v) for v in value)))
@@ -130,8 +131,12 @@ def _series(history: list[dict[str, Any]], key: str) -> tuple[list[float], list[
 
 def _exploration_curves(history: list[dict[str, Any]]) -> str:
     best = [
-        {"frames": h["frames"], "best": max(v for v in (h.get("max_score"), h.get("max_cell_score"),
-                                                        0.0) if v is not None)}  # fmt: skip
+        {
+            "frames": h["frames"],
+            "best": max(
+                v for v in (h.get("max_score"), h.get("max_cell_score"), 0.0) if v is not None
+            ),
+        }
         for h in history
     ]
     points = {"cells": _series(history, "cells")}
@@ -160,8 +165,15 @@ def _fetch_map(run: Path, config: dict[str, Any]) -> str:
     rng = np.random.default_rng(0)
     jitter = [rng.uniform(-0.3, 0.3, len(score)) * grid for _ in range(3)]
     for ax, (i, j, name) in zip(axes, [(0, 1, "top (x, y)"), (0, 2, "side (x, z)")]):
-        sc = ax.scatter(xyz[i] + jitter[i], xyz[j] + jitter[j], c=score, s=8, cmap="viridis",
-                        vmin=0, vmax=max(1.0, float(score.max())))  # fmt: skip
+        sc = ax.scatter(
+            xyz[i] + jitter[i],
+            xyz[j] + jitter[j],
+            c=score,
+            s=8,
+            cmap="viridis",
+            vmin=0,
+            vmax=max(1.0, float(score.max())),
+        )
         ax.set_title(f"object position, {name}")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)" if j == 1 else "z (m)")
@@ -190,9 +202,11 @@ def _video_html(make: Any, out: Path, video_file: bool) -> tuple[str, dict[str, 
             result = make(path)
         except ValueError as err:
             return f'<p class="note">no video: {html.escape(str(err))}</p>', None
-        src = path.name if video_file else (
-            "data:video/webm;base64," + base64.b64encode(path.read_bytes()).decode()
-        )  # fmt: skip
+        src = (
+            path.name
+            if video_file
+            else ("data:video/webm;base64," + base64.b64encode(path.read_bytes()).decode())
+        )
     element = (
         f'<video id="best-video" controls autoplay muted loop playsinline src="{src}"></video>'
     )
@@ -214,8 +228,7 @@ def _exploration(run: Path, out: Path, video: bool, video_file: bool) -> list[st
         parts += ["<h2>Curves</h2>", _exploration_curves(json.loads(history_file.read_text()))]
     if summary.get("score_milestones"):
         rows = [(_fmt(s), _fmt(f)) for f, s in summary["score_milestones"]]
-        parts += ["<h2>Score milestones</h2>",
-                  _table([("score", "first reached at frame")] + rows)]  # fmt: skip
+        parts += ["<h2>Score milestones</h2>", _table([("score", "first reached at frame")] + rows)]
     if config["cells"] in ("montezuma", "pitfall"):
         parts += ["<h2>Rooms found</h2>", _rooms_map(run, config)]
     elif config["cells"] == "fetch":
@@ -278,11 +291,17 @@ def _robustify(run: Path, out: Path, video: bool, video_file: bool) -> list[str]
         parts += ["<h2>Curriculum</h2>", _img((run / "curriculum.png").read_bytes(), "curriculum")]
     evaluations = summary.get("evaluations") or []
     if evaluations:
-        points = {"mean score": ([e["frames"] for e in evaluations],
-                                 [e["mean_score"] for e in evaluations])}  # fmt: skip
+        points = {
+            "mean score": (
+                [e["frames"] for e in evaluations],
+                [e["mean_score"] for e in evaluations],
+            )
+        }
         if "success_rate" in evaluations[-1]:
-            points["success rate"] = (points["mean score"][0],
-                                      [e["success_rate"] for e in evaluations])  # fmt: skip
+            points["success rate"] = (
+                points["mean score"][0],
+                [e["success_rate"] for e in evaluations],
+            )
         parts += ["<h2>Evaluation</h2>", _curves(points, "evaluation from the true start")]
     others = {k: v for k, v in scalars.items() if not k.startswith("start_") and len(v[0]) > 1}
     if others:

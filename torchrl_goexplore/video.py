@@ -101,9 +101,14 @@ class FrameSource:
         self._gl.make_current()
         width, height = self._size
         mujoco.mjv_updateScene(
-            u.model, u.data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+            u.model,
+            u.data,
+            self._option,
+            None,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
             self._scene,
-        )  # fmt: skip
+        )
         viewport = mujoco.MjrRect(0, 0, width, height)
         mujoco.mjr_render(viewport, self._scene, self._context)
         pixels = np.empty((height, width, 3), dtype=np.uint8)
@@ -300,8 +305,14 @@ def video_of_archive(
         count = write_video(frames(), out, fps or _fps(config))
     finally:
         env.close()
-    return {"out": str(out), "frames": count, "cell": key, "score": scores[-1],
-            "expected": expected, "steps": len(actions)}  # fmt: skip
+    return {
+        "out": str(out),
+        "frames": count,
+        "cell": key,
+        "score": scores[-1],
+        "expected": expected,
+        "steps": len(actions),
+    }
 
 
 def video_of_demo(
@@ -333,8 +344,14 @@ def video_of_demo(
         count = write_video(frames(), out, fps or _fps(config))
     finally:
         env.close()
-    return {"out": str(out), "frames": count, "demo": demo, "score": scores[-1],
-            "expected": float(td["score"][-1]), "steps": len(actions)}  # fmt: skip
+    return {
+        "out": str(out),
+        "frames": count,
+        "demo": demo,
+        "score": scores[-1],
+        "expected": float(td["score"][-1]),
+        "steps": len(actions),
+    }
 
 
 def video_of_checkpoint(
@@ -427,9 +444,14 @@ def video(args: argparse.Namespace) -> dict[str, Any]:
         kind = "robustify" if args.checkpoint else run_kind(args.run)
         if kind == "robustify":
             result = video_of_checkpoint(
-                args.checkpoint or args.run, args.out, args.episodes, args.max_steps,
-                args.seed, args.deterministic, args.fps,
-            )  # fmt: skip
+                args.checkpoint or args.run,
+                args.out,
+                args.episodes,
+                args.max_steps,
+                args.seed,
+                args.deterministic,
+                args.fps,
+            )
         elif kind == "demos":
             result = video_of_demo(args.run, args.out, args.demo or 0, args.fps)
         else:
