@@ -11,6 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("imageio_ffmpeg", reason="the video encoder comes with the report extra")
@@ -145,3 +146,50 @@ def test_page_in_headless_chromium(mr_run, tmp_path):
     finally:
         driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_fetch_exploration_page_has_the_archive_map(tmp_path):
+    run = tmp_path / "fetch"
+    argv = ["explore", "--env", "FetchPickAndPlace-v4", "--cells", "fetch", "--frames", "400"]
+    assert main(argv + ["--out", str(run), "--cells-per-iteration", "4", "--steps", "10"]) == 0
+    page = build_report(run, video=False)
+    assert "<h2>Archive map</h2>" in page and "Best trajectory" not in page
+    map_html = page.split("<h2>Archive map</h2>")[1]
+    assert map_html.lstrip().startswith('<img alt="" src="data:image/png;base64,')
+    assert "<th>success</th><td>False</td>" in page
+
+
+def test_robustify_and_evaluate_pages(tmp_path):
+    from torchrl_goexplore.data import ArchiveTrajectory, DemoBuffer, replay_demonstration
+    from torchrl_goexplore.envs.toy import CodeCorridorEnv
+
+    demos = tmp_path / "demos"
+    env_fn = lambda: CodeCorridorEnv(length=5)  # noqa: E731
+    code = env_fn().code.copy()
+    demo = replay_demonstration(
+        env_fn, ArchiveTrajectory(code, np.array([0, 0, 0, 0, 1.0]), 1.0), snapshot_every=1
+    )
+    buffer = DemoBuffer(len(demo), scratch_dir=demos / "scratch")
+    buffer.add_demo(demo, "corridor")
+    buffer.save(demos / "buffer")
+    (demos / "report.json").write_text(
+        json.dumps({"exploration": {"env": "corridor", "corridor": {"length": 5}}, "demos": []})
+    )
+    rob = tmp_path / "rob"
+    argv = ["robustify", "--demos", str(demos), "--out", str(rob), "--frames", "64"]
+    argv += ["--num-envs", "2", "--rollout-len", "16", "--eval-every", "32"]
+    assert main(argv + ["--eval-episodes", "2"]) == 0
+    assert report_kind(rob) == "robustify"
+    page = build_report(rob)
+    for heading in ("Summary", "Curriculum", "Evaluation"):
+        assert f"<h2>{heading}</h2>" in page, heading
+    assert "<details><summary>task and config</summary>" in page
+    # the corridor has no screen: the page says so instead of a video
+    assert "no video: no frames for CodeCorridorEnv" in page
+    ev = tmp_path / "eval"
+    assert main(["evaluate", "--checkpoint", str(rob), "--episodes", "4", "--out", str(ev)]) == 0
+    assert report_kind(ev) == "evaluation"
+    page = build_report(ev)
+    assert "<h2>Scores</h2>" in page and "<th>mean_score</th>" in page
+    mean_score = (ev / "logs" / "scalars" / "mean_score.csv").read_text()
+    assert mean_score.startswith(f"{json.loads((rob / 'summary.json').read_text())['frames']},")

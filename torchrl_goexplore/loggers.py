@@ -16,7 +16,7 @@ from typing import Any
 
 from torchrl_goexplore.extras import MissingExtraError
 
-__all__ = ["LOGGERS", "log_demos_report", "log_scalars", "make_logger"]
+__all__ = ["LOGGERS", "log_demos_report", "log_evaluation", "log_scalars", "make_logger"]
 
 LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
 
@@ -95,7 +95,7 @@ def log_scalars(logger: Any, values: dict[str, Any], step: int) -> None:
         >>> log_scalars(logger, {"mean_score": 2.5, "note": "x", "ci": None}, step=0)
     """
     for key, value in values.items():
-        if isinstance(value, bool) or isinstance(value, int | float):
+        if isinstance(value, int | float) and not isinstance(value, bool):
             logger.log_scalar(key, float(value), step=step)
 
 
@@ -112,3 +112,18 @@ def log_demos_report(logger: Any, report: dict[str, Any]) -> None:
     log_scalars(logger, {"demos": len(report["demos"]), **totals}, step=0)
     for i, demo in enumerate(report["demos"]):
         log_scalars(logger, {"demo_length": demo["length"], "demo_score": demo["score"]}, step=i)
+
+
+def log_evaluation(logger: Any, summary: dict[str, Any]) -> None:
+    """Logs the figures of a ``goexplore evaluate`` summary at the frames trained.
+
+    Examples:
+        >>> import tempfile
+        >>> logger = make_logger("csv", tempfile.mkdtemp(), "logs")
+        >>> log_evaluation(logger, {"mean_score": 1.0, "ci95": [0.5, 1.5], "frames_trained": 9})
+    """
+    keys = ("mean_score", "mean_length", "success_rate", "episodes")
+    values = {k: summary[k] for k in keys if k in summary}
+    if summary.get("ci95"):
+        values["ci95_low"], values["ci95_high"] = summary["ci95"]
+    log_scalars(logger, values, step=summary.get("frames_trained", 0))

@@ -21,6 +21,7 @@ import csv
 import html
 import io
 import json
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -271,9 +272,14 @@ def _robustify(run: Path, out: Path, video: bool, video_file: bool) -> list[str]
     from torchrl_goexplore.video import video_of_checkpoint
 
     summary = json.loads((run / "summary.json").read_text())
-    parts = ["<h2>Summary</h2>", _table(summary_rows(summary, skip=("evaluations",)))]
+    parts = [
+        "<h2>Summary</h2>",
+        _table(summary_rows(summary, skip=("evaluations", "task", "config"))),
+    ]
+    settings = summary_rows({k: summary[k] for k in ("task", "config") if k in summary})
+    parts.append(f"<details><summary>task and config</summary>{_table(settings)}</details>")
     scalars = _read_scalars(run / "robustify" / "scalars")
-    starts = {k: v for k, v in scalars.items() if k.startswith("start_")}
+    starts = {k: v for k, v in scalars.items() if re.fullmatch(r"start_\d+", k)}
     if starts:
         fig, ax = plt.subplots(figsize=(5.5, 3.4))
         lengths = summary.get("demo_lengths", [])
@@ -303,7 +309,7 @@ def _robustify(run: Path, out: Path, video: bool, video_file: bool) -> list[str]
                 [e["success_rate"] for e in evaluations],
             )
         parts += ["<h2>Evaluation</h2>", _curves(points, "evaluation from the true start")]
-    others = {k: v for k, v in scalars.items() if not k.startswith("start_") and len(v[0]) > 1}
+    others = {k: v for k, v in scalars.items() if k not in starts and len(v[0]) > 1}
     if others:
         parts += ["<h2>Training curves</h2>", _curves(dict(list(others.items())[:4]), "training")]
     if video:

@@ -174,7 +174,7 @@ def evaluate_checkpoint(
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     import torch
 
-    from torchrl_goexplore.loggers import log_scalars, make_logger
+    from torchrl_goexplore.loggers import log_evaluation, make_logger
 
     torch.set_num_threads(args.threads)
     summary = evaluate_checkpoint(
@@ -190,7 +190,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    log_scalars(make_logger(args.logger, out, "logs"), summary, step=summary["frames_trained"])
+    log_evaluation(make_logger(args.logger, out, "logs"), summary)
     print(json.dumps({k: v for k, v in summary.items() if k != "scores"}))
     return summary
 
