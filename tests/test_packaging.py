@@ -77,6 +77,16 @@ def test_build_and_install_beside_torch(tmp_path):
     installed = out.split("Successfully installed")[1]
     assert " torchrl-goexplore-" in installed and not re.search(r"(?<![\w-])torch-\d", installed)
     assert _run(*pip, "show", "torch").stdout == torch_before
+    # every module but the pictures' imports with the core only (the extras' imports are lazy)
+    code = (
+        "import importlib, pkgutil, torchrl_goexplore as t\n"
+        "names = [m.name for m in pkgutil.walk_packages(t.__path__, 'torchrl_goexplore.')]\n"
+        "for name in names:\n"
+        "    if name != 'torchrl_goexplore.plot':\n"
+        "        importlib.import_module(name)\n"
+        "print(len(names))"
+    )
+    assert int(_run(str(venv / "bin" / "python"), "-c", code).stdout.split()[-1]) > 30
     goexplore = str(venv / "bin" / "goexplore")
     assert "explore" in _run(goexplore, "--help").stdout
     missing = subprocess.run(

@@ -367,6 +367,7 @@ def video_of_checkpoint(
     in the evaluation env (true start, the task's stochasticity) into one video."""
     import torch
     from torchrl.envs import ExplorationType, set_exploration_type
+    from torchrl.envs.utils import step_mdp
 
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
     from torchrl_goexplore.robustify.trainer import make_eval_env
@@ -377,7 +378,7 @@ def video_of_checkpoint(
     file = path / "checkpoint.pt" if path.is_dir() else path
     if not file.exists():
         raise ValueError(f"--checkpoint {checkpoint}: no checkpoint.pt")
-    state = torch.load(file, weights_only=False)
+    state = torch.load(file, weights_only=True)
     task = RobustifyTask(**state["task"])
     config = RobustifyConfig(**state["config"])
     actor, _, _ = task.make_networks()
@@ -402,8 +403,6 @@ def video_of_checkpoint(
                 yield overlay(source.frame(), f"{label} step {t}  score {score:g}")
                 if bool(td["next", "done"].any()):
                     break
-                from torchrl.envs.utils import step_mdp
-
                 td = step_mdp(td)
             scores.append(score)
 
