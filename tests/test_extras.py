@@ -58,3 +58,14 @@ def test_help_imports_no_extra():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_logger_backend_is_checked_before_the_run(monkeypatch, tmp_path):
+    _hide(monkeypatch, "mlflow")
+    argv = ["explore", "--env", "ALE/Pong-v5", "--cells", "downscaled", "--frames", "10"]
+    with pytest.raises(SystemExit) as err:
+        main(argv + ["--out", str(tmp_path / "run"), "--logger", "mlflow"])
+    assert str(err.value) == (
+        "goexplore explore --logger mlflow: needs mlflow-skinny: pip install mlflow-skinny"
+    )
+    assert not (tmp_path / "run").exists()

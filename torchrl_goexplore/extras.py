@@ -98,28 +98,32 @@ def require_env(what: str, env_id: str) -> None:
 def check_command(args: Any) -> None:
     """Checks before a ``goexplore`` command runs that the extras it needs are installed.
 
-    The env of ``explore`` comes from ``--env`` or the config of ``--resume``; ``demos
-    --minari`` needs Minari; ``report`` and ``video`` need the report extra.
+    The env of ``explore`` comes from ``--env`` or the config of ``--resume``; ``--logger``
+    needs its backend; ``demos --minari`` needs Minari; ``report`` and ``video`` need the
+    report extra.
     """
     import json
     from pathlib import Path
 
     command = args.command
+    what = f"goexplore {command}"
     env_id = getattr(args, "env", None)
     if command == "explore" and env_id is None and getattr(args, "resume", None):
         state = Path(args.resume) / "collector.json"
         if state.exists():
             env_id = json.loads(state.read_text())["config"]["env"]
-            require_env(f"goexplore explore --resume {args.resume}", env_id)
-            return
+            what = f"goexplore explore --resume {args.resume}"
     if env_id:
-        require_env(f"goexplore {command}", env_id)
+        require_env(what, env_id)
+    logger = getattr(args, "logger", "csv")
+    if logger != "csv":
+        require(f"goexplore {command} --logger {logger}", logger)
     if command == "demos" and getattr(args, "minari", None):
         require("goexplore demos --minari", "minari")
     if command in ("report", "video"):
-        require(f"goexplore {command}", "matplotlib", "imageio", "imageio_ffmpeg")
+        require(what, "matplotlib", "imageio", "imageio_ffmpeg")
     if command == "plot":
-        require("goexplore plot", "matplotlib")
+        require(what, "matplotlib")
 
 
 def run_command(args: Any) -> Any:
