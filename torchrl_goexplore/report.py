@@ -31,7 +31,8 @@ import numpy as np
 __all__ = ["add_commands", "build_report", "report_kind", "summary_rows", "write_report"]
 
 _STYLE = """
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+body { font-family: system-ui, sans-serif; margin: 2em auto; padding: 0 1.5em;
+       max-width: 1100px; color: #222; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
 td, th { border: 1px solid #ddd; padding: 3px 8px; text-align: left; vertical-align: top; }
@@ -180,7 +181,14 @@ def _fetch_map(run: Path, config: dict[str, Any]) -> str:
         ax.set_ylabel("y (m)" if j == 1 else "z (m)")
     fig.colorbar(sc, ax=axes, label="cell score")
     fig.suptitle(f"{int(valid.sum())} cells (object grid {grid} m)")
-    return _png(fig)
+    picture = _png(fig)
+    if score.min() == score.max():
+        # the success reward ends the episode: it goes to the end-of-episode cell only
+        picture += (
+            f'<p class="note">Every cell scores {score.max():g}: a success ends the episode, '
+            "so its reward is held by the end-of-episode cell (summary: max_score).</p>"
+        )
+    return picture
 
 
 def _rooms_map(run: Path, config: dict[str, Any]) -> str:
