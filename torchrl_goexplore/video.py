@@ -27,6 +27,7 @@ __all__ = [
     "add_commands",
     "overlay",
     "replay_frames",
+    "start_snapshot",
     "video_of_archive",
     "video_of_checkpoint",
     "video_of_demo",
@@ -249,6 +250,23 @@ def best_cell(archive: Any) -> int:
     return int(cells[rows[order[0]]])
 
 
+def start_snapshot(archive: Any) -> bytes | None:
+    """The snapshot of the run's start: the entry with an empty trajectory (the start cell,
+    not always row 0 once a representation change rebuilt the archive); None when no entry
+    has one any more (the replay then starts from the env's reset state, the same state for
+    these deterministic envs).
+
+    Examples:
+        >>> from torchrl_goexplore.archive import Archive
+        >>> a = Archive()
+        >>> _ = a.add_start(7, b"start")
+        >>> start_snapshot(a)
+        b'start'
+    """
+    rows = np.flatnonzero(archive.length == 0)
+    return bytes(archive.snapshots[rows[0]]) if len(rows) else None
+
+
 def best_trajectory(archive: Any) -> tuple[int, np.ndarray, float]:
     """``(cell, actions, score)`` of the best trajectory: that of :func:`best_cell`, or a
     finished episode that the archive kept (``record_finished_min_score``, the successes on
@@ -297,7 +315,7 @@ def video_of_archive(
     scores: list[float] = []
 
     def frames() -> Iterator[np.ndarray]:
-        for frame, score in replay_frames(env, actions, label, archive.snapshots[0]):
+        for frame, score in replay_frames(env, actions, label, start_snapshot(archive)):
             scores.append(score)
             yield frame
 
