@@ -41,6 +41,9 @@ from torchrl_goexplore.envs import (
     is_atari,
     is_robotics,
 )
+from torchrl_goexplore.extras import run_command
+from torchrl_goexplore.loggers import LOGGERS, log_demos_report, make_logger
+from torchrl_goexplore.progress import explore_postfix
 from torchrl_goexplore.runs import (
     CheckpointError,
     RunFolder,
@@ -244,6 +247,7 @@ RESUMABLE = (
     "checkpoint_every",
     "checkpoint_seconds",
     "stop_score",
+    "logger",
 )
 # Measured on Montezuma's Revenge (proportional set size of the worker processes, 100 cells
 # an iteration): 341 MB with 50 envs a worker, 294 MB with 25, i.e. ~250 MB + ~1.9 MB an env.
@@ -280,6 +284,7 @@ def new_run_config(args: argparse.Namespace) -> dict[str, Any]:
         "checkpoint_every": args.checkpoint_every or 100,
         "checkpoint_seconds": 60.0 if args.checkpoint_seconds is None else args.checkpoint_seconds,
         "stop_score": args.stop_score,
+        "logger": args.logger or "csv",
     }
     if args.cells == "pitfall":
         config["pitfall_cells"] = dict(PITFALL_CELLS)
@@ -431,12 +436,10 @@ def _checkpoint(
 
 
 def _run(collector: GoExploreCollector, config: dict[str, Any], run: RunFolder) -> dict:
-    from torchrl.record.loggers import CSVLogger
-
     from torchrl_goexplore.plot import plot_progress, plot_rooms
 
     out = run.path
-    logger = CSVLogger(exp_name="logs", log_dir=str(out))
+    logger = make_logger(config.get("logger", "csv"), out, "logs")
     bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
     status = "finished"
     # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
@@ -473,9 +476,7 @@ def _explore_loop(collector, config, run, logger, bar) -> None:
     for _ in collector:
         bar.update(collector.frames - bar.n)
         stats = collector.stats()
-        bar.set_postfix(
-            cells=stats["cells"], score=stats["max_cell_score"], rooms=stats.get("rooms")
-        )
+        bar.set_postfix(explore_postfix(stats, fetch=config["cells"] == "fetch"))
         if collector.iterations % config["log_every"] == 0:
             _log(logger, collector, stats)
         due = collector.iterations % config["checkpoint_every"] == 0
@@ -611,6 +612,7 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
 
         report["minari"] = export_minari(buffer, args.minari, factories[0], out / "minari")
     (out / "report.json").write_text(json.dumps(report, indent=1))
+    log_demos_report(make_logger(args.logger, out, "logs"), report)
     import shutil
 
     shutil.rmtree(out / "scratch", ignore_errors=True)
@@ -619,7 +621,9 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from torchrl_goexplore.report import add_commands as add_report_commands
     from torchrl_goexplore.robustify.commands import add_commands as add_robustify_commands
+    from torchrl_goexplore.video import add_commands as add_video_commands
 
     parser = argparse.ArgumentParser(prog="goexplore", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -722,6 +726,7 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="seconds between checkpoints (60): a kill loses at most this much",
     )
+    ex.add_argument("--logger", choices=LOGGERS, default=None, help="experiment logger (csv)")
     ex.set_defaults(func=explore)
     de = sub.add_parser("demos", help="extract demonstrations from exploration runs")
     de.add_argument("--archive", action="append", required=True, help="an exploration run")
@@ -739,11 +744,14 @@ def make_parser() -> argparse.ArgumentParser:
     )
     de.add_argument("--reward-c", type=float, default=10.0, help="C of the reward scaling")
     de.add_argument("--minari", default=None, help="also export a Minari dataset of this id")
+    de.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     de.set_defaults(func=demos)
     add_robustify_commands(sub)
     pl = sub.add_parser("plot", help="redraw the pictures of a run")
     pl.add_argument("run")
     pl.set_defaults(func=plot)
+    add_video_commands(sub)
+    add_report_commands(sub)
     return parser
 
 
@@ -754,7 +762,7 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise SystemExit(f"--workers must be >= 1, got {args.workers}")
     try:
-        args.func(args)
+        run_command(args)
     except (RunFolderError, CheckpointError, ArchiveError, WorkerError) as err:
         # bad input (a folder in use, a damaged file): one line that names it, no traceback
         raise SystemExit(f"goexplore {args.command}: {err}") from None
