@@ -354,3 +354,17 @@ def test_explore_on_ray_with_two_workers(tmp_path):
 def test_address_needs_the_ray_backend(tmp_path):
     with pytest.raises(ValueError, match="--address needs --backend ray"):
         _explore(tmp_path / "x", 100, "--address", "auto")
+
+
+def test_a_folder_saved_by_the_collector_is_read_as_it_is(tmp_path):
+    c = GoExploreCollector(AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=30)
+    try:
+        c.step()
+        c.save(tmp_path / "saved", {"env": MR, "cells": "montezuma"})
+    finally:
+        c.shutdown()
+    checkpoint, config = exploration_checkpoint(tmp_path / "saved")  # what demos and plot read
+    assert checkpoint == tmp_path / "saved" and config == {"env": MR, "cells": "montezuma"}
+    (tmp_path / "saved" / "collector.json").write_text("{broken")
+    with pytest.raises(SystemExit, match="collector.json is not valid JSON"):
+        main(["demos", "--archive", str(tmp_path / "saved"), "--out", str(tmp_path / "d")])

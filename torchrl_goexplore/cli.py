@@ -524,15 +524,24 @@ def plot(args: argparse.Namespace) -> None:
 def exploration_checkpoint(run_dir: str | Path) -> tuple[Path, dict[str, Any]]:
     """The verified current checkpoint of an exploration run and the run's configuration.
 
+    A folder written by :meth:`GoExploreCollector.save
+    <torchrl_goexplore.collectors.GoExploreCollector.save>` (``archive.npz`` and
+    ``collector.json``, no checkpoints) is read as it is.
+
     Raises:
         CheckpointError: not a run, or no intact checkpoint (the message names the file).
     """
     run = RunFolder(run_dir)
     if not run.path.is_dir():
         raise CheckpointError(f"{run.path} does not exist")
-    if not run.has_checkpoint():
-        raise CheckpointError(f"{run.path} is not an exploration run (no checkpoints/ there)")
-    checkpoint = run.load_checkpoint()
+    if run.has_checkpoint():
+        checkpoint = run.load_checkpoint()
+    elif (run.path / "collector.json").is_file():
+        checkpoint = run.path
+    else:
+        raise CheckpointError(
+            f"{run.path} is not an exploration run (no checkpoints/ or collector.json there)"
+        )
     state = read_json(checkpoint / "collector.json", required=("config",))
     return checkpoint, state["config"]
 
