@@ -118,6 +118,8 @@ def synthetic_result(
         "cells": keys,
         "valid": np.ones((cells, steps), dtype=bool),
         "done": done,
+        "terminated": done.copy(),
+        "observations": None,
         "cand_env": cand_env,
         "cand_step": cand_step,
         "cand_cell": cand_cell,
