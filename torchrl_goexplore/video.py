@@ -312,25 +312,43 @@ def video_of_archive(
         expected = float(archive.score[archive.row(key)])
     label = "best episode" if key == DONE_CELL else f"cell {key}"
     env = _env_of(config)
-    scores: list[float] = []
-
-    def frames() -> Iterator[np.ndarray]:
-        for frame, score in replay_frames(env, actions, label, start_snapshot(archive)):
-            scores.append(score)
-            yield frame
-
-    try:
-        count = write_video(frames(), out, fps or _fps(config))
-    finally:
-        env.close()
+    count, score = _write_replay(
+        env, actions, label, start_snapshot(archive), out, fps or _fps(config)
+    )
     return {
         "out": str(out),
         "frames": count,
         "cell": key,
-        "score": scores[-1],
+        "score": score,
         "expected": expected,
         "steps": len(actions),
     }
+
+
+def _write_replay(
+    env: Any,
+    actions: np.ndarray,
+    label: str,
+    start: np.ndarray | bytes | None,
+    out: str | Path,
+    fps: float,
+) -> tuple[int, float]:
+    """Writes the replay of ``actions`` from ``start``; returns the frames and final score.
+
+    The env is closed at the end.
+    """
+    scores: list[float] = []
+
+    def frames() -> Iterator[np.ndarray]:
+        for frame, score in replay_frames(env, actions, label, start):
+            scores.append(score)
+            yield frame
+
+    try:
+        count = write_video(frames(), out, fps)
+    finally:
+        env.close()
+    return count, scores[-1]
 
 
 def video_of_demo(
@@ -351,22 +369,12 @@ def video_of_demo(
     env = _env_of(config, report.get("obs_type"))
     _, start = _snapshot_at(td, 0)
     actions = td["action"].numpy()
-    scores: list[float] = []
-
-    def frames() -> Iterator[np.ndarray]:
-        for frame, score in replay_frames(env, actions, f"demo {demo}", start):
-            scores.append(score)
-            yield frame
-
-    try:
-        count = write_video(frames(), out, fps or _fps(config))
-    finally:
-        env.close()
+    count, score = _write_replay(env, actions, f"demo {demo}", start, out, fps or _fps(config))
     return {
         "out": str(out),
         "frames": count,
         "demo": demo,
-        "score": scores[-1],
+        "score": score,
         "expected": float(td["score"][-1]),
         "steps": len(actions),
     }
