@@ -86,7 +86,9 @@ def plain_loop(
     }
 
 
-def collector_run(env_id: str, frames: int, seed: int, workers: int, x_repeat: int) -> dict:
+def collector_run(
+    env_id: str, frames: int, seed: int, workers: int, x_repeat: int, backend: str = "process"
+) -> dict:
     cells = PitfallCells() if "Pitfall" in env_id else MontezumaCells(x_repeat=x_repeat)
     collector = GoExploreCollector(
         AtariExploreEnvFactory(env_id),
@@ -96,6 +98,7 @@ def collector_run(env_id: str, frames: int, seed: int, workers: int, x_repeat: i
         total_frames=frames,
         num_workers=workers,
         seed=seed,
+        backend=backend,
     )
     t0 = time.perf_counter()
     for _ in collector:
@@ -119,19 +122,23 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-plain", action="store_true")
     parser.add_argument(
+        "--backend", choices=("process", "ray"), default="process", help="where workers run"
+    )
+    parser.add_argument(
         "--x-repeat", type=int, default=2, help="Montezuma cells' x stretch (the default 2)"
     )
     args = parser.parse_args()
     result = {
         "env": args.env,
         "workers": args.workers,
+        "backend": args.backend,
         "frames_requested": args.frames,
         "x_repeat": args.x_repeat,
     }
     if not args.skip_plain:
         result["plain_loop"] = plain_loop(args.env, args.frames, args.seed, args.x_repeat)
     result["collector"] = collector_run(
-        args.env, args.frames, args.seed, args.workers, args.x_repeat
+        args.env, args.frames, args.seed, args.workers, args.x_repeat, args.backend
     )
     if not args.skip_plain:
         result["ratio"] = (
