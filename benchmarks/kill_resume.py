@@ -103,16 +103,14 @@ def _current_number(run: RunFolder) -> int:
         return 0
 
 
-def _committed(run: RunFolder) -> tuple[set[int], int]:
-    """Cell keys and frames of the current checkpoint (what a kill must not lose)."""
+def _committed(run: RunFolder) -> set[int]:
+    """Cell keys of the current checkpoint (what a kill must not lose)."""
     if _current_number(run) == 0:
-        return set(), 0
+        return set()
     for _ in range(20):  # a commit may switch the link while we read: read again
         try:
             ckpt = (run.path / "checkpoint").resolve(strict=True)
-            state = read_json(ckpt / "collector.json")
-            keys = set(Archive.load(ckpt / "archive.npz").cells.tolist())
-            return keys, int(state["collector"]["frames"])
+            return set(Archive.load(ckpt / "archive.npz").cells.tolist())
         except (OSError, CheckpointError, ValueError):
             time.sleep(0.01)
     raise RuntimeError("could not read the current checkpoint before a kill")
@@ -176,7 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
                 time.sleep(rng.uniform(0.0, args.max_wait))
         if i > 0:
             succeeded += int(ok)  # the resume started after the previous kill
-        keys_before, _ = _committed(run)
+        keys_before = _committed(run)
         if mode == "during_write":
             caught = _wait_for(lambda: _writing(run), proc, args.timeout)
             during_write += int(caught)

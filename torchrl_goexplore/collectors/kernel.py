@@ -30,10 +30,6 @@ from torchrl_goexplore.envs.snapshot import snapshot_length
 __all__ = ["ExplorationKernel"]
 
 
-def _cells_of(cell_repr: CellRepresentation, td: TensorDictBase) -> torch.Tensor:
-    return cell_repr(td)
-
-
 class ExplorationKernel:
     """Restores, explores and finds candidate cells for one batch of envs.
 
@@ -107,7 +103,7 @@ class ExplorationKernel:
     def start(self) -> tuple[int, bytes, TensorDictBase]:
         """Resets all envs; returns the start cell, its snapshot and the reset tensordict."""
         td = self.env.reset()
-        cell = int(_cells_of(self.cell_repr, td[:1])[0])
+        cell = int(self.cell_repr(td[:1])[0])
         snap = self.restore.snapshot(0).numpy()
         return cell, snap[: snapshot_length(snap)].tobytes(), td
 
@@ -167,7 +163,7 @@ class ExplorationKernel:
             r = nxt.get("reward").view(b).numpy()
             done = nxt.get("done").view(b).numpy()
             terminated = nxt.get("terminated").view(b).numpy()
-            keys = _cells_of(self.cell_repr, out).numpy()
+            keys = self.cell_repr(out).numpy()
             keys = np.where(done, DONE_CELL, keys)
 
             idx = np.flatnonzero(active)
