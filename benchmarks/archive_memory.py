@@ -44,11 +44,15 @@ def main() -> None:
         return
     if args.cells == "fetch":
         collector = GoExploreCollector(
-            FetchExploreEnvFactory(), FetchCells(), num_cells=16, steps=30, frames_per_step=1
+            FetchExploreEnvFactory(),
+            cell_repr=FetchCells(),
+            frames_per_batch=480,
+            steps=30,
+            frames_per_step=1,
         )
     else:
         collector = GoExploreCollector(
-            AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells()
+            AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), cell_repr=MontezumaCells()
         )
     results = []
     sizes = sorted(args.sizes)

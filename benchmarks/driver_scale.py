@@ -134,8 +134,9 @@ def synthetic_result(
 def driver(cells_per_iteration: int, workers: int, steps: int) -> GoExploreCollector:
     """A collector whose own single env is never stepped: the benchmark plays its workers."""
     collector = GoExploreCollector(
-        AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells(), num_cells=1,
-        steps=steps, weights=MontezumaSelectionWeights(reset_on_improve=True),
+        AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), cell_repr=MontezumaCells(),
+        frames_per_batch=steps, steps=steps,
+        weights=MontezumaSelectionWeights(reset_on_improve=True),
     )  # fmt: skip
     collector.num_cells = cells_per_iteration
     split = np.array_split(np.arange(cells_per_iteration), workers)

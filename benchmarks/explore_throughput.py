@@ -92,8 +92,8 @@ def collector_run(
     cells = PitfallCells() if "Pitfall" in env_id else MontezumaCells(x_repeat=x_repeat)
     collector = GoExploreCollector(
         AtariExploreEnvFactory(env_id),
-        cells,
-        num_cells=100,
+        cell_repr=cells,
+        frames_per_batch=10000,
         steps=100,
         total_frames=frames,
         num_workers=workers,

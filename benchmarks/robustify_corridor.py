@@ -22,7 +22,12 @@ from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyT
 
 def explore_demo(task: RobustifyTask, seed: int) -> tuple[torch.Tensor, int]:
     collector = GoExploreCollector(
-        task.gym_env, CorridorCells(), num_cells=16, steps=30, frames_per_step=1, seed=seed
+        task.gym_env,
+        cell_repr=CorridorCells(),
+        frames_per_batch=480,
+        steps=30,
+        frames_per_step=1,
+        seed=seed,
     )
     for _ in collector:
         if (collector.archive.stats().get("max_score") or 0) >= 1:

@@ -36,8 +36,8 @@ cells = MontezumaCells(grid=16, x_repeat=2)  # the paper's cells: 8 pixels wide,
 weights = MontezumaSelectionWeights(reset_on_improve=True)
 collector = GoExploreCollector(
     env_fn,
-    cells,
-    num_cells=CELLS_PER_ITERATION,
+    cell_repr=cells,
+    frames_per_batch=CELLS_PER_ITERATION * STEPS_PER_ROLLOUT,
     steps=STEPS_PER_ROLLOUT,
     total_frames=TOTAL_FRAMES,
     num_workers=WORKERS,

@@ -28,8 +28,8 @@ OUT = Path("runs/example_fetch")
 
 collector = GoExploreCollector(
     FetchExploreEnvFactory(ENV_ID, seed=SEED, max_episode_steps=300),
-    FetchCells(grid=0.08),
-    num_cells=CELLS_PER_ITERATION,
+    cell_repr=FetchCells(grid=0.08),
+    frames_per_batch=CELLS_PER_ITERATION * STEPS_PER_ROLLOUT,
     steps=STEPS_PER_ROLLOUT,
     total_frames=TOTAL_STEPS,
     frames_per_step=1,

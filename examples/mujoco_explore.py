@@ -66,8 +66,8 @@ class TorsoCells(CellRepresentation):
 
 collector = GoExploreCollector(
     HopperFactory(),
-    TorsoCells(),
-    num_cells=CELLS_PER_ITERATION,
+    cell_repr=TorsoCells(),
+    frames_per_batch=CELLS_PER_ITERATION * STEPS_PER_ROLLOUT,
     steps=STEPS_PER_ROLLOUT,
     total_frames=TOTAL_STEPS,
     frames_per_step=1,

@@ -307,7 +307,9 @@ def test_domain_cells_refuse_other_games(tmp_path, env, cells, games):
 
 def test_collector_refuses_domain_cells_of_another_game():
     with pytest.raises(ValueError, match="memory layout of Pitfall"):
-        GoExploreCollector(AtariExploreEnvFactory(MR), PitfallCells(), num_cells=2, steps=2)
+        GoExploreCollector(
+            AtariExploreEnvFactory(MR), cell_repr=PitfallCells(), frames_per_batch=4, steps=2
+        )
     MontezumaCells.check_env(MR)  # its own game is fine
 
 
@@ -357,7 +359,9 @@ def test_address_needs_the_ray_backend(tmp_path):
 
 
 def test_a_folder_saved_by_the_collector_is_read_as_it_is(tmp_path):
-    c = GoExploreCollector(AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=30)
+    c = GoExploreCollector(
+        AtariExploreEnvFactory(MR), cell_repr=MontezumaCells(), frames_per_batch=120, steps=30
+    )
     try:
         c.step()
         c.save(tmp_path / "saved", {"env": MR, "cells": "montezuma"})

@@ -184,8 +184,8 @@ def build_collector(config: dict[str, Any]) -> GoExploreCollector:
             )
     return GoExploreCollector(
         env_fn,
-        cell_repr,
-        num_cells=config["cells_per_iteration"],
+        cell_repr=cell_repr,
+        frames_per_batch=config["cells_per_iteration"] * config["steps"],
         steps=config["steps"],
         total_frames=config["frames"],
         frames_per_step=frames_per_step,

@@ -77,7 +77,11 @@ def _assert_valid_archive(archive):
 @pytest.fixture
 def mr_collector():
     collector = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=160,
+        steps=20,
+        seed=0,
     )
     yield collector
     collector.close()
@@ -142,7 +146,11 @@ def test_montezuma_collector_iterations(mr_collector):
 
 def test_iterating_stops_at_total_frames():
     c = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, total_frames=300
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=40,
+        steps=10,
+        total_frames=300,
     )
     batches = list(c)
     c.close()
@@ -157,7 +165,11 @@ def test_save_restore_from(mr_collector, tmp_path):
     c.save(tmp_path, config={"run": "test"})
     assert (tmp_path / "archive.npz").exists() and (tmp_path / "collector.json").exists()
     fresh = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=160,
+        steps=20,
+        seed=0,
     )
     try:
         fresh.restore_from(tmp_path)
@@ -200,7 +212,11 @@ def test_resume_via_archive_argument(mr_collector, tmp_path):
     c.archive.save(tmp_path / "a.npz")
     loaded = Archive.load(tmp_path / "a.npz")
     d = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, archive=loaded
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=40,
+        steps=10,
+        archive=loaded,
     )
     try:
         assert d.archive is loaded and loaded.fields_fn is not None
@@ -214,8 +230,8 @@ def test_resume_via_archive_argument(mr_collector, tmp_path):
 def test_record_finished_episodes():
     c = GoExploreCollector(
         AtariExploreEnvFactory(MR),
-        MontezumaCells(),
-        num_cells=8,
+        cell_repr=MontezumaCells(),
+        frames_per_batch=160,
         steps=20,
         record_finished_min_score=0.0,
     )
@@ -239,7 +255,7 @@ def test_record_finished_episodes():
     finally:
         c.close()
     high = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=20,
+        AtariExploreEnvFactory(MR), cell_repr=MontezumaCells(), frames_per_batch=80, steps=20,
         record_finished_min_score=1e9,
     )  # fmt: skip
     try:
@@ -251,7 +267,11 @@ def test_record_finished_episodes():
 
 def test_max_cells_cap_in_collector():
     c = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, max_cells=4
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=160,
+        steps=20,
+        max_cells=4,
     )
     try:
         with pytest.warns(UserWarning, match="archive cap"):
@@ -282,7 +302,11 @@ def test_batch_score_uses_score_at_selection_time(mr_collector):
 # -- several workers ---------------------------------------------------------------------
 def test_two_workers():
     c = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=4, steps=10, num_workers=2
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=40,
+        steps=10,
+        num_workers=2,
     )
     try:
         assert c.num_workers == 2
@@ -306,8 +330,9 @@ def test_two_workers():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"num_cells": 0}, "num_cells"),
-        ({"num_cells": 2, "num_workers": 3}, "num_workers"),
+        ({"frames_per_batch": 0}, "frames_per_batch"),
+        ({"frames_per_batch": 150, "steps": 100}, "frames_per_batch"),
+        ({"frames_per_batch": 200, "steps": 100, "num_workers": 3}, "num_workers"),
         ({"num_workers": 0}, "num_workers"),
         ({"steps": 0}, "steps"),
         ({"frames_per_step": 0}, "frames_per_step"),
@@ -316,7 +341,7 @@ def test_two_workers():
 )
 def test_invalid_args(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        GoExploreCollector(AtariExploreEnvFactory(MR), MontezumaCells(), **kwargs)
+        GoExploreCollector(AtariExploreEnvFactory(MR), cell_repr=MontezumaCells(), **kwargs)
 
 
 # -- dynamic downscaled representation ---------------------------------------------------
@@ -338,7 +363,11 @@ def test_dynamic_representation_recomputes():
         first_recompute_steps=200, pool_size=500, sample_prob=0.5, proposals=50
     )
     c = GoExploreCollector(
-        _gray_factory(), DownscaleCells(8, 10, 8), num_cells=8, steps=20, dynamic=dyn
+        _gray_factory(),
+        cell_repr=DownscaleCells(8, 10, 8),
+        frames_per_batch=160,
+        steps=20,
+        dynamic=dyn,
     )
     try:
         for _ in range(6):
@@ -364,7 +393,11 @@ def test_recompute_representation_rekeys_archive():
         first_recompute_steps=10**9, pool_size=300, sample_prob=0.5, proposals=20
     )
     c = GoExploreCollector(
-        _gray_factory(), DownscaleCells(8, 10, 8), num_cells=8, steps=20, dynamic=dyn
+        _gray_factory(),
+        cell_repr=DownscaleCells(8, 10, 8),
+        frames_per_batch=160,
+        steps=20,
+        dynamic=dyn,
     )
     try:
         for _ in range(2):
@@ -402,16 +435,16 @@ def test_dynamic_state_saved_and_restored(tmp_path):
     dyn = DynamicRepresentationConfig(
         first_recompute_steps=10**9, pool_size=300, sample_prob=0.5, proposals=5
     )
-    c = GoExploreCollector(_gray_factory(), DownscaleCells(8, 10, 8), num_cells=4, steps=10,
-                           dynamic=dyn)  # fmt: skip
+    c = GoExploreCollector(_gray_factory(), cell_repr=DownscaleCells(8, 10, 8),
+                           frames_per_batch=40, steps=10, dynamic=dyn)  # fmt: skip
     try:
         c.step()
         c.recompute_representation()
         c.step()
         c.save(tmp_path)
         assert (tmp_path / "pool.npz").exists()
-        d = GoExploreCollector(_gray_factory(), DownscaleCells(), num_cells=4, steps=10,
-                               dynamic=dyn)  # fmt: skip
+        d = GoExploreCollector(_gray_factory(), cell_repr=DownscaleCells(),
+                               frames_per_batch=40, steps=10, dynamic=dyn)  # fmt: skip
         try:
             d.restore_from(tmp_path)
             assert d.cell_repr.params == c.cell_repr.params
@@ -431,8 +464,8 @@ def test_dynamic_state_saved_and_restored(tmp_path):
 def _fetch_collector(**kwargs):
     return GoExploreCollector(
         FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0),
-        FetchCells(),
-        num_cells=4,
+        cell_repr=FetchCells(),
+        frames_per_batch=40,
         steps=10,
         frames_per_step=1,
         seed=0,
@@ -483,7 +516,12 @@ def test_no_warnings_in_plain_run(mr_collector):
 def test_reset_on_improve_zeroes_counters_of_cells_stored_this_iteration():
     weights = MontezumaSelectionWeights(reset_on_improve=True)
     c = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=8, steps=20, seed=0, weights=weights
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=160,
+        steps=20,
+        seed=0,
+        weights=weights,
     )
     try:
         checked = 0

@@ -19,7 +19,12 @@ MR = "ALE/MontezumaRevenge-v5"
 
 def _collector(seed=0, **kwargs):
     return GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=6, steps=25, seed=seed, **kwargs
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=150,
+        steps=25,
+        seed=seed,
+        **kwargs,
     )
 
 

@@ -34,8 +34,8 @@ def _archive_of(collector):
 def _run(backend, iterations=3, workers=2):
     c = GoExploreCollector(
         AtariExploreEnvFactory(MR),
-        MontezumaCells(),
-        num_cells=6,
+        cell_repr=MontezumaCells(),
+        frames_per_batch=90,
         steps=15,
         num_workers=workers,
         backend=backend,

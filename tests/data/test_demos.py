@@ -22,7 +22,11 @@ MR = "ALE/MontezumaRevenge-v5"
 @pytest.fixture(scope="module")
 def mr_archive():
     collector = GoExploreCollector(
-        AtariExploreEnvFactory(MR), MontezumaCells(), num_cells=20, steps=50, total_frames=60_000
+        AtariExploreEnvFactory(MR),
+        cell_repr=MontezumaCells(),
+        frames_per_batch=1000,
+        steps=50,
+        total_frames=60_000,
     )
     for _ in collector:
         pass

@@ -138,7 +138,12 @@ def test_fast_end_to_end_robustification_beats_plain_ppo():
     torch.set_num_threads(1)
     task = RobustifyTask("corridor", "corridor", corridor={"length": 20})
     collector = GoExploreCollector(
-        task.gym_env, CorridorCells(), num_cells=16, steps=30, frames_per_step=1, seed=0
+        task.gym_env,
+        cell_repr=CorridorCells(),
+        frames_per_batch=480,
+        steps=30,
+        frames_per_step=1,
+        seed=0,
     )
     for _ in collector:
         if (collector.archive.stats().get("max_score") or 0) >= 1:

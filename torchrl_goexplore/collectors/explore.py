@@ -33,7 +33,7 @@ import json
 import os
 import time
 import zipfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import BaseCollector
+from torchrl.envs import EnvBase
 
 from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
@@ -52,7 +53,7 @@ from torchrl_goexplore.cells.downscale import (
     DynamicDownscaleSearch,
     FramePool,
 )
-from torchrl_goexplore.collectors.kernel import ExplorationKernel
+from torchrl_goexplore.collectors.kernel import EnvSource
 from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
 from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot
 from torchrl_goexplore.runs import CheckpointError, read_json
@@ -88,15 +89,33 @@ class GoExploreCollector(BaseCollector):
     """The exploration phase of Go-Explore with simulator restoration.
 
     Args:
-        env_fn: picklable factory of one gymnasium env (deterministic: e.g.
-            :class:`~torchrl_goexplore.envs.AtariExploreEnvFactory`).
+        create_env_fn: the env to explore, deterministic: a TorchRL env that can be restored
+            (a ``GymEnv`` or ``BatchedGymEnv``, an env with ``set_state``, any env with a
+            :class:`~torchrl_goexplore.envs.StateRestoreTransform`, a ``SerialEnv`` /
+            ``ParallelEnv`` of sub-envs that snapshot every step), a factory of one, or a
+            factory of gymnasium envs (e.g.
+            :class:`~torchrl_goexplore.envs.AtariExploreEnvFactory`), which each worker
+            batches in a :class:`~torchrl_goexplore.envs.BatchedGymEnv` of its share of the
+            cells. Workers other than the collector's own process need a factory (any
+            callable: it is sent with ``cloudpickle``). See
+            :func:`~torchrl_goexplore.collectors.kernel.make_exploration_env`.
+        policy: the exploration policy, a ``TensorDictModuleBase`` writing ``"action"``
+            (see :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`); ``None``
+            for the repeated-random policy of SI 3.1. :meth:`update_policy_weights_` sends it
+            new weights.
+
+    Keyword Args:
         cell_repr: the cell representation.
-        num_cells: cells sampled per iteration (K, 100); also the number of envs.
+        frames_per_batch: env steps an iteration explores and a batch holds:
+            ``K x steps`` for ``K`` cells selected an iteration (10,000: the paper's 100
+            cells of 100 steps). Must be a multiple of ``steps``; rollouts that end early
+            leave masked steps (``("collector", "mask")``).
+        total_frames: stop after this many frames (``-1`` for no limit); frames count
+            ``frames_per_step`` a step, as the paper counts Atari frames.
         steps: exploration steps per rollout (L, 100).
-        total_frames: stop after this many frames (``-1`` for no limit).
         frames_per_step: emulator frames per env step (4 for Atari with frame skip 4, 1 for
             robotics).
-        num_workers: exploration processes; the batch is split among them.
+        num_workers: workers; the cells of an iteration are split among them.
         weights: the cell-selection rule.
         archive: continue from an existing archive (resume).
         max_cells, max_snapshot_bytes: archive caps.
@@ -113,10 +132,6 @@ class GoExploreCollector(BaseCollector):
             :mod:`~torchrl_goexplore.collectors.workers`).
         worker_timeout: seconds to wait for a worker's iteration before raising
             :class:`~torchrl_goexplore.collectors.workers.WorkerError`.
-        policy: the exploration policy (a ``TensorDictModuleBase`` writing ``"action"``, see
-            :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`); ``None`` for the
-            repeated-random policy of SI 3.1. :meth:`update_policy_weights_` sends it new
-            weights.
         keep_observations: put the observations in the batches (root: before each action,
             ``"next"``: after it), for learners that train on them; off by default, as
             exploration reads only cells.
@@ -127,23 +142,40 @@ class GoExploreCollector(BaseCollector):
         >>> from torchrl_goexplore.envs import AtariExploreEnvFactory
         >>> from torchrl_goexplore.cells import MontezumaCells
         >>> collector = GoExploreCollector(
-        ...     AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), MontezumaCells(),
-        ...     num_cells=4, steps=10, total_frames=400)
+        ...     AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), cell_repr=MontezumaCells(),
+        ...     frames_per_batch=40, steps=10, total_frames=400)
         >>> shapes = {tuple(batch.shape) for batch in collector}
         >>> shapes
         {(4, 10)}
         >>> collector.frames >= 400  # 4 frames a step; rollouts end early on a lost life
         True
         >>> collector.close()
+
+        A TorchRL env of a gymnasium MuJoCo task, with cells of one's own (the torso's
+        height on a 10 cm grid):
+
+        >>> from torchrl.envs import GymEnv
+        >>> from torchrl_goexplore.cells import CellRepresentation
+        >>> class HeightCells(CellRepresentation):
+        ...     def cells(self, obs):
+        ...         return (obs[..., 0] * 10).floor().long()
+        >>> collector = GoExploreCollector(
+        ...     lambda: GymEnv("Hopper-v5"), cell_repr=HeightCells(), frames_per_batch=20,
+        ...     steps=10, frames_per_step=1, total_frames=40)
+        >>> {tuple(batch["action"].shape) for batch in collector}
+        {(2, 10, 3)}
+        >>> collector.close()
     """
 
     def __init__(
         self,
-        env_fn: Callable[[], Any],
+        create_env_fn: EnvSource,
+        policy: TensorDictModuleBase | None = None,
+        *,
         cell_repr: CellRepresentation,
-        num_cells: int = 100,
-        steps: int = 100,
+        frames_per_batch: int = 10_000,
         total_frames: int = -1,
+        steps: int = 100,
         frames_per_step: int = 4,
         num_workers: int = 1,
         weights: SelectionWeights | None = None,
@@ -159,28 +191,40 @@ class GoExploreCollector(BaseCollector):
         backend: str = "process",
         worker_timeout: float = 600.0,
         ray_address: str | None = None,
-        policy: TensorDictModuleBase | None = None,
         keep_observations: bool = False,
     ) -> None:
         super().__init__()
-        if num_cells < 1:
-            raise ValueError(f"num_cells must be >= 1, got {num_cells}")
         if steps < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
+        if frames_per_batch < steps or frames_per_batch % steps:
+            raise ValueError(
+                f"frames_per_batch must be a positive multiple of steps ({steps}): the cells "
+                f"of an iteration times their rollout length; got {frames_per_batch}"
+            )
+        num_cells = frames_per_batch // steps
         if num_workers < 1 or num_workers > num_cells:
             raise ValueError(
-                f"num_workers must be in 1..num_cells ({num_cells}), got {num_workers}"
+                f"num_workers must be in 1..{num_cells} (the cells an iteration, "
+                f"frames_per_batch / steps), got {num_workers}"
             )
         if frames_per_step < 1:
             raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
         if dynamic is not None and not isinstance(cell_repr, DownscaleCells):
             raise ValueError("dynamic representations need cell_repr=DownscaleCells(...)")
-        cell_repr.check_env(getattr(env_fn, "env_id", None))
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        in_process = num_workers == 1 and backend == "process"
+        if isinstance(create_env_fn, EnvBase) and not in_process:
+            raise TypeError(
+                "an env instance explores in the collector's process only: pass a factory "
+                "(a callable that returns the env) for num_workers > 1 or backend='ray'"
+            )
+        cell_repr.check_env(getattr(create_env_fn, "env_id", None))
         self.cell_repr = cell_repr
         self.num_cells, self.steps = num_cells, steps
         self.total_frames = total_frames
         # a batch holds up to num_cells x steps env steps (fewer when episodes end)
-        self.frames_per_batch = self.requested_frames_per_batch = num_cells * steps
+        self.frames_per_batch = self.requested_frames_per_batch = frames_per_batch
         self.frames_per_step = frames_per_step
         self.dynamic = dynamic
         self.record_finished_min_score = record_finished_min_score
@@ -197,7 +241,7 @@ class GoExploreCollector(BaseCollector):
         self._splits = [(int(s[0]), int(s[-1]) + 1) for s in split]
         self.policy = policy
         base_kwargs = dict(
-            env_fn=env_fn,
+            env_fn=create_env_fn,
             policy=policy,
             keep_observations=keep_observations,
             cell_repr=cell_repr,
@@ -205,11 +249,8 @@ class GoExploreCollector(BaseCollector):
             continuous_std=continuous_std,
             snapshot_size=snapshot_size,
         )
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.backend = backend
         self._started_ray = backend == "ray" and init_ray(ray_address, num_workers)
-        in_process = num_workers == 1 and backend == "process"
         self._workers: list[Worker] = [
             make_worker(
                 backend,
@@ -229,14 +270,8 @@ class GoExploreCollector(BaseCollector):
             self.next_recompute = dynamic.first_recompute_steps
         for worker in self._workers:
             worker.submit("start_cell")
-        start_cell, start_snap = [worker.result() for worker in self._workers][0]
-        if in_process:
-            kernel = self._workers[0].kernel
-        else:
-            kernel = ExplorationKernel(**dict(base_kwargs, num_envs=1, seed=0))
-        action_shape, action_dtype = kernel.action_shape, kernel.action_dtype
-        if not in_process:
-            kernel.close()
+        starts = [worker.result() for worker in self._workers]
+        start_cell, start_snap, action_shape, action_dtype = starts[0]
         self.start_snapshot = start_snap
         if archive is None:
             archive = Archive(

@@ -29,6 +29,9 @@ class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
         repeat_prob: probability of repeating the previous action.
         batch_size: number of envs.
         generator: optional ``torch.Generator`` for reproducible draws.
+        one_hot_dtype: write ``action_key`` one-hot, with this dtype (for a TorchRL
+            ``OneHot`` action spec); ``None`` writes the index. ``prev_action_key`` always
+            holds the index.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -49,12 +52,14 @@ class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
         generator: torch.Generator | None = None,
         action_key: str = "action",
         prev_action_key: str = "prev_action",
+        one_hot_dtype: torch.dtype | None = None,
     ) -> None:
         super().__init__()
         if num_actions < 1:
             raise ValueError(f"num_actions must be >= 1, got {num_actions}")
         _check_prob(repeat_prob)
         self.num_actions = num_actions
+        self.one_hot_dtype = one_hot_dtype
         self.repeat_prob = repeat_prob
         self.batch_size = batch_size
         self.generator = generator
@@ -70,7 +75,11 @@ class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
             keep = torch.rand(n, generator=self.generator) < self.repeat_prob
             fresh = torch.where(keep, prev.view(n), fresh)
         fresh = fresh.view(tensordict.batch_size)
-        tensordict.set(self.action_key, fresh)
+        if self.one_hot_dtype is None:
+            tensordict.set(self.action_key, fresh)
+        else:
+            one_hot = torch.nn.functional.one_hot(fresh, self.num_actions)
+            tensordict.set(self.action_key, one_hot.to(self.one_hot_dtype))
         tensordict.set(self.prev_action_key, fresh)
         return tensordict
 
@@ -78,7 +87,8 @@ class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
 class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
     """Continuous analogue: ``tanh(N(0, std^2))`` actions held with probability ``repeat_prob``.
 
-    ``repeat_prob=0.9`` holds an action a mean of 10 steps (the Fetch setting).
+    ``repeat_prob=0.9`` holds an action a mean of 10 steps (the Fetch setting). With
+    ``bounds=(low, high)`` the ``tanh`` output is mapped from ``[-1, 1]`` onto them.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -97,6 +107,7 @@ class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
         generator: torch.Generator | None = None,
         action_key: str = "action",
         prev_action_key: str = "prev_action",
+        bounds: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> None:
         super().__init__()
         if action_dim < 1:
@@ -105,6 +116,14 @@ class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
             raise ValueError(f"std must be > 0, got {std}")
         _check_prob(repeat_prob)
         self.action_dim, self.repeat_prob, self.std = action_dim, repeat_prob, std
+        if bounds is not None:
+            low, high = (torch.as_tensor(b, dtype=torch.float32).reshape(-1) for b in bounds)
+            if low.shape != (action_dim,) or high.shape != (action_dim,) or (low > high).any():
+                raise ValueError(
+                    f"bounds must be (low, high) of {action_dim} values each with low <= high"
+                )
+            bounds = (low, high)
+        self.bounds = bounds
         self.batch_size = batch_size
         self.generator = generator
         self.action_key, self.prev_action_key = action_key, prev_action_key
@@ -115,6 +134,9 @@ class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
         n = tensordict.batch_size[0] if tensordict.batch_dims else 1
         noise = torch.randn(n, self.action_dim, generator=self.generator) * self.std
         fresh = torch.tanh(noise)
+        if self.bounds is not None:
+            low, high = self.bounds
+            fresh = low + (fresh + 1) * 0.5 * (high - low)
         prev = tensordict.get(self.prev_action_key, None)
         if prev is not None:
             keep = torch.rand(n, 1, generator=self.generator) < self.repeat_prob

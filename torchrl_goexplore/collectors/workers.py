@@ -25,6 +25,7 @@ import time
 import traceback
 from typing import Any
 
+import cloudpickle
 import torch
 
 from torchrl_goexplore.collectors.kernel import ExplorationKernel
@@ -92,12 +93,12 @@ class InProcessWorker(Worker):
         self.kernel.close()
 
 
-def _serve(conn: Any, kwargs: dict[str, Any]) -> None:
+def _serve(conn: Any, payload: bytes) -> None:
     """The loop of a :class:`ProcessWorker`: one call in, one result (or error) out."""
     torch.set_num_threads(1)
     kernel = None
     try:
-        kernel = ExplorationKernel(**kwargs)
+        kernel = ExplorationKernel(**cloudpickle.loads(payload))
         while True:
             method, args = conn.recv()
             if method == "close":
@@ -121,7 +122,9 @@ class ProcessWorker(Worker):
         super().__init__(index, kwargs, timeout)
         ctx = mp.get_context("spawn")
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve, args=(child, kwargs), daemon=True)
+        # cloudpickle, as TorchRL sends env factories: lambdas and local classes travel too
+        payload = cloudpickle.dumps(kwargs)
+        self.proc = ctx.Process(target=_serve, args=(child, payload), daemon=True)
         self.proc.start()
         child.close()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -27,8 +28,12 @@ class MujocoRefreshWrapper(gym.Wrapper):
     frames) as they were before its last integration. gymnasium-robotics Fetch reads body
     positions in its mocap action code, so without this wrapper each action is applied
     relative to the gripper pose of one integration before; behind it, relative to the
-    current pose. The observation is read again after the refresh
-    (``env.unwrapped._get_obs()``).
+    current pose.
+
+    On gymnasium-robotics envs the refresh runs in the env's ``_step_callback``, which they
+    call after the simulation and before reading the observation, so the observation is
+    read once, from the refreshed data; other MuJoCo envs are refreshed after their step
+    and their observation read again (``env.unwrapped._get_obs()``).
 
     Restores are exact with or without it
     (:class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` stores the stale quantities);
@@ -46,13 +51,35 @@ class MujocoRefreshWrapper(gym.Wrapper):
         ['achieved_goal', 'desired_goal', 'observation']
     """
 
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        u = env.unwrapped
+        callback = getattr(u, "_step_callback", None)
+        self._in_callback = callable(callback)
+        if self._in_callback:
+            # an attribute of this env instance: other envs of the class are untouched
+            u._step_callback = _refreshing(callback, u)
+
     def step(self, action):
+        if self._in_callback:
+            return self.env.step(action)
         import mujoco
 
         _, reward, terminated, truncated, info = self.env.step(action)
         u = self.env.unwrapped
         mujoco.mj_forward(u.model, u.data)
         return u._get_obs(), reward, terminated, truncated, info
+
+
+def _refreshing(callback: Any, env: Any) -> Any:
+    """``callback`` followed by ``mj_forward`` on ``env``'s model and data."""
+    import mujoco
+
+    def step_callback() -> None:
+        callback()
+        mujoco.mj_forward(env.model, env.data)
+
+    return step_callback
 
 
 class FetchSuccessWrapper(gym.Wrapper):
