@@ -146,3 +146,30 @@ def test_continuous_distribution_is_tanh_gaussian():
 def test_continuous_invalid_args(kwargs):
     with pytest.raises(ValueError):
         RepeatedRandomContinuousPolicy(**kwargs)
+
+
+def test_discrete_policy_writes_one_hot_actions_and_keeps_the_index():
+    policy = RepeatedRandomDiscretePolicy(
+        6, 0.5, 8, torch.Generator().manual_seed(0), one_hot_dtype=torch.bool
+    )
+    td = policy(TensorDict({}, [8]))
+    assert td["action"].shape == (8, 6) and td["action"].dtype == torch.bool
+    assert torch.equal(td["action"].long().argmax(-1), td["prev_action"])
+    assert (td["action"].sum(-1) == 1).all()
+
+
+def test_continuous_policy_maps_onto_the_bounds():
+    low, high = torch.tensor([0.0, -3.0]), torch.tensor([2.0, -1.0])
+    policy = RepeatedRandomContinuousPolicy(
+        2, 0.0, batch_size=500, generator=torch.Generator().manual_seed(0), bounds=(low, high)
+    )
+    action = policy(TensorDict({}, [500]))["action"]
+    assert ((action >= low) & (action <= high)).all()
+    # both ends are reached (tanh of N(0, 4) saturates), so the whole range is used
+    assert torch.allclose(action.min(0).values, low, atol=1e-2)
+    assert torch.allclose(action.max(0).values, high, atol=1e-2)
+
+
+def test_continuous_policy_refuses_bad_bounds():
+    with pytest.raises(ValueError, match="bounds"):
+        RepeatedRandomContinuousPolicy(2, bounds=(torch.ones(2), torch.zeros(2)))
