@@ -101,8 +101,8 @@ class FetchSuccessWrapper(gym.Wrapper):
 
     def step(self, action):
         obs, _, _, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
-        u = self.env.unwrapped
-        success = bool(u._is_success(obs["achieved_goal"], u.goal) > 0.5)
+        # the robotics env's step has just computed it from the same observation and goal
+        success = bool(info["is_success"] > 0.5)
         info["is_success"] = float(success)
         return obs, float(success), success, truncated, info
 
