@@ -37,6 +37,7 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
     assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
     assert summary["config"]["lr"] == 1e-4
+    assert summary["config"]["bootstrap_truncated"] is False
     assert main(["robustify", "--resume", str(out), "--frames", "48", "--lr", "3e-5"]) == 0
     resumed = json.loads((out / "summary.json").read_text())
     assert resumed["frames"] == 144 and resumed["config"]["lr"] == 3e-5
@@ -66,3 +67,15 @@ def test_load_demos_reads_the_buffer(demos_dir):
     demos, report = load_demos(demos_dir)
     assert len(demos) == 1 and demos[0].batch_size[0] == 5
     assert report["exploration"]["env"] == "corridor"
+
+
+def test_bootstrap_truncated_flag_reaches_the_loss(demos_dir, tmp_path):
+    out = tmp_path / "rob"
+    argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "32"]
+    ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]
+    assert main(argv + ppo + ["--bootstrap-truncated"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["bootstrap_truncated"] is True
+    # a resumed run keeps it: the option is part of the saved configuration
+    assert main(["robustify", "--resume", str(out), "--frames", "16"]) == 0
+    assert json.loads((out / "summary.json").read_text())["config"]["bootstrap_truncated"]

@@ -99,6 +99,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         eval_max_steps=args.eval_max_steps,
         eval_stop_score=args.eval_stop_score,
         entropy_coeff=args.entropy,
+        bootstrap_truncated=args.bootstrap_truncated,
         seed=args.seed,
     )
 
@@ -292,6 +293,12 @@ def add_commands(sub: Any) -> None:
         help="Fetch: standardise the network inputs with the demonstrations' mean and std",
     )
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
+    ro.add_argument(
+        "--bootstrap-truncated",
+        action="store_true",
+        help="bootstrap the value of truncated episodes' last states (off: as the published "
+        "runs, which treat every episode end as terminal)",
+    )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
     ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
