@@ -37,9 +37,10 @@ class MujocoRefreshWrapper(gym.Wrapper):
 
     Restores are exact with or without it
     (:class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` stores the stale quantities);
-    behind it a Fetch snapshot is smaller (2.5 kB instead of 11.6 kB for
-    FetchPickAndPlace), since every derived quantity is then that of the current state.
-    The refresh costs one ``mj_forward`` per step.
+    behind it a Fetch snapshot is smaller (2.4 kB instead of 11.6 kB for
+    FetchPickAndPlace), since every derived quantity, the contact forces of
+    ``mj_rnePostConstraint`` included, is then that of the current state. The refresh
+    costs one ``mj_forward`` and one ``mj_rnePostConstraint`` a step.
 
     Examples:
         >>> import gymnasium as gym, gymnasium_robotics
@@ -68,6 +69,7 @@ class MujocoRefreshWrapper(gym.Wrapper):
         _, reward, terminated, truncated, info = self.env.step(action)
         u = self.env.unwrapped
         mujoco.mj_forward(u.model, u.data)
+        mujoco.mj_rnePostConstraint(u.model, u.data)
         return u._get_obs(), reward, terminated, truncated, info
 
 
@@ -78,6 +80,9 @@ def _refreshing(callback: Any, env: Any) -> Any:
     def step_callback() -> None:
         callback()
         mujoco.mj_forward(env.model, env.data)
+        # also the contact forces and accelerations, which nothing here reads: then every
+        # derived quantity is that of a recomputation, and snapshots need store none
+        mujoco.mj_rnePostConstraint(env.model, env.data)
 
     return step_callback
 
