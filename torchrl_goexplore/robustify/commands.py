@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.robustify.presets import PRESETS, resolve_settings
 from torchrl_goexplore.runs import CheckpointError, read_json
 
 __all__ = ["add_commands", "evaluate_checkpoint", "load_demos"]
@@ -72,6 +73,25 @@ def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
             f"entries ({remake})"
         )
     return demos, report
+
+
+def apply_preset(args: argparse.Namespace, report: dict[str, Any]) -> dict[str, Any]:
+    """Fills the settings the command line left out from ``args.preset`` for the demos'
+    task, prints them, and returns ``{"name": preset, "settings": {...}}``."""
+    from torchrl_goexplore.robustify.tasks import RobustifyTask
+
+    exploration = dict(report["exploration"])
+    if args.env:
+        exploration["env"] = args.env
+    try:
+        kind = RobustifyTask.from_exploration_config(exploration).kind
+        settings = resolve_settings(vars(args), args.preset, kind, report)
+    except ValueError as err:
+        raise SystemExit(f"--demos {args.demos}: {err}") from None
+    for key, value in settings.items():
+        setattr(args, key, value)
+    print(f"robustify settings ({args.preset} preset for {kind}): {json.dumps(settings)}")
+    return {"name": args.preset, "task": kind, "settings": settings}
 
 
 def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: Any) -> Any:
@@ -130,6 +150,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         if not args.demos or not args.out:
             raise SystemExit("give --demos and --out (or --resume)")
         demos, report = load_demos(args.demos)
+        preset = apply_preset(args, report)
         widths = tuple(int(w) for w in args.widths.split(","))
         task = RobustifyTask.from_exploration_config(
             report["exploration"],
@@ -147,7 +168,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
             json.dumps({"demos": str(args.demos), "argv": vars(args)}, indent=1, default=str)
         )
         logger = make_logger(args.logger, out, "robustify")
-        trainer = Robustifier(task, demos, _config_from_args(args, report, task), out, logger)
+        config = _config_from_args(args, report, task)
+        config.extra["preset"] = preset
+        trainer = Robustifier(task, demos, config, out, logger)
     try:
         trainer.train(frames=args.frames, minutes=args.minutes, progress=True)
     except KeyboardInterrupt:
@@ -184,6 +207,9 @@ def evaluate_checkpoint(
         task, config = checkpoint_task_and_config(state, file)
     except CheckpointError as err:
         raise SystemExit(f"--checkpoint {err}") from None
+    # the run's own evaluation protocol unless told otherwise
+    max_steps = config.eval_max_steps if max_steps is None else max_steps
+    stop_score = config.eval_stop_score if stop_score is None else stop_score
     actor, _, _ = task.make_networks()
     try:
         actor.load_state_dict(state["actor"])
@@ -254,23 +280,30 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--env", default=None, help="override the demonstrations' env id")
     ro.add_argument("--minutes", type=float, default=None, help="training time")
     ro.add_argument("--frames", type=int, default=None, help="training env steps")
-    ro.add_argument("--num-envs", type=int, default=8, help="training envs")
-    ro.add_argument("--sil-envs", type=int, default=1, help="SIL actors")
-    ro.add_argument("--rollout-len", type=int, default=128, help="T of PPO")
-    ro.add_argument("--epochs", type=int, default=4, help="PPO epochs per batch")
+    ro.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default="measured",
+        help="settings for what the flags leave out: measured (those that met the targets "
+        "for the demos' task) or paper (the paper's hyperparameters)",
+    )
+    ro.add_argument("--num-envs", type=int, default=None, help="training envs")
+    ro.add_argument("--sil-envs", type=int, default=None, help="SIL actors")
+    ro.add_argument("--rollout-len", type=int, default=None, help="T of PPO")
+    ro.add_argument("--epochs", type=int, default=None, help="PPO epochs per batch")
     ro.add_argument(
         "--minibatches",
         type=int,
-        default=1,
+        default=None,
         help="PPO minibatches per epoch (split over the training envs, <= --num-envs)",
     )
     ro.add_argument(
-        "--lr", type=float, default=None, help="learning rate (1e-4; on --resume: a new rate)"
+        "--lr", type=float, default=None, help="learning rate (on --resume: a new rate)"
     )
-    ro.add_argument("--entropy", type=float, default=1e-5, help="entropy coefficient")
+    ro.add_argument("--entropy", type=float, default=None, help="entropy coefficient")
     ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
     ro.add_argument(
-        "--threshold", type=float, default=0.1, help="success rate that moves a start back"
+        "--threshold", type=float, default=None, help="success rate that moves a start back"
     )
     ro.add_argument(
         "--half-life",
@@ -279,17 +312,20 @@ def add_commands(sub: Any) -> None:
         help="reported steps after which a curriculum outcome counts half (0: never fades)",
     )
     ro.add_argument("--hidden", type=int, default=None, help="network width (Atari 800)")
-    ro.add_argument("--widths", default="64,128,128", help="Atari conv filters")
-    ro.add_argument("--grey", action="store_true", help="Atari: grey frames")
+    ro.add_argument("--widths", default=None, help="Atari conv filters (64,128,128)")
+    ro.add_argument(
+        "--grey", action=argparse.BooleanOptionalAction, default=None, help="Atari: grey frames"
+    )
     ro.add_argument(
         "--conv-dtype",
         choices=("float32", "bfloat16"),
-        default="float32",
+        default=None,
         help="Atari: precision of the convolutions (bfloat16: faster on CPUs with BF16)",
     )
     ro.add_argument(
         "--obs-norm",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="Fetch: standardise the network inputs with the demonstrations' mean and std",
     )
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
@@ -303,7 +339,7 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
     ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
     ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
-    ro.add_argument("--eval-episodes", type=int, default=10)
+    ro.add_argument("--eval-episodes", type=int, default=None)
     ro.add_argument("--eval-max-steps", type=int, default=None)
     ro.add_argument("--eval-stop-score", type=float, default=None)
     ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
@@ -315,8 +351,18 @@ def add_commands(sub: Any) -> None:
     ev.add_argument("--episodes", type=int, default=100)
     ev.add_argument("--out", required=True, help="output folder (summary.json)")
     ev.add_argument("--num-envs", type=int, default=10, help="episodes played side by side")
-    ev.add_argument("--max-steps", type=int, default=None, help="cut episodes at this length")
-    ev.add_argument("--stop-score", type=float, default=None, help="end episodes at this score")
+    ev.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="cut episodes at this length (default: the run's --eval-max-steps)",
+    )
+    ev.add_argument(
+        "--stop-score",
+        type=float,
+        default=None,
+        help="end episodes at this score (default: the run's --eval-stop-score)",
+    )
     ev.add_argument("--threads", type=int, default=1, help="torch threads")
     ev.add_argument("--seed", type=int, default=12345)
     ev.add_argument(

@@ -1,0 +1,77 @@
+"""Settings presets of ``goexplore robustify``."""
+
+import json
+
+import pytest
+
+from torchrl_goexplore.cli import main
+from torchrl_goexplore.robustify.presets import BASE, preset_settings, resolve_settings
+
+KEY_DEMO = {"demos": [{"length": 195, "score": 100.0}]}
+
+
+def test_command_line_wins_then_preset_then_base():
+    settings = resolve_settings({"num_envs": 4, "lr": None}, "measured", "fetch", {})
+    assert settings["num_envs"] == 4  # given
+    assert settings["lr"] == 5e-4 and settings["obs_norm"] is True  # the Fetch preset
+    assert settings["rollout_len"] == BASE["rollout_len"]  # neither: the command's default
+    assert set(settings) == set(BASE)
+
+
+def test_measured_atari_evaluation_follows_the_demonstrations():
+    settings = preset_settings("measured", "atari", KEY_DEMO)
+    # the first-key run: stop at 100 points, cut at 400 steps for a 195-step demonstration
+    assert settings["eval_stop_score"] == 100.0 and settings["eval_max_steps"] == 400
+    assert settings["grey"] is True and settings["hidden"] == 256
+    longer = {"demos": [{"length": 195, "score": 100.0}, {"length": 260, "score": 400.0}]}
+    settings = preset_settings("measured", "atari", longer)
+    assert settings["eval_stop_score"] == 400.0 and settings["eval_max_steps"] == 600
+
+
+def test_paper_preset_is_the_published_hyperparameters():
+    settings = resolve_settings({}, "paper", "atari", KEY_DEMO)
+    assert (settings["num_envs"], settings["sil_envs"]) == (32, 2)
+    assert (settings["rollout_len"], settings["epochs"], settings["minibatches"]) == (128, 4, 1)
+    assert settings["lr"] == 1e-4 and settings["hidden"] == 800 and settings["grey"] is False
+    assert settings["eval_max_steps"] is None  # evaluation as the command's defaults
+
+
+@pytest.mark.parametrize(("preset", "kind"), [("fast", "atari"), ("paper", "pong")])
+def test_unknown_preset_or_kind_is_refused(preset, kind):
+    with pytest.raises(ValueError, match="must be one of"):
+        preset_settings(preset, kind, {})
+
+
+def test_cli_prints_and_stores_the_settings(tmp_path, capsys):
+
+    out = tmp_path / "rob"
+    folder = _corridor_demos(tmp_path)
+    argv = ["robustify", "--demos", str(folder), "--out", str(out), "--frames", "32"]
+    assert main(argv + ["--preset", "paper", "--num-envs", "2", "--rollout-len", "16"]) == 0
+    printed = capsys.readouterr().out
+    assert "robustify settings (paper preset for corridor)" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    preset = summary["config"]["extra"]["preset"]
+    assert preset["name"] == "paper" and preset["task"] == "corridor"
+    assert preset["settings"]["num_envs"] == 2 and preset["settings"]["sil_envs"] == 2
+    assert summary["config"]["num_sil_envs"] == 2 and summary["config"]["threshold"] == 0.1
+
+
+def _corridor_demos(tmp_path):
+    import numpy as np
+
+    from torchrl_goexplore.data import ArchiveTrajectory, DemoBuffer, replay_demonstration
+    from torchrl_goexplore.envs.toy import CodeCorridorEnv
+
+    folder = tmp_path / "demos"
+    env_fn = lambda: CodeCorridorEnv(length=5)  # noqa: E731
+    code = env_fn().code.copy()
+    demo = replay_demonstration(
+        env_fn, ArchiveTrajectory(code, np.array([0, 0, 0, 0, 1.0]), 1.0), snapshot_every=1
+    )
+    buffer = DemoBuffer(len(demo), scratch_dir=folder / "scratch")
+    buffer.add_demo(demo, "corridor")
+    buffer.save(folder / "buffer")
+    report = {"exploration": {"env": "corridor", "corridor": {"length": 5}}}
+    (folder / "report.json").write_text(json.dumps(report))
+    return folder
