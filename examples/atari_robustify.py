@@ -2,30 +2,48 @@
 
 Run:  python examples/atari_explore.py   (writes runs/example_atari/demos)
       python examples/atari_robustify.py
-Edit the configuration block below; everything else reads top to bottom. The policy is
-trained with the backward curriculum, clipped PPO and the SIL loss on the deterministic
-emulator (sticky actions and no-ops on policy steps only) and evaluated from the true start
-with ALE's sticky actions (0.25) and up to 30 no-ops.
+A TorchRL training script, top to bottom: the env stack of robustification (backward
+starts from the demonstrations, sticky actions and no-ops on policy steps, SIL actors), a
+TorchRL ``Collector``, TorchRL's GAE, clipped PPO + SIL, the curriculum hook that reads the
+finished episodes of each batch, and an evaluation from the true start with ALE's sticky
+actions (0.25) and up to 30 no-ops. ``goexplore robustify`` runs the same parts
+(``Robustifier``) with checkpoints, plots and periodic evaluations.
 """
 
 import json
 from pathlib import Path
 
 import torch
+from torchrl.collectors import Collector
+from torchrl.record.loggers import CSVLogger
+from tqdm import tqdm
 
 from torchrl_goexplore.data import DemoBuffer, reward_multiplier
-from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+from torchrl_goexplore.robustify import (
+    BackwardCurriculum,
+    RobustifyConfig,
+    RobustifyTask,
+    compute_advantages,
+    make_loss,
+    make_networks,
+    make_robustify_env,
+    ppo_sil_update,
+    stale_actor_keys,
+)
+from torchrl_goexplore.robustify.trainer import evaluate_actor
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "ALE/MontezumaRevenge-v5"
 DEMOS = Path("runs/example_atari/demos")  # a DemoBuffer (goexplore demos writes buffer/)
 OUT = Path("runs/example_atari_robustify")
-MINUTES = 10.0
+TOTAL_FRAMES = 200_000
+USE_SIL = True
 # The paper's network is (64, 128, 128) filters, 800 units, RGB frames; on a CPU the
 # narrower one below trains about four times faster.
 WIDTHS, HIDDEN, GREY = (32, 64, 64), 256, True
 NUM_ENVS, SIL_ENVS, ROLLOUT = 8, 1, 128
-EVAL_EPISODES = 20
+EPOCHS, MINIBATCHES, LR = 4, 1, 2.5e-4
+EVAL_EPISODES, EVAL_ENVS = 20, 10
 SEED = 0
 # ---------------------------------------------------------------------------------------
 
@@ -34,20 +52,80 @@ if not (DEMOS / "demos.json").exists():
     raise SystemExit(f"no demonstrations at {DEMOS}: run examples/atari_explore.py first")
 buffer = DemoBuffer.load(DEMOS)
 demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
-
 task = RobustifyTask("atari", ENV_ID, hidden=HIDDEN, widths=WIDTHS, grey=GREY)
+
+torch.manual_seed(SEED)
 config = RobustifyConfig(
     num_envs=NUM_ENVS,
     num_sil_envs=SIL_ENVS,
     rollout_len=ROLLOUT,
+    epochs=EPOCHS,
+    minibatches=MINIBATCHES,
+    lr=LR,
+    sil_coef=0.1 if USE_SIL else 0.0,
     reward_multiplier=reward_multiplier(buffer, c=10.0),  # SI 15.2
     seed=SEED,
-)
-trainer = Robustifier(task, demos, config, out=OUT)
-trainer.train(minutes=MINUTES, progress=True)
-print(json.dumps({k: v for k, v in trainer.summary().items() if k != "evaluations"}))
+).resolved(task)  # fills in the task's settings (gamma, lag window, sticky actions, ...)
+config.validate()
 
-result = trainer.evaluate(EVAL_EPISODES, progress=True)
-trainer.save()  # the plots now include the evaluation
-print(json.dumps({k: v for k, v in result.items() if k != "scores"}))
-trainer.close()
+# the backward curriculum: one start point per demonstration, moved back as they succeed;
+# the envs read the start points (and the share of episodes from the true start) at reset
+curriculum = BackwardCurriculum(
+    [d.batch_size[0] for d in demos],
+    spread=config.spread,
+    threshold=config.threshold,
+    later_prob=config.later_prob,
+    half_life=config.half_life,
+    seed=SEED,
+)
+start_points = curriculum.start_points.clone()
+virtual_prob = torch.tensor([curriculum.virtual_prob()])
+
+# NUM_ENVS training envs, then the SIL actors replaying the demonstrations
+env = make_robustify_env(task, demos, start_points, virtual_prob, config)
+actor, critic, policy = make_networks(task)
+loss = make_loss(actor, critic, config)  # clipped PPO + SIL, TorchRL's GAE inside
+optimizer = torch.optim.Adam(loss.parameters(), lr=config.lr, eps=config.adam_eps)
+collector = Collector(
+    env,
+    policy,
+    frames_per_batch=env.batch_size[0] * ROLLOUT,
+    total_frames=TOTAL_FRAMES,
+)
+logger = CSVLogger("robustify", log_dir=str(OUT))
+
+# ---- the loop -------------------------------------------------------------------------
+frames = 0
+virtual_scores: list[float] = []
+with tqdm(total=TOTAL_FRAMES, unit="frame") as bar:
+    for batch in collector:
+        # curriculum hook: finished training episodes move the start points
+        virtual_scores += curriculum.report_batch(batch, num_rows=NUM_ENVS)
+        start_points.copy_(curriculum.start_points)
+        virtual_prob.fill_(curriculum.virtual_prob())
+
+        batch = batch.exclude(*stale_actor_keys(actor))  # recomputed by the loss
+        compute_advantages(batch, loss, critic)
+        losses = ppo_sil_update(
+            loss, optimizer, batch, NUM_ENVS, epochs=EPOCHS, minibatches=MINIBATCHES
+        )
+        collector.update_policy_weights_()
+
+        frames += batch.numel()
+        bar.update(batch.numel())
+        for name, value in losses.items():
+            logger.log_scalar(name, value, step=frames)
+        logger.log_scalar("start_mean", float(curriculum.start_points.float().mean()), frames)
+        bar.set_postfix(start=",".join(str(int(s)) for s in curriculum.start_points[:4]))
+collector.shutdown()
+
+# ---- evaluation from the true start ---------------------------------------------------
+result = evaluate_actor(task, config, actor, EVAL_EPISODES, num_envs=EVAL_ENVS)
+summary = {
+    "frames": frames,
+    "start_points": curriculum.start_points.tolist(),
+    **{k: v for k, v in result.items() if k != "scores"},
+}
+OUT.mkdir(parents=True, exist_ok=True)
+(OUT / "summary.json").write_text(json.dumps(summary, indent=1))
+print(json.dumps(summary))

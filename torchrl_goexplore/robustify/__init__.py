@@ -7,13 +7,17 @@ from torchrl_goexplore.robustify.tasks import DownsampleFrames, RobustifyTask
 from torchrl_goexplore.robustify.trainer import (
     Robustifier,
     RobustifyConfig,
+    compute_advantages,
     make_eval_env,
     make_loss,
     make_networks,
     make_robustify_env,
     make_train_env,
     next_state_values,
+    num_sil_envs,
+    ppo_sil_update,
     shared_transforms,
+    stale_actor_keys,
 )
 from torchrl_goexplore.robustify.transforms import (
     BackwardStartTransform,
@@ -33,6 +37,7 @@ __all__ = [
     "RobustifyTask",
     "StochasticActions",
     "bootstrap_ci",
+    "compute_advantages",
     "evaluate_policy",
     "load_checkpoint",
     "make_eval_env",
@@ -41,7 +46,10 @@ __all__ = [
     "make_robustify_env",
     "make_train_env",
     "next_state_values",
+    "num_sil_envs",
+    "ppo_sil_update",
     "sample_start",
     "shared_transforms",
+    "stale_actor_keys",
     "summarise_scores",
 ]

@@ -32,11 +32,22 @@ from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
 
 __all__ = ["BackwardCurriculum", "VIRTUAL_DEMO", "sample_start"]
 
 VIRTUAL_DEMO = -1
 """Demo index of the virtual demonstration (start of the env, ordinary reset)."""
+
+_BATCH_KEYS: dict[str, NestedKey] = {
+    "done": "done",
+    "demo_id": "demo_id",
+    "demo_start": "demo_start",
+    "demo_success": "demo_success",
+    "episode_steps": "episode_steps",
+    "episode_score": "episode_score",
+}
 
 
 def sample_start(
@@ -173,6 +184,48 @@ class BackwardCurriculum:
             self.steps_since_check = 0
             self.update()
             self._fade()
+
+    def report_batch(
+        self,
+        batch: TensorDictBase,
+        num_rows: int | None = None,
+        keys: dict[str, NestedKey] | None = None,
+    ) -> list[float]:
+        """Reports every episode that ended in a collected batch; the curriculum hook of a
+        training loop.
+
+        Args:
+            batch: a ``[B, T]`` batch of the robustification env (TorchRL layout: the
+                episode entries under ``"next"``, as
+                :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform` and
+                ``RewardSum`` write them).
+            num_rows: only the first rows report (the training envs; the SIL actors'
+                rows follow them and report nothing); ``None``: every row.
+            keys: other names for ``"done"``, ``"demo_id"``, ``"demo_start"``,
+                ``"demo_success"``, ``"episode_steps"``, ``"episode_score"``.
+
+        Returns:
+            The scores of the episodes that started from the virtual demonstration (the
+            true start).
+        """
+        names = dict(_BATCH_KEYS, **(keys or {}))
+        nxt = batch.get("next")
+        done = nxt.get(names["done"]).reshape(batch.shape).clone()
+        if num_rows is not None:
+            done[num_rows:] = False
+        scores = []
+        for b, t in torch.nonzero(done).tolist():
+            step = nxt[b, t]
+            demo = int(step.get(names["demo_id"]))
+            if demo == VIRTUAL_DEMO:
+                scores.append(float(step.get(names["episode_score"]).sum()))
+            self.report(
+                demo,
+                int(step.get(names["demo_start"])),
+                bool(step.get(names["demo_success"])),
+                int(step.get(names["episode_steps"])),
+            )
+        return scores
 
     def _fade(self) -> None:
         if self.half_life is not None:

@@ -61,7 +61,7 @@ from torchrl_goexplore.robustify.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum
+from torchrl_goexplore.robustify.curriculum import BackwardCurriculum
 from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import (
@@ -81,9 +81,12 @@ __all__ = [
     "make_robustify_env",
     "make_train_env",
     "checkpoint_task_and_config",
+    "compute_advantages",
     "next_state_values",
     "num_sil_envs",
+    "ppo_sil_update",
     "shared_transforms",
+    "stale_actor_keys",
 ]
 
 
@@ -488,6 +491,64 @@ def make_loss(actor: nn.Module, critic: nn.Module, config: RobustifyConfig) -> P
     return loss
 
 
+def stale_actor_keys(actor: nn.Module) -> list[str]:
+    """Root entries the actor computes on the way to its action (features, logits): drop
+    them from collected batches so that the loss recomputes them with the current weights."""
+    return [
+        k
+        for k in getattr(actor, "out_keys", [])
+        if isinstance(k, str) and k != "action" and not k.endswith("log_prob")
+    ]
+
+
+def compute_advantages(batch: TensorDictBase, loss: PPOSILLoss, critic: nn.Module) -> None:
+    """GAE (the loss's TorchRL estimator) in place, from the values the collector recorded
+    (:func:`next_state_values` fills the next-state values)."""
+    key = loss.tensor_keys.value
+    next_value = next_state_values(
+        batch, critic, bootstrap_truncated=loss.bootstrap_truncated, value_key=key
+    )
+    batch.set(("next", key), next_value)
+    loss.value_estimator(batch)
+
+
+def ppo_sil_update(
+    loss: PPOSILLoss,
+    optimizer: torch.optim.Optimizer,
+    batch: TensorDictBase,
+    num_envs: int,
+    epochs: int = 4,
+    minibatches: int = 1,
+    max_grad_norm: float | None = 0.5,
+) -> dict[str, float]:
+    """PPO on the batch's first ``num_envs`` rows (the training envs, split into
+    ``minibatches`` groups of whole rows, which keeps the GRU sequences), SIL on the rest
+    (the SIL actors), ``epochs`` times; returns the mean of each loss term.
+
+    The batch must hold the advantages (:func:`compute_advantages`).
+    """
+    ppo_rows = batch[:num_envs]
+    sil_rows = batch[num_envs:] if batch.shape[0] > num_envs else None
+    totals: dict[str, float] = {}
+    splits = np.array_split(np.arange(num_envs), minibatches)
+    count = 0
+    with set_recurrent_mode(True):
+        for _ in range(epochs):
+            for rows in splits:
+                rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
+                losses = loss(rows_td, sil_rows)
+                total = sum(v for k, v in losses.items() if k.startswith("loss_"))
+                optimizer.zero_grad()
+                total.backward()
+                if max_grad_norm:
+                    nn.utils.clip_grad_norm_(loss.parameters(), max_grad_norm)
+                optimizer.step()
+                for k, v in losses.items():
+                    totals[k] = totals.get(k, 0.0) + float(v.detach().mean())
+                count += 1
+    return {k: v / count for k, v in totals.items()}
+
+
 def checkpoint_task_and_config(
     state: dict[str, Any], file: str | Path
 ) -> tuple[RobustifyTask, RobustifyConfig]:
@@ -689,64 +750,23 @@ class Robustifier:
 
     def _report_outcomes(self, batch: TensorDictBase) -> None:
         """Reports every finished training episode of the batch to the curriculum."""
-        nxt = batch.get("next")
-        done = nxt.get("done").squeeze(-1)
-        done[self.config.num_envs :] = False  # SIL actors report nothing
-        for b, t in torch.nonzero(done).tolist():
-            step = nxt[b, t]
-            demo = int(step.get("demo_id"))
-            steps = int(step.get("episode_steps"))
-            if demo == VIRTUAL_DEMO:
-                self.episode_scores.append(float(step.get("episode_score").sum()))
-            self.curriculum.report(
-                demo, int(step.get("demo_start")), bool(step.get("demo_success")), steps
-            )
+        self.episode_scores += self.curriculum.report_batch(batch, self.config.num_envs)
         self.start_points.copy_(self.curriculum.start_points)
         self.virtual_prob.fill_(self._virtual_prob())
 
-    def _advantages(self, batch: TensorDictBase) -> None:
-        """GAE (the loss's TorchRL estimator) from the values recorded during collection."""
-        key = self.loss.tensor_keys.value
-        next_value = next_state_values(
-            batch, self.critic, bootstrap_truncated=self.loss.bootstrap_truncated, value_key=key
-        )
-        batch.set(("next", key), next_value)
-        self.loss.value_estimator(batch)
-
-    def _stale_keys(self) -> list[str]:
-        """Root entries the actor computes on the way to its action (features, logits):
-        dropped from collected batches so that the loss recomputes them."""
-        keep = {"action"}
-        return [
-            k
-            for k in self.actor.out_keys
-            if isinstance(k, str) and k not in keep and not k.endswith("log_prob")
-        ]
-
     def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
         cfg = self.config
-        batch = batch.exclude(*self._stale_keys())
-        self._advantages(batch)
-        ppo_rows = batch[: cfg.num_envs]
-        sil_rows = batch[cfg.num_envs :] if self.num_sil else None
-        totals: dict[str, float] = {}
-        splits = np.array_split(np.arange(cfg.num_envs), cfg.minibatches)
-        count = 0
-        with set_recurrent_mode(True):
-            for _ in range(cfg.epochs):
-                for rows in splits:
-                    rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
-                    losses = self.loss(rows_td, sil_rows)
-                    total = sum(v for k, v in losses.items() if k.startswith("loss_"))
-                    self.optimizer.zero_grad()
-                    total.backward()
-                    if cfg.max_grad_norm:
-                        nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
-                    self.optimizer.step()
-                    for k, v in losses.items():
-                        totals[k] = totals.get(k, 0.0) + float(v.detach().mean())
-                    count += 1
-        return {k: v / count for k, v in totals.items()}
+        batch = batch.exclude(*stale_actor_keys(self.actor))
+        compute_advantages(batch, self.loss, self.critic)
+        return ppo_sil_update(
+            self.loss,
+            self.optimizer,
+            batch,
+            cfg.num_envs,
+            epochs=cfg.epochs,
+            minibatches=cfg.minibatches,
+            max_grad_norm=cfg.max_grad_norm,
+        )
 
     def _curriculum_stats(self) -> dict[str, Any]:
         starts = self.curriculum.start_points.double()
