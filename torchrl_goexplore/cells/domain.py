@@ -15,6 +15,7 @@ the Montezuma selection weights of SI 3.6).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
     from torchrl_goexplore.archive.table import Archive
 
 __all__ = [
+    "NO_NEIGHBOUR",
     "FetchCells",
     "MontezumaCells",
     "MontezumaSelectionWeights",
@@ -43,6 +45,29 @@ _MONTEZUMA_PYRAMID = (
     (-1, 8, 9, 10, 11, 12, 13, 14, -1),
     (15, 16, 17, 18, 19, 20, 21, 22, 23),
 )
+
+# The range of the player's RAM position in a Montezuma room, in pixels: x follows the screen
+# column (0..159); y spans 148 (bottom) to 252 (top), as measured over 30,000 random steps.
+_MONTEZUMA_X_PIXELS, _MONTEZUMA_Y_PIXELS = (0, 159), (148, 252)
+
+NO_NEIGHBOUR = -2
+"""Marks a missing grid neighbour in :meth:`MontezumaCells.neighbours` (no room there)."""
+
+
+def _rooms_beside(d_row: int, d_col: int) -> np.ndarray:
+    """Room at ``(row + d_row, col + d_col)`` of the pyramid for each room number, -1 if none."""
+    beside = np.full(256, -1, dtype=np.int64)
+    rows = len(_MONTEZUMA_PYRAMID)
+    for r, row in enumerate(_MONTEZUMA_PYRAMID):
+        for c, room in enumerate(row):
+            rr, cc = r + d_row, c + d_col
+            if room >= 0 and 0 <= rr < rows and 0 <= cc < len(row):
+                beside[room] = _MONTEZUMA_PYRAMID[rr][cc]
+    beside.flags.writeable = False
+    return beside
+
+
+_ROOM_BELOW, _ROOM_ABOVE = _rooms_beside(+1, 0), _rooms_beside(-1, 0)
 
 
 def _side_rooms(offset: int) -> np.ndarray:
@@ -77,6 +102,64 @@ class PackedCells(CellRepresentation):
         for i, name in enumerate(reversed(self.fields)):
             out[name] = (keys >> (8 * i)) & 0xFF
         return {k: out[k] for k in self.fields}
+
+    def encode(self, fields: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Packs named fields into keys: the inverse of :meth:`decode`.
+
+        Args:
+            fields: one integer array (or number) per name of :attr:`fields`, each in
+                ``0 .. 255``, broadcast together.
+
+        Raises:
+            ValueError: a missing field or a value outside ``0 .. 255``.
+        """
+        missing = [name for name in self.fields if name not in fields]
+        if missing:
+            raise ValueError(f"fields {missing} missing; a key packs {list(self.fields)}")
+        key = np.zeros((), dtype=np.int64)
+        for name in self.fields:
+            value = np.asarray(fields[name], dtype=np.int64)
+            if ((value < 0) | (value > 255)).any():
+                raise ValueError(f"field {name!r} must be in 0..255, got {value.tolist()}")
+            key = key * 256 + value
+        return key
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot` (256 each: any byte)."""
+        return dict.fromkeys(self.fields, 256)
+
+    @property
+    def one_hot_size(self) -> int:
+        """Length of a :meth:`one_hot` encoding: the field slots plus the 2 "done" slots."""
+        return sum(self.one_hot_sizes.values()) + 2
+
+    def one_hot(self, keys: torch.Tensor | np.ndarray) -> torch.Tensor:
+        """The goal input of a goal-conditioned policy: each field one-hot, concatenated.
+
+        The fields come in the order of :attr:`fields` with :attr:`one_hot_sizes` slots
+        each (a value beyond the last slot is written in the last one), then two "done"
+        slots: ``[1, 0]`` for a cell, ``[0, 1]`` for :data:`~torchrl_goexplore.cells.DONE_CELL`,
+        whose field slots are all zero.
+
+        Args:
+            keys: cell keys of any shape ``S``.
+
+        Returns:
+            ``float32`` tensor of shape ``S + (one_hot_size,)``.
+        """
+        keys = torch.as_tensor(keys, dtype=torch.int64)
+        flat = keys.reshape(-1).cpu().numpy()
+        done = flat == DONE_CELL
+        rows = np.flatnonzero(~done)
+        values = self.decode(flat)
+        out = np.zeros((len(flat), self.one_hot_size), dtype=np.float32)
+        offset = 0
+        for name, size in self.one_hot_sizes.items():
+            out[rows, offset + values[name][rows].clip(0, size - 1)] = 1.0
+            offset += size
+        out[np.arange(len(flat)), offset + done] = 1.0
+        return torch.from_numpy(out).reshape(*keys.shape, self.one_hot_size)
 
 
 class MontezumaCells(PackedCells):
@@ -162,6 +245,73 @@ class MontezumaCells(PackedCells):
         if self.lives:
             values.insert(0, ram[..., 58])
         return self._pack(values)
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot`: 3 levels (later levels share the last
+        slot, as in the published runs), 24 rooms, 0-3 keys, every x and y the grid can
+        give, and 0-5 spare lives.
+
+        Examples:
+            >>> MontezumaCells().one_hot_sizes
+            {'level': 3, 'room': 24, 'keys': 4, 'x': 32, 'y': 16}
+            >>> cells = MontezumaCells()
+            >>> goal = cells.one_hot(cells.cells(_ram(room=1, x=77)))
+            >>> goal.shape, goal.sum().item(), goal[0, 3 + 1].item()
+            (torch.Size([1, 81]), 6.0, 1.0)
+        """
+        sizes = {
+            "lives": 6,
+            "level": 3,
+            "room": 24,
+            "keys": 4,
+            "x": 255 * self.x_repeat // self.grid + 1,
+            "y": 255 // self.grid + 1,
+        }
+        return {name: sizes[name] for name in self.fields}
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The 4 grid neighbours of each cell: left, right, below and above.
+
+        A step off a room's edge enters the adjacent room of the level's pyramid (SI
+        Fig. 12) at its opposite edge; level, keys and lives do not change. The edges are
+        the cells of the screen's columns 0 and 159 and of the lowest and highest player
+        rows seen (RAM y 148 and 252: y grows upwards).
+
+        Args:
+            keys: cell keys ``[N]``.
+
+        Returns:
+            ``int64 [N, 4]`` keys; :data:`NO_NEIGHBOUR` where there is no room on that side
+            (and for every side of :data:`~torchrl_goexplore.cells.DONE_CELL`).
+
+        Examples:
+            >>> cells = MontezumaCells()
+            >>> key = cells.cells(_ram(room=1, x=0))  # the left edge of room 1
+            >>> left = cells.neighbours(key.numpy())[0, 0]
+            >>> {k: int(v) for k, v in cells.decode(left).items()}
+            {'level': 0, 'room': 0, 'keys': 0, 'x': 19, 'y': 9}
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        x_lo, x_hi = (p * self.x_repeat // self.grid for p in _MONTEZUMA_X_PIXELS)
+        y_lo, y_hi = (p // self.grid for p in _MONTEZUMA_Y_PIXELS)
+        room = fields["room"]
+        x, y = fields["x"], fields["y"]
+        moves = (
+            ("x", x - 1, x - 1 < x_lo, x_hi, _LEFT_ROOM),
+            ("x", x + 1, x + 1 > x_hi, x_lo, _RIGHT_ROOM),
+            ("y", y - 1, y - 1 < y_lo, y_hi, _ROOM_BELOW),
+            ("y", y + 1, y + 1 > y_hi, y_lo, _ROOM_ABOVE),
+        )
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        for side, (name, moved, off, entry, rooms) in enumerate(moves):
+            new_room = np.where(off, rooms[room], room)
+            ok = (new_room >= 0) & (keys != DONE_CELL)
+            moved = np.where(off, entry, moved).clip(0, 255)
+            new = {**fields, name: moved, "room": new_room.clip(min=0)}
+            out[ok, side] = np.broadcast_to(self.encode(new), keys.shape)[ok]
+        return out
 
 
 @dataclass
@@ -323,6 +473,23 @@ class PitfallCells(PackedCells):
             spare = (tally & 1) + ((tally >> 1) & 1) + ((tally >> 2) & 1) + ((tally >> 3) & 1)
             values.insert(0, spare)
         return self._pack(values)
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot`: 0-4 spare lives (tally bits), every room
+        byte, every x and y the grid can give.
+
+        Examples:
+            >>> PitfallCells().one_hot_sizes
+            {'lives': 5, 'room': 256, 'x': 16, 'y': 16}
+        """
+        sizes = {
+            "lives": 5,
+            "room": 256,
+            "x": 255 * self.x_repeat // self.grid + 1,
+            "y": 255 // self.grid + 1,
+        }
+        return {name: sizes[name] for name in self.fields}
 
 
 class FetchCells(PackedCells):
