@@ -1,0 +1,127 @@
+"""What policy-based Go-Explore reads from domain cells: encode, one_hot, neighbours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from torchrl_goexplore.cells import DONE_CELL, FetchCells, MontezumaCells, PitfallCells
+from torchrl_goexplore.cells.domain import NO_NEIGHBOUR
+
+
+def _mz_key(cells, *, level=0, room=1, keys=0, x=5, y=10, lives=None):
+    fields = {"level": level, "room": room, "keys": keys, "x": x, "y": y}
+    if lives is not None:
+        fields["lives"] = lives
+    return int(cells.encode(fields))
+
+
+# -- encode ------------------------------------------------------------------------------
+def test_encode_inverts_decode():
+    cells = MontezumaCells(lives=True)
+    ram = torch.randint(0, 256, (50, 128), dtype=torch.uint8)
+    keys = cells.cells(ram).numpy()
+    np.testing.assert_array_equal(cells.encode(cells.decode(keys)), keys)
+    pit = PitfallCells()
+    keys = pit.cells(ram).numpy()
+    np.testing.assert_array_equal(pit.encode(pit.decode(keys)), keys)
+
+
+def test_encode_rejects_bad_fields():
+    cells = MontezumaCells()
+    with pytest.raises(ValueError, match="missing"):
+        cells.encode({"room": 1})
+    with pytest.raises(ValueError, match="'x' must be in 0..255"):
+        cells.encode({"level": 0, "room": 1, "keys": 0, "x": 256, "y": 0})
+
+
+# -- one_hot -----------------------------------------------------------------------------
+def test_montezuma_one_hot_layout():
+    cells = MontezumaCells()
+    sizes = cells.one_hot_sizes
+    assert sizes == {"level": 3, "room": 24, "keys": 4, "x": 32, "y": 16}
+    assert cells.one_hot_size == 3 + 24 + 4 + 32 + 16 + 2
+    key = _mz_key(cells, level=1, room=7, keys=2, x=19, y=15)
+    goal = cells.one_hot(torch.tensor([key]))[0]
+    assert goal.dtype == torch.float32 and goal.sum() == 6
+    expected = [1, 3 + 7, 3 + 24 + 2, 3 + 24 + 4 + 19, 3 + 24 + 4 + 32 + 15, 81 - 2]
+    assert torch.nonzero(goal).view(-1).tolist() == expected
+
+
+def test_one_hot_done_cell_and_shape():
+    cells = MontezumaCells()
+    keys = torch.tensor([[DONE_CELL, _mz_key(cells)], [_mz_key(cells, room=3), DONE_CELL]])
+    goals = cells.one_hot(keys)
+    assert goals.shape == (2, 2, 81)
+    assert torch.nonzero(goals[0, 0]).view(-1).tolist() == [80]  # only the done slot
+    assert goals[0, 1, 79] == 1 and goals[0, 1, 80] == 0
+    np.testing.assert_array_equal(cells.one_hot(keys.numpy()), goals)
+
+
+def test_one_hot_later_levels_share_the_last_slot():
+    cells = MontezumaCells()
+    goals = cells.one_hot(np.array([_mz_key(cells, level=2), _mz_key(cells, level=5)]))
+    assert goals[0, :3].tolist() == [0, 0, 1] and goals[1, :3].tolist() == [0, 0, 1]
+
+
+def test_one_hot_sizes_follow_the_grid_and_fields():
+    assert MontezumaCells(grid=8, x_repeat=1).one_hot_sizes["x"] == 32
+    assert MontezumaCells(x_repeat=1).one_hot_sizes["x"] == 16
+    assert list(MontezumaCells(lives=True).one_hot_sizes) == [
+        "lives", "level", "room", "keys", "x", "y"
+    ]  # fmt: skip
+    assert PitfallCells().one_hot_sizes == {"lives": 5, "room": 256, "x": 16, "y": 16}
+    assert PitfallCells(lives=False, x_repeat=2).one_hot_size == 256 + 32 + 16 + 2
+    # every RAM byte fits its slots: nothing is clipped but the Montezuma level
+    ram = torch.full((1, 128), 255, dtype=torch.uint8)
+    pit = PitfallCells()
+    assert pit.one_hot(pit.cells(ram)).sum() == 5
+    assert len(FetchCells().one_hot_sizes) == len(FetchCells.fields)
+
+
+# -- Montezuma neighbours ----------------------------------------------------------------
+def _fields(cells, key):
+    return {k: int(v) for k, v in cells.decode(np.int64(key)).items()}
+
+
+def test_neighbours_inside_a_room():
+    cells = MontezumaCells()
+    key = _mz_key(cells, level=2, room=5, keys=1, x=7, y=12)
+    left, right, below, above = cells.neighbours(np.array([key]))[0]
+    base = {"level": 2, "room": 5, "keys": 1}
+    assert _fields(cells, left) == {**base, "x": 6, "y": 12}
+    assert _fields(cells, right) == {**base, "x": 8, "y": 12}
+    assert _fields(cells, below) == {**base, "x": 7, "y": 11}
+    assert _fields(cells, above) == {**base, "x": 7, "y": 13}
+
+
+def test_neighbours_across_room_edges():
+    cells = MontezumaCells()
+    # x cells 0 .. 19 (screen columns 0 .. 159 read twice as wide), y cells 9 .. 15
+    left = cells.neighbours(np.array([_mz_key(cells, room=1, x=0, y=12)]))[0, 0]
+    assert _fields(cells, left)["room"] == 0 and _fields(cells, left)["x"] == 19
+    right = cells.neighbours(np.array([_mz_key(cells, room=1, x=19, y=12)]))[0, 1]
+    assert _fields(cells, right)["room"] == 2 and _fields(cells, right)["x"] == 0
+    below = cells.neighbours(np.array([_mz_key(cells, room=0, x=9, y=9)]))[0, 2]
+    assert _fields(cells, below) == {"level": 0, "room": 4, "keys": 0, "x": 9, "y": 15}
+    above = cells.neighbours(np.array([_mz_key(cells, room=4, x=9, y=15)]))[0, 3]
+    assert _fields(cells, above)["room"] == 0 and _fields(cells, above)["y"] == 9
+
+
+def test_no_neighbour_off_the_pyramid():
+    cells = MontezumaCells()
+    # room 2 ends the top row; nothing is above the top row; nothing below the bottom one
+    assert cells.neighbours(np.array([_mz_key(cells, room=2, x=19)]))[0, 1] == NO_NEIGHBOUR
+    assert cells.neighbours(np.array([_mz_key(cells, room=1, y=15)]))[0, 3] == NO_NEIGHBOUR
+    assert cells.neighbours(np.array([_mz_key(cells, room=20, y=9)]))[0, 2] == NO_NEIGHBOUR
+    assert (cells.neighbours(np.array([DONE_CELL])) == NO_NEIGHBOUR).all()
+
+
+def test_neighbours_keep_lives_and_batch():
+    cells = MontezumaCells(lives=True)
+    keys = np.array([_mz_key(cells, lives=4, x=3), _mz_key(cells, lives=1, room=9, x=0)])
+    out = cells.neighbours(keys)
+    assert out.shape == (2, 4) and out.dtype == np.int64
+    assert {int(v) for v in cells.decode(out[0])["lives"]} == {4}
+    assert _fields(cells, out[1, 0])["room"] == 8 and _fields(cells, out[1, 0])["lives"] == 1
