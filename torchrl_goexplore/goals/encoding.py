@@ -86,9 +86,7 @@ class FieldOneHot:
             v = np.asarray(values[name], dtype=np.int64)
             outside = (v < 0) | (v >= size)
             if outside.any():
-                raise ValueError(
-                    f"field {name!r} has {size} slots, got value {int(v[outside][0])}"
-                )
+                raise ValueError(f"field {name!r} has {size} slots, got value {int(v[outside][0])}")
             out[rows, offset + v] = 1.0
             offset += size
         out[np.arange(len(flat)), offset + done] = 1.0

@@ -87,9 +87,7 @@ def choose_exploration_goal(
             raise ValueError(f"{name} must be in [0, 1], got {p}")
     around = np.asarray(neighbours(np.array([cell], dtype=np.int64)))
     if around.shape != (1, 4):
-        raise ValueError(
-            f"neighbours must map keys [1] to keys [1, 4], got shape {around.shape}"
-        )
+        raise ValueError(f"neighbours must map keys [1] to keys [1, 4], got shape {around.shape}")
     around = around[0][around[0] >= 0]
     unknown = [int(c) for c in around if int(c) not in archive and int(c) not in reached]
     if unknown and rng.random() < unknown_prob:

@@ -96,8 +96,7 @@ class CellTrajectory:
         steps = np.asarray(step_cells)
         if steps.ndim != 1 or len(steps) == 0:
             raise ValueError(
-                f"step_cells must be a non-empty 1-D sequence of cell keys, got shape "
-                f"{steps.shape}"
+                f"step_cells must be a non-empty 1-D sequence of cell keys, got shape {steps.shape}"
             )
         if not np.issubdtype(steps.dtype, np.integer):
             raise ValueError(f"step_cells must hold integer cell keys, got dtype {steps.dtype}")
@@ -164,9 +163,7 @@ class SoftTrajectoryTracker:
 
     def __init__(self, trajectory: CellTrajectory, window: int = 10) -> None:
         if not isinstance(trajectory, CellTrajectory):
-            raise TypeError(
-                f"trajectory must be a CellTrajectory, got {type(trajectory).__name__}"
-            )
+            raise TypeError(f"trajectory must be a CellTrajectory, got {type(trajectory).__name__}")
         if window < 1:
             raise ValueError(f"window must be >= 1 entry, got {window}")
         self.trajectory = trajectory

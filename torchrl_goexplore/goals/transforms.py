@@ -17,7 +17,9 @@ It rewrites the reward as the game reward clipped to ``[-2, 2]`` plus the trajec
 for the final goal. It ends the episode (``truncated``) when no progress is made (``T^``):
 while returning, when the actions since the last sub-goal exceed the stored segment's length
 plus ``return_patience`` (1,000); while exploring, after ``explore_patience`` (1,000) steps
-without a new cell (one not in ``known_cells`` and not reached in this episode).
+without a new cell (one not in ``known_cells`` and not reached in this episode). Once an
+episode has ended, the transform leaves it as it is until its reset (a step of an episode it
+truncated stays truncated, and pays no trajectory reward).
 
 What explores after the final goal (random actions or the policy with exploration goals,
 :mod:`~torchrl_goexplore.goals.exploration`) is not this transform's business: while
@@ -52,6 +54,7 @@ class _Episode:
     since_goal: int = 0  # actions since the last sub-goal (or the start)
     since_new: int = 0  # steps since the last new cell (exploring)
     ended: bool = False
+    timed_out: bool = False  # ended by the no-progress rule: stays truncated until a reset
     reached: set[int] = field(default_factory=set)
 
 
@@ -179,9 +182,7 @@ class GoalRewardTransform(Transform):
             IndexError: ``env_index`` outside the batch (when attached to an env).
         """
         if not isinstance(trajectory, CellTrajectory):
-            raise TypeError(
-                f"trajectory must be a CellTrajectory, got {type(trajectory).__name__}"
-            )
+            raise TypeError(f"trajectory must be a CellTrajectory, got {type(trajectory).__name__}")
         if self.parent is not None and not 0 <= env_index < self._num_envs():
             raise IndexError(f"env_index must be in 0..{self._num_envs() - 1}, got {env_index}")
         self._trajectories[int(env_index)] = trajectory
@@ -196,9 +197,7 @@ class GoalRewardTransform(Transform):
         )
         observation_spec[self.entropy_key] = Unbounded(shape=(*shape, 1), dtype=torch.float32)
         observation_spec[self.exploring_key] = Categorical(2, shape=shape, dtype=torch.bool)
-        observation_spec[self.goal_reward_key] = Unbounded(
-            shape=(*shape, 1), dtype=torch.float32
-        )
+        observation_spec[self.goal_reward_key] = Unbounded(shape=(*shape, 1), dtype=torch.float32)
         return observation_spec
 
     def transform_reward_spec(self, reward_spec: Composite) -> Composite:
@@ -248,9 +247,7 @@ class GoalRewardTransform(Transform):
     def _entropy(self, episode: _Episode) -> float:
         if episode.exploring:
             return entropy_temperature(episode.since_new, self.explore_expected)
-        return entropy_temperature(
-            episode.since_goal, episode.tracker.previous_segment_actions
-        )
+        return entropy_temperature(episode.since_goal, episode.tracker.previous_segment_actions)
 
     def _advance(self, episode: _Episode, cell: int) -> tuple[float, bool]:
         """One step of one env: the trajectory reward and whether to end the episode."""
@@ -284,6 +281,8 @@ class GoalRewardTransform(Transform):
                 raise RuntimeError(f"env {i} is stepped before its first reset")
             if not episode.ended:
                 goal_reward[i], stop[i] = self._advance(episode, int(keys[i]))
+                episode.timed_out = bool(stop[i])
+            stop[i] |= episode.timed_out
             entropy[i] = self._entropy(episode)
         done = next_tensordict.get(self.done_key)
         ended = done.reshape(n, -1).any(-1).cpu().numpy() | stop
@@ -297,9 +296,7 @@ class GoalRewardTransform(Transform):
         reward = next_tensordict.get(self.reward_key)
         low, high = self.reward_clip
         bonus = torch.as_tensor(goal_reward, dtype=reward.dtype, device=reward.device)
-        next_tensordict.set(
-            self.reward_key, reward.clamp(low, high) + bonus.reshape(reward.shape)
-        )
+        next_tensordict.set(self.reward_key, reward.clamp(low, high) + bonus.reshape(reward.shape))
         self._write(next_tensordict, goal_reward, entropy)
         return next_tensordict
 
