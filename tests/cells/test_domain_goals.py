@@ -98,15 +98,17 @@ def test_neighbours_inside_a_room():
 
 def test_neighbours_across_room_edges():
     cells = MontezumaCells()
-    # x cells 0 .. 19 (screen columns 0 .. 159 read twice as wide), y cells 9 .. 15
+    # x cells 0 .. 19 (RAM x 1 .. 152 read twice as wide), y cells 8 .. 15 (RAM y 134 .. 255)
     left = cells.neighbours(np.array([_mz_key(cells, room=1, x=0, y=12)]))[0, 0]
     assert _fields(cells, left)["room"] == 0 and _fields(cells, left)["x"] == 19
     right = cells.neighbours(np.array([_mz_key(cells, room=1, x=19, y=12)]))[0, 1]
     assert _fields(cells, right)["room"] == 2 and _fields(cells, right)["x"] == 0
-    below = cells.neighbours(np.array([_mz_key(cells, room=0, x=9, y=9)]))[0, 2]
+    inside = cells.neighbours(np.array([_mz_key(cells, room=1, x=18, y=9)]))[0]
+    assert _fields(cells, inside[1])["x"] == 19 and _fields(cells, inside[2])["y"] == 8
+    below = cells.neighbours(np.array([_mz_key(cells, room=0, x=9, y=8)]))[0, 2]
     assert _fields(cells, below) == {"level": 0, "room": 4, "keys": 0, "x": 9, "y": 15}
     above = cells.neighbours(np.array([_mz_key(cells, room=4, x=9, y=15)]))[0, 3]
-    assert _fields(cells, above)["room"] == 0 and _fields(cells, above)["y"] == 9
+    assert _fields(cells, above)["room"] == 0 and _fields(cells, above)["y"] == 8
 
 
 def test_no_neighbour_off_the_pyramid():
@@ -114,7 +116,7 @@ def test_no_neighbour_off_the_pyramid():
     # room 2 ends the top row; nothing is above the top row; nothing below the bottom one
     assert cells.neighbours(np.array([_mz_key(cells, room=2, x=19)]))[0, 1] == NO_NEIGHBOUR
     assert cells.neighbours(np.array([_mz_key(cells, room=1, y=15)]))[0, 3] == NO_NEIGHBOUR
-    assert cells.neighbours(np.array([_mz_key(cells, room=20, y=9)]))[0, 2] == NO_NEIGHBOUR
+    assert cells.neighbours(np.array([_mz_key(cells, room=20, y=8)]))[0, 2] == NO_NEIGHBOUR
     assert (cells.neighbours(np.array([DONE_CELL])) == NO_NEIGHBOUR).all()
 
 
@@ -125,3 +127,27 @@ def test_neighbours_keep_lives_and_batch():
     assert out.shape == (2, 4) and out.dtype == np.int64
     assert {int(v) for v in cells.decode(out[0])["lives"]} == {4}
     assert _fields(cells, out[1, 0])["room"] == 8 and _fields(cells, out[1, 0])["lives"] == 1
+
+
+@pytest.mark.parametrize(("action", "x", "side"), [(3, 152, 1), (4, 12, 0)])  # RIGHT, LEFT
+def test_neighbour_across_an_edge_is_the_next_cell_in_the_game(action, x, side):
+    from torchrl_goexplore.envs.atari import make_atari
+
+    env = make_atari("ALE/MontezumaRevenge-v5", frameskip=1)
+    env.reset(seed=0)
+    for _ in range(240):  # the player lands on the start floor
+        env.step(0)
+    env.unwrapped.ale.setRAM(3, 4)  # room 4, near an edge of the floor
+    env.unwrapped.ale.setRAM(42, x)
+    cells = MontezumaCells()
+    seen = [int(cells.cells(torch.from_numpy(env.unwrapped.ale.getRAM())[None])[0])]
+    for _ in range(20):
+        ram, *_ = env.step(action)
+        seen.append(int(cells.cells(torch.from_numpy(ram)[None])[0]))
+    env.close()
+    rooms = [_fields(cells, c)["room"] for c in seen]
+    last = rooms.index(5 if action == 3 else 3) - 1
+    assert rooms[last] == 4
+    # one frame shows the new room with the old x; the frame after is the cell entered
+    assert _fields(cells, seen[last + 1])["x"] == _fields(cells, seen[last])["x"]
+    assert cells.neighbours(np.array([seen[last]]))[0, side] == seen[last + 2]

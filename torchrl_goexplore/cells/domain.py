@@ -46,9 +46,12 @@ _MONTEZUMA_PYRAMID = (
     (15, 16, 17, 18, 19, 20, 21, 22, 23),
 )
 
-# The range of the player's RAM position in a Montezuma room, in pixels: x follows the screen
-# column (0..159); y spans 148 (bottom) to 252 (top), as measured over 30,000 random steps.
-_MONTEZUMA_X_PIXELS, _MONTEZUMA_Y_PIXELS = (0, 159), (148, 252)
+# The range of the player's RAM position in a Montezuma room, in pixels, measured by setting
+# the RAM (frameskip 1): walking right, room 4 is left from x = 149 and room 5 entered at
+# x = 1; walking left, room 4 is left from x = 5 and room 3 entered at x = 152. Climbing down
+# the ladders of rooms 0 and 2, y falls to about 134 before the room below, entered at the
+# top (y about 250; 255 is the highest row a byte can give after the 16-pixel grid).
+_MONTEZUMA_X_PIXELS, _MONTEZUMA_Y_PIXELS = (1, 152), (134, 255)
 
 NO_NEIGHBOUR = -2
 """Marks a missing grid neighbour in :meth:`MontezumaCells.neighbours` (no room there)."""
@@ -275,8 +278,13 @@ class MontezumaCells(PackedCells):
 
         A step off a room's edge enters the adjacent room of the level's pyramid (SI
         Fig. 12) at its opposite edge; level, keys and lives do not change. The edges are
-        the cells of the screen's columns 0 and 159 and of the lowest and highest player
-        rows seen (RAM y 148 and 252: y grows upwards).
+        the cells of RAM x 1 and 152, where the player enters a room walking right and
+        left, and of RAM y 134 and 255, the lowest and highest rows of the ladders between
+        rooms (y grows upwards): with the default grid, x cells 0 .. 19 and y cells 8 .. 15.
+        The game is not quite a grid: walking right, a room is left from x 149 (cell 18),
+        so the right neighbour of cell 18 is cell 19 of the same room, which the player
+        reaches only entering the room from the right. One frame of a room change shows
+        the new room with the old x (room 3 at x 5, room 5 at x 149).
 
         Args:
             keys: cell keys ``[N]``.
