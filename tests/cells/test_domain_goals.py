@@ -151,3 +151,58 @@ def test_neighbour_across_an_edge_is_the_next_cell_in_the_game(action, x, side):
     # one frame shows the new room with the old x; the frame after is the cell entered
     assert _fields(cells, seen[last + 1])["x"] == _fields(cells, seen[last])["x"]
     assert cells.neighbours(np.array([seen[last]]))[0, side] == seen[last + 2]
+
+
+# -- Pitfall neighbours ------------------------------------------------------------------
+def test_pitfall_room_steps_are_inverse():
+    from torchrl_goexplore.cells.domain import _pitfall_room_left, _pitfall_room_right
+
+    rooms = np.arange(256)
+    np.testing.assert_array_equal(_pitfall_room_left(_pitfall_room_right(rooms)), rooms)
+    ring, room = [], 196  # the start room: the ring holds every non-zero byte
+    for _ in range(255):
+        ring.append(room)
+        room = int(_pitfall_room_right(np.int64(room)))
+    assert room == 196 and sorted(ring) == list(range(1, 256))
+
+
+def test_pitfall_neighbours_by_hand():
+    cells = PitfallCells()  # x cells 0 .. 9 (RAM x 8 .. 148), y cells 0 .. 5 (RAM y 0 .. 86)
+    key = int(cells.encode({"lives": 2, "room": 196, "x": 4, "y": 2}))
+    left, right, below, above = (_fields(cells, k) for k in cells.neighbours(np.array([key]))[0])
+    assert left == {"lives": 2, "room": 196, "x": 3, "y": 2}
+    assert right == {"lives": 2, "room": 196, "x": 5, "y": 2}
+    assert below == {"lives": 2, "room": 196, "x": 4, "y": 3}
+    assert above == {"lives": 2, "room": 196, "x": 4, "y": 1}
+    edge = cells.encode({"lives": 2, "room": 196, "x": 0, "y": 0})
+    out = cells.neighbours(edge)[0]
+    assert _fields(cells, out[0]) == {"lives": 2, "room": 226, "x": 9, "y": 0}
+    assert out[3] == NO_NEIGHBOUR  # nothing above the top
+    floor = cells.encode({"lives": 0, "room": 196, "x": 0, "y": 5})  # the tunnel
+    out = cells.neighbours(floor)[0]
+    assert _fields(cells, out[0])["room"] == 56 and out[2] == NO_NEIGHBOUR
+    assert (cells.neighbours(np.array([DONE_CELL])) == NO_NEIGHBOUR).all()
+
+
+@pytest.mark.parametrize(
+    ("action", "x", "y", "side"), [(3, 140, 32, 1), (4, 15, 32, 0), (3, 140, 86, 1)]
+)
+def test_pitfall_neighbour_across_an_edge_is_the_next_cell_in_the_game(action, x, y, side):
+    from torchrl_goexplore.envs.atari import make_atari
+
+    env = make_atari("ALE/Pitfall-v5", frameskip=1)
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step(0)
+    ale = env.unwrapped.ale
+    ale.setRAM(97, x)
+    ale.setRAM(105, y)
+    cells = PitfallCells()
+    seen = [int(cells.cells(torch.from_numpy(ale.getRAM())[None])[0])]
+    for _ in range(20):
+        ram, *_ = env.step(action)
+        seen.append(int(cells.cells(torch.from_numpy(ram)[None])[0]))
+    env.close()
+    rooms = [_fields(cells, c)["room"] for c in seen]
+    last = next(i for i, r in enumerate(rooms) if r != 196) - 1
+    assert cells.neighbours(np.array([seen[last]]))[0, side] == seen[last + 1]

@@ -54,7 +54,8 @@ _MONTEZUMA_PYRAMID = (
 _MONTEZUMA_X_PIXELS, _MONTEZUMA_Y_PIXELS = (1, 152), (134, 255)
 
 NO_NEIGHBOUR = -2
-"""Marks a missing grid neighbour in :meth:`MontezumaCells.neighbours` (no room there)."""
+"""Marks a missing grid neighbour in :meth:`MontezumaCells.neighbours` and
+:meth:`PitfallCells.neighbours` (no room there)."""
 
 
 def _rooms_beside(d_row: int, d_col: int) -> np.ndarray:
@@ -418,6 +419,25 @@ def _ram(room: int, x: int) -> torch.Tensor:
     return ram
 
 
+# Pitfall's player x spans 8 .. 148 (a room is left from the edge and the next entered at the
+# other); y grows downwards from the jump's top (0) to the tunnel floor (86), and from y 64 on
+# the player is in the tunnel, where a screen is 3 rooms (measured by setting the RAM).
+_PITFALL_X_PIXELS, _PITFALL_Y_PIXELS, _PITFALL_TUNNEL_Y = (8, 148), (0, 86), 64
+
+
+def _pitfall_room_right(room: np.ndarray) -> np.ndarray:
+    """The room to the right: one step of Pitfall's 8-bit room LFSR (shift left, feedback
+    bits 7, 5, 4, 3), checked against the game for 30 rooms each way."""
+    feedback = (room >> 7) ^ (room >> 5) ^ (room >> 4) ^ (room >> 3)
+    return ((room << 1) & 0xFF) | (feedback & 1)
+
+
+def _pitfall_room_left(room: np.ndarray) -> np.ndarray:
+    """The room to the left: the inverse step of :func:`_pitfall_room_right`."""
+    feedback = room ^ (room >> 4) ^ (room >> 5) ^ (room >> 6)
+    return (room >> 1) | ((feedback & 1) << 7)
+
+
 class PitfallCells(PackedCells):
     """Pitfall: (spare lives, room, x * x_repeat // grid, y // grid) from the RAM.
 
@@ -498,6 +518,59 @@ class PitfallCells(PackedCells):
             "y": 255 // self.grid + 1,
         }
         return {name: sizes[name] for name in self.fields}
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The 4 grid neighbours of each cell: left, right, below and above.
+
+        A step off a room's side enters the next room of Pitfall's ring at its other side:
+        one room on the surface, three in the tunnel (cells whose first row is RAM y 64 or
+        more: y grows downwards), as the game does. No room is above or below another: past
+        the top (RAM y 0) and the tunnel floor (86) there is no neighbour. The lives do
+        not change. The sides are the cells of RAM x 8 and 148.
+
+        Args:
+            keys: cell keys ``[N]``.
+
+        Returns:
+            ``int64 [N, 4]`` keys; :data:`NO_NEIGHBOUR` where there is none (and for every
+            side of :data:`~torchrl_goexplore.cells.DONE_CELL`).
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> start = cells.encode({"room": 196, "x": 9, "y": 2})  # surface, right side
+            >>> {k: int(v) for k, v in cells.decode(cells.neighbours(start)[0, 1]).items()}
+            {'room': 137, 'x': 0, 'y': 2}
+            >>> tunnel = cells.encode({"room": 196, "x": 9, "y": 5})
+            >>> int(cells.decode(cells.neighbours(tunnel)[0, 1])["room"])
+            37
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        x_lo, x_hi = (p * self.x_repeat // self.grid for p in _PITFALL_X_PIXELS)
+        y_lo, y_hi = (p // self.grid for p in _PITFALL_Y_PIXELS)
+        room, x, y = fields["room"], fields["x"], fields["y"]
+        screens = np.where(y * self.grid >= _PITFALL_TUNNEL_Y, 3, 1)
+        left, right = room.copy(), room.copy()
+        for k in range(3):
+            left = np.where(k < screens, _pitfall_room_left(left), left)
+            right = np.where(k < screens, _pitfall_room_right(right), right)
+        sides = (
+            {"x": np.where(x - 1 < x_lo, x_hi, x - 1), "room": np.where(x - 1 < x_lo, left, room)},
+            {"x": np.where(x + 1 > x_hi, x_lo, x + 1), "room": np.where(x + 1 > x_hi, right, room)},
+            {"y": (y + 1).clip(max=255)},
+            {"y": (y - 1).clip(min=0)},
+        )
+        exists = (
+            np.ones(len(keys), dtype=bool),
+            np.ones(len(keys), dtype=bool),
+            y + 1 <= y_hi,
+            y - 1 >= y_lo,
+        )
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        for side, (moved, ok) in enumerate(zip(sides, exists, strict=True)):
+            ok = ok & (keys != DONE_CELL)
+            out[ok, side] = np.broadcast_to(self.encode({**fields, **moved}), keys.shape)[ok]
+        return out
 
 
 class FetchCells(PackedCells):
