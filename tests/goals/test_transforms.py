@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs import GymWrapper, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
@@ -239,6 +240,17 @@ def test_batched_env_partial_reset_restarts_one_tracker():
     # env 0 restarted its return; env 1 went on
     assert td_next["goal_cell"].tolist() == [1, 3]
     assert td_next["entropy_temperature"].view(-1).tolist() == [1.0, 1.0]
+
+
+def test_partial_first_reset_is_an_error():
+    cells = CorridorCells()
+    t = GoalRewardTransform(cells, FieldOneHot(cells, {"position": N}))
+    env = TransformedEnv(BatchedGymEnv(_Teleport, num_envs=2), t)
+    t.set_goal_trajectory(0, _line(3))
+    t.set_goal_trajectory(1, _line(3))
+    td = TensorDict({"_reset": torch.tensor([[True], [False]])}, batch_size=[2])
+    with pytest.raises(RuntimeError, match=r"envs \[1\] were never reset"):
+        env.reset(td)
 
 
 def test_new_trajectory_applies_from_the_next_reset():

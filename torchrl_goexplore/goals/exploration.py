@@ -2,8 +2,9 @@
 
 Once a returning episode reaches its final goal it may explore with the policy, which then
 needs goals of its own. The candidates are the 4 grid neighbours of the last cell reached
-(the domain cells know the grid: e.g.
-:meth:`~torchrl_goexplore.cells.MontezumaCells.neighbours`). The choice, in order:
+(the domain cells know the grid:
+:meth:`~torchrl_goexplore.cells.domain.MontezumaCells.neighbours`,
+:meth:`~torchrl_goexplore.cells.domain.PitfallCells.neighbours`). The choice, in order:
 
 1. when a neighbour is unknown (not in the archive and not reached in this episode), one of
    the unknown neighbours, uniformly, with probability ``unknown_prob`` (0.1);

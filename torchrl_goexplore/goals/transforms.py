@@ -237,6 +237,9 @@ class GoalRewardTransform(Transform):
             mask = np.ones(n, dtype=bool)
         else:
             mask = mask.reshape(-1).cpu().numpy()
+        never = [i for i in range(n) if not mask[i] and i not in self._episodes]
+        if never:
+            raise RuntimeError(f"envs {never} were never reset: reset them with the others")
         keys = self._cell_keys(tensordict_reset, n)
         for i in np.flatnonzero(mask):
             self._episodes[int(i)] = self._start(int(i), int(keys[i]))
