@@ -311,3 +311,42 @@ def test_configurable_keys():
     td = env.reset()
     assert {"g_cell", "g", "temp", "explore"} <= set(td.keys())
     assert "goal_cell" not in td.keys()
+
+
+def test_replaying_the_stored_actions_reaches_the_final_goal():
+    # a stored trajectory: the cells of a deterministic Montezuma episode
+    cells = MontezumaCells()
+    factory = AtariExploreEnvFactory("ALE/MontezumaRevenge-v5")
+    game = factory()
+    rng = np.random.default_rng(3)
+    ram, _ = game.reset(seed=0)
+    step_cells, actions = [int(cells.cells(torch.from_numpy(ram)[None])[0])], []
+    while len(actions) < 150:
+        action = int(rng.integers(game.action_space.n))
+        for _ in range(int(rng.integers(1, 8))):
+            ram, _, terminated, truncated, _ = game.step(action)
+            if terminated or truncated:
+                break
+            actions.append(action)
+            step_cells.append(int(cells.cells(torch.from_numpy(ram)[None])[0]))
+        if terminated or truncated:
+            break
+    traj = CellTrajectory.from_step_cells(step_cells)
+    assert len(traj) >= 3
+
+    t = GoalRewardTransform(cells)
+    env = TransformedEnv(BatchedGymEnv(factory, num_envs=1, seed=0), t)
+    t.set_goal_trajectory(0, traj)
+    td = env.reset()
+    rewards, goals = [], [int(td["goal_cell"])]
+    for action in actions:
+        td["action"] = torch.tensor([action])
+        td = env.step(td)["next"]
+        assert not td["done"].any()
+        rewards.append(float(td["goal_reward"]))
+        goals.append(int(td["goal_cell"]))
+    first_final = step_cells.index(traj.final_cell)
+    assert rewards.index(3.0) == first_final - 1 and rewards.count(3.0) == 1
+    assert set(rewards[: first_final - 1]) <= {0.0, 1.0} and 1.0 in rewards
+    assert set(goals) <= set(traj.cells.tolist())
+    env.close()

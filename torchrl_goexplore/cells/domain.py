@@ -116,6 +116,12 @@ class PackedCells(CellRepresentation):
 
         Raises:
             ValueError: a missing field or a value outside ``0 .. 255``.
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> key = cells.encode({"room": 196, "x": 2, "y": 5})
+            >>> {k: int(v) for k, v in cells.decode(key).items()}
+            {'room': 196, 'x': 2, 'y': 5}
         """
         missing = [name for name in self.fields if name not in fields]
         if missing:
@@ -151,6 +157,15 @@ class PackedCells(CellRepresentation):
 
         Returns:
             ``float32`` tensor of shape ``S + (one_hot_size,)``.
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> keys = np.array([cells.encode({"room": 196, "x": 2, "y": 5}), DONE_CELL])
+            >>> goals = cells.one_hot(keys)
+            >>> goals.shape, torch.nonzero(goals[0]).view(-1).tolist()
+            (torch.Size([2, 290]), [196, 258, 277, 288])
+            >>> torch.nonzero(goals[1]).view(-1).tolist()  # the end-of-episode cell
+            [289]
         """
         keys = torch.as_tensor(keys, dtype=torch.int64)
         flat = keys.reshape(-1).cpu().numpy()
