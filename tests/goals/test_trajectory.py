@@ -29,6 +29,14 @@ def test_from_step_cells_single_state():
     assert traj.total_actions == 0
 
 
+def test_equality():
+    a = CellTrajectory.from_step_cells([1, 1, 2])
+    assert a == CellTrajectory(np.array([1, 2]), np.array([2, 0]))
+    assert a != CellTrajectory.from_step_cells([1, 2])
+    assert a != [1, 2]
+    assert len({a, CellTrajectory.from_step_cells([1, 1, 2])}) == 1
+
+
 def test_trajectory_is_read_only():
     traj = CellTrajectory.from_step_cells([1, 2])
     with pytest.raises(ValueError):

@@ -21,7 +21,7 @@ import numpy as np
 __all__ = ["CellTrajectory", "GoalEvent", "SoftTrajectoryTracker"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CellTrajectory:
     """A stored trajectory as distinct consecutive cells and the actions spent in each.
 
@@ -106,6 +106,16 @@ class CellTrajectory:
 
     def __len__(self) -> int:
         return len(self.cells)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, CellTrajectory):
+            return NotImplemented
+        return np.array_equal(self.cells, other.cells) and np.array_equal(
+            self.actions, other.actions
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.cells.tobytes(), self.actions.tobytes()))
 
     @property
     def final_cell(self) -> int:
