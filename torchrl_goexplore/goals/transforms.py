@@ -63,7 +63,14 @@ class GoalRewardTransform(Transform):
 
     The goal trajectory of env ``i`` is set with :meth:`set_goal_trajectory` and applies
     from the next reset of that env on, to every later episode until it is replaced; a
-    reset of an env without one is an error. Works on envs of batch size ``[]`` or ``[B]``.
+    reset of an env without one is an error. A trajectory is typically
+    :meth:`CellTrajectory.from_step_cells
+    <torchrl_goexplore.goals.trajectory.CellTrajectory.from_step_cells>` of the cells of the
+    states met replaying the archive's actions to the goal cell. Works on envs of batch size
+    ``[]`` or ``[B]``; the entries are per env, the state is held in the transform (one
+    process: use a batched env such as
+    :class:`~torchrl_goexplore.envs.batched.BatchedGymEnv` rather than a ``ParallelEnv`` of
+    transformed envs, whose copies would not see :meth:`set_goal_trajectory`).
 
     Args:
         cells: the cell representation of the states.
