@@ -14,6 +14,7 @@ the Montezuma selection weights of SI 3.6).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -27,6 +28,7 @@ if TYPE_CHECKING:
     from torchrl_goexplore.archive.table import Archive
 
 __all__ = [
+    "NO_NEIGHBOUR",
     "FetchCells",
     "MontezumaCells",
     "MontezumaSelectionWeights",
@@ -43,6 +45,33 @@ _MONTEZUMA_PYRAMID = (
     (-1, 8, 9, 10, 11, 12, 13, 14, -1),
     (15, 16, 17, 18, 19, 20, 21, 22, 23),
 )
+
+# The range of the player's RAM position in a Montezuma room, in pixels, measured by setting
+# the RAM (frameskip 1): walking right, room 4 is left from x = 149 and room 5 entered at
+# x = 1; walking left, room 4 is left from x = 5 and room 3 entered at x = 152. Climbing down
+# the ladders of rooms 0 and 2, y falls to about 134 before the room below, entered at the
+# top (y about 250; 255 is the highest row a byte can give after the 16-pixel grid).
+_MONTEZUMA_X_PIXELS, _MONTEZUMA_Y_PIXELS = (1, 152), (134, 255)
+
+NO_NEIGHBOUR = -2
+"""Marks a missing grid neighbour in :meth:`MontezumaCells.neighbours` and
+:meth:`PitfallCells.neighbours` (no room there)."""
+
+
+def _rooms_beside(d_row: int, d_col: int) -> np.ndarray:
+    """Room at ``(row + d_row, col + d_col)`` of the pyramid for each room number, -1 if none."""
+    beside = np.full(256, -1, dtype=np.int64)
+    rows = len(_MONTEZUMA_PYRAMID)
+    for r, row in enumerate(_MONTEZUMA_PYRAMID):
+        for c, room in enumerate(row):
+            rr, cc = r + d_row, c + d_col
+            if room >= 0 and 0 <= rr < rows and 0 <= cc < len(row):
+                beside[room] = _MONTEZUMA_PYRAMID[rr][cc]
+    beside.flags.writeable = False
+    return beside
+
+
+_ROOM_BELOW, _ROOM_ABOVE = _rooms_beside(+1, 0), _rooms_beside(-1, 0)
 
 
 def _side_rooms(offset: int) -> np.ndarray:
@@ -77,6 +106,79 @@ class PackedCells(CellRepresentation):
         for i, name in enumerate(reversed(self.fields)):
             out[name] = (keys >> (8 * i)) & 0xFF
         return {k: out[k] for k in self.fields}
+
+    def encode(self, fields: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Packs named fields into keys: the inverse of :meth:`decode`.
+
+        Args:
+            fields: one integer array (or number) per name of :attr:`fields`, each in
+                ``0 .. 255``, broadcast together.
+
+        Raises:
+            ValueError: a missing field or a value outside ``0 .. 255``.
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> key = cells.encode({"room": 196, "x": 2, "y": 5})
+            >>> {k: int(v) for k, v in cells.decode(key).items()}
+            {'room': 196, 'x': 2, 'y': 5}
+        """
+        missing = [name for name in self.fields if name not in fields]
+        if missing:
+            raise ValueError(f"fields {missing} missing; a key packs {list(self.fields)}")
+        key = np.zeros((), dtype=np.int64)
+        for name in self.fields:
+            value = np.asarray(fields[name], dtype=np.int64)
+            if ((value < 0) | (value > 255)).any():
+                raise ValueError(f"field {name!r} must be in 0..255, got {value.tolist()}")
+            key = key * 256 + value
+        return key
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot` (256 each: any byte)."""
+        return dict.fromkeys(self.fields, 256)
+
+    @property
+    def one_hot_size(self) -> int:
+        """Length of a :meth:`one_hot` encoding: the field slots plus the 2 "done" slots."""
+        return sum(self.one_hot_sizes.values()) + 2
+
+    def one_hot(self, keys: torch.Tensor | np.ndarray) -> torch.Tensor:
+        """The goal input of a goal-conditioned policy: each field one-hot, concatenated.
+
+        The fields come in the order of :attr:`fields` with :attr:`one_hot_sizes` slots
+        each (a value beyond the last slot is written in the last one), then two "done"
+        slots: ``[1, 0]`` for a cell, ``[0, 1]`` for :data:`~torchrl_goexplore.cells.DONE_CELL`,
+        whose field slots are all zero.
+
+        Args:
+            keys: cell keys of any shape ``S``.
+
+        Returns:
+            ``float32`` tensor of shape ``S + (one_hot_size,)``.
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> keys = np.array([cells.encode({"room": 196, "x": 2, "y": 5}), DONE_CELL])
+            >>> goals = cells.one_hot(keys)
+            >>> goals.shape, torch.nonzero(goals[0]).view(-1).tolist()
+            (torch.Size([2, 290]), [196, 258, 277, 288])
+            >>> torch.nonzero(goals[1]).view(-1).tolist()  # the end-of-episode cell
+            [289]
+        """
+        keys = torch.as_tensor(keys, dtype=torch.int64)
+        flat = keys.reshape(-1).cpu().numpy()
+        done = flat == DONE_CELL
+        rows = np.flatnonzero(~done)
+        values = self.decode(flat)
+        out = np.zeros((len(flat), self.one_hot_size), dtype=np.float32)
+        offset = 0
+        for name, size in self.one_hot_sizes.items():
+            out[rows, offset + values[name][rows].clip(0, size - 1)] = 1.0
+            offset += size
+        out[np.arange(len(flat)), offset + done] = 1.0
+        return torch.from_numpy(out).reshape(*keys.shape, self.one_hot_size)
 
 
 class MontezumaCells(PackedCells):
@@ -162,6 +264,78 @@ class MontezumaCells(PackedCells):
         if self.lives:
             values.insert(0, ram[..., 58])
         return self._pack(values)
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot`: 3 levels (later levels share the last
+        slot, as in the published runs), 24 rooms, 0-3 keys, every x and y the grid can
+        give, and 0-5 spare lives.
+
+        Examples:
+            >>> MontezumaCells().one_hot_sizes
+            {'level': 3, 'room': 24, 'keys': 4, 'x': 32, 'y': 16}
+            >>> cells = MontezumaCells()
+            >>> goal = cells.one_hot(cells.cells(_ram(room=1, x=77)))
+            >>> goal.shape, goal.sum().item(), goal[0, 3 + 1].item()
+            (torch.Size([1, 81]), 6.0, 1.0)
+        """
+        sizes = {
+            "lives": 6,
+            "level": 3,
+            "room": 24,
+            "keys": 4,
+            "x": 255 * self.x_repeat // self.grid + 1,
+            "y": 255 // self.grid + 1,
+        }
+        return {name: sizes[name] for name in self.fields}
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The 4 grid neighbours of each cell: left, right, below and above.
+
+        A step off a room's edge enters the adjacent room of the level's pyramid (SI
+        Fig. 12) at its opposite edge; level, keys and lives do not change. The edges are
+        the cells of RAM x 1 and 152, where the player enters a room walking right and
+        left, and of RAM y 134 and 255, the lowest and highest rows of the ladders between
+        rooms (y grows upwards): with the default grid, x cells 0 .. 19 and y cells 8 .. 15.
+        The game is not quite a grid: walking right, a room is left from x 149 (cell 18),
+        so the right neighbour of cell 18 is cell 19 of the same room, which the player
+        reaches only entering the room from the right. One frame of a room change shows
+        the new room with the old x (room 3 at x 5, room 5 at x 149).
+
+        Args:
+            keys: cell keys ``[N]``.
+
+        Returns:
+            ``int64 [N, 4]`` keys; :data:`NO_NEIGHBOUR` where there is no room on that side
+            (and for every side of :data:`~torchrl_goexplore.cells.DONE_CELL`).
+
+        Examples:
+            >>> cells = MontezumaCells()
+            >>> key = cells.cells(_ram(room=1, x=0))  # the left edge of room 1
+            >>> left = cells.neighbours(key.numpy())[0, 0]
+            >>> {k: int(v) for k, v in cells.decode(left).items()}
+            {'level': 0, 'room': 0, 'keys': 0, 'x': 19, 'y': 9}
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        x_lo, x_hi = (p * self.x_repeat // self.grid for p in _MONTEZUMA_X_PIXELS)
+        y_lo, y_hi = (p // self.grid for p in _MONTEZUMA_Y_PIXELS)
+        room = fields["room"]
+        x, y = fields["x"], fields["y"]
+        moves = (
+            ("x", x - 1, x - 1 < x_lo, x_hi, _LEFT_ROOM),
+            ("x", x + 1, x + 1 > x_hi, x_lo, _RIGHT_ROOM),
+            ("y", y - 1, y - 1 < y_lo, y_hi, _ROOM_BELOW),
+            ("y", y + 1, y + 1 > y_hi, y_lo, _ROOM_ABOVE),
+        )
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        for side, (name, moved, off, entry, rooms) in enumerate(moves):
+            new_room = np.where(off, rooms[room], room)
+            ok = (new_room >= 0) & (keys != DONE_CELL)
+            moved = np.where(off, entry, moved).clip(0, 255)
+            new = {**fields, name: moved, "room": new_room.clip(min=0)}
+            out[ok, side] = np.broadcast_to(self.encode(new), keys.shape)[ok]
+        return out
 
 
 @dataclass
@@ -260,6 +434,25 @@ def _ram(room: int, x: int) -> torch.Tensor:
     return ram
 
 
+# Pitfall's player x spans 8 .. 148 (a room is left from the edge and the next entered at the
+# other); y grows downwards from the jump's top (0) to the tunnel floor (86), and from y 64 on
+# the player is in the tunnel, where a screen is 3 rooms (measured by setting the RAM).
+_PITFALL_X_PIXELS, _PITFALL_Y_PIXELS, _PITFALL_TUNNEL_Y = (8, 148), (0, 86), 64
+
+
+def _pitfall_room_right(room: np.ndarray) -> np.ndarray:
+    """The room to the right: one step of Pitfall's 8-bit room LFSR (shift left, feedback
+    bits 7, 5, 4, 3), checked against the game for 30 rooms each way."""
+    feedback = (room >> 7) ^ (room >> 5) ^ (room >> 4) ^ (room >> 3)
+    return ((room << 1) & 0xFF) | (feedback & 1)
+
+
+def _pitfall_room_left(room: np.ndarray) -> np.ndarray:
+    """The room to the left: the inverse step of :func:`_pitfall_room_right`."""
+    feedback = room ^ (room >> 4) ^ (room >> 5) ^ (room >> 6)
+    return (room >> 1) | ((feedback & 1) << 7)
+
+
 class PitfallCells(PackedCells):
     """Pitfall: (spare lives, room, x * x_repeat // grid, y // grid) from the RAM.
 
@@ -323,6 +516,76 @@ class PitfallCells(PackedCells):
             spare = (tally & 1) + ((tally >> 1) & 1) + ((tally >> 2) & 1) + ((tally >> 3) & 1)
             values.insert(0, spare)
         return self._pack(values)
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """Slots of each field in :meth:`one_hot`: 0-4 spare lives (tally bits), every room
+        byte, every x and y the grid can give.
+
+        Examples:
+            >>> PitfallCells().one_hot_sizes
+            {'lives': 5, 'room': 256, 'x': 16, 'y': 16}
+        """
+        sizes = {
+            "lives": 5,
+            "room": 256,
+            "x": 255 * self.x_repeat // self.grid + 1,
+            "y": 255 // self.grid + 1,
+        }
+        return {name: sizes[name] for name in self.fields}
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The 4 grid neighbours of each cell: left, right, below and above.
+
+        A step off a room's side enters the next room of Pitfall's ring at its other side:
+        one room on the surface, three in the tunnel (cells whose first row is RAM y 64 or
+        more: y grows downwards), as the game does. No room is above or below another: past
+        the top (RAM y 0) and the tunnel floor (86) there is no neighbour. The lives do
+        not change. The sides are the cells of RAM x 8 and 148.
+
+        Args:
+            keys: cell keys ``[N]``.
+
+        Returns:
+            ``int64 [N, 4]`` keys; :data:`NO_NEIGHBOUR` where there is none (and for every
+            side of :data:`~torchrl_goexplore.cells.DONE_CELL`).
+
+        Examples:
+            >>> cells = PitfallCells(lives=False)
+            >>> start = cells.encode({"room": 196, "x": 9, "y": 2})  # surface, right side
+            >>> {k: int(v) for k, v in cells.decode(cells.neighbours(start)[0, 1]).items()}
+            {'room': 137, 'x': 0, 'y': 2}
+            >>> tunnel = cells.encode({"room": 196, "x": 9, "y": 5})
+            >>> int(cells.decode(cells.neighbours(tunnel)[0, 1])["room"])
+            37
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        x_lo, x_hi = (p * self.x_repeat // self.grid for p in _PITFALL_X_PIXELS)
+        y_lo, y_hi = (p // self.grid for p in _PITFALL_Y_PIXELS)
+        room, x, y = fields["room"], fields["x"], fields["y"]
+        screens = np.where(y * self.grid >= _PITFALL_TUNNEL_Y, 3, 1)
+        left, right = room.copy(), room.copy()
+        for k in range(3):
+            left = np.where(k < screens, _pitfall_room_left(left), left)
+            right = np.where(k < screens, _pitfall_room_right(right), right)
+        sides = (
+            {"x": np.where(x - 1 < x_lo, x_hi, x - 1), "room": np.where(x - 1 < x_lo, left, room)},
+            {"x": np.where(x + 1 > x_hi, x_lo, x + 1), "room": np.where(x + 1 > x_hi, right, room)},
+            {"y": (y + 1).clip(max=255)},
+            {"y": (y - 1).clip(min=0)},
+        )
+        exists = (
+            np.ones(len(keys), dtype=bool),
+            np.ones(len(keys), dtype=bool),
+            y + 1 <= y_hi,
+            y - 1 >= y_lo,
+        )
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        for side, (moved, ok) in enumerate(zip(sides, exists, strict=True)):
+            ok = ok & (keys != DONE_CELL)
+            out[ok, side] = np.broadcast_to(self.encode({**fields, **moved}), keys.shape)[ok]
+        return out
 
 
 class FetchCells(PackedCells):
