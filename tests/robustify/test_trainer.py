@@ -10,7 +10,13 @@ import torch
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import ArchiveTrajectory, extract_atari_demo, replay_demonstration
 from torchrl_goexplore.envs.toy import CorridorCells
-from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+from torchrl_goexplore.robustify import (
+    Robustifier,
+    RobustifyConfig,
+    RobustifyTask,
+    compute_advantages,
+    stale_actor_keys,
+)
 from torchrl_goexplore.robustify.trainer import collection_policy
 
 TASK = RobustifyTask("corridor", "corridor", corridor={"length": 6})
@@ -222,18 +228,18 @@ def _hand_advantages(trainer, batch):
 def test_torchrl_gae_reproduces_the_hand_computation_and_bootstraps_only_truncations():
     config = _config(num_envs=4, num_sil_envs=0, rollout_len=64, warmup=0)
     trainer = Robustifier(TASK, [_demo()], config)
-    batch = trainer._collect().exclude(*trainer._stale_keys())
+    batch = trainer._collect().exclude(*stale_actor_keys(trainer.actor))
     nxt = batch["next"]
     truncated = (nxt["truncated"] & ~nxt["terminated"]).squeeze(-1)
     assert truncated[:, :-1].any() and nxt["terminated"].any()  # both kinds of episode end
     adv, target = _hand_advantages(trainer, batch)
     default = batch.clone()
-    trainer._advantages(default)
+    compute_advantages(default, trainer.loss, trainer.critic)
     assert torch.equal(default["advantage"], adv) and torch.equal(default["value_target"], target)
 
     trainer.loss.bootstrap_truncated = True
     boot = batch.clone()
-    trainer._advantages(boot)
+    compute_advantages(boot, trainer.loss, trainer.critic)
     cfg = trainer.config
     done = nxt["done"].float()
 
