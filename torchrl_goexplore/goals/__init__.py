@@ -1,5 +1,6 @@
-"""Policy-based Go-Explore (Supplementary Algorithm 3): goals, goal rewards, entropy."""
+"""Policy-based Go-Explore (Supplementary Algorithm 3): goals, rewards, entropy, archive."""
 
+from torchrl_goexplore.goals.archive import POLICY_ARCHIVE_FORMAT_VERSION, PolicyArchive
 from torchrl_goexplore.goals.encoding import FieldOneHot, GoalEncoder
 from torchrl_goexplore.goals.entropy import EXPLORE_EXPECTED_STEPS, entropy_temperature
 from torchrl_goexplore.goals.exploration import (
@@ -12,6 +13,7 @@ from torchrl_goexplore.goals.transforms import GoalRewardTransform
 
 __all__ = [
     "EXPLORE_EXPECTED_STEPS",
+    "POLICY_ARCHIVE_FORMAT_VERSION",
     "CellTrajectory",
     "ExplorationGoal",
     "FieldOneHot",
@@ -19,6 +21,7 @@ __all__ = [
     "GoalEncoder",
     "GoalEvent",
     "GoalRewardTransform",
+    "PolicyArchive",
     "SoftTrajectoryTracker",
     "choose_exploration_goal",
     "entropy_temperature",
