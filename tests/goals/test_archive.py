@@ -459,6 +459,16 @@ def test_a_refused_state_leaves_the_archive_as_it_was():
         archive.load_state_dict(bad)
     with pytest.raises(ValueError, match="lacks"):
         archive.load_state_dict({"keys": before["keys"]})
+    repeated = dict(before)
+    runs = before["episode_cells"].copy()
+    first_long = int(np.flatnonzero(np.diff(before["episode_offsets"]) > 1)[0])
+    start = before["episode_offsets"][first_long]
+    runs[start + 1] = runs[start]
+    repeated["episode_cells"] = runs
+    with pytest.raises(ValueError, match="repeats a run"):
+        archive.load_state_dict(repeated)
+    with pytest.raises(ValueError, match="must be float64"):
+        archive.load_state_dict({**before, "score": before["score"].astype(np.int64) > 0})
     for name, value in archive.state_dict().items():
         np.testing.assert_array_equal(value, before[name])
 

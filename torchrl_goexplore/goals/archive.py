@@ -1,10 +1,11 @@
 """PolicyArchive: the archive of policy-based Go-Explore, updated from every step (Algorithm 3).
 
 Per cell it keeps the best score reached in it, the length (actions) of the trajectory that
-reached it so, that trajectory as a :class:`~torchrl_goexplore.goals.trajectory.CellTrajectory`
-(what :meth:`~torchrl_goexplore.goals.transforms.GoalRewardTransform.set_goal_trajectory`
-takes), the action count ``n`` (actions taken from states in the cell, outside SIL) and the
-frame it was first found at.
+reached it with that score, that trajectory as a
+:class:`~torchrl_goexplore.goals.trajectory.CellTrajectory` (what
+:meth:`~torchrl_goexplore.goals.transforms.GoalRewardTransform.set_goal_trajectory` takes),
+the action count ``n`` (actions taken from states in the cell, outside SIL) and the frame it
+was first found at.
 
 :meth:`PolicyArchive.update_from_batch` reads a collector batch ``[B, T]`` (or ``[T]``) and,
 along each row's episode, applies lines 43-46 of Algorithm 3 to every step that is not a SIL
@@ -15,13 +16,15 @@ was taken from. Episodes span batches: the archive keeps, per row of the batch, 
 cell trajectory of the episode so far.
 
 * An episode starts at a row's first step, after a step with ``("next", "done")``, at a step
-  flagged ``is_init`` (TorchRL's :class:`~torchrl.envs.InitTracker`), and after SIL steps.
-  Its start cell (the root ``cell`` entry) is offered with score 0 and no action (line 3).
+  flagged ``is_init`` (TorchRL's :class:`~torchrl.envs.InitTracker`), and at the first
+  non-SIL step after SIL steps. Its start cell (the root ``cell`` entry) is offered with
+  score 0 and no action (line 3).
 * A terminated step arrives in the virtual end-of-episode cell
   :data:`~torchrl_goexplore.cells.DONE_CELL` instead of the terminal state's cell (the
-  "done" cell of the published runs, SI 16): a terminal state cannot be continued from, so
-  it is no goal. That row keeps the best finished score and its trajectory and is never
-  selected. A truncated step arrives in its state's own cell, a state like any other.
+  virtual cell of SI 16; the "done" cell of the published policy-based runs): a terminal
+  state cannot be continued from, so it is no goal. That row keeps the best finished score
+  and its trajectory and is never selected. A truncated step arrives in its state's own
+  cell, a state like any other.
 * Steps masked out by the collector (``("collector", "mask")`` False) are skipped; SIL
   steps (``sil_mask`` True) are neither offered nor counted nor counted as frames (a SIL
   actor replays a stored trajectory, it explores nothing).
@@ -570,6 +573,8 @@ def _episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, _Episode]:
         run_cells, run_states = cells[span].tolist(), states[span].tolist()
         if run_cells[-1] not in known or run_cells[-1] == DONE_CELL:
             raise ValueError(f"the episode of row {int(rows[i])} is in an unknown cell")
+        if any(a == b for a, b in zip(run_cells, run_cells[1:])):
+            raise ValueError(f"the episode of row {int(rows[i])} repeats a run of cells")
         length = sum(run_states) - 1
         episodes[int(rows[i])] = _Episode(run_cells, run_states, float(scores[i]), length)
     return episodes
