@@ -212,7 +212,16 @@ def test_terminated_steps_arrive_in_the_done_cell():
     assert 2 not in archive and DONE_CELL in archive
     assert archive.trajectory(DONE_CELL) == CellTrajectory.from_step_cells([0, 1, DONE_CELL])
     stats = archive.stats()
-    assert stats["cells"] == 2 and stats["finished_score"] == 2.0 and stats["max_score"] == 1.0
+    assert stats == {
+        "cells": 2,
+        "max_score": 1.0,
+        "finished_score": 2.0,
+        "frames": 2,
+        "actions": 2,
+        "improvements": 0,
+        "open_episodes": 0,
+        "longest_trajectory": 2,
+    }
     assert archive.selection_weights()[archive.row(DONE_CELL)] == 0.0
     assert DONE_CELL not in archive.sample(500, np.random.default_rng(0))
 
@@ -364,6 +373,11 @@ def test_save_load_round_trip(tmp_path):
     loaded = PolicyArchive.load(path)
     assert_same_state(archive, loaded)
     assert loaded.stats() == archive.stats()
+    weighted = PolicyArchive.load(path, count_weight=2.0)  # settings come from the caller
+    assert weighted.count_weight == 2.0
+    np.testing.assert_allclose(
+        weighted.selection_weights()[0], 1 / (1 + 2 * archive.action_count[0])
+    )
     assert not list(tmp_path.glob("*.tmp"))  # the temporary file was renamed
 
 

@@ -244,7 +244,9 @@ class PolicyArchive:
 
     @property
     def found_at(self) -> np.ndarray:
-        """The frame count at which each cell was first found, ``int64 [N]``."""
+        """The frame count when each cell was first found (the frames of the steps up to
+        the one that arrived in it, that one included; a start cell: the steps before),
+        ``int64 [N]``."""
         return np.array(self._columns.found_at, dtype=np.int64)
 
     def trajectory(self, cell: int) -> CellTrajectory:
