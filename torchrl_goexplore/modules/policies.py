@@ -42,13 +42,18 @@ class AtariTorso(nn.Module):
     ones make CPU training affordable). The convolutions run in channels-last layout (the
     fast one for oneDNN on CPU); ``conv_dtype=torch.bfloat16`` runs them under autocast in
     bfloat16 (optimisation about 2.6x faster on a CPU with AMX), while the fully
-    connected layers, the GRU and the heads stay in float32.
+    connected layers, the GRU and the heads stay in float32. With ``goal_size > 0`` a goal
+    vector ``[*, goal_size]`` is concatenated to the flattened convolutions before the FC
+    layer (the network of policy-based Go-Explore).
 
     Examples:
         >>> AtariTorso(channels=12)(torch.zeros(2, 12, 105, 80)).shape
         torch.Size([2, 800])
         >>> AtariTorso(4, 64, (8, 8, 8), torch.bfloat16)(torch.zeros(3, 4, 105, 80)).dtype
         torch.float32
+        >>> torso = AtariTorso(3, 16, (4, 4, 4), goal_size=5)
+        >>> torso(torch.zeros(2, 3, 105, 80), torch.ones(2, 5)).shape
+        torch.Size([2, 16])
     """
 
     def __init__(
@@ -57,15 +62,18 @@ class AtariTorso(nn.Module):
         hidden: int = 800,
         widths: tuple[int, int, int] = (64, 128, 128),
         conv_dtype: torch.dtype = torch.float32,
+        goal_size: int = 0,
     ) -> None:
         super().__init__()
+        if goal_size < 0:
+            raise ValueError(f"goal_size must be >= 0, got {goal_size}")
         if len(widths) != 3 or min(widths) < 1:
             raise ValueError(f"widths must be three positive filter counts, got {widths}")
         if conv_dtype not in CONV_DTYPES.values():
             raise ValueError(
                 f"conv_dtype must be one of {list(CONV_DTYPES.values())}, got {conv_dtype}"
             )
-        self.conv_dtype = conv_dtype
+        self.conv_dtype, self.goal_size = conv_dtype, goal_size
         w1, w2, w3 = widths
         self.conv = nn.Sequential(
             nn.Conv2d(channels, w1, 8, stride=4),
@@ -79,10 +87,13 @@ class AtariTorso(nn.Module):
         self.conv.to(memory_format=torch.channels_last)
         with torch.no_grad():
             flat = self.conv(torch.zeros(1, channels, 105, 80)).shape[-1]
-        self.fc = nn.Sequential(nn.Linear(flat, hidden), nn.LayerNorm(hidden), nn.ReLU())
+        self.fc = nn.Sequential(
+            nn.Linear(flat + goal_size, hidden), nn.LayerNorm(hidden), nn.ReLU()
+        )
 
-    def forward(self, pixels: torch.Tensor) -> torch.Tensor:
+    def forward(self, pixels: torch.Tensor, goal: torch.Tensor | None = None) -> torch.Tensor:
         batch = pixels.shape[:-3]
+        self._check_goal(batch, goal)
         # layout change on the uint8 frames (a quarter of the bytes of float ones)
         x = pixels.reshape(-1, *pixels.shape[-3:]).contiguous(memory_format=torch.channels_last)
         x = x.to(self.conv_dtype).mul_(1.0 / 255.0)
@@ -91,7 +102,23 @@ class AtariTorso(nn.Module):
         else:
             with torch.autocast(x.device.type, dtype=self.conv_dtype):
                 conv = self.conv(x)
-        return self.fc(conv.float()).reshape(*batch, -1)
+        conv = conv.float()
+        if goal is not None:
+            conv = torch.cat([conv, goal.reshape(-1, self.goal_size).to(conv.dtype)], -1)
+        return self.fc(conv).reshape(*batch, -1)
+
+    def _check_goal(self, batch: torch.Size, goal: torch.Tensor | None) -> None:
+        if self.goal_size == 0:
+            if goal is not None:
+                raise ValueError("goal given to an AtariTorso built with goal_size=0")
+            return
+        if goal is None:
+            raise ValueError(f"this AtariTorso needs a goal of size {self.goal_size}, got None")
+        if goal.shape != (*batch, self.goal_size):
+            raise ValueError(
+                f"goal must have shape {[*batch, self.goal_size]} (the pixels' batch, "
+                f"goal_size), got {list(goal.shape)}"
+            )
 
 
 class SharedTorsoCritic(TensorDictModuleBase):
