@@ -1,5 +1,10 @@
-"""Networks for robustification."""
+"""Networks for robustification and policy-based Go-Explore."""
 
+from torchrl_goexplore.modules.goal_policy import (
+    JointHead,
+    TemperedLogits,
+    make_goal_conditioned_actor_critic,
+)
 from torchrl_goexplore.modules.policies import (
     AtariTorso,
     SharedTorsoCritic,
@@ -10,8 +15,11 @@ from torchrl_goexplore.modules.policies import (
 
 __all__ = [
     "AtariTorso",
+    "JointHead",
     "SharedTorsoCritic",
+    "TemperedLogits",
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
+    "make_goal_conditioned_actor_critic",
     "make_mlp_actor_critic",
 ]
