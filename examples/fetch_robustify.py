@@ -26,13 +26,13 @@ from torchrl_goexplore.robustify import (
     RobustifyConfig,
     RobustifyTask,
     compute_advantages,
+    evaluate_actor,
     make_loss,
     make_networks,
     make_robustify_env,
     ppo_sil_update,
     stale_actor_keys,
 )
-from torchrl_goexplore.robustify.trainer import evaluate_actor
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "FetchPickAndPlace-v4"

@@ -396,7 +396,7 @@ def video_of_checkpoint(
     from torchrl.envs.utils import step_mdp
 
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
-    from torchrl_goexplore.robustify.trainer import make_eval_env
+    from torchrl_goexplore.robustify.envs import make_eval_env
 
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")

@@ -176,7 +176,7 @@ def test_tensor_state_env(snapshot_on_step):
 def test_robustify_env_stacks_on_the_corridor():
     from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
-    from torchrl_goexplore.robustify.trainer import make_eval_env, make_train_env
+    from torchrl_goexplore.robustify.envs import make_eval_env, make_train_env
 
     task = RobustifyTask("corridor", "corridor", corridor={"length": 6})
     code = task.gym_env().code.copy()

@@ -17,7 +17,7 @@ from torchrl_goexplore.robustify import (
     compute_advantages,
     stale_actor_keys,
 )
-from torchrl_goexplore.robustify.trainer import collection_policy
+from torchrl_goexplore.robustify.learning import collection_policy
 
 TASK = RobustifyTask("corridor", "corridor", corridor={"length": 6})
 

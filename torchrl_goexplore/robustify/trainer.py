@@ -29,31 +29,21 @@ import json
 import math
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from tensordict import MemoryMappedTensor, TensorDictBase
-from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import (
     Compose,
-    GymWrapper,
-    InitTracker,
-    ParallelEnv,
-    RewardScaling,
-    RewardSum,
     SerialEnv,
-    Transform,
     TransformedEnv,
 )
-from torchrl.modules import set_recurrent_mode
-from torchrl.objectives import ValueEstimators
 
-from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
 from torchrl_goexplore.robustify.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
@@ -61,229 +51,25 @@ from torchrl_goexplore.robustify.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
+from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.curriculum import BackwardCurriculum
-from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
-from torchrl_goexplore.robustify.tasks import RobustifyTask
-from torchrl_goexplore.robustify.transforms import (
-    BackwardStartTransform,
-    NoopStart,
-    StochasticActions,
-    worker_demos,
+from torchrl_goexplore.robustify.envs import (
+    make_eval_env,
+    make_robustify_env,
+    num_sil_envs,
+    shared_transforms,
 )
+from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
+from torchrl_goexplore.robustify.learning import (
+    compute_advantages,
+    make_loss,
+    make_networks,
+    ppo_sil_update,
+    stale_actor_keys,
+)
+from torchrl_goexplore.robustify.tasks import RobustifyTask
 
-__all__ = [
-    "RobustifyConfig",
-    "Robustifier",
-    "evaluate_actor",
-    "make_eval_env",
-    "make_loss",
-    "make_networks",
-    "make_robustify_env",
-    "make_train_env",
-    "checkpoint_task_and_config",
-    "compute_advantages",
-    "next_state_values",
-    "num_sil_envs",
-    "ppo_sil_update",
-    "shared_transforms",
-    "stale_actor_keys",
-]
-
-
-@dataclass
-class RobustifyConfig:
-    """Every setting of a robustification run (the paper's values where it gives them).
-
-    ``None`` entries take the task's defaults (:meth:`RobustifyTask.defaults`).
-    ``curriculum=False`` is the plain-PPO control: every episode starts from the true start
-    (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
-    torch thread count while collecting (``None``: whatever is set, which the optimisation
-    uses): one thread is the fastest for the small per-step batches.
-    ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
-    ``False`` (the published runs' choice) treats the curriculum's budget and lag cuts as
-    terminal, ``True`` bootstraps them from their last state.
-    """
-
-    num_envs: int = 8
-    num_sil_envs: int = 1
-    rollout_len: int = 128
-    epochs: int = 4
-    minibatches: int = 1
-    gamma: float | None = None
-    lmbda: float = 0.95
-    bootstrap_truncated: bool = False
-    clip_epsilon: float = 0.1
-    clip_value: float = 0.1
-    lr: float = 1e-4
-    adam_eps: float = 1e-6
-    entropy_coeff: float = 1e-5
-    critic_coeff: float = 0.5
-    l2_coeff: float = 1e-7
-    max_grad_norm: float | None = 0.5
-    sil_coef: float = 0.1
-    sil_value_coef: float = 0.01
-    sil_entropy_coef: float = 1e-5
-    sil_before: int = 10
-    sil_after: int = 32
-    warmup: int = 16
-    lag_window: int | None = None
-    extra_coef: float | None = None
-    spread: int | None = None
-    threshold: float = 0.1
-    later_prob: float = 0.2
-    check_every: int | None = None
-    half_life: float | None = 20_000
-    use_virtual: bool = True
-    curriculum: bool = True
-    sticky_prob: float | None = None
-    noise_std: float | None = None
-    noop_max: int | None = None
-    reward_c: float | None = None
-    reward_multiplier: float | None = None
-    success_score: float | None = None
-    env_workers: int = 0
-    collect_threads: int | None = 1
-    eval_every_frames: int | None = None
-    eval_episodes: int = 10
-    eval_max_steps: int | None = None
-    eval_stop_score: float | None = None
-    checkpoint_every_s: float = 300.0
-    seed: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def resolved(self, task: RobustifyTask) -> RobustifyConfig:
-        """A copy with the task's defaults filled in."""
-        values = asdict(self)
-        for key, value in task.defaults().items():
-            if key in values and values[key] is None:
-                values[key] = value
-        return RobustifyConfig(**values)
-
-    def validate(self) -> None:
-        for name in ("num_envs", "rollout_len", "epochs", "minibatches"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.num_sil_envs < 0:
-            raise ValueError(f"num_sil_envs must be >= 0, got {self.num_sil_envs}")
-        if self.minibatches > self.num_envs:
-            raise ValueError(
-                f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "
-                "minibatches split the envs, keeping whole sequences"
-            )
-        if self.lr <= 0:
-            raise ValueError(f"lr must be > 0, got {self.lr}")
-
-
-@dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
-class _EnvFactory:
-    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
-    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env.
-    ``demos`` are the workers' copies (:func:`~torchrl_goexplore.robustify.transforms.
-    worker_demos`): a worker receives only the entries it reads."""
-
-    task: RobustifyTask
-    demos: list[Any]
-    start_points: torch.Tensor
-    virtual_prob: torch.Tensor
-    config: RobustifyConfig
-    role: str
-    seed: int
-
-    def __call__(self) -> TransformedEnv:
-        return make_train_env(
-            self.task,
-            self.demos,
-            self.start_points,
-            self.virtual_prob,
-            self.config,
-            role=self.role,
-            seed=self.seed,
-            pipeline=False,
-        )
-
-
-def shared_transforms(
-    task: RobustifyTask, config: RobustifyConfig | None = None, training: bool = True
-) -> list[Transform]:
-    """The transforms that act on every env alike: observation pipeline, ``is_init``,
-    the episode score, the training reward scale and the recurrent-state primers.
-
-    They hold no per-env state beyond what partial resets handle, so the trainer and the
-    evaluation run them once on the batched env rather than in each of its envs (fewer
-    transform calls per step).
-    """
-    _, _, primers = task.make_networks()
-    transforms: list[Transform] = [*task.obs_transforms(), InitTracker()]
-    if training:
-        transforms.append(RewardSum(in_keys=["reward"], out_keys=["episode_score"]))
-        multiplier = config.reward_multiplier if config is not None else None
-        if multiplier and multiplier != 1.0:
-            transforms.append(RewardScaling(loc=0.0, scale=multiplier))
-    return transforms + primers
-
-
-def make_train_env(
-    task: RobustifyTask,
-    demos: list[TensorDictBase],
-    start_points: torch.Tensor,
-    virtual_prob: torch.Tensor,
-    config: RobustifyConfig,
-    *,
-    role: str = "train",
-    seed: int = 0,
-    pipeline: bool = True,
-) -> TransformedEnv:
-    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer.
-
-    ``pipeline=False`` leaves out :func:`shared_transforms` (for envs that a batched env
-    wrapped in those transforms holds).
-    """
-    base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
-    transforms = [
-        StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
-        BackwardStartTransform(
-            demos,
-            start_points,
-            virtual_prob,
-            warmup=config.warmup,
-            lag_window=config.lag_window,
-            extra_coef=config.extra_coef,
-            spread=config.spread,
-            later_prob=config.later_prob,
-            role=role,
-            sil_before=config.sil_before,
-            sil_after=config.sil_after,
-            return_scale=config.reward_multiplier or 1.0,
-            seed=seed + 7919,
-        ),
-    ]
-    if config.noop_max:
-        transforms.append(NoopStart(config.noop_max, seed=seed + 104729))
-    if pipeline:
-        transforms += shared_transforms(task, config)
-    return TransformedEnv(base, Compose(*transforms))
-
-
-def make_eval_env(
-    task: RobustifyTask, config: RobustifyConfig, seed: int = 0, pipeline: bool = True
-) -> TransformedEnv:
-    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards.
-
-    ``pipeline=False`` leaves out :func:`shared_transforms` (see :func:`make_train_env`).
-    """
-    base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
-    transforms: list[Any] = []
-    if task.kind != "atari":  # Atari evaluation uses ALE's own sticky actions
-        transforms.append(
-            StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed)
-        )
-    if config.noop_max:
-        transforms.append(NoopStart(config.noop_max, seed=seed + 1))
-    if pipeline:
-        transforms += shared_transforms(task, training=False)
-    env = TransformedEnv(base, Compose(*transforms))
-    env.set_seed(seed)
-    return env
+__all__ = ["Robustifier", "checkpoint_task_and_config", "evaluate_actor"]
 
 
 def evaluate_actor(
@@ -328,225 +114,6 @@ def evaluate_actor(
         if bar is not None:
             bar.close()
     return summarise_scores(scores, config.success_score, lengths)
-
-
-def next_state_values(
-    batch: TensorDictBase,
-    critic: nn.Module,
-    *,
-    bootstrap_truncated: bool = False,
-    value_key: str = "state_value",
-) -> torch.Tensor:
-    """``V(s_{t+1})`` for every step of a ``[B, T]`` batch, mostly from recorded values.
-
-    A recurrent critic's value of a state depends on its hidden state, which the collector
-    recorded with the value (``value_key``) of each state it acted from; rerunning the critic
-    over the batch would need the whole sequence. So the next value of step ``t`` is the
-    recorded value of step ``t + 1``, and the critic runs (one step, from the hidden state
-    stored beside the next state) only where that is not the next state's value: at the
-    last step, and, with ``bootstrap_truncated``, at the steps whose episode was truncated
-    (step ``t + 1`` then holds the reset state). Other episode ends are terminal, so their
-    next value is never used.
-
-    Examples:
-        >>> from tensordict import TensorDict
-        >>> from torchrl.modules import ValueOperator
-        >>> critic = ValueOperator(nn.Linear(2, 1), in_keys=["observation"])
-        >>> batch = TensorDict({"observation": torch.zeros(1, 3, 2),
-        ...     "state_value": torch.tensor([[[1.0], [2.0], [3.0]]]),
-        ...     "next": {"observation": torch.zeros(1, 3, 2),
-        ...              "truncated": torch.zeros(1, 3, 1, dtype=torch.bool)}}, [1, 3])
-        >>> next_state_values(batch, critic)[0, :2].squeeze(-1).tolist()
-        [2.0, 3.0]
-    """
-    value = batch.get(value_key)
-    nxt = batch.get("next")
-    evaluate = torch.zeros(batch.shape, dtype=torch.bool, device=value.device)
-    evaluate[:, -1] = True
-    if bootstrap_truncated:
-        truncated = nxt.get("truncated", None)
-        if truncated is not None:
-            evaluate |= truncated.reshape(batch.shape)
-    states = nxt[evaluate].clone()
-    if "is_init" not in states.keys():
-        states.set("is_init", torch.zeros(*states.shape, 1, dtype=torch.bool))
-    with torch.no_grad():
-        computed = critic(states).get(value_key)
-    next_value = torch.cat([value[:, 1:], torch.zeros_like(value[:, :1])], 1)
-    next_value[evaluate] = computed.to(next_value.dtype)
-    return next_value
-
-
-def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
-    """The actor followed by the part of the critic it does not already compute.
-
-    When the critic starts with modules of the actor (a shared torso and GRU), those are
-    skipped so that collection runs them once.
-    """
-    shared = {id(m) for m in actor.modules()}
-    parts = list(critic.module) if isinstance(critic, TensorDictSequential) else [critic]
-    while parts and id(parts[0]) in shared:
-        parts.pop(0)
-    return TensorDictSequential(actor, *parts)
-
-
-def num_sil_envs(config: RobustifyConfig) -> int:
-    """The SIL actors a run has: none without the SIL loss or in the plain-PPO control."""
-    return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
-
-
-def make_robustify_env(
-    task: RobustifyTask,
-    demos: list[TensorDictBase],
-    start_points: torch.Tensor,
-    virtual_prob: torch.Tensor,
-    config: RobustifyConfig,
-) -> TransformedEnv:
-    """The batched env of a robustification run: ``config.num_envs`` training envs then
-    :func:`num_sil_envs` SIL actors (:func:`make_train_env`), in a ``SerialEnv`` or, with
-    ``config.env_workers``, a ``ParallelEnv``, wrapped in :func:`shared_transforms`.
-
-    The envs start episodes from ``start_points`` / ``virtual_prob`` (the curriculum's, read
-    at every reset: give memory-mapped tensors to worker processes) and receive only the
-    demonstration entries they read (:func:`~torchrl_goexplore.robustify.transforms.
-    worker_demos`). ``config`` must hold the task's defaults (:meth:`RobustifyConfig.
-    resolved`).
-
-    Examples:
-        >>> import numpy as np
-        >>> from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
-        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 4})
-        >>> code = task.gym_env().code.copy()
-        >>> demo = replay_demonstration(
-        ...     task.gym_env, ArchiveTrajectory(code, np.array([0, 0, 0, 1.0]), 1.0),
-        ...     snapshot_every=1)
-        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1).resolved(task)
-        >>> env = make_robustify_env(task, [demo], torch.tensor([3]), torch.tensor([0.0]), config)
-        >>> env.batch_size, env.reset()["sil_mask"].tolist()
-        (torch.Size([3]), [False, False, True])
-        >>> env.close()
-    """
-    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
-    lean = worker_demos(demos)
-    fns = [
-        _EnvFactory(task, lean, start_points, virtual_prob, config, role, config.seed * 1000 + i)
-        for i, role in enumerate(roles)
-    ]
-    if config.env_workers > 0:
-        batched = ParallelEnv(len(fns), fns, num_threads=1)
-    else:
-        batched = SerialEnv(len(fns), fns)
-    return TransformedEnv(batched, Compose(*shared_transforms(task, config)))
-
-
-def make_networks(task: RobustifyTask) -> tuple[nn.Module, nn.Module, TensorDictSequential]:
-    """The task's actor and critic and the collection policy (:func:`collection_policy`).
-
-    Examples:
-        >>> actor, critic, policy = make_networks(RobustifyTask("corridor", "corridor"))
-        >>> "state_value" in policy.out_keys
-        True
-    """
-    actor, critic, _ = task.make_networks()
-    return actor, critic, collection_policy(actor, critic)
-
-
-def make_loss(actor: nn.Module, critic: nn.Module, config: RobustifyConfig) -> PPOSILLoss:
-    """:class:`~torchrl_goexplore.objectives.PPOSILLoss` with ``config``'s weights, the SIL
-    keys of the SIL actors (``demo_action``, ``demo_return``) and TorchRL's GAE on the
-    values recorded during collection (``value_network=None``; the trainer fills
-    ``("next", "state_value")`` with :func:`next_state_values`).
-
-    Raises:
-        ValueError: ``config.gamma`` is not set (resolve the config with the task first).
-
-    Examples:
-        >>> task = RobustifyTask("corridor", "corridor")
-        >>> actor, critic, _ = make_networks(task)
-        >>> loss = make_loss(actor, critic, RobustifyConfig().resolved(task))
-        >>> loss.tensor_keys.returns, loss.value_estimator.value_network is None
-        ('demo_return', True)
-    """
-    if config.gamma is None:
-        raise ValueError("config.gamma is None: resolve the config first (config.resolved(task))")
-    loss = PPOSILLoss(
-        actor,
-        critic,
-        clip_epsilon=config.clip_epsilon,
-        clip_value=config.clip_value,
-        entropy_coeff=config.entropy_coeff,
-        critic_coeff=config.critic_coeff,
-        l2_coeff=config.l2_coeff,
-        sil_coef=config.sil_coef,
-        sil_value_coef=config.sil_value_coef,
-        sil_entropy_coef=config.sil_entropy_coef,
-        gamma=config.gamma,
-        lmbda=config.lmbda,
-        bootstrap_truncated=config.bootstrap_truncated,
-    )
-    loss.set_keys(sil_action="demo_action", returns="demo_return")
-    loss.make_value_estimator(
-        ValueEstimators.GAE, gamma=config.gamma, lmbda=config.lmbda, value_network=None
-    )
-    return loss
-
-
-def stale_actor_keys(actor: nn.Module) -> list[str]:
-    """Root entries the actor computes on the way to its action (features, logits): drop
-    them from collected batches so that the loss recomputes them with the current weights."""
-    return [
-        k
-        for k in getattr(actor, "out_keys", [])
-        if isinstance(k, str) and k != "action" and not k.endswith("log_prob")
-    ]
-
-
-def compute_advantages(batch: TensorDictBase, loss: PPOSILLoss, critic: nn.Module) -> None:
-    """GAE (the loss's TorchRL estimator) in place, from the values the collector recorded
-    (:func:`next_state_values` fills the next-state values)."""
-    key = loss.tensor_keys.value
-    next_value = next_state_values(
-        batch, critic, bootstrap_truncated=loss.bootstrap_truncated, value_key=key
-    )
-    batch.set(("next", key), next_value)
-    loss.value_estimator(batch)
-
-
-def ppo_sil_update(
-    loss: PPOSILLoss,
-    optimizer: torch.optim.Optimizer,
-    batch: TensorDictBase,
-    num_envs: int,
-    epochs: int = 4,
-    minibatches: int = 1,
-    max_grad_norm: float | None = 0.5,
-) -> dict[str, float]:
-    """PPO on the batch's first ``num_envs`` rows (the training envs, split into
-    ``minibatches`` groups of whole rows, which keeps the GRU sequences), SIL on the rest
-    (the SIL actors), ``epochs`` times; returns the mean of each loss term.
-
-    The batch must hold the advantages (:func:`compute_advantages`).
-    """
-    ppo_rows = batch[:num_envs]
-    sil_rows = batch[num_envs:] if batch.shape[0] > num_envs else None
-    totals: dict[str, float] = {}
-    splits = np.array_split(np.arange(num_envs), minibatches)
-    count = 0
-    with set_recurrent_mode(True):
-        for _ in range(epochs):
-            for rows in splits:
-                rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
-                losses = loss(rows_td, sil_rows)
-                total = sum(v for k, v in losses.items() if k.startswith("loss_"))
-                optimizer.zero_grad()
-                total.backward()
-                if max_grad_norm:
-                    nn.utils.clip_grad_norm_(loss.parameters(), max_grad_norm)
-                optimizer.step()
-                for k, v in losses.items():
-                    totals[k] = totals.get(k, 0.0) + float(v.detach().mean())
-                count += 1
-    return {k: v / count for k, v in totals.items()}
 
 
 def checkpoint_task_and_config(

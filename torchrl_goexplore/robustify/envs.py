@@ -1,0 +1,207 @@
+"""The envs of a robustification run: training envs and SIL actors, evaluation envs.
+
+One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors, each a
+``TransformedEnv`` with
+:class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions / noise on
+policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
+(starts from the demonstrations, warm-up replay, budget, lag test),
+:class:`~torchrl_goexplore.robustify.transforms.NoopStart`, the task's observation
+transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-state primers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import (
+    Compose,
+    GymWrapper,
+    InitTracker,
+    ParallelEnv,
+    RewardScaling,
+    RewardSum,
+    SerialEnv,
+    Transform,
+    TransformedEnv,
+)
+
+from torchrl_goexplore.robustify.config import RobustifyConfig
+from torchrl_goexplore.robustify.tasks import RobustifyTask
+from torchrl_goexplore.robustify.transforms import (
+    BackwardStartTransform,
+    NoopStart,
+    StochasticActions,
+    worker_demos,
+)
+
+__all__ = [
+    "make_eval_env",
+    "make_robustify_env",
+    "make_train_env",
+    "num_sil_envs",
+    "shared_transforms",
+]
+
+
+@dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
+class _EnvFactory:
+    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
+    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env.
+    ``demos`` are the workers' copies (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`): a worker receives only the entries it reads."""
+
+    task: RobustifyTask
+    demos: list[Any]
+    start_points: torch.Tensor
+    virtual_prob: torch.Tensor
+    config: RobustifyConfig
+    role: str
+    seed: int
+
+    def __call__(self) -> TransformedEnv:
+        return make_train_env(
+            self.task,
+            self.demos,
+            self.start_points,
+            self.virtual_prob,
+            self.config,
+            role=self.role,
+            seed=self.seed,
+            pipeline=False,
+        )
+
+
+def shared_transforms(
+    task: RobustifyTask, config: RobustifyConfig | None = None, training: bool = True
+) -> list[Transform]:
+    """The transforms that act on every env alike: observation pipeline, ``is_init``,
+    the episode score, the training reward scale and the recurrent-state primers.
+
+    They hold no per-env state beyond what partial resets handle, so the trainer and the
+    evaluation run them once on the batched env rather than in each of its envs (fewer
+    transform calls per step).
+    """
+    _, _, primers = task.make_networks()
+    transforms: list[Transform] = [*task.obs_transforms(), InitTracker()]
+    if training:
+        transforms.append(RewardSum(in_keys=["reward"], out_keys=["episode_score"]))
+        multiplier = config.reward_multiplier if config is not None else None
+        if multiplier and multiplier != 1.0:
+            transforms.append(RewardScaling(loc=0.0, scale=multiplier))
+    return transforms + primers
+
+
+def make_train_env(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+    *,
+    role: str = "train",
+    seed: int = 0,
+    pipeline: bool = True,
+) -> TransformedEnv:
+    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer.
+
+    ``pipeline=False`` leaves out :func:`shared_transforms` (for envs that a batched env
+    wrapped in those transforms holds).
+    """
+    base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
+    transforms = [
+        StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
+        BackwardStartTransform(
+            demos,
+            start_points,
+            virtual_prob,
+            warmup=config.warmup,
+            lag_window=config.lag_window,
+            extra_coef=config.extra_coef,
+            spread=config.spread,
+            later_prob=config.later_prob,
+            role=role,
+            sil_before=config.sil_before,
+            sil_after=config.sil_after,
+            return_scale=config.reward_multiplier or 1.0,
+            seed=seed + 7919,
+        ),
+    ]
+    if config.noop_max:
+        transforms.append(NoopStart(config.noop_max, seed=seed + 104729))
+    if pipeline:
+        transforms += shared_transforms(task, config)
+    return TransformedEnv(base, Compose(*transforms))
+
+
+def make_eval_env(
+    task: RobustifyTask, config: RobustifyConfig, seed: int = 0, pipeline: bool = True
+) -> TransformedEnv:
+    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards.
+
+    ``pipeline=False`` leaves out :func:`shared_transforms` (see :func:`make_train_env`).
+    """
+    base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
+    transforms: list[Any] = []
+    if task.kind != "atari":  # Atari evaluation uses ALE's own sticky actions
+        transforms.append(
+            StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed)
+        )
+    if config.noop_max:
+        transforms.append(NoopStart(config.noop_max, seed=seed + 1))
+    if pipeline:
+        transforms += shared_transforms(task, training=False)
+    env = TransformedEnv(base, Compose(*transforms))
+    env.set_seed(seed)
+    return env
+
+
+def num_sil_envs(config: RobustifyConfig) -> int:
+    """The SIL actors a run has: none without the SIL loss or in the plain-PPO control."""
+    return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
+
+
+def make_robustify_env(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+) -> TransformedEnv:
+    """The batched env of a robustification run: ``config.num_envs`` training envs then
+    :func:`num_sil_envs` SIL actors (:func:`make_train_env`), in a ``SerialEnv`` or, with
+    ``config.env_workers``, a ``ParallelEnv``, wrapped in :func:`shared_transforms`.
+
+    The envs start episodes from ``start_points`` / ``virtual_prob`` (the curriculum's, read
+    at every reset: give memory-mapped tensors to worker processes) and receive only the
+    demonstration entries they read (:func:`~torchrl_goexplore.robustify.transforms.
+    worker_demos`). ``config`` must hold the task's defaults (:meth:`RobustifyConfig.
+    resolved`).
+
+    Examples:
+        >>> import numpy as np
+        >>> from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
+        >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 4})
+        >>> code = task.gym_env().code.copy()
+        >>> demo = replay_demonstration(
+        ...     task.gym_env, ArchiveTrajectory(code, np.array([0, 0, 0, 1.0]), 1.0),
+        ...     snapshot_every=1)
+        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1).resolved(task)
+        >>> env = make_robustify_env(task, [demo], torch.tensor([3]), torch.tensor([0.0]), config)
+        >>> env.batch_size, env.reset()["sil_mask"].tolist()
+        (torch.Size([3]), [False, False, True])
+        >>> env.close()
+    """
+    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
+    lean = worker_demos(demos)
+    fns = [
+        _EnvFactory(task, lean, start_points, virtual_prob, config, role, config.seed * 1000 + i)
+        for i, role in enumerate(roles)
+    ]
+    if config.env_workers > 0:
+        batched = ParallelEnv(len(fns), fns, num_threads=1)
+    else:
+        batched = SerialEnv(len(fns), fns)
+    return TransformedEnv(batched, Compose(*shared_transforms(task, config)))

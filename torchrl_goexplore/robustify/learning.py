@@ -1,0 +1,202 @@
+"""The learning side of robustification: networks, the PPO + SIL loss, GAE, the update.
+
+TorchRL's :class:`~torchrl.objectives.value.GAE` (the loss's value estimator) computes the
+advantages from the values the collector recorded (:func:`next_state_values`);
+:func:`ppo_sil_update` optimises :class:`~torchrl_goexplore.objectives.PPOSILLoss` (PPO on
+the training rows, SIL on the SIL actors' rows) with the recurrent modules in recurrent
+mode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torch import nn
+from torchrl.modules import set_recurrent_mode
+from torchrl.objectives import ValueEstimators
+
+from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
+from torchrl_goexplore.robustify.config import RobustifyConfig
+from torchrl_goexplore.robustify.tasks import RobustifyTask
+
+__all__ = [
+    "collection_policy",
+    "compute_advantages",
+    "make_loss",
+    "make_networks",
+    "next_state_values",
+    "ppo_sil_update",
+    "stale_actor_keys",
+]
+
+
+def next_state_values(
+    batch: TensorDictBase,
+    critic: nn.Module,
+    *,
+    bootstrap_truncated: bool = False,
+    value_key: str = "state_value",
+) -> torch.Tensor:
+    """``V(s_{t+1})`` for every step of a ``[B, T]`` batch, mostly from recorded values.
+
+    A recurrent critic's value of a state depends on its hidden state, which the collector
+    recorded with the value (``value_key``) of each state it acted from; rerunning the critic
+    over the batch would need the whole sequence. So the next value of step ``t`` is the
+    recorded value of step ``t + 1``, and the critic runs (one step, from the hidden state
+    stored beside the next state) only where that is not the next state's value: at the
+    last step, and, with ``bootstrap_truncated``, at the steps whose episode was truncated
+    (step ``t + 1`` then holds the reset state). Other episode ends are terminal, so their
+    next value is never used.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.modules import ValueOperator
+        >>> critic = ValueOperator(nn.Linear(2, 1), in_keys=["observation"])
+        >>> batch = TensorDict({"observation": torch.zeros(1, 3, 2),
+        ...     "state_value": torch.tensor([[[1.0], [2.0], [3.0]]]),
+        ...     "next": {"observation": torch.zeros(1, 3, 2),
+        ...              "truncated": torch.zeros(1, 3, 1, dtype=torch.bool)}}, [1, 3])
+        >>> next_state_values(batch, critic)[0, :2].squeeze(-1).tolist()
+        [2.0, 3.0]
+    """
+    value = batch.get(value_key)
+    nxt = batch.get("next")
+    evaluate = torch.zeros(batch.shape, dtype=torch.bool, device=value.device)
+    evaluate[:, -1] = True
+    if bootstrap_truncated:
+        truncated = nxt.get("truncated", None)
+        if truncated is not None:
+            evaluate |= truncated.reshape(batch.shape)
+    states = nxt[evaluate].clone()
+    if "is_init" not in states.keys():
+        states.set("is_init", torch.zeros(*states.shape, 1, dtype=torch.bool))
+    with torch.no_grad():
+        computed = critic(states).get(value_key)
+    next_value = torch.cat([value[:, 1:], torch.zeros_like(value[:, :1])], 1)
+    next_value[evaluate] = computed.to(next_value.dtype)
+    return next_value
+
+
+def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
+    """The actor followed by the part of the critic it does not already compute.
+
+    When the critic starts with modules of the actor (a shared torso and GRU), those are
+    skipped so that collection runs them once.
+    """
+    shared = {id(m) for m in actor.modules()}
+    parts = list(critic.module) if isinstance(critic, TensorDictSequential) else [critic]
+    while parts and id(parts[0]) in shared:
+        parts.pop(0)
+    return TensorDictSequential(actor, *parts)
+
+
+def make_networks(task: RobustifyTask) -> tuple[nn.Module, nn.Module, TensorDictSequential]:
+    """The task's actor and critic and the collection policy (:func:`collection_policy`).
+
+    Examples:
+        >>> actor, critic, policy = make_networks(RobustifyTask("corridor", "corridor"))
+        >>> "state_value" in policy.out_keys
+        True
+    """
+    actor, critic, _ = task.make_networks()
+    return actor, critic, collection_policy(actor, critic)
+
+
+def make_loss(actor: nn.Module, critic: nn.Module, config: RobustifyConfig) -> PPOSILLoss:
+    """:class:`~torchrl_goexplore.objectives.PPOSILLoss` with ``config``'s weights, the SIL
+    keys of the SIL actors (``demo_action``, ``demo_return``) and TorchRL's GAE on the
+    values recorded during collection (``value_network=None``; the trainer fills
+    ``("next", "state_value")`` with :func:`next_state_values`).
+
+    Raises:
+        ValueError: ``config.gamma`` is not set (resolve the config with the task first).
+
+    Examples:
+        >>> task = RobustifyTask("corridor", "corridor")
+        >>> actor, critic, _ = make_networks(task)
+        >>> loss = make_loss(actor, critic, RobustifyConfig().resolved(task))
+        >>> loss.tensor_keys.returns, loss.value_estimator.value_network is None
+        ('demo_return', True)
+    """
+    if config.gamma is None:
+        raise ValueError("config.gamma is None: resolve the config first (config.resolved(task))")
+    loss = PPOSILLoss(
+        actor,
+        critic,
+        clip_epsilon=config.clip_epsilon,
+        clip_value=config.clip_value,
+        entropy_coeff=config.entropy_coeff,
+        critic_coeff=config.critic_coeff,
+        l2_coeff=config.l2_coeff,
+        sil_coef=config.sil_coef,
+        sil_value_coef=config.sil_value_coef,
+        sil_entropy_coef=config.sil_entropy_coef,
+        gamma=config.gamma,
+        lmbda=config.lmbda,
+        bootstrap_truncated=config.bootstrap_truncated,
+    )
+    loss.set_keys(sil_action="demo_action", returns="demo_return")
+    loss.make_value_estimator(
+        ValueEstimators.GAE, gamma=config.gamma, lmbda=config.lmbda, value_network=None
+    )
+    return loss
+
+
+def stale_actor_keys(actor: nn.Module) -> list[str]:
+    """Root entries the actor computes on the way to its action (features, logits): drop
+    them from collected batches so that the loss recomputes them with the current weights."""
+    return [
+        k
+        for k in getattr(actor, "out_keys", [])
+        if isinstance(k, str) and k != "action" and not k.endswith("log_prob")
+    ]
+
+
+def compute_advantages(batch: TensorDictBase, loss: PPOSILLoss, critic: nn.Module) -> None:
+    """GAE (the loss's TorchRL estimator) in place, from the values the collector recorded
+    (:func:`next_state_values` fills the next-state values)."""
+    key = loss.tensor_keys.value
+    next_value = next_state_values(
+        batch, critic, bootstrap_truncated=loss.bootstrap_truncated, value_key=key
+    )
+    batch.set(("next", key), next_value)
+    loss.value_estimator(batch)
+
+
+def ppo_sil_update(
+    loss: PPOSILLoss,
+    optimizer: torch.optim.Optimizer,
+    batch: TensorDictBase,
+    num_envs: int,
+    epochs: int = 4,
+    minibatches: int = 1,
+    max_grad_norm: float | None = 0.5,
+) -> dict[str, float]:
+    """PPO on the batch's first ``num_envs`` rows (the training envs, split into
+    ``minibatches`` groups of whole rows, which keeps the GRU sequences), SIL on the rest
+    (the SIL actors), ``epochs`` times; returns the mean of each loss term.
+
+    The batch must hold the advantages (:func:`compute_advantages`).
+    """
+    ppo_rows = batch[:num_envs]
+    sil_rows = batch[num_envs:] if batch.shape[0] > num_envs else None
+    totals: dict[str, float] = {}
+    splits = np.array_split(np.arange(num_envs), minibatches)
+    count = 0
+    with set_recurrent_mode(True):
+        for _ in range(epochs):
+            for rows in splits:
+                rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
+                losses = loss(rows_td, sil_rows)
+                total = sum(v for k, v in losses.items() if k.startswith("loss_"))
+                optimizer.zero_grad()
+                total.backward()
+                if max_grad_norm:
+                    nn.utils.clip_grad_norm_(loss.parameters(), max_grad_norm)
+                optimizer.step()
+                for k, v in losses.items():
+                    totals[k] = totals.get(k, 0.0) + float(v.detach().mean())
+                count += 1
+    return {k: v / count for k, v in totals.items()}
