@@ -335,9 +335,36 @@ def test_mujoco_snapshot_of_old_layout_refused():
     env = FetchExploreEnvFactory("FetchReach-v4")()
     env.reset()
     backend = MujocoBackend()
-    snap = encode_snapshot(backend.backend_id, backend.fingerprint(env), b"x" * 64, layout=0)
-    with pytest.raises(SnapshotError, match="layout 0, this backend reads layout 1"):
+    for old in (0, 1):  # 1: the uncompressed payload of earlier versions
+        snap = encode_snapshot(backend.backend_id, backend.fingerprint(env), b"x" * 64, layout=old)
+        with pytest.raises(SnapshotError, match=f"layout {old}, this backend reads layout 2"):
+            backend.load(env, snap)
+
+
+def test_mujoco_snapshot_with_a_corrupt_compressed_body_refused():
+    env = FetchExploreEnvFactory("FetchReach-v4")()
+    env.reset()
+    backend = MujocoBackend()
+    payload = bytearray(backend.clone(env))
+    payload[-5] ^= 0xFF  # inside the compressed body (the header's checksum is rebuilt)
+    snap = encode_snapshot(
+        backend.backend_id, backend.fingerprint(env), bytes(payload), layout=backend.layout
+    )
+    with pytest.raises(SnapshotError, match="MuJoCo snapshot"):
         backend.load(env, snap)
+
+
+def test_mujoco_snapshots_are_compressed():
+    env = FetchExploreEnvFactory("FetchPickAndPlace-v4")()
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step(rng.uniform(-1, 1, 4))
+    import mujoco
+
+    u = env.unwrapped
+    raw = 8 * mujoco.mj_stateSize(u.model, mujoco.mjtState.mjSTATE_INTEGRATION)
+    assert len(MujocoBackend().clone(env)) < raw / 2
 
 
 def test_mujoco_default_size_holds_a_snapshot_of_a_plain_env():

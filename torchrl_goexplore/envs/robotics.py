@@ -37,8 +37,8 @@ class MujocoRefreshWrapper(gym.Wrapper):
 
     Restores are exact with or without it
     (:class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` stores the stale quantities);
-    behind it a Fetch snapshot is smaller (2.4 kB instead of 11.6 kB for
-    FetchPickAndPlace), since every derived quantity, the contact forces of
+    behind it a Fetch snapshot is smaller (about 0.7 kB instead of 9.7 kB for
+    FetchPickAndPlace, compressed), since every derived quantity, the contact forces of
     ``mj_rnePostConstraint`` included, is then that of the current state. The refresh
     costs one ``mj_forward`` and one ``mj_rnePostConstraint`` a step.
 

@@ -380,10 +380,11 @@ _MJ_FIELD = struct.Struct("<BI")
 class MujocoBackend(SnapshotBackend):
     """Snapshots of gymnasium / gymnasium-robotics MuJoCo envs, exact in replay.
 
-    Payload: ``mjSTATE_INTEGRATION`` (time, qpos, qvel, act, warm start, controls, mocap,
-    applied forces, ...), the env's ``goal`` when it has one (robotics envs), the
-    ``TimeLimit`` step counter, and the derived quantities of :data:`DERIVED_FIELDS` that
-    differ from a recomputation at the stored state (zlib-compressed).
+    Payload: a header (sizes and the ``TimeLimit`` step counter), then, zlib-compressed,
+    ``mjSTATE_INTEGRATION`` (time, qpos, qvel, act, warm start, controls, mocap, applied
+    forces, ...), the env's ``goal`` when it has one (robotics envs), and the derived
+    quantities of :data:`DERIVED_FIELDS` that differ from a recomputation at the stored
+    state.
 
     The integration state alone determines every later ``mj_step`` bit for bit. It does not
     determine what an env reads *between* steps: ``mj_step`` leaves body positions,
@@ -417,7 +418,7 @@ class MujocoBackend(SnapshotBackend):
 
     backend_id = 2
     name = "mujoco"
-    layout = 1
+    layout = 2
 
     def __init__(self) -> None:
         self._scratch: dict[int, tuple[Any, Any]] = {}
@@ -450,8 +451,8 @@ class MujocoBackend(SnapshotBackend):
         goal = np.asarray(getattr(u, "goal", np.zeros(0))).size
         n_state = mujoco.mj_stateSize(u.model, mujoco.mjtState.mjSTATE_INTEGRATION)
         derived = sum(_MJ_FIELD.size + getattr(u.data, f).nbytes for f in DERIVED_FIELDS)
-        bound = HEADER_SIZE + _MJ_HEAD.size + 8 * (n_state + goal) + derived
-        bound += 5 * (derived // 16383 + 1) + 6  # zlib's worst-case expansion
+        body = 8 * (n_state + goal) + derived
+        bound = HEADER_SIZE + _MJ_HEAD.size + body + 5 * (body // 16383 + 1) + 6  # zlib worst
         return max(8192, -(-bound // 1024) * 1024)
 
     @staticmethod
@@ -492,12 +493,14 @@ class MujocoBackend(SnapshotBackend):
             now = getattr(d, field).tobytes()
             if now != getattr(fresh, field).tobytes():
                 records.append(_MJ_FIELD.pack(i, len(now)) + now)
-        derived = zlib.compress(b"".join(records), 1) if records else b""
         goal = np.asarray(getattr(u, "goal", np.zeros(0)), dtype=np.float64).ravel()
         limit = _find_time_limit(env)
         steps = int(limit._elapsed_steps or 0) if limit is not None else -1
-        head = _MJ_HEAD.pack(state.size, goal.size, steps, len(derived))
-        return head + state.tobytes() + goal.tobytes() + derived
+        body = state.tobytes() + goal.tobytes() + b"".join(records)
+        # the integration state is mostly zeros (applied forces, unused warm starts):
+        # compressed, a FetchPickAndPlace snapshot takes about 0.7 kB instead of 2.4 kB
+        head = _MJ_HEAD.pack(state.size, goal.size, steps, len(body))
+        return head + zlib.compress(body, 1)
 
     def _parse(self, env: Any, payload: bytes) -> tuple[np.ndarray, np.ndarray, int, list]:
         import mujoco
@@ -505,24 +508,30 @@ class MujocoBackend(SnapshotBackend):
         u = _unwrapped(env)
         if len(payload) < _MJ_HEAD.size:
             raise SnapshotError("MuJoCo snapshot payload too short")
-        n_state, n_goal, steps, n_derived = _MJ_HEAD.unpack_from(payload)
-        offset = _MJ_HEAD.size
+        n_state, n_goal, steps, n_body = _MJ_HEAD.unpack_from(payload)
         if n_state != mujoco.mj_stateSize(u.model, mujoco.mjtState.mjSTATE_INTEGRATION):
             raise SnapshotError("MuJoCo state size does not match this model")
-        if offset + 8 * (n_state + n_goal) + n_derived != len(payload):
+        try:
+            body = zlib.decompress(payload[_MJ_HEAD.size :])
+        except zlib.error as err:
+            raise SnapshotError(f"MuJoCo snapshot payload is corrupt ({err})") from None
+        if len(body) != n_body or n_body < 8 * (n_state + n_goal):
             raise SnapshotError("MuJoCo snapshot payload has the wrong length")
-        state = np.frombuffer(payload, dtype=np.float64, count=n_state, offset=offset).copy()
-        offset += 8 * n_state
-        goal = np.frombuffer(payload, dtype=np.float64, count=n_goal, offset=offset).copy()
+        state = np.frombuffer(body, dtype=np.float64, count=n_state).copy()
+        offset = 8 * n_state
+        goal = np.frombuffer(body, dtype=np.float64, count=n_goal, offset=offset).copy()
         offset += 8 * n_goal
-        blob = zlib.decompress(payload[offset:]) if n_derived else b""
-        fields, pos = [], 0
-        while pos < len(blob):
-            i, n = _MJ_FIELD.unpack_from(blob, pos)
+        fields, pos = [], offset
+        while pos < len(body):
+            if pos + _MJ_FIELD.size > len(body):
+                raise SnapshotError("MuJoCo snapshot holds a cut derived field")
+            i, n = _MJ_FIELD.unpack_from(body, pos)
             pos += _MJ_FIELD.size
             if i >= len(DERIVED_FIELDS) or getattr(u.data, DERIVED_FIELDS[i]).nbytes != n:
                 raise SnapshotError("MuJoCo snapshot holds a derived field this model lacks")
-            fields.append((DERIVED_FIELDS[i], blob[pos : pos + n]))
+            if pos + n > len(body):
+                raise SnapshotError("MuJoCo snapshot holds a cut derived field")
+            fields.append((DERIVED_FIELDS[i], body[pos : pos + n]))
             pos += n
         return state, goal, steps, fields
 
