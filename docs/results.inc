@@ -2,6 +2,27 @@ All figures below were measured on the development machine (2 CPU cores, shared 
 several runs, so wall-clock figures of the long runs are pessimistic); each comes with the
 command that produced it.
 
+**Re-measured with exploration as TorchRL primitives** (the collector a TorchRL
+``BaseCollector`` over any restorable TorchRL env, workers on processes or Ray, the archive
+split into table, selection rules, log and file I/O). Every quality figure below was run
+again with the same commands, seeds and defaults, three or four runs at once on the two
+cores beside other work (so the seconds are not comparable), and came out the same:
+
+* Montezuma's Revenge, domain knowledge, 12M frames, seeds 0 / 1 / 2: 1,882 / 1,999 /
+  2,131 cells, 22 rooms each, best scores 7,100 / 7,900 / 5,700 (median **7,100**), the
+  same cells and scores as the table below; the runs are deterministic per seed.
+* Pitfall, domain knowledge, 12M frames, seeds 0 / 1 / 2: 2,529 / 2,255 / 2,599 cells,
+  30 / 26 / 30 rooms, best 2,000 / 2,000 / 1,900 (median 30 rooms and **2,000**), as
+  below (seeds 0 and 1 had been measured in a session whose outputs were lost: now seen
+  again).
+* FetchPickAndPlace, ``--stop-score 1``, seeds 0 / 1 / 2: success after **4,775 /
+  137,253 / 42,696** steps with trajectories of 63 / 118 / 63 steps, as below.
+* Memory (``python benchmarks/archive_memory.py --archive runs/mr0/archive.npz``):
+  Montezuma's Revenge at 1,883 cells 9,391 bytes per cell, 7,761 of them the ALE state
+  (below: 9,340 and 7,758 at 1,173 cells; the trajectory log per cell grows with the
+  archive). Fetch: see "Memory" at the end, re-measured after MuJoCo snapshots were
+  compressed.
+
 **Throughput** (``python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5
 --frames 1200000 --workers W``, other runs paused during the measurement; both sides read
 the default cells, 8 pixels wide):
@@ -165,4 +186,9 @@ seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --f
 
 **Memory** (``python benchmarks/archive_memory.py``): Montezuma's Revenge at 1,173 cells,
 9,340 bytes per cell (7,758 of them the serialized ALE state); Fetch at 1,028 cells 2,654
-bytes per cell and at 10,000 cells 2,657 bytes per cell.
+bytes per cell and at 10,000 cells 2,657 bytes per cell. With the MuJoCo snapshots
+compressed (their integration state is mostly zeros) and the refresh computing every
+derived quantity (``python benchmarks/archive_memory.py --cells fetch --sizes 1000
+10000``): Fetch at 1,047 cells **971 bytes per cell** (715 of them the snapshot) and at
+10,010 cells **1,004** (716), after the same 9,095 and 130,652 steps as without
+compression: 2.6 times less.
