@@ -262,15 +262,17 @@ def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
         if first_reward is None and bool((game > 0).any()):
             first_reward = frames
         if goal_conditioned:
-            batch["cell"] = CELLS(batch).reshape(batch.shape)
-            batch["next", "cell"] = CELLS(batch["next"]).reshape(batch.shape)
+            # CELLS(td) would read the next observation where there is one: map each one
+            batch["cell"] = CELLS.cells(batch["observation"])
+            batch["next", "cell"] = CELLS.cells(batch["next", "observation"])
             archive.update_from_batch(batch)  # the game reward: the RewardSum score
             batch = end_returns_at_goal(batch)
             logger.log_scalar(f"{name}/cells", len(archive), step=frames)
             logger.log_scalar(f"{name}/exploring", float(batch["exploring"].float().mean()), frames)
         for k, v in ppo_update(loss, optimizer, batch).items():
             logger.log_scalar(f"{name}/{k}", v, step=frames)
-        logger.log_scalar(f"{name}/game_reward", float(batch["next", "reward"].sum()), frames)
+        logger.log_scalar(f"{name}/episodes", game.numel(), frames)
+        logger.log_scalar(f"{name}/far_end_episodes", int((game > 0).sum()), frames)
         collector.update_policy_weights_()
     collector.shutdown()
     return actor, archive, frames, first_reward
