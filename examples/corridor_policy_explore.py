@@ -24,7 +24,13 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from tensordict.nn import (
+    InteractionType,
+    TensorDictModule,
+    TensorDictModuleBase,
+    TensorDictSequential,
+    set_interaction_type,
+)
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, InitTracker, RewardSum, Transform, TransformedEnv
@@ -279,9 +285,15 @@ def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
 
 
 @torch.no_grad()
-def test(actor, archive: PolicyArchive | None) -> dict:
-    """``TEST_EPISODES`` episodes from the start (the policy samples its actions); with an
-    archive, the goal is its best cell. A reached episode is one that paid the game reward."""
+def test(actor, archive: PolicyArchive | None, mode: InteractionType) -> dict:
+    """``TEST_EPISODES`` episodes from the start, the policy's actions sampled
+    (``RANDOM``) or its most likely ones (``MODE``); with an archive, the goal is its best
+    cell. A reached episode is one that paid the game reward."""
+    with set_interaction_type(mode):
+        return _test(actor, archive)
+
+
+def _test(actor, archive: PolicyArchive | None) -> dict:
     env, _, sampler = make_env(TEST_EPISODES, archive is not None)
     if archive is not None:
         sampler.archive = archive
@@ -306,11 +318,12 @@ goexplore = {
     "far_end_found": bool((stats["finished_score"] or 0) > 0),
     "far_end_found_at_frame": first_found,
     "test_goal": best_cell(archive),
-    **test(actor, archive),
+    **test(actor, archive, InteractionType.RANDOM),
+    "greedy": test(actor, archive, InteractionType.MODE),
 }
 goexplore_s = time.perf_counter() - start
 ppo_actor, _, ppo_frames, ppo_first = train(False, logger)
-ppo = {"frames": ppo_frames, "far_end_found_at_frame": ppo_first, **test(ppo_actor, None)}
+ppo = {"frames": ppo_frames, "far_end_found_at_frame": ppo_first, **test(ppo_actor, None, InteractionType.RANDOM)}
 summary = {
     "length": LENGTH,
     "num_actions": NUM_ACTIONS,
