@@ -234,7 +234,8 @@ def ppo_update(loss: ClipPPOLoss, optimizer, batch: TensorDictBase) -> dict[str,
             nn.utils.clip_grad_norm_(loss.parameters(), 0.5)
             optimizer.step()
             for k in ("loss_objective", "loss_critic", "loss_entropy"):
-                totals[k] = totals.get(k, 0.0) + float(losses[k].detach()) / (EPOCHS * MINIBATCHES)
+                share = float(losses[k].detach()) / (EPOCHS * MINIBATCHES)
+                totals[k] = totals.get(k, 0.0) + share
     return totals
 
 
@@ -248,11 +249,11 @@ def end_returns_at_goal(batch: TensorDictBase) -> TensorDictBase:
 
 
 def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
-    env, archive, sampler = make_env(NUM_ENVS, goal_conditioned)
+    env, archive, _ = make_env(NUM_ENVS, goal_conditioned)
     goal_size = env.observation_spec["goal"].shape[-1] if goal_conditioned else 0
     actor, critic = make_networks(goal_size)
-    steps = [TensorDictModule(lambda o: torch.ones(*o.shape[:-1], 1), ["observation"], ["one"])]
-    policy = TensorDictSequential(*steps, actor)
+    one = TensorDictModule(lambda o: torch.ones(*o.shape[:-1], 1), ["observation"], ["one"])
+    policy = TensorDictSequential(one, actor)
     if goal_conditioned:
         policy = TensorDictSequential(policy, ExploreSwitch(NUM_ENVS, NUM_ACTIONS))
     loss = ClipPPOLoss(actor, critic, clip_epsilon=CLIP, entropy_coeff=ENTROPY_COEF)
@@ -323,7 +324,11 @@ goexplore = {
 }
 goexplore_s = time.perf_counter() - start
 ppo_actor, _, ppo_frames, ppo_first = train(False, logger)
-ppo = {"frames": ppo_frames, "far_end_found_at_frame": ppo_first, **test(ppo_actor, None, InteractionType.RANDOM)}
+ppo = {
+    "frames": ppo_frames,
+    "far_end_found_at_frame": ppo_first,
+    **test(ppo_actor, None, InteractionType.RANDOM),
+}
 summary = {
     "length": LENGTH,
     "num_actions": NUM_ACTIONS,
