@@ -5,7 +5,7 @@ Runs ``examples/corridor_policy_explore.py`` once per seed and prints one JSON l
 seed, the Go-Explore archive's cells, whether and when it found the far end, the return
 rate of the 100 test episodes (sampled and greedy actions), plain PPO's, and the seconds.
 
-    python benchmarks/policy_explore_corridor.py --length 14 --frames 100000 --seeds 0 1 2
+    python benchmarks/policy_explore_corridor.py --length 14 --frames 150000 --seeds 0 1 2
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def run_seed(length: int, frames: int, seed: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--length", type=int, default=14)
-    parser.add_argument("--frames", type=int, default=100_000)
+    parser.add_argument("--frames", type=int, default=150_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     args = parser.parse_args()
     runs = [run_seed(args.length, args.frames, s) for s in args.seeds]

@@ -1,6 +1,6 @@
 """Policy-based Go-Explore on the code corridor, without simulator restore (Algorithm 3).
 
-Run:  python examples/corridor_policy_explore.py [--length 10] [--frames 60000] [--out DIR]
+Run:  python examples/corridor_policy_explore.py [--length 14] [--frames 150000] [--out DIR]
 The corridor (``CodeCorridorEnv``) pays only at its far end, reached by a fixed code of
 actions; a random policy drifts backwards and almost never gets there. Here nothing is
 restored: every episode starts at position 0, a goal-conditioned policy returns along the
@@ -11,9 +11,12 @@ trains on the returning steps only; the archive grows from every step's game rew
 end, 100 test episodes return to the archive's best cell (the far end once found), beside
 plain PPO (no goals, no archive) trained on the same number of frames.
 
-No sticky actions here: the corridor's only stochasticity is the policy's. Once the far end
-is found it is drawn as a goal with probability ``FAR_END_PROB``: the far end is terminal,
-so the archive keeps it as its end-of-episode cell, which plain selection never draws.
+No sticky actions here: the corridor's only stochasticity is the policy's. The test samples
+the policy's actions (it also reports its greedy actions). The no-progress limits are
+``2 * length`` steps, not the paper's 1,000, which would outlast the corridor's own limit.
+Once the far end is found it is drawn as a goal with probability ``FAR_END_PROB``: the far
+end is terminal, so the archive keeps it as its end-of-episode cell, which plain selection
+never draws.
 """
 
 import argparse
@@ -46,9 +49,9 @@ from torchrl_goexplore.goals import CellTrajectory, FieldOneHot, GoalRewardTrans
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--length", type=int, default=10, help="corridor length")
+parser.add_argument("--length", type=int, default=14, help="corridor length")
 parser.add_argument("--actions", type=int, default=4, help="actions of the corridor")
-parser.add_argument("--frames", type=int, default=60_000, help="frames of each method")
+parser.add_argument("--frames", type=int, default=150_000, help="frames of each method")
 parser.add_argument("--seed", type=int, default=0)
 parser.add_argument("--out", default="runs/example_corridor_policy_explore")
 args = parser.parse_args()
@@ -151,6 +154,8 @@ class ExploreSwitch(TensorDictModuleBase):
         self.held[renew] = rng.integers(self.num_actions, size=int(renew.sum()))
         self.left[renew] = rng.geometric(1.0 / HOLD_MEAN, size=int(renew.sum()))
         self.left[rand] -= 1
+        # the actor's log-prob stays that of its own action: harmless, as every replaced
+        # action is an exploration step, which PPO leaves out
         action = td["action"].clone()
         flat = action.reshape(-1)
         flat[torch.from_numpy(rand)] = torch.from_numpy(self.held[rand])
