@@ -32,7 +32,8 @@ def _requirements(pyproject: dict) -> dict[str, str]:
 def test_core_dependencies_are_ranges():
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
     deps = _requirements(pyproject)
-    assert set(deps) == {"torch", "torchrl", "tensordict", "gymnasium", "numpy", "tqdm"}
+    expected = {"torch", "torchrl", "tensordict", "gymnasium", "numpy", "cloudpickle", "tqdm"}
+    assert set(deps) == expected
     for name in RANGED:
         assert ">=" in deps[name] and "<" in deps[name] and "==" not in deps[name], deps[name]
     extras = pyproject["project"]["optional-dependencies"]

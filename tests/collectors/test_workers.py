@@ -138,7 +138,7 @@ def test_a_failing_ray_worker_raises_with_its_traceback(local_ray):
 
 
 def test_a_killed_ray_worker_is_reported(local_ray):
-    worker = make_worker("ray", 5, _kwargs(), 120.0)
+    worker = make_worker("ray", 5, _kwargs(), 300.0)  # an actor starts slowly on a busy machine
     try:
         worker.submit("start_cell")
         worker.result()

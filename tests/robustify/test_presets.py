@@ -18,6 +18,12 @@ def test_command_line_wins_then_preset_then_base():
     assert set(settings) == set(BASE)
 
 
+def test_preset_minibatches_never_exceed_the_envs_given():
+    assert resolve_settings({"num_envs": 2}, "measured", "fetch", {})["minibatches"] == 2
+    given = {"num_envs": 2, "minibatches": 4}  # given both: left to the config's check
+    assert resolve_settings(given, "measured", "fetch", {})["minibatches"] == 4
+
+
 def test_measured_atari_evaluation_follows_the_demonstrations():
     settings = preset_settings("measured", "atari", KEY_DEMO)
     # the first-key run: stop at 100 points, cut at 400 steps for a 195-step demonstration

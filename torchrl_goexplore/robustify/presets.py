@@ -121,10 +121,14 @@ def resolve_settings(
     given: dict[str, Any], preset: str, kind: str, report: dict[str, Any]
 ) -> dict[str, Any]:
     """Every setting of :data:`BASE`: from ``given`` (the command line; ``None`` means not
-    given), else the preset, else :data:`BASE`."""
+    given), else the preset, else :data:`BASE`. A preset's minibatch count is capped at
+    the number of training envs when fewer are given (minibatches split the envs)."""
     from_preset = preset_settings(preset, kind, report)
     settings = {}
     for key, default in BASE.items():
         value = given.get(key)
         settings[key] = value if value is not None else from_preset.get(key, default)
+    if given.get("minibatches") is None and settings["minibatches"] > settings["num_envs"]:
+        # a preset's minibatches split its own env count; fewer envs given, fewer splits
+        settings["minibatches"] = settings["num_envs"]
     return settings
