@@ -11,6 +11,7 @@ import numpy as np
 __all__ = [
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
+    "IndexedMujocoUtils",
     "MujocoRefreshWrapper",
     "is_robotics",
 ]
@@ -87,6 +88,86 @@ def _refreshing(callback: Any, env: Any) -> Any:
     return step_callback
 
 
+class IndexedMujocoUtils:
+    """gymnasium-robotics' ``mujoco_utils`` with the name lookups of observations cached.
+
+    A Fetch observation reads two sites and every robot joint by name, and each read looks
+    the name up again (``mj_name2id``): about a fifth of a Fetch step goes there. This
+    stands in for the module on one env (its ``_utils``), answers the same calls with the
+    ids looked up once per model, and hands every other attribute to the module, so the
+    observations are the same arrays, bit for bit.
+
+    Args:
+        utils: the ``gymnasium_robotics.utils.mujoco_utils`` module.
+
+    Examples:
+        >>> import gymnasium as gym, gymnasium_robotics, numpy as np
+        >>> from gymnasium_robotics.utils import mujoco_utils
+        >>> gym.register_envs(gymnasium_robotics)
+        >>> a, b = gym.make("FetchPush-v4"), gym.make("FetchPush-v4")
+        >>> b.unwrapped._utils = IndexedMujocoUtils(mujoco_utils)
+        >>> oa, _ = a.reset(seed=0); ob, _ = b.reset(seed=0)
+        >>> oa, *_ = a.step(np.ones(4)); ob, *_ = b.step(np.ones(4))
+        >>> all(np.array_equal(oa[k], ob[k]) for k in oa)
+        True
+    """
+
+    def __init__(self, utils: Any) -> None:
+        self._utils = utils
+        self._sites: dict[tuple[int, str], int] = {}
+        self._joints: dict[tuple[int, tuple[str, ...]], tuple[np.ndarray, np.ndarray] | None] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._utils, name)
+
+    def _site(self, model: Any, name: str) -> int:
+        key = (id(model), name)
+        site = self._sites.get(key)
+        if site is None:
+            import mujoco
+
+            site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+            if site == -1:
+                raise KeyError(f"site {name!r} is not part of the model")
+            self._sites[key] = site
+        return site
+
+    def get_site_xpos(self, model: Any, data: Any, name: str) -> np.ndarray:
+        return data.site_xpos[self._site(model, name)]
+
+    def get_site_xmat(self, model: Any, data: Any, name: str) -> np.ndarray:
+        return data.site_xmat[self._site(model, name)].reshape(3, 3)
+
+    def get_site_xvelp(self, model: Any, data: Any, name: str) -> np.ndarray:
+        return self._utils.get_site_jacp(model, data, self._site(model, name)) @ data.qvel
+
+    def get_site_xvelr(self, model: Any, data: Any, name: str) -> np.ndarray:
+        return self._utils.get_site_jacr(model, data, self._site(model, name)) @ data.qvel
+
+    def robot_get_obs(self, model: Any, data: Any, joint_names: Any) -> tuple[Any, Any]:
+        key = (id(model), tuple(joint_names or ()))
+        if key not in self._joints:
+            self._joints[key] = self._robot_addresses(model, key[1])
+        addresses = self._joints[key]
+        if addresses is None:  # a joint of more than one coordinate: the module's way
+            return self._utils.robot_get_obs(model, data, joint_names)
+        qpos, qvel = addresses
+        return np.squeeze(data.qpos[qpos]), np.squeeze(data.qvel[qvel])
+
+    @staticmethod
+    def _robot_addresses(model: Any, names: tuple[str, ...]) -> Any:
+        import mujoco
+
+        robot = [n for n in names if n.startswith("robot")]
+        if not robot:
+            return None
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in robot]
+        one_dof = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+        if any(j == -1 or model.jnt_type[j] not in one_dof for j in ids):
+            return None
+        return model.jnt_qposadr[ids].copy(), model.jnt_dofadr[ids].copy()
+
+
 class FetchSuccessWrapper(gym.Wrapper):
     """Reward 1 and ``terminated=True`` when the object reaches the goal, else reward 0.
 
@@ -141,4 +222,6 @@ class FetchExploreEnvFactory:
         env = gym.make(
             self.env_id, max_episode_steps=self.max_episode_steps, disable_env_checker=True
         )
+        u = env.unwrapped
+        u._utils = IndexedMujocoUtils(u._utils)  # the same observations, fewer name lookups
         return FetchSuccessWrapper(MujocoRefreshWrapper(env), self.seed)
