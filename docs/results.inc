@@ -38,6 +38,20 @@ length gave 0.75x (8-pixel cells) and 0.92x (16-pixel cells, ``--x-repeat 1``) f
 worker, so the 1.2M-frame runs above are the figures to read. With the 16-pixel cells of
 earlier versions an earlier session measured 0.856x and 1.85x at 400,000 frames.
 
+**Fetch throughput** (``python benchmarks/fetch_throughput.py --steps 15000 --repeats 3``,
+medians of three alternating runs in one process, beside one exploration run on the other
+core): the collector with the CLI's Fetch settings explores at **799 steps/s**; the raw
+``gym.make("FetchPickAndPlace-v4")`` steps at 935 steps/s with the exploration policy's
+actions (held, saturated ``tanh`` actions, which MuJoCo steps more slowly) and at 1,075
+with uniform random actions: **0.86x** the raw env on the same actions (target 0.8x), 0.74x
+on uniform actions. Before this version: 0.70x and 0.64x (684 steps/s, same run length and
+machine). What changed: the per-step refresh runs inside the robotics env's step callback,
+so the observation is read once instead of twice (the same observations, bit for bit), and
+the Fetch factory caches the name lookups that every Fetch observation makes (a fifth of a
+raw Fetch step); alone in a plain loop the factory's env now steps about 20% faster than
+the raw one. The collector spends about 84% of its time in the env's step (profile); the
+rest is snapshots, cells and TorchRL's step.
+
 **Montezuma's Revenge, domain knowledge, 12M frames** (``goexplore explore --env
 ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000 --seed S``, summary with
 ``benchmarks/explore_quality.py --read``), with the paper's cells (8 pixels wide, 16 high:
