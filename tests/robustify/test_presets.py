@@ -48,11 +48,9 @@ def test_unknown_preset_or_kind_is_refused(preset, kind):
         preset_settings(preset, kind, {})
 
 
-def test_cli_prints_and_stores_the_settings(tmp_path, capsys):
-
+def test_cli_prints_and_stores_the_settings(demos_dir, tmp_path, capsys):
     out = tmp_path / "rob"
-    folder = _corridor_demos(tmp_path)
-    argv = ["robustify", "--demos", str(folder), "--out", str(out), "--frames", "32"]
+    argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "32"]
     assert main(argv + ["--preset", "paper", "--num-envs", "2", "--rollout-len", "16"]) == 0
     printed = capsys.readouterr().out
     assert "robustify settings (paper preset for corridor)" in printed
@@ -61,23 +59,3 @@ def test_cli_prints_and_stores_the_settings(tmp_path, capsys):
     assert preset["name"] == "paper" and preset["task"] == "corridor"
     assert preset["settings"]["num_envs"] == 2 and preset["settings"]["sil_envs"] == 2
     assert summary["config"]["num_sil_envs"] == 2 and summary["config"]["threshold"] == 0.1
-
-
-def _corridor_demos(tmp_path):
-    import numpy as np
-
-    from torchrl_goexplore.data import ArchiveTrajectory, DemoBuffer, replay_demonstration
-    from torchrl_goexplore.envs.toy import CodeCorridorEnv
-
-    folder = tmp_path / "demos"
-    env_fn = lambda: CodeCorridorEnv(length=5)  # noqa: E731
-    code = env_fn().code.copy()
-    demo = replay_demonstration(
-        env_fn, ArchiveTrajectory(code, np.array([0, 0, 0, 0, 1.0]), 1.0), snapshot_every=1
-    )
-    buffer = DemoBuffer(len(demo), scratch_dir=folder / "scratch")
-    buffer.add_demo(demo, "corridor")
-    buffer.save(folder / "buffer")
-    report = {"exploration": {"env": "corridor", "corridor": {"length": 5}}}
-    (folder / "report.json").write_text(json.dumps(report))
-    return folder
