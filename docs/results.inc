@@ -15,6 +15,10 @@ cores beside other work (so the seconds are not comparable), and came out the sa
   30 / 26 / 30 rooms, best 2,000 / 2,000 / 1,900 (median 30 rooms and **2,000**), as
   below (seeds 0 and 1 had been measured in a session whose outputs were lost: now seen
   again).
+* Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames,
+  seed 0: 393 cells, best **3,600** reached at 5,576,628 frames, the representation going
+  (9, 1, 32) -> (55, 4, 4) -> (11, 5, 11) -> (10, 1, 108) -> (4, 2, 118) -> (5, 2, 49) ->
+  (7, 2, 28) -> (7, 2, 27), as below.
 * FetchPickAndPlace, ``--stop-score 1``, seeds 0 / 1 / 2: success after **4,775 /
   137,253 / 42,696** steps with trajectories of 63 / 118 / 63 steps, as below.
 * Memory (``python benchmarks/archive_memory.py --archive runs/mr0/archive.npz``):
