@@ -17,7 +17,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FORMAT_VERSION", "ArchiveError", "read_archive_file", "write_archive_file"]
+__all__ = [
+    "FORMAT_VERSION",
+    "ArchiveError",
+    "read_archive_file",
+    "read_npz_file",
+    "write_archive_file",
+]
 
 FORMAT_VERSION = 2
 
@@ -73,6 +79,46 @@ def write_archive_file(
         tmp.unlink(missing_ok=True)
 
 
+def read_npz_file(
+    path: str | os.PathLike, what: str = "archive"
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The JSON metadata and the other arrays of a file :func:`write_archive_file` wrote.
+
+    Args:
+        path: the file.
+        what: what the file should be, in the messages (``"archive"``, ``"policy archive"``).
+
+    Raises:
+        ArchiveError: no file at ``path``, or one that is empty, truncated, corrupt (the zip
+            checksums) or without the metadata; the message names the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ArchiveError(f"no {what} at {path}")
+    if path.stat().st_size == 0:
+        raise ArchiveError(f"{path} is empty (0 bytes): the write that made it was cut")
+    foreign = (
+        f"{path} is not {'an' if what[0] in 'aeiou' else 'a'} {what} written by torchrl-goexplore"
+    )
+    try:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise ArchiveError(foreign)
+        with loaded as data:
+            arrays = {name: data[name] for name in data.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise ArchiveError(
+            f"{foreign}, or it is truncated or corrupt ({type(err).__name__}: {err})"
+        ) from err
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+        if not isinstance(meta, dict):
+            raise ValueError("metadata is not a mapping")
+    except (KeyError, ValueError, TypeError) as err:
+        raise ArchiveError(foreign) from err
+    return meta, arrays
+
+
 def read_archive_file(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """The metadata and columns of an archive file.
 
@@ -80,28 +126,7 @@ def read_archive_file(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str
         ArchiveError: no file at ``path``, or one that is empty, truncated, corrupt, of
             another format version or lacking a column; the message names the file.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ArchiveError(f"no archive at {path}")
-    if path.stat().st_size == 0:
-        raise ArchiveError(f"{path} is empty (0 bytes): the write that made it was cut")
-    try:
-        loaded = np.load(path, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore")
-        with loaded as data:
-            arrays = {name: data[name] for name in data.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-        raise ArchiveError(
-            f"{path} is not an archive written by torchrl-goexplore, or it is truncated "
-            f"or corrupt ({type(err).__name__}: {err})"
-        ) from err
-    try:
-        meta = json.loads(str(arrays["meta"]))
-        if not isinstance(meta, dict):
-            raise ValueError("metadata is not a mapping")
-    except (KeyError, ValueError, TypeError) as err:
-        raise ArchiveError(f"{path} is not an archive written by torchrl-goexplore") from err
+    meta, arrays = read_npz_file(path)
     if meta.get("format_version") != FORMAT_VERSION:
         raise ArchiveError(
             f"archive format version {meta.get('format_version')} at {path}; "
@@ -109,7 +134,7 @@ def read_archive_file(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str
         )
     if not META_KEYS <= set(meta):
         raise ArchiveError(f"{path}: archive metadata lacks {sorted(META_KEYS - set(meta))}")
-    missing = sorted(COLUMNS - set(arrays))
+    missing = sorted(COLUMNS - {"meta"} - set(arrays))
     if missing:
         raise ArchiveError(f"{path}: archive lacks the columns {missing}")
     return meta, arrays

@@ -36,10 +36,7 @@ Selection (SELECTCELL, line 5) draws cells with weight ``1 / (1 + 0.5 n)``.
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,7 +46,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-from torchrl_goexplore.archive.io import ArchiveError, write_archive_file
+from torchrl_goexplore.archive.io import ArchiveError, read_npz_file, write_archive_file
 from torchrl_goexplore.archive.table import is_better
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.goals.trajectory import CellTrajectory
@@ -584,29 +581,12 @@ def _episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, _Episode]:
 
 def _read_file(path: Path) -> dict[str, np.ndarray]:
     """The arrays of a file :meth:`PolicyArchive.save` wrote, refusing anything else."""
-    if not path.is_file():
-        raise ArchiveError(f"no policy archive at {path}")
-    if path.stat().st_size == 0:
-        raise ArchiveError(f"{path} is empty (0 bytes): the write that made it was cut")
-    foreign = f"{path} is not a policy archive written by torchrl-goexplore"
-    try:
-        loaded = np.load(path, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise ArchiveError(foreign)
-        with loaded as data:
-            arrays = {name: data[name] for name in data.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-        raise ArchiveError(
-            f"{foreign}, or it is truncated or corrupt ({type(err).__name__}: {err})"
-        ) from err
-    try:
-        meta = json.loads(str(arrays.pop("meta")))
-        if not isinstance(meta, dict):
-            raise ValueError("metadata is not a mapping")
-    except (KeyError, ValueError, TypeError) as err:
-        raise ArchiveError(foreign) from err
+    meta, arrays = read_npz_file(path, "policy archive")
     if meta.get("kind") != _KIND:
-        raise ArchiveError(f"{foreign} (kind {meta.get('kind')!r})")
+        raise ArchiveError(
+            f"{path} is not a policy archive written by torchrl-goexplore "
+            f"(kind {meta.get('kind')!r})"
+        )
     if meta.get("format_version") != POLICY_ARCHIVE_FORMAT_VERSION:
         raise ArchiveError(
             f"policy archive format version {meta.get('format_version')} at {path}; "
