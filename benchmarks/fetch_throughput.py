@@ -9,7 +9,13 @@ slowly. The collector explores with the CLI's Fetch settings
 (:class:`~torchrl_goexplore.envs.FetchExploreEnvFactory`, 8 cm
 :class:`~torchrl_goexplore.cells.FetchCells`, 16 cells of 30 steps an iteration),
 restoring, snapshotting and updating its archive. The three alternate ``--repeats`` times
-in one process and the medians are compared. Prints one JSON line.
+in one process and the medians are compared.
+
+Each side's time per step is also split into MuJoCo's integration (the time inside
+``mujoco.mj_step``, timed by a thin wrapper around it) and everything else (the env's
+Python, observations, and on the collector's side restores, snapshots, cells and the
+archive): the first depends on the actions taken, the second is each side's own cost.
+Prints one JSON line.
 
     python benchmarks/fetch_throughput.py --steps 20000 --repeats 3
 """
@@ -21,11 +27,39 @@ import json
 import time
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from torchrl_goexplore.cells import FetchCells
 from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import FetchExploreEnvFactory
+
+
+class PhysicsClock:
+    """Seconds spent inside ``mujoco.mj_step`` while installed (gymnasium-robotics and
+    gymnasium's MuJoCo envs call it through the module, so the wrapper sees every call)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._step = mujoco.mj_step
+
+    def _timed_step(self, *args, **kwargs) -> None:
+        start = time.perf_counter()
+        self._step(*args, **kwargs)
+        self.seconds += time.perf_counter() - start
+
+    def __enter__(self) -> PhysicsClock:
+        mujoco.mj_step = self._timed_step
+        return self
+
+    def __exit__(self, *exc) -> None:
+        mujoco.mj_step = self._step
+
+
+def split(rate: float, physics_seconds: float, steps: int) -> dict[str, float]:
+    """Steps per second and the milliseconds per step inside and outside ``mj_step``."""
+    physics_ms = 1e3 * physics_seconds / steps
+    return {"rate": rate, "physics_ms": physics_ms, "other_ms": 1e3 / rate - physics_ms}
 
 
 def exploration_actions(steps: int, seed: int, dim: int = 4) -> list[np.ndarray]:
@@ -88,32 +122,31 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    uniform, same, explored, cells = [], [], [], []
+    sides = {"raw_uniform": [], "raw_exploration_actions": [], "collector": []}
+    cells = []
     for _ in range(args.repeats):
-        uniform.append(raw_steps_per_second(args.env, args.steps, args.seed, uniform=True))
-        same.append(raw_steps_per_second(args.env, args.steps, args.seed, uniform=False))
-        rate, n = collector_steps_per_second(args.env, args.steps, args.seed)
-        explored.append(rate)
+        for side, uniform in (("raw_uniform", True), ("raw_exploration_actions", False)):
+            with PhysicsClock() as clock:
+                rate = raw_steps_per_second(args.env, args.steps, args.seed, uniform)
+            sides[side].append(split(rate, clock.seconds, args.steps))
+        with PhysicsClock() as clock:
+            rate, n = collector_steps_per_second(args.env, args.steps, args.seed)
+        sides["collector"].append(split(rate, clock.seconds, args.steps))
         cells.append(n)
-    medians = {k: float(np.median(v)) for k, v in (("u", uniform), ("s", same), ("c", explored))}
-    print(
-        json.dumps(
-            {
-                "env": args.env,
-                "steps": args.steps,
-                "repeats": args.repeats,
-                "raw_uniform_steps_per_second": [round(x, 1) for x in uniform],
-                "raw_exploration_actions_steps_per_second": [round(x, 1) for x in same],
-                "collector_steps_per_second": [round(x, 1) for x in explored],
-                "collector_cells": cells,
-                "raw_uniform_median": round(medians["u"], 1),
-                "raw_exploration_actions_median": round(medians["s"], 1),
-                "collector_median": round(medians["c"], 1),
-                "ratio_to_raw_uniform": round(medians["c"] / medians["u"], 3),
-                "ratio_to_raw_exploration_actions": round(medians["c"] / medians["s"], 3),
-            }
-        )
+    result = {"env": args.env, "steps": args.steps, "repeats": args.repeats}
+    medians = {}
+    for side, runs in sides.items():
+        result[f"{side}_steps_per_second"] = [round(r["rate"], 1) for r in runs]
+        medians[side] = float(np.median([r["rate"] for r in runs]))
+        result[f"{side}_median"] = round(medians[side], 1)
+        for part in ("physics_ms", "other_ms"):
+            result[f"{side}_{part}_per_step"] = round(float(np.median([r[part] for r in runs])), 3)
+    result["collector_cells"] = cells
+    result["ratio_to_raw_uniform"] = round(medians["collector"] / medians["raw_uniform"], 3)
+    result["ratio_to_raw_exploration_actions"] = round(
+        medians["collector"] / medians["raw_exploration_actions"], 3
     )
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":
