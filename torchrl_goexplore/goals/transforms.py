@@ -194,6 +194,17 @@ class GoalRewardTransform(Transform):
             raise IndexError(f"env_index must be in 0..{self._num_envs() - 1}, got {env_index}")
         self._trajectories[int(env_index)] = trajectory
 
+    def reached(self, env_index: int) -> set[int]:
+        """The cells env ``env_index`` has reached in its current episode (read only).
+
+        Raises:
+            KeyError: the env has not been reset yet.
+        """
+        try:
+            return self._episodes[int(env_index)].reached
+        except KeyError:
+            raise KeyError(f"env {env_index} has no episode: reset it first") from None
+
     # -- specs ---------------------------------------------------------------------
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape = observation_spec.shape

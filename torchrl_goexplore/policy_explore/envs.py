@@ -1,0 +1,150 @@
+"""The goal env of policy-based Go-Explore: an ALE game with the goal-conditioned episode.
+
+One env of the batch is a ``TransformedEnv`` of :class:`PolicyExploreGymFactory
+<torchrl_goexplore.policy_explore.atari.PolicyExploreGymFactory>`'s game with, in order:
+
+1. :class:`~torchrl_goexplore.policy_explore.transforms.ExecutedAction` (the action the
+   emulator executed);
+2. :class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions 0.25
+   on every step);
+3. a :class:`~torchrl.envs.RewardSum` of the game reward (``episode_score``: the archive's
+   score, before any goal reward);
+4. :class:`~torchrl_goexplore.policy_explore.transforms.GoalSelector` (the final goal);
+5. :class:`~torchrl_goexplore.goals.transforms.GoalRewardTransform` (sub-goals, ``r^g`` /
+   ``r^G`` on the clipped game reward, the entropy temperature, the no-progress end);
+6. :class:`~torchrl_goexplore.policy_explore.transforms.ExplorationMode` (RANDSELECT,
+   random actions, exploration goals);
+7. the frames at half resolution
+   (:class:`~torchrl_goexplore.robustify.tasks.DownsampleFrames`).
+
+A ``SerialEnv`` holds the batch (the transforms read the trainer's archive, so the envs run
+in its process), wrapped in the frame stack, :class:`~torchrl.envs.InitTracker` and the GRU
+primer of the network.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from torchrl.envs import (
+    CatFrames,
+    Compose,
+    GymWrapper,
+    InitTracker,
+    RewardSum,
+    SerialEnv,
+    Transform,
+    TransformedEnv,
+)
+
+from torchrl_goexplore.goals.archive import PolicyArchive
+from torchrl_goexplore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
+from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.transforms import (
+    ExecutedAction,
+    ExplorationMode,
+    GoalSelector,
+)
+from torchrl_goexplore.robustify.tasks import DownsampleFrames
+from torchrl_goexplore.robustify.transforms import StochasticActions
+
+__all__ = ["make_goal_env", "make_one_goal_env"]
+
+
+def make_one_goal_env(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    *,
+    seed: int = 0,
+    fixed_goal: int | None = None,
+    sticky_prob: float | None = None,
+) -> TransformedEnv:
+    """One env of the batch (batch size ``[]``), without the shared frame stack.
+
+    Args:
+        config: the run's settings.
+        archive: the archive goals are drawn from and known cells read from.
+        seed: seed of the env's draws (sticky actions, goals, exploration).
+        fixed_goal: always return to this cell (the test of a trained policy).
+        sticky_prob: overrides ``config.sticky_prob``.
+
+    Examples:
+        >>> from torchrl.envs.utils import check_env_specs
+        >>> env = make_one_goal_env(PolicyExploreConfig(), PolicyArchive())
+        >>> check_env_specs(env, seed=0)
+        >>> env.reset()["goal"].shape
+        torch.Size([81])
+    """
+    cells = make_cells(config.cells, config.env_id)
+    gym_env = PolicyExploreGymFactory(
+        config.env_id, config.resolved_end_on_death(), config.frameskip
+    )()
+    goals = GoalRewardTransform(
+        cells,
+        window=config.window,
+        sub_goal_reward=config.sub_goal_reward,
+        final_reward=config.final_reward,
+        return_patience=config.return_patience,
+        explore_patience=config.explore_patience,
+        known_cells=archive,
+    )
+    sticky = config.sticky_prob if sticky_prob is None else sticky_prob
+    transforms: list[Transform] = [
+        ExecutedAction(),
+        StochasticActions(sticky, seed=seed),
+        RewardSum(in_keys=["reward"], out_keys=["episode_score"]),
+        GoalSelector(
+            goals,
+            archive,
+            follow_trajectory=config.follow_trajectory,
+            fixed_goal=fixed_goal,
+            seed=seed + 7919,
+        ),
+        goals,
+        ExplorationMode(
+            goals,
+            cells.neighbours,
+            archive,
+            random_prob=config.random_explore_prob,
+            hold_mean=config.hold_mean,
+            horizon=config.explore_horizon,
+            seed=seed + 104729,
+        ),
+        DownsampleFrames("pixels", "pixels", grey=config.grey),
+    ]
+    env = TransformedEnv(
+        GymWrapper(gym_env, categorical_action_encoding=True), Compose(*transforms)
+    )
+    env.set_seed(seed)
+    return env
+
+
+def make_goal_env(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    primers: list[Transform],
+    *,
+    num_envs: int | None = None,
+    seed: int | None = None,
+    fixed_goal: int | None = None,
+    sticky_prob: float | None = None,
+) -> TransformedEnv:
+    """The batch of ``num_envs`` (default ``config.num_envs``) goal envs
+    (:func:`make_one_goal_env`), in a ``SerialEnv`` with the frame stack, ``is_init`` and
+    ``primers`` (the network's recurrent state: ``gru.make_tensordict_primer()``)."""
+    n = config.num_envs if num_envs is None else num_envs
+    base_seed = config.seed * 1000 if seed is None else seed
+    fns = [
+        functools.partial(
+            make_one_goal_env,
+            config,
+            archive,
+            seed=base_seed + i,
+            fixed_goal=fixed_goal,
+            sticky_prob=sticky_prob,
+        )
+        for i in range(n)
+    ]
+    shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
+    return TransformedEnv(SerialEnv(n, fns), Compose(*shared, *primers))
