@@ -43,6 +43,7 @@ from torchrl_goexplore.envs import (
 )
 from torchrl_goexplore.extras import run_command
 from torchrl_goexplore.loggers import LOGGERS, log_demos_report, make_logger
+from torchrl_goexplore.policy_explore.commands import add_commands as add_policy_explore_commands
 from torchrl_goexplore.progress import explore_postfix
 from torchrl_goexplore.runs import (
     CheckpointError,
@@ -756,6 +757,7 @@ def make_parser() -> argparse.ArgumentParser:
     de.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     de.set_defaults(func=demos)
     add_robustify_commands(sub)
+    add_policy_explore_commands(sub)
     pl = sub.add_parser("plot", help="redraw the pictures of a run")
     pl.add_argument("run")
     pl.set_defaults(func=plot)

@@ -17,7 +17,13 @@ from torchrl_goexplore.archive import Archive  # noqa: E402
 from torchrl_goexplore.cells.base import DONE_CELL  # noqa: E402
 from torchrl_goexplore.envs.snapshot import decode_snapshot  # noqa: E402
 
-__all__ = ["plot_progress", "plot_robustify", "plot_rooms", "room_screens"]
+__all__ = [
+    "plot_policy_explore",
+    "plot_progress",
+    "plot_robustify",
+    "plot_rooms",
+    "room_screens",
+]
 
 # Level 1 of Montezuma's Revenge is a pyramid of 24 rooms: (row, column) of each room.
 _MONTEZUMA_LAYOUT = {
@@ -165,3 +171,27 @@ def plot_robustify(
         fig.tight_layout()
         fig.savefig(folder / "evaluation.png", dpi=100)
         plt.close(fig)
+
+
+def plot_policy_explore(history: list[dict[str, Any]], path: str | Path) -> None:
+    """Policy-based Go-Explore: cells, rooms, best score and return success against frames,
+    one panel each (``None`` values are gaps)."""
+    frames = np.array([h["frames"] for h in history], dtype=np.float64)
+    panels = [
+        ("cells", "cells"),
+        ("rooms", "rooms"),
+        ("max_score", "best score from the start"),
+        ("return_success", "return success (last attempts)"),
+    ]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
+    for ax, (key, label) in zip(np.atleast_1d(axes), panels):
+        values = [np.nan if h.get(key) is None else h[key] for h in history]
+        ax.plot(frames, values)
+        _frames_axis(ax)
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+        if key == "return_success":
+            ax.set_ylim(0, 1.05)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

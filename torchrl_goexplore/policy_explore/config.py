@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from torchrl_goexplore.envs.atari import is_atari
-from torchrl_goexplore.policy_explore.atari import CELL_KINDS
+from torchrl_goexplore.policy_explore.atari import CELL_KINDS, make_cells
 
 __all__ = ["PolicyExploreConfig"]
 
@@ -43,6 +43,7 @@ class PolicyExploreConfig:
     adam_eps: float = 1e-6
     gamma: float = 0.99
     lmbda: float = 0.95
+    bootstrap_truncated: bool = False
     clip_epsilon: float = 0.1
     clip_value: float = 0.1
     entropy_coeff: float = 1e-4
@@ -96,6 +97,12 @@ class PolicyExploreConfig:
             raise ValueError(f"env_id must be an ALE game (ALE/...-v5), got {self.env_id!r}")
         if self.cells not in CELL_KINDS:
             raise ValueError(f"cells must be one of {CELL_KINDS}, got {self.cells!r}")
+        try:
+            make_cells(self.cells, self.env_id)
+        except ValueError as err:
+            raise ValueError(
+                f"cells {self.cells!r} do not fit env_id {self.env_id!r}: {err}"
+            ) from None
         at_least = {
             "num_envs": 1,
             "rollout_len": 1,

@@ -107,10 +107,10 @@ def _first_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
-def _check_archive(file: Path) -> None:
+def _check_archive(file: Path, next_step: str = _NEXT_STEP) -> None:
     """The file is a complete zip archive whose records match their CRC-32 checksums
     (``torch.load`` does not check them, so flipped bytes in tensor data would load)."""
-    corrupt = f"restore the file or {_NEXT_STEP}"
+    corrupt = f"restore the file or {next_step}"
     if not zipfile.is_zipfile(file):
         raise CheckpointError(
             f"{file}: not a torch checkpoint archive (truncated, corrupt or another "
@@ -129,8 +129,17 @@ def _check_archive(file: Path) -> None:
         )
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The contents of a robustification checkpoint (a file or its run folder).
+def load_checkpoint(
+    path: str | Path,
+    *,
+    required: tuple[str, ...] = REQUIRED_ENTRIES,
+    versions: tuple[int, ...] = _READABLE_VERSIONS,
+    what: str = "robustification",
+    next_step: str = _NEXT_STEP,
+) -> dict[str, Any]:
+    """The contents of a checkpoint (a file or its run folder): by default a
+    robustification one; ``required``, ``versions``, ``what`` (the kind, in messages) and
+    ``next_step`` (what to do, in messages) describe another program's checkpoints.
 
     Raises:
         CheckpointError: the file is missing, empty, truncated or corrupt, holds objects
@@ -139,34 +148,33 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """
     file = checkpoint_file(path)
     if not file.is_file():
-        raise CheckpointError(f"{file}: no checkpoint there; {_NEXT_STEP}")
+        raise CheckpointError(f"{file}: no checkpoint there; {next_step}")
     if file.stat().st_size == 0:
-        raise CheckpointError(f"{file}: the checkpoint is empty (0 bytes); {_NEXT_STEP}")
-    _check_archive(file)
+        raise CheckpointError(f"{file}: the checkpoint is empty (0 bytes); {next_step}")
+    _check_archive(file, next_step)
     try:
         state = torch.load(file, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
         raise CheckpointError(
             f"{file}: refused: it holds objects other than tensors and plain containers, "
-            f"which are never loaded ({_first_line(err)}); {_NEXT_STEP}"
+            f"which are never loaded ({_first_line(err)}); {next_step}"
         ) from None
     except (RuntimeError, EOFError, OSError, ValueError, KeyError) as err:
         raise CheckpointError(
-            f"{file}: corrupt checkpoint ({_first_line(err)}); restore the file or {_NEXT_STEP}"
+            f"{file}: corrupt checkpoint ({_first_line(err)}); restore the file or {next_step}"
         ) from None
     if not isinstance(state, dict):
         raise CheckpointError(
-            f"{file}: not a robustification checkpoint (it holds a {type(state).__name__}); "
-            f"{_NEXT_STEP}"
+            f"{file}: not a {what} checkpoint (it holds a {type(state).__name__}); {next_step}"
         )
-    missing = [key for key in REQUIRED_ENTRIES if key not in state]
+    missing = [key for key in required if key not in state]
     if missing:
         raise CheckpointError(
-            f"{file}: not a robustification checkpoint (no {', '.join(missing)}); {_NEXT_STEP}"
+            f"{file}: not a {what} checkpoint (no {', '.join(missing)}); {next_step}"
         )
-    if state["version"] not in _READABLE_VERSIONS:
+    if state["version"] not in versions:
         raise CheckpointError(
             f"{file}: checkpoint version {state['version']!r}, this package reads "
-            f"{list(_READABLE_VERSIONS)}; {_NEXT_STEP}"
+            f"{list(versions)}; {next_step}"
         )
     return state

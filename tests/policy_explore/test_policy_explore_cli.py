@@ -1,0 +1,93 @@
+"""`goexplore policy-explore`: a tiny run writes its outputs and resumes; bad input is named."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from torchrl_goexplore.cli import main
+from torchrl_goexplore.policy_explore.trainer import PolicyExplorer, load_policy_checkpoint
+from torchrl_goexplore.runs import CheckpointError
+
+TINY = ["--num-envs", "2", "--rollout-len", "16", "--hidden", "8", "--widths", "2,2,2"]
+NEW = ["policy-explore", "--env", "ALE/MontezumaRevenge-v5", "--cells", "montezuma"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pe") / "run"
+    main([*NEW, "--frames", "1024", "--seed", "0", "--out", str(out), *TINY, "--quiet"])
+    return out
+
+
+def test_tiny_run_writes_summary_archive_logs_and_plot(run):
+    summary = json.loads((run / "summary.json").read_text())
+    for key in ("frames", "seconds", "frames_per_second", "cells", "rooms", "max_score"):
+        assert summary[key] is not None, key
+    assert "return_success" in summary
+    assert summary["frames"] == 1024  # 8 batches of 2 envs x 16 steps x 4 frames
+    assert summary["cells"] >= 2 and summary["rooms"] == 1
+    assert summary["config"]["sticky_prob"] == 0.25
+    assert (run / "policy_archive.npz").is_file() and (run / "progress.png").is_file()
+    scalars = run / "policy_explore" / "scalars"
+    assert (scalars / "cells.csv").is_file() and (scalars / "max_score.csv").is_file()
+    state = load_policy_checkpoint(run)
+    assert state["counters"]["frames"] == 1024
+
+
+def test_resume_continues_to_the_new_total(run, capsys):
+    before = json.loads((run / "summary.json").read_text())
+    main(["policy-explore", "--resume", str(run), "--frames", "2048", "--quiet"])
+    after = json.loads((run / "summary.json").read_text())
+    assert after["frames"] == 2048 and after["cells"] >= before["cells"]
+    assert after["iterations"] == 2 * before["iterations"]
+    main(["policy-explore", "--resume", str(run), "--frames", "2048", "--quiet"])
+    assert "nothing to do" in capsys.readouterr().out
+    lines = (run / "policy_explore" / "scalars" / "cells.csv").read_text().splitlines()
+    steps = [float(line.split(",")[0]) for line in lines]
+    assert steps == sorted(set(steps))  # one row per step, in order
+
+
+def test_ablation_switches_reach_the_config(tmp_path):
+    out = tmp_path / "ablation"
+    args = [*NEW, "--frames", "128", "--out", str(out), *TINY, "--quiet", "--no-sil"]
+    main([*args, "--no-trajectory", "--final-reward", "5", "--random-explore-prob", "0.2"])
+    config = json.loads((out / "summary.json").read_text())["config"]
+    assert config["sil_coef"] == 0.0 and config["num_sil_envs"] == 0
+    assert config["follow_trajectory"] is False
+    assert config["final_reward"] == 5.0 and config["random_explore_prob"] == 0.2
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--random-explore-prob", "2"], "--random-explore-prob must be in"),
+        (["--widths", "2,2"], "--widths must be 3 filter counts"),
+        (["--num-envs", "0"], "--num-envs must be >= 1"),
+        (["--cells", "pitfall"], "Pitfall"),
+    ],
+)
+def test_bad_options_are_named(tmp_path, extra, message):
+    args = [*NEW, "--frames", "128", "--out", str(tmp_path / "x"), *TINY, *extra, "--quiet"]
+    with pytest.raises(SystemExit, match=message):
+        main(args)
+
+
+def test_resume_refuses_fixed_options_a_missing_run_and_an_existing_out(run, tmp_path):
+    with pytest.raises(SystemExit, match="leave out --env"):
+        main(["policy-explore", "--resume", str(run), "--env", "ALE/Pitfall-v5", "--frames", "1"])
+    with pytest.raises(SystemExit, match="no checkpoint there"):
+        main(["policy-explore", "--resume", str(tmp_path), "--frames", "4096"])
+    with pytest.raises(SystemExit, match="already there"):
+        main([*NEW, "--frames", "128", "--out", str(run), *TINY])
+    with pytest.raises(SystemExit, match="--frames"):
+        main([*NEW, "--out", str(tmp_path / "y")])
+
+
+def test_a_foreign_checkpoint_is_refused(tmp_path):
+    import torch
+
+    torch.save({"version": 1, "task": {}}, tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="not a policy-explore checkpoint"):
+        PolicyExplorer.from_checkpoint(tmp_path)

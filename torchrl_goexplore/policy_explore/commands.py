@@ -1,0 +1,197 @@
+"""``goexplore policy-explore``: run (or resume) policy-based Go-Explore on an ALE game."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from torchrl_goexplore.policy_explore.atari import CELL_KINDS
+
+__all__ = ["add_commands", "config_from_args", "parse_widths", "policy_explore"]
+
+#: Options a resumed run may change; the others are the stored run's.
+RESUMABLE = ("frames", "minutes", "lr", "threads")
+
+
+def parse_widths(text: str | None, option: str = "--widths") -> tuple[int, int, int] | None:
+    """``"64,128,128"`` -> ``(64, 128, 128)``; ``None`` stays ``None``.
+
+    Examples:
+        >>> parse_widths("4,8,8")
+        (4, 8, 8)
+        >>> parse_widths("4,8")
+        Traceback (most recent call last):
+        ...
+        SystemExit: --widths must be 3 filter counts >= 1 such as 64,128,128, got '4,8'
+    """
+    if text is None:
+        return None
+    try:
+        widths = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        widths = ()
+    if len(widths) != 3 or min(widths) < 1:
+        raise SystemExit(f"{option} must be 3 filter counts >= 1 such as 64,128,128, got {text!r}")
+    return widths  # type: ignore[return-value]
+
+
+def config_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~torchrl_goexplore.policy_explore.PolicyExploreConfig` of a new run.
+
+    Raises:
+        SystemExit: a setting out of range, named as its option.
+    """
+    from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+
+    values: dict[str, Any] = {"env_id": args.env, "cells": args.cells, "seed": args.seed}
+    options = {
+        "num_envs": "num_envs",
+        "num_sil_envs": "sil_envs",
+        "rollout_len": "rollout_len",
+        "epochs": "epochs",
+        "lr": "lr",
+        "hidden": "hidden",
+        "final_reward": "final_reward",
+        "random_explore_prob": "random_explore_prob",
+        "checkpoint_every_s": "checkpoint_seconds",
+    }
+    for field, option in options.items():
+        value = getattr(args, option, None)
+        if value is not None:
+            values[field] = value
+    widths = parse_widths(args.widths)
+    if widths is not None:
+        values["widths"] = widths
+    if args.no_sil:
+        values["sil_coef"] = 0.0
+        values["num_sil_envs"] = 0
+    if args.no_trajectory:
+        values["follow_trajectory"] = False
+    config = PolicyExploreConfig(**values)
+    try:
+        config.validate()
+    except ValueError as err:
+        raise SystemExit(f"goexplore policy-explore: {_as_option(str(err))}") from None
+    return config
+
+
+def _as_option(message: str) -> str:
+    """A config error with the setting named as its command-line option."""
+    names = {
+        "env_id": "--env",
+        "cells": "--cells",
+        "num_envs": "--num-envs",
+        "num_sil_envs": "--sil-envs",
+        "rollout_len": "--rollout-len",
+        "random_explore_prob": "--random-explore-prob",
+        "checkpoint_every_s": "--checkpoint-seconds",
+    }
+    head, _, rest = message.partition(" ")
+    option = names.get(head, "--" + head.replace("_", "-"))
+    return f"{option} {rest}" if rest else message
+
+
+def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
+    import torch
+
+    from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
+
+    torch.set_num_threads(args.threads)
+    if args.frames is None and args.minutes is None:
+        raise SystemExit("goexplore policy-explore: give --frames N (or --minutes M)")
+    if args.minutes is not None and args.minutes <= 0:
+        raise SystemExit(f"--minutes must be > 0, got {args.minutes}")
+    if args.resume:
+        fixed = [
+            f"--{name.replace('_', '-')}"
+            for name in ("env", "cells", "num_envs", "sil_envs", "hidden", "widths", "out")
+            if getattr(args, name, None) is not None
+        ] + [
+            flag
+            for flag, on in (("--no-sil", args.no_sil), ("--no-trajectory", args.no_trajectory))
+            if on
+        ]
+        if fixed:
+            allowed = ", ".join("--" + r for r in RESUMABLE)
+            raise SystemExit(
+                f"--resume continues the stored run with its own settings; leave out "
+                f"{', '.join(fixed)} (a resumed run may change {allowed})"
+            )
+        overrides = {"lr": args.lr} if args.lr is not None else {}
+        trainer = PolicyExplorer.from_checkpoint(args.resume, **overrides)
+        if args.frames is not None and trainer.frames >= args.frames:
+            print(
+                f"{args.resume}: {trainer.frames} frames done, at or beyond --frames "
+                f"{args.frames}: nothing to do (the run is left as it is)"
+            )
+            trainer.close()
+            return {"frames": trainer.frames, "nothing_to_do": True}
+        from torchrl_goexplore.runs import trim_csv_logs
+
+        trim_csv_logs(Path(args.resume), trainer.frames)
+    else:
+        if args.out is None:
+            raise SystemExit("goexplore policy-explore: give --out DIR (or --resume DIR)")
+        if args.env is None or args.cells is None:
+            raise SystemExit(
+                f"goexplore policy-explore: give --env (an ALE game) and --cells "
+                f"({', '.join(CELL_KINDS)})"
+            )
+        out = Path(args.out)
+        if (out / "checkpoint.pt").exists():
+            raise SystemExit(
+                f"--out {out}: a run is already there; continue it with --resume {out}"
+            )
+        trainer = PolicyExplorer(config_from_args(args), out=out)
+    try:
+        trainer.train(frames=args.frames, minutes=args.minutes, progress=not args.quiet)
+        summary = trainer.summary()
+    finally:
+        trainer.close()
+    print(json.dumps({k: v for k, v in summary.items() if k != "config"}))
+    return summary
+
+
+def add_commands(sub: Any) -> None:
+    """Adds ``policy-explore`` to the ``goexplore`` sub-parsers."""
+    pe = sub.add_parser(
+        "policy-explore",
+        help="policy-based Go-Explore: return with a goal-conditioned policy, no restore",
+    )
+    pe.add_argument("--env", default=None, help="ALE game (ALE/MontezumaRevenge-v5, ...)")
+    pe.add_argument("--cells", choices=CELL_KINDS, default=None, help="domain cells")
+    pe.add_argument(
+        "--frames", type=int, default=None, help="emulator frames in total (4 per env step)"
+    )
+    pe.add_argument("--minutes", type=float, default=None, help="stop after this many minutes")
+    pe.add_argument("--seed", type=int, default=0)
+    pe.add_argument("--out", default=None, help="output folder (checkpoint, archive, logs)")
+    pe.add_argument("--resume", default=None, help="continue the run saved in this folder")
+    pe.add_argument("--no-sil", action="store_true", help="without SIL actors and loss (SI 3.8)")
+    pe.add_argument(
+        "--no-trajectory",
+        action="store_true",
+        help="return to the final goal without the cell trajectory's sub-goals (SI 3.9)",
+    )
+    pe.add_argument("--final-reward", type=float, default=None, help="r^G (3)")
+    pe.add_argument(
+        "--random-explore-prob",
+        type=float,
+        default=None,
+        help="probability of random exploration at the final goal (0.5; SI 3.10)",
+    )
+    pe.add_argument("--num-envs", type=int, default=None, help="exploring envs (8)")
+    pe.add_argument("--sil-envs", type=int, default=None, help="SIL actors (1)")
+    pe.add_argument("--rollout-len", type=int, default=None, help="T of PPO (128)")
+    pe.add_argument("--epochs", type=int, default=None, help="PPO epochs per batch (4)")
+    pe.add_argument("--lr", type=float, default=None, help="learning rate (2.5e-4)")
+    pe.add_argument("--hidden", type=int, default=None, help="FC and GRU width (800)")
+    pe.add_argument("--widths", default=None, help="conv filters (64,128,128)")
+    pe.add_argument(
+        "--checkpoint-seconds", type=float, default=None, help="seconds between checkpoints (300)"
+    )
+    pe.add_argument("--threads", type=int, default=1, help="torch threads")
+    pe.add_argument("--quiet", action="store_true", help="no progress bar")
+    pe.set_defaults(func=policy_explore)

@@ -1,0 +1,454 @@
+"""The trainer of policy-based Go-Explore: collect with the goal env, update the archive, PPO.
+
+Each iteration a TorchRL :class:`~torchrl.collectors.Collector` gathers ``[B, T]`` steps of
+the goal envs (:func:`~torchrl_goexplore.policy_explore.envs.make_goal_env`) with the
+goal-conditioned network (:func:`~torchrl_goexplore.modules.goal_policy.
+make_goal_conditioned_actor_critic`); then
+
+1. every step updates the :class:`~torchrl_goexplore.goals.archive.PolicyArchive`
+   (Algorithm 3, lines 43-46), the score being the episode's game score;
+2. each finished return attempt (an episode whose final goal was not its start) counts as
+   reached or not (``return_success``: the share of the last ``success_window``);
+3. PPO (:class:`~torchrl_goexplore.objectives.PPOSILLoss`, its SIL term on the SIL actors'
+   rows) trains on the returning steps only: exploration steps are masked out
+   (``loss_mask``), and the step that reaches the final goal ends the return for GAE.
+
+Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, counters,
+history; tensors and plain containers only, read with ``weights_only=True``) and
+``policy_archive.npz``, written every ``checkpoint_every_s`` seconds and at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+
+from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.goals.archive import PolicyArchive
+from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
+from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
+from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.envs import make_goal_env
+from torchrl_goexplore.robustify.checkpoint import (
+    CheckpointError,
+    checkpoint_file,
+    load_checkpoint,
+    save_checkpoint,
+)
+from torchrl_goexplore.robustify.learning import (
+    collection_policy,
+    compute_advantages,
+    make_loss,
+    ppo_sil_update,
+    stale_actor_keys,
+)
+
+__all__ = [
+    "CHECKPOINT_KIND",
+    "PolicyExplorer",
+    "count_rooms",
+    "end_returns_at_goal",
+    "load_policy_checkpoint",
+]
+
+CHECKPOINT_KIND = "torchrl_goexplore.policy_explore"
+_VERSION = 1
+_REQUIRED = ("version", "kind", "config", "actor", "critic", "optimizer", "counters", "history")
+_NEXT_STEP = "give the output folder of a `goexplore policy-explore` run (or its checkpoint.pt)"
+ARCHIVE_FILE = "policy_archive.npz"
+
+
+def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring") -> None:
+    """Marks the steps that reach the final goal ``done`` and ``terminated`` (in place):
+    the return ends there, and the exploration that follows is no part of it.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> f = lambda v: torch.tensor([v])
+        >>> batch = TensorDict({"exploring": f([False, False, True]), "next": {
+        ...     "exploring": f([False, True, True]), "done": f([[False]] * 3),
+        ...     "terminated": f([[False]] * 3)}}, [1, 3])
+        >>> end_returns_at_goal(batch)
+        >>> batch["next", "done"].squeeze(-1).tolist()
+        [[False, True, False]]
+    """
+    reached = batch.get(("next", exploring_key)) & ~batch.get(exploring_key)
+    for key in ("done", "terminated"):
+        entry = batch.get(("next", key))
+        batch.set(("next", key), entry | reached.reshape(entry.shape))
+
+
+def count_rooms(cells: Any, keys: np.ndarray) -> int:
+    """Distinct (level, room) pairs among cell keys (the end-of-episode cell left out).
+
+    Examples:
+        >>> from torchrl_goexplore.cells import MontezumaCells
+        >>> cells = MontezumaCells()
+        >>> keys = [cells.encode({"level": 0, "room": r, "keys": 0, "x": 1, "y": 1})
+        ...         for r in (1, 1, 0)]
+        >>> count_rooms(cells, np.array(keys + [-1]))
+        2
+    """
+    keys = np.asarray(keys, dtype=np.int64)
+    keys = keys[keys != DONE_CELL]
+    if len(keys) == 0:
+        return 0
+    fields = cells.decode(keys)
+    level = fields.get("level", np.zeros_like(keys))
+    return len(set(zip(level.tolist(), fields["room"].tolist())))
+
+
+def load_policy_checkpoint(path: str | Path) -> dict[str, Any]:
+    """A policy-explore ``checkpoint.pt`` (the file or its run folder), read with
+    ``weights_only=True``.
+
+    Raises:
+        CheckpointError: missing, damaged, foreign or of another version (named).
+    """
+    state = load_checkpoint(
+        path, required=_REQUIRED, versions=(_VERSION,), what="policy-explore", next_step=_NEXT_STEP
+    )
+    if state["kind"] != CHECKPOINT_KIND:
+        raise CheckpointError(
+            f"{checkpoint_file(path)}: not a policy-explore checkpoint (kind "
+            f"{state['kind']!r}); {_NEXT_STEP}"
+        )
+    return state
+
+
+class PolicyExplorer:
+    """Policy-based Go-Explore on an ALE game: goal envs, archive, PPO (+ SIL).
+
+    Args:
+        config: the run's settings.
+        out: folder of the checkpoint, archive, logs, plots and ``summary.json`` (nothing
+            is written when ``None``).
+        logger: a TorchRL logger (a ``CSVLogger`` under ``out`` by default).
+
+    Examples:
+        >>> config = PolicyExploreConfig(num_envs=2, num_sil_envs=0, rollout_len=8,
+        ...                              hidden=8, widths=(2, 2, 2))
+        >>> explorer = PolicyExplorer(config)
+        >>> stats = explorer.train(frames=128)  # 2 batches of 2 envs x 8 steps x 4 frames
+        >>> explorer.frames, explorer.summary()["cells"] >= 1
+        (128, True)
+        >>> explorer.close()
+    """
+
+    def __init__(
+        self, config: PolicyExploreConfig, out: str | Path | None = None, logger: Any = None
+    ) -> None:
+        config.validate()
+        self.config = cfg = config
+        torch.manual_seed(cfg.seed)
+        self.out = Path(out) if out is not None else None
+        self.cells = make_cells(cfg.cells, cfg.env_id)
+        self.archive = PolicyArchive(
+            frames_per_step=cfg.frameskip, score_key=("next", "episode_score")
+        )
+        game = PolicyExploreGymFactory(cfg.env_id, cfg.resolved_end_on_death(), cfg.frameskip)()
+        num_actions = int(game.action_space.n)
+        game.close()
+        self.actor, self.critic, self.gru = make_goal_conditioned_actor_critic(
+            num_actions,
+            self.cells.one_hot_size,
+            widths=tuple(cfg.widths),
+            hidden=cfg.hidden,
+            frames=cfg.frame_stack,
+            grey=cfg.grey,
+        )
+        self.policy = collection_policy(self.actor, self.critic)
+        self.loss = make_loss(self.actor, self.critic, cfg)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.num_sil = 0
+        self.env = self._make_env()
+        self.collector = Collector(
+            self.env,
+            self.policy,
+            frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+            total_frames=-1,
+        )
+        self._iterator: Any = None
+        self.frames = 0  # emulator frames of the exploring envs (SIL steps count none)
+        self.steps = 0
+        self.sil_steps = 0
+        self.ppo_steps = 0
+        self.seconds = 0.0
+        self.collect_seconds = 0.0
+        self.archive_seconds = 0.0
+        self.optim_seconds = 0.0
+        self.iterations = 0
+        self.max_score: float | None = None
+        self.returns: deque[bool] = deque(maxlen=cfg.success_window)
+        self.return_attempts = 0
+        self.history: list[dict[str, Any]] = []
+        self._last_checkpoint = time.monotonic()
+        self.logger = logger
+        if self.logger is None and self.out is not None:
+            from torchrl.record.loggers import CSVLogger
+
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.logger = CSVLogger("policy_explore", log_dir=str(self.out))
+
+    def _make_env(self) -> Any:
+        return make_goal_env(self.config, self.archive, [self.gru.make_tensordict_primer()])
+
+    # -- training ------------------------------------------------------------------
+    def train(
+        self, frames: int | None = None, minutes: float | None = None, progress: bool = False
+    ) -> dict[str, Any]:
+        """Trains until the run's emulator frames reach ``frames`` (a total, not more
+        frames) or ``minutes`` more minutes pass (whichever first)."""
+        if frames is None and minutes is None:
+            raise ValueError("give frames or minutes (or both)")
+        target = frames if frames is not None else math.inf
+        deadline = time.monotonic() + 60.0 * minutes if minutes is not None else math.inf
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=frames, initial=self.frames, unit="frame", desc="policy-explore")
+        stats: dict[str, Any] = {}
+        while self.frames < target and time.monotonic() < deadline:
+            stats = self.iteration()
+            if bar is not None:
+                bar.update(stats["new_frames"])
+                bar.set_postfix(
+                    cells=stats["cells"], rooms=stats["rooms"], score=stats["max_score"]
+                )
+            if self.out is not None and (
+                time.monotonic() - self._last_checkpoint >= self.config.checkpoint_every_s
+            ):
+                self.save()
+        if bar is not None:
+            bar.close()
+        if self.out is not None:
+            self.save()
+        return stats
+
+    def iteration(self) -> dict[str, Any]:
+        """One batch: collect, update the archive and the return statistics, optimise."""
+        t0 = time.monotonic()
+        batch = self._collect()
+        t1 = time.monotonic()
+        before = self.archive.frames
+        self._bookkeep(batch)
+        t2 = time.monotonic()
+        stats = self._optimise(batch)
+        t3 = time.monotonic()
+        new_frames = self.archive.frames - before
+        self.frames = self.archive.frames
+        self.steps += batch.numel()
+        self.collect_seconds += t1 - t0
+        self.archive_seconds += t2 - t1
+        self.optim_seconds += t3 - t2
+        self.seconds += t3 - t0
+        self.iterations += 1
+        stats.update(self._progress())
+        stats.update(
+            new_frames=new_frames,
+            collect_fps=new_frames / max(t1 - t0, 1e-9),
+            optim_fps=new_frames / max(t3 - t2, 1e-9),
+            exploring=float(batch[: self.config.num_envs].get("exploring").float().mean()),
+        )
+        self.history.append({k: v for k, v in stats.items() if not k.startswith("loss_")})
+        self._log(stats)
+        return stats
+
+    def _collect(self) -> TensorDictBase:
+        if self._iterator is None:
+            self._iterator = iter(self.collector)
+        threads = torch.get_num_threads()
+        if self.config.collect_threads:
+            torch.set_num_threads(self.config.collect_threads)
+        try:
+            return next(self._iterator)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _bookkeep(self, batch: TensorDictBase) -> None:
+        """The archive update from every step, return outcomes, the best score."""
+        cells = self.cells
+        batch.set("cell", cells.cells(batch.get(cells.in_key)))
+        batch.set(("next", "cell"), cells.cells(batch.get(("next", cells.in_key))))
+        self.archive.update_from_batch(batch)
+        train = batch[: self.config.num_envs]
+        nxt = train.get("next")
+        done = nxt.get("done").reshape(train.shape)
+        attempts = nxt.get("return_attempt")[done].tolist()
+        reached = nxt.get("exploring")[done].tolist()
+        for attempt, ok in zip(attempts, reached):
+            if attempt:
+                self.returns.append(bool(ok))
+                self.return_attempts += 1
+        best = float(nxt.get("episode_score").max())
+        self.max_score = best if self.max_score is None else max(self.max_score, best)
+
+    def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
+        cfg = self.config
+        end_returns_at_goal(batch)
+        mask = ~batch.get("exploring")
+        if "sil_mask" in batch.keys():
+            mask = mask & ~batch.get("sil_mask")
+        batch.set("loss_mask", mask)
+        returning = int(mask[: cfg.num_envs].sum())
+        self.ppo_steps += returning
+        self.sil_steps += max(0, batch.shape[0] - cfg.num_envs) * batch.shape[1]
+        if returning == 0 and self.num_sil == 0:
+            return {"ppo_steps": 0}  # nothing to learn from: every step explored
+        batch = batch.exclude(*stale_actor_keys(self.actor))
+        compute_advantages(batch, self.loss, self.critic)
+        losses = ppo_sil_update(
+            self.loss,
+            self.optimizer,
+            batch,
+            cfg.num_envs,
+            epochs=cfg.epochs,
+            minibatches=cfg.minibatches,
+            max_grad_norm=cfg.max_grad_norm,
+        )
+        return {
+            "ppo_steps": returning,
+            **{k: v for k, v in losses.items() if k.startswith("loss_")},
+        }
+
+    def _progress(self) -> dict[str, Any]:
+        stats = self.archive.stats()
+        return {
+            "frames": self.frames,
+            "cells": stats["cells"],
+            "rooms": count_rooms(self.cells, self.archive.cells),
+            "max_score": self.max_score,
+            "max_cell_score": stats["max_score"],
+            "return_success": float(np.mean(self.returns)) if self.returns else None,
+            "return_attempts": self.return_attempts,
+        }
+
+    def _log(self, stats: dict[str, Any]) -> None:
+        if self.logger is None:
+            return
+        for key, value in stats.items():
+            if isinstance(value, (int, float)) and key != "frames":
+                self.logger.log_scalar(key, float(value), step=self.frames)
+
+    # -- checkpoints ---------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything but the archive (saved beside it, :meth:`save`)."""
+        return {
+            "version": _VERSION,
+            "kind": CHECKPOINT_KIND,
+            "config": self.config.to_dict(),
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "counters": {
+                "frames": self.frames,
+                "steps": self.steps,
+                "sil_steps": self.sil_steps,
+                "ppo_steps": self.ppo_steps,
+                "seconds": self.seconds,
+                "collect_seconds": self.collect_seconds,
+                "archive_seconds": self.archive_seconds,
+                "optim_seconds": self.optim_seconds,
+                "iterations": self.iterations,
+                "return_attempts": self.return_attempts,
+                "max_score": self.max_score,
+            },
+            "returns": list(self.returns),
+            "history": self.history,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        # the loss shares the actor's and critic's parameters
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        self.returns = deque((bool(r) for r in state.get("returns", [])), self.returns.maxlen)
+        self.history = list(state["history"])
+
+    def save(self, path: str | Path | None = None) -> Path:
+        """Writes ``policy_archive.npz``, ``checkpoint.pt`` (each atomically),
+        ``summary.json`` and ``progress.png``; returns the checkpoint's path."""
+        folder = Path(path) if path is not None else self.out
+        if folder is None:
+            raise ValueError("no output folder: give path or construct with out=")
+        folder.mkdir(parents=True, exist_ok=True)
+        self.archive.save(folder / ARCHIVE_FILE)
+        file = save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
+        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
+        if self.history:
+            from torchrl_goexplore.plot import plot_policy_explore
+
+            plot_policy_explore(self.history, folder / "progress.png")
+        self._last_checkpoint = time.monotonic()
+        return file
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path, out: str | Path | None = None, **config_overrides: Any
+    ) -> PolicyExplorer:
+        """Rebuilds a trainer from a run folder (``checkpoint.pt`` and the archive beside).
+
+        ``config_overrides`` replace settings of the stored config (e.g. ``lr``).
+
+        Raises:
+            CheckpointError: the checkpoint cannot be read or does not fit this package.
+            ArchiveError: the archive beside it cannot be read.
+        """
+        file = checkpoint_file(path)
+        state = load_policy_checkpoint(file)
+        try:
+            config = PolicyExploreConfig.from_dict({**state["config"], **config_overrides})
+            config.validate()
+        except (TypeError, ValueError) as err:
+            raise CheckpointError(
+                f"{file}: the stored config is not one of this package ({err}); {_NEXT_STEP}"
+            ) from None
+        loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE)
+        trainer = cls(config, out=out if out is not None else file.parent)
+        try:
+            trainer.load_state_dict(state)
+            trainer.archive.load_state_dict(loaded.state_dict())
+        except (KeyError, ValueError, TypeError, RuntimeError) as err:
+            trainer.close()
+            first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+            raise CheckpointError(
+                f"{file}: the checkpoint does not fit this package's networks "
+                f"({type(err).__name__}: {first}); {_NEXT_STEP}"
+            ) from None
+        return trainer
+
+    def summary(self) -> dict[str, Any]:
+        progress = self._progress()
+        return {
+            **progress,
+            "frames": self.frames,
+            "seconds": self.seconds,
+            "frames_per_second": self.frames / max(self.seconds, 1e-9),
+            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
+            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
+            "archive_share_of_collection": self.archive_seconds
+            / max(self.collect_seconds + self.archive_seconds, 1e-9),
+            "steps": self.steps,
+            "ppo_steps": self.ppo_steps,
+            "sil_steps": self.sil_steps,
+            "iterations": self.iterations,
+            "success_window": self.config.success_window,
+            "config": self.config.to_dict(),
+        }
+
+    def close(self) -> None:
+        self.collector.shutdown()
+        if not self.env.is_closed:
+            self.env.close()
