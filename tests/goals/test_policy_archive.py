@@ -437,7 +437,8 @@ def test_wrong_version_is_refused(tmp_path):
     filled()[0].save(path)
     meta = {"format_version": POLICY_ARCHIVE_FORMAT_VERSION + 1, "kind": KIND}
     rewrite(path, meta)
-    with pytest.raises(ArchiveError, match="format version 2") as err:
+    wrong = POLICY_ARCHIVE_FORMAT_VERSION + 1
+    with pytest.raises(ArchiveError, match=f"format version {wrong}") as err:
         PolicyArchive.load(path)
     assert str(path) in str(err.value)
 

@@ -5,7 +5,9 @@ reached it with that score, that trajectory as a
 :class:`~torchrl_goexplore.goals.trajectory.CellTrajectory` (what
 :meth:`~torchrl_goexplore.goals.transforms.GoalRewardTransform.set_goal_trajectory` takes),
 the action count ``n`` (actions taken from states in the cell, outside SIL) and the frame it
-was first found at.
+was first found at. With ``action_key`` it also keeps the actions of each cell's trajectory
+(:meth:`PolicyArchive.actions`), which a SIL actor replays toward the cell (read the
+action the emulator executed: after sticky actions, not the policy's).
 
 :meth:`PolicyArchive.update_from_batch` reads a collector batch ``[B, T]`` (or ``[T]``) and,
 along each row's episode, applies lines 43-46 of Algorithm 3 to every step that is not a SIL
@@ -53,7 +55,7 @@ from torchrl_goexplore.goals.trajectory import CellTrajectory
 
 __all__ = ["POLICY_ARCHIVE_FORMAT_VERSION", "PolicyArchive"]
 
-POLICY_ARCHIVE_FORMAT_VERSION = 1
+POLICY_ARCHIVE_FORMAT_VERSION = 2
 """Version of the :meth:`PolicyArchive.save` file layout; other versions are refused."""
 
 _KIND = "torchrl_goexplore.PolicyArchive"
@@ -73,6 +75,11 @@ _ARRAYS = {
     "episode_offsets": np.int64,
     "episode_cells": np.int64,
     "episode_states": np.int64,
+    "keeps_actions": np.int64,
+    "cell_action_offsets": np.int64,
+    "cell_actions": np.int64,
+    "episode_action_offsets": np.int64,
+    "episode_actions": np.int64,
     "frames": np.int64,
     "improvements": np.int64,
 }
@@ -86,12 +93,15 @@ class _Episode:
     states: list[int]
     score: float = 0.0
     length: int = 0  # actions taken
+    actions: list[int] = field(default_factory=list)  # kept with an action key
 
     @property
     def cell(self) -> int:
         return self.cells[-1]
 
-    def append(self, cell: int, score: float) -> None:
+    def append(self, cell: int, score: float, action: int | None = None) -> None:
+        if action is not None:
+            self.actions.append(action)
         if cell == self.cells[-1]:
             self.states[-1] += 1
         else:
@@ -117,6 +127,7 @@ class _Columns:
     action_count: list[int] = field(default_factory=list)
     found_at: list[int] = field(default_factory=list)
     trajectory: list[CellTrajectory] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)  # empty without an action key
 
 
 class PolicyArchive:
@@ -140,6 +151,8 @@ class PolicyArchive:
         is_init_key: flags the first step of an episode, used when in the batch.
         sil_key: flags SIL steps, used when in the batch.
         mask_key: the collector's mask of valid steps, used when in the batch.
+        action_key: the action of each step, kept along each cell's trajectory
+            (:meth:`actions`); ``None``: no actions are kept.
 
     Examples:
         >>> import torch
@@ -181,6 +194,7 @@ class PolicyArchive:
         is_init_key: NestedKey = "is_init",
         sil_key: NestedKey = "sil_mask",
         mask_key: NestedKey = ("collector", "mask"),
+        action_key: NestedKey | None = None,
     ) -> None:
         if not count_weight >= 0:
             raise ValueError(f"count_weight must be >= 0, got {count_weight}")
@@ -192,6 +206,7 @@ class PolicyArchive:
         self.reward_key, self.score_key = reward_key, score_key
         self.done_key, self.terminated_key = done_key, terminated_key
         self.is_init_key, self.sil_key, self.mask_key = is_init_key, sil_key, mask_key
+        self.action_key = action_key
         self._clear()
 
     def _clear(self) -> None:
@@ -255,6 +270,18 @@ class PolicyArchive:
         """
         return self._columns.trajectory[self.row(cell)]
 
+    def actions(self, cell: int) -> np.ndarray:
+        """The actions of the stored trajectory to ``cell``, ``int64 [length]``: replayed
+        from the start of its episode they lead to ``cell``.
+
+        Raises:
+            KeyError: ``cell`` is not in the archive.
+            RuntimeError: the archive keeps no actions (no ``action_key``).
+        """
+        if self.action_key is None:
+            raise RuntimeError("this archive keeps no actions: construct it with action_key=")
+        return self._columns.actions[self.row(cell)]
+
     # -- selection -----------------------------------------------------------------
     def selection_weights(self) -> np.ndarray:
         """``1 / (1 + count_weight * n)`` per row, 0 for the end-of-episode cell."""
@@ -295,11 +322,18 @@ class PolicyArchive:
             cols.action_count.append(0)
             cols.found_at.append(self.frames)
             cols.trajectory.append(episode.trajectory())
+            cols.actions.append(self._episode_actions(episode))
         elif is_better(episode.score, episode.length, cols.score[row], cols.length[row]):
             cols.score[row] = episode.score
             cols.length[row] = episode.length
             cols.trajectory[row] = episode.trajectory()
+            cols.actions[row] = self._episode_actions(episode)
             self.improvements += 1
+
+    def _episode_actions(self, episode: _Episode) -> np.ndarray:
+        values = np.array(episode.actions, dtype=np.int64)
+        values.flags.writeable = False
+        return values
 
     def _read(self, batch: TensorDictBase, key: NestedKey, dtype: type) -> np.ndarray:
         value = batch.get(key)
@@ -338,7 +372,8 @@ class PolicyArchive:
             batch = batch.unsqueeze(0)
         if batch.batch_dims != 2:
             raise ValueError(f"batch must be [B, T] or [T], got batch size {list(batch.shape)}")
-        for key in (self.cell_key, self.next_cell_key, self.done_key, self.terminated_key):
+        keys = (self.cell_key, self.next_cell_key, self.done_key, self.terminated_key)
+        for key in (*keys, self.action_key):
             if key is not None and key not in batch.keys(include_nested=True):
                 raise KeyError(f"the batch has no {key!r} entry")
         score_source = self.reward_key if self.score_key is None else self.score_key
@@ -355,6 +390,7 @@ class PolicyArchive:
         is_init = self._optional(batch, self.is_init_key)
         sil = self._optional(batch, self.sil_key)
         valid = self._optional(batch, self.mask_key)
+        actions = None if self.action_key is None else self._read(batch, self.action_key, np.int64)
         rows, steps = batch.shape
         counts = self._columns.action_count
         # time outer, envs inner: found_at and BETTER ties follow the order steps happened
@@ -376,7 +412,7 @@ class PolicyArchive:
                 if self.score_key is None:
                     score += episode.score
                 cell = int(next_cells[b, t])
-                episode.append(cell, score)
+                episode.append(cell, score, None if actions is None else int(actions[b, t]))
                 self._offer(cell, episode)
                 if done[b, t]:
                     del self._episodes[b]
@@ -437,6 +473,11 @@ class PolicyArchive:
             "episode_offsets": _offsets([len(e.cells) for e in episodes]),
             "episode_cells": _concat([np.array(e.cells, dtype=np.int64) for e in episodes]),
             "episode_states": _concat([np.array(e.states, dtype=np.int64) for e in episodes]),
+            "keeps_actions": np.array(int(self.action_key is not None), dtype=np.int64),
+            "cell_action_offsets": _offsets([len(a) for a in cols.actions]),
+            "cell_actions": _concat(list(cols.actions)),
+            "episode_action_offsets": _offsets([len(e.actions) for e in episodes]),
+            "episode_actions": _concat([np.array(e.actions, dtype=np.int64) for e in episodes]),
             "frames": np.array(self.frames, dtype=np.int64),
             "improvements": np.array(self.improvements, dtype=np.int64),
         }
@@ -457,8 +498,16 @@ class PolicyArchive:
             if value.dtype.kind not in kind:
                 raise ValueError(f"state[{name!r}] must be {np.dtype(dtype)}, got {value.dtype}")
             arrays[name] = value.astype(dtype)
+        keeps = self.action_key is not None
+        if arrays["keeps_actions"].shape != () or bool(arrays["keeps_actions"]) != keeps:
+            stored = "keeps" if bool(arrays["keeps_actions"].reshape(-1)[:1].sum()) else "keeps no"
+            raise ValueError(
+                f"the state {stored} actions and this archive "
+                f"{'keeps' if keeps else 'keeps no'} actions (action_key={self.action_key!r})"
+            )
         columns = _columns_from(arrays)
         episodes = _episodes_from(arrays)
+        _actions_from(arrays, columns, episodes, keeps)
         for name in ("frames", "improvements"):
             if arrays[name].shape != () or arrays[name] < 0:
                 raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
@@ -513,6 +562,53 @@ def _check_offsets(name: str, offsets: np.ndarray, count: int, total: int) -> No
         raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {total}")
     if (np.diff(offsets) < 1).any():
         raise ValueError(f"state[{name!r}] must be increasing (no empty trajectory)")
+
+
+def _split(name: str, offsets: np.ndarray, values: np.ndarray, count: int) -> list[np.ndarray]:
+    """``values`` cut at ``offsets`` into ``count`` runs (empty runs allowed)."""
+    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != len(values):
+        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {len(values)}")
+    if (np.diff(offsets) < 0).any():
+        raise ValueError(f"state[{name!r}] must not decrease")
+    return [values[offsets[i] : offsets[i + 1]] for i in range(count)]
+
+
+def _actions_from(
+    arrays: dict[str, np.ndarray], columns: _Columns, episodes: dict[int, _Episode], keeps: bool
+) -> None:
+    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths)."""
+    for name in ("cell_actions", "episode_actions"):
+        if arrays[name].ndim != 1 or (arrays[name] < 0).any():
+            raise ValueError(f"state[{name!r}] must be actions >= 0, [M]")
+    n = len(columns.keys)
+    cell_runs = _split(
+        "cell_action_offsets", arrays["cell_action_offsets"], arrays["cell_actions"], n
+    )
+    rows = sorted(episodes)
+    runs = _split(
+        "episode_action_offsets",
+        arrays["episode_action_offsets"],
+        arrays["episode_actions"],
+        len(rows),
+    )
+    if not keeps:
+        if len(arrays["cell_actions"]) or len(arrays["episode_actions"]):
+            raise ValueError("the state holds actions but does not keep them")
+        columns.actions.extend(np.zeros(0, dtype=np.int64) for _ in range(n))
+        return
+    for row, run in enumerate(cell_runs):
+        if len(run) != columns.length[row]:
+            raise ValueError(
+                f"cell {columns.keys[row]} has {len(run)} actions for a length of "
+                f"{columns.length[row]}"
+            )
+        run = run.copy()
+        run.flags.writeable = False
+        columns.actions.append(run)
+    for b, run in zip(rows, runs):
+        if len(run) != episodes[b].length:
+            raise ValueError(f"the episode of row {b} has {len(run)} actions for its length")
+        episodes[b].actions = run.tolist()
 
 
 def _columns_from(arrays: dict[str, np.ndarray]) -> _Columns:
