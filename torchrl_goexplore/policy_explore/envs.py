@@ -15,11 +15,14 @@ One env of the batch is a ``TransformedEnv`` of :class:`PolicyExploreGymFactory
 6. :class:`~torchrl_goexplore.policy_explore.transforms.ExplorationMode` (RANDSELECT,
    random actions, exploration goals);
 7. the frames at half resolution
-   (:class:`~torchrl_goexplore.robustify.tasks.DownsampleFrames`).
+   (:class:`~torchrl_goexplore.robustify.tasks.DownsampleFrames`);
+8. :class:`~torchrl_goexplore.policy_explore.sil.TrajectoryReplay`: in a SIL actor
+   (``role="sil"``) it replays the stored actions of an archive cell (no sticky actions,
+   no random exploration); in an exploring env it only writes ``sil_mask`` False.
 
-A ``SerialEnv`` holds the batch (the transforms read the trainer's archive, so the envs run
-in its process), wrapped in the frame stack, :class:`~torchrl.envs.InitTracker` and the GRU
-primer of the network.
+A ``SerialEnv`` holds the batch, the exploring envs then the SIL actors (the transforms
+read the trainer's archive, so the envs run in its process), wrapped in the frame stack,
+:class:`~torchrl.envs.InitTracker` and the GRU primer of the network.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
 from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
     ExplorationMode,
@@ -49,7 +53,10 @@ from torchrl_goexplore.policy_explore.transforms import (
 from torchrl_goexplore.robustify.tasks import DownsampleFrames
 from torchrl_goexplore.robustify.transforms import StochasticActions
 
-__all__ = ["make_goal_env", "make_one_goal_env"]
+__all__ = ["ROLES", "make_goal_env", "make_one_goal_env"]
+
+#: What an env of the batch does: explore (return and explore) or replay (a SIL actor).
+ROLES = ("explore", "sil")
 
 
 def make_one_goal_env(
@@ -59,6 +66,7 @@ def make_one_goal_env(
     seed: int = 0,
     fixed_goal: int | None = None,
     sticky_prob: float | None = None,
+    role: str = "explore",
 ) -> TransformedEnv:
     """One env of the batch (batch size ``[]``), without the shared frame stack.
 
@@ -68,6 +76,10 @@ def make_one_goal_env(
         seed: seed of the env's draws (sticky actions, goals, exploration).
         fixed_goal: always return to this cell (the test of a trained policy).
         sticky_prob: overrides ``config.sticky_prob``.
+        role: one of :data:`ROLES`; a SIL actor needs an archive with an ``action_key``.
+
+    Raises:
+        ValueError: an unknown ``role``.
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
@@ -76,6 +88,9 @@ def make_one_goal_env(
         >>> env.reset()["goal"].shape
         torch.Size([81])
     """
+    if role not in ROLES:
+        raise ValueError(f"role must be one of {ROLES}, got {role!r}")
+    sil = role == "sil"
     cells = make_cells(config.cells, config.env_id)
     gym_env = PolicyExploreGymFactory(
         config.env_id, config.resolved_end_on_death(), config.frameskip
@@ -90,28 +105,31 @@ def make_one_goal_env(
         known_cells=archive,
     )
     sticky = config.sticky_prob if sticky_prob is None else sticky_prob
+    selector = GoalSelector(
+        goals,
+        archive,
+        follow_trajectory=config.follow_trajectory,
+        fixed_goal=fixed_goal,
+        draw=draw_sil_goal if sil else None,
+        seed=seed + 7919,
+    )
     transforms: list[Transform] = [
         ExecutedAction(),
-        StochasticActions(sticky, seed=seed),
+        StochasticActions(0.0 if sil else sticky, seed=seed),
         RewardSum(in_keys=["reward"], out_keys=["episode_score"]),
-        GoalSelector(
-            goals,
-            archive,
-            follow_trajectory=config.follow_trajectory,
-            fixed_goal=fixed_goal,
-            seed=seed + 7919,
-        ),
+        selector,
         goals,
         ExplorationMode(
             goals,
             cells.neighbours,
             archive,
-            random_prob=config.random_explore_prob,
+            random_prob=0.0 if sil else config.random_explore_prob,
             hold_mean=config.hold_mean,
             horizon=config.explore_horizon,
             seed=seed + 104729,
         ),
         DownsampleFrames("pixels", "pixels", grey=config.grey),
+        TrajectoryReplay(selector, goals, archive, gamma=config.gamma, active=sil),
     ]
     env = TransformedEnv(
         GymWrapper(gym_env, categorical_action_encoding=True), Compose(*transforms)
@@ -126,15 +144,18 @@ def make_goal_env(
     primers: list[Transform],
     *,
     num_envs: int | None = None,
+    num_sil_envs: int = 0,
     seed: int | None = None,
     fixed_goal: int | None = None,
     sticky_prob: float | None = None,
 ) -> TransformedEnv:
-    """The batch of ``num_envs`` (default ``config.num_envs``) goal envs
-    (:func:`make_one_goal_env`), in a ``SerialEnv`` with the frame stack, ``is_init`` and
-    ``primers`` (the network's recurrent state: ``gru.make_tensordict_primer()``)."""
+    """The batch of ``num_envs`` (default ``config.num_envs``) exploring goal envs, then
+    ``num_sil_envs`` SIL actors (:func:`make_one_goal_env`), in a ``SerialEnv`` with the
+    frame stack, ``is_init`` and ``primers`` (the network's recurrent state:
+    ``gru.make_tensordict_primer()``)."""
     n = config.num_envs if num_envs is None else num_envs
     base_seed = config.seed * 1000 if seed is None else seed
+    roles = ["explore"] * n + ["sil"] * num_sil_envs
     fns = [
         functools.partial(
             make_one_goal_env,
@@ -143,8 +164,9 @@ def make_goal_env(
             seed=base_seed + i,
             fixed_goal=fixed_goal,
             sticky_prob=sticky_prob,
+            role=role,
         )
-        for i in range(n)
+        for i, role in enumerate(roles)
     ]
     shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
-    return TransformedEnv(SerialEnv(n, fns), Compose(*shared, *primers))
+    return TransformedEnv(SerialEnv(len(fns), fns), Compose(*shared, *primers))

@@ -65,6 +65,8 @@ _VERSION = 1
 _REQUIRED = ("version", "kind", "config", "actor", "critic", "optimizer", "counters", "history")
 _NEXT_STEP = "give the output folder of a `goexplore policy-explore` run (or its checkpoint.pt)"
 ARCHIVE_FILE = "policy_archive.npz"
+#: The archive keeps the executed actions (sticky ones included): what a SIL actor replays.
+ACTION_KEY = ("next", "executed_action")
 
 
 def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring") -> None:
@@ -153,7 +155,9 @@ class PolicyExplorer:
         self.out = Path(out) if out is not None else None
         self.cells = make_cells(cfg.cells, cfg.env_id)
         self.archive = PolicyArchive(
-            frames_per_step=cfg.frameskip, score_key=("next", "episode_score")
+            frames_per_step=cfg.frameskip,
+            score_key=("next", "episode_score"),
+            action_key=ACTION_KEY,
         )
         game = PolicyExploreGymFactory(cfg.env_id, cfg.resolved_end_on_death(), cfg.frameskip)()
         num_actions = int(game.action_space.n)
@@ -169,7 +173,7 @@ class PolicyExplorer:
         self.policy = collection_policy(self.actor, self.critic)
         self.loss = make_loss(self.actor, self.critic, cfg)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.num_sil = 0
+        self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 else 0
         self.env = self._make_env()
         self.collector = Collector(
             self.env,
@@ -200,7 +204,8 @@ class PolicyExplorer:
             self.logger = CSVLogger("policy_explore", log_dir=str(self.out))
 
     def _make_env(self) -> Any:
-        return make_goal_env(self.config, self.archive, [self.gru.make_tensordict_primer()])
+        primers = [self.gru.make_tensordict_primer()]
+        return make_goal_env(self.config, self.archive, primers, num_sil_envs=self.num_sil)
 
     # -- training ------------------------------------------------------------------
     def train(
@@ -280,8 +285,8 @@ class PolicyExplorer:
         cells = self.cells
         batch.set("cell", cells.cells(batch.get(cells.in_key)))
         batch.set(("next", "cell"), cells.cells(batch.get(("next", cells.in_key))))
-        self.archive.update_from_batch(batch)
-        train = batch[: self.config.num_envs]
+        train = batch[: self.config.num_envs]  # the SIL actors' rows explore nothing
+        self.archive.update_from_batch(train)
         nxt = train.get("next")
         done = nxt.get("done").reshape(train.shape)
         attempts = nxt.get("return_attempt")[done].tolist()
@@ -297,14 +302,14 @@ class PolicyExplorer:
         cfg = self.config
         end_returns_at_goal(batch)
         mask = ~batch.get("exploring")
-        if "sil_mask" in batch.keys():
-            mask = mask & ~batch.get("sil_mask")
+        mask[cfg.num_envs :] = False  # SIL rows train the SIL term only
         batch.set("loss_mask", mask)
         returning = int(mask[: cfg.num_envs].sum())
         self.ppo_steps += returning
         self.sil_steps += max(0, batch.shape[0] - cfg.num_envs) * batch.shape[1]
-        if returning == 0 and self.num_sil == 0:
-            return {"ppo_steps": 0}  # nothing to learn from: every step explored
+        replayed = int(batch.get("sil_mask")[cfg.num_envs :].sum())
+        if returning == 0 and replayed == 0:
+            return {"ppo_steps": 0, "sil_replayed": 0}  # nothing to learn from: every step explored
         batch = batch.exclude(*stale_actor_keys(self.actor))
         compute_advantages(batch, self.loss, self.critic)
         losses = ppo_sil_update(
@@ -318,6 +323,7 @@ class PolicyExplorer:
         )
         return {
             "ppo_steps": returning,
+            "sil_replayed": replayed,
             **{k: v for k, v in losses.items() if k.startswith("loss_")},
         }
 
@@ -415,7 +421,7 @@ class PolicyExplorer:
             raise CheckpointError(
                 f"{file}: the stored config is not one of this package ({err}); {_NEXT_STEP}"
             ) from None
-        loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE)
+        loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
         trainer = cls(config, out=out if out is not None else file.parent)
         try:
             trainer.load_state_dict(state)

@@ -21,6 +21,8 @@ they read is the trainer's own object, so the envs must live in its process.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -91,7 +93,13 @@ class GoalSelector(Transform):
         follow_trajectory: return along the goal's cell trajectory (``False``: the final
             goal only).
         fixed_goal: draw nothing, always return to this cell.
+        draw: replaces the draw by selection weight: ``draw(archive, start, rng)`` gives
+            the goal (or ``None``: explore from the start); the SIL actors' draw is
+            :func:`~torchrl_goexplore.policy_explore.sil.draw_sil_goal`.
         seed: seed of the draws.
+
+    Attributes:
+        goal: the final goal of the current episode.
 
     Examples:
         >>> from torchrl.envs import Compose, GymWrapper, TransformedEnv
@@ -114,6 +122,7 @@ class GoalSelector(Transform):
         *,
         follow_trajectory: bool = True,
         fixed_goal: int | None = None,
+        draw: Callable[[PolicyArchive, int, np.random.Generator], int | None] | None = None,
         seed: int = 0,
         final_goal_key: str = "final_goal",
         attempt_key: str = "return_attempt",
@@ -124,9 +133,10 @@ class GoalSelector(Transform):
         self.goals, self.archive = goals, archive
         self.follow_trajectory = bool(follow_trajectory)
         self.fixed_goal = None if fixed_goal is None else int(fixed_goal)
+        self.draw = draw
         self.rng = np.random.default_rng(seed)
         self.final_goal_key, self.attempt_key = final_goal_key, attempt_key
-        self._goal = 0
+        self.goal = 0
         self._attempt = False
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -138,6 +148,9 @@ class GoalSelector(Transform):
     def _draw(self, start: int) -> int:
         if self.fixed_goal is not None:
             return self.fixed_goal
+        if self.draw is not None:
+            goal = self.draw(self.archive, start, self.rng)
+            return start if goal is None else int(goal)
         if len(self.archive) == 0 or not self.archive.selection_weights().sum() > 0:
             return start
         return int(self.archive.sample(1, self.rng)[0])
@@ -154,11 +167,11 @@ class GoalSelector(Transform):
         else:
             trajectory = goal_trajectory(self.archive, goal, self.follow_trajectory)
         self.goals.set_goal_trajectory(0, trajectory)
-        self._goal, self._attempt = goal, goal != start
+        self.goal, self._attempt = goal, goal != start
         return self._write(tensordict_reset)
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
-        td.set(self.final_goal_key, torch.tensor(self._goal, dtype=torch.int64))
+        td.set(self.final_goal_key, torch.tensor(self.goal, dtype=torch.int64))
         td.set(self.attempt_key, torch.tensor(self._attempt))
         return td
 

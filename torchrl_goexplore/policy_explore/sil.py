@@ -1,0 +1,201 @@
+"""SIL actors of policy-based Go-Explore: envs that replay archive trajectories (SI 3.8).
+
+A SIL actor is a goal env whose episode replays, from the true start, the stored actions
+of an archive cell's trajectory (:meth:`~torchrl_goexplore.goals.archive.PolicyArchive.
+actions`; the actions the emulator executed, so a replay in the deterministic emulator
+goes where the stored episode went). Its goal transforms run as in any episode, so the
+network sees the sub-goals it would see returning to that cell. :class:`TrajectoryReplay`
+replaces the policy's actions with the stored ones and writes, beside each state of the
+replay, what the SIL term of :class:`~torchrl_goexplore.objectives.PPOSILLoss` reads:
+
+* ``sil_mask``: the state is one of the replay (an action of it is taken from there);
+* ``demo_action``: the stored action from the state;
+* ``demo_return``: the discounted return of the sub-goal rewards (``r^g``, ``r^G``) from the
+  state on, computed from the stored trajectory with the goal transform's own tracker
+  (:func:`sil_returns`): the SIL actors learn the return, not the game.
+
+The episode ends (``truncated``) once the stored actions are spent. The exploring envs
+carry the same transform, inactive (``sil_mask`` False everywhere), so that the envs of one
+batch have the same specs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Categorical, Composite, Unbounded
+from torchrl.envs import Transform
+
+from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.goals.archive import PolicyArchive
+from torchrl_goexplore.goals.trajectory import CellTrajectory, GoalEvent, SoftTrajectoryTracker
+from torchrl_goexplore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.policy_explore.transforms import GoalSelector, goal_trajectory
+
+__all__ = ["TrajectoryReplay", "draw_sil_goal", "sil_returns", "step_cells"]
+
+
+def step_cells(trajectory: CellTrajectory) -> np.ndarray:
+    """The cell of every state of a stored trajectory (``total_actions + 1`` states).
+
+    Examples:
+        >>> step_cells(CellTrajectory.from_step_cells([5, 5, 6, 9])).tolist()
+        [5, 5, 6, 9]
+    """
+    runs = np.repeat(trajectory.cells, trajectory.actions)
+    return np.append(runs, trajectory.final_cell).astype(np.int64)
+
+
+def sil_returns(
+    cells: np.ndarray,
+    followed: CellTrajectory,
+    *,
+    window: int,
+    sub_goal_reward: float,
+    final_reward: float,
+    gamma: float,
+) -> np.ndarray:
+    """The discounted goal-reward return from each state of a replay.
+
+    Args:
+        cells: the cell of each state replayed (:func:`step_cells`), ``[T + 1]``.
+        followed: the trajectory the goal transform follows during the replay.
+        window, sub_goal_reward, final_reward: the goal transform's settings.
+        gamma: the discount.
+
+    Returns:
+        ``float32 [T]``: the return from state ``t`` (before its action) for ``t < T``.
+
+    Examples:
+        >>> traj = CellTrajectory.from_step_cells([0, 1, 1, 2])
+        >>> sil_returns(step_cells(traj), traj, window=10, sub_goal_reward=1.0,
+        ...             final_reward=3.0, gamma=0.5).tolist()
+        [1.75, 1.5, 3.0]
+    """
+    tracker = SoftTrajectoryTracker(followed, window)
+    tracker.reset(int(cells[0]))
+    pay = {GoalEvent.SUB_GOAL: sub_goal_reward, GoalEvent.FINAL: final_reward}
+    rewards = np.array([pay.get(tracker.step(int(c)), 0.0) for c in cells[1:]])
+    returns = np.zeros(len(rewards), dtype=np.float64)
+    running = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = rewards[t] + gamma * running
+        returns[t] = running
+    return returns.astype(np.float32)
+
+
+def draw_sil_goal(archive: PolicyArchive, start: int, rng: np.random.Generator) -> int | None:
+    """The goal of a SIL replay: a cell with at least one stored action, by selection
+    weight (``None`` when there is none yet).
+
+    Examples:
+        >>> draw_sil_goal(PolicyArchive(action_key="a"), 0, np.random.default_rng(0)) is None
+        True
+    """
+    cells = archive.cells
+    ok = (archive.length > 0) & (cells != DONE_CELL)
+    weights = archive.selection_weights() * ok
+    if not weights.sum() > 0:
+        return None
+    return int(cells[rng.choice(len(cells), p=weights / weights.sum())])
+
+
+class TrajectoryReplay(Transform):
+    """Replays the stored actions of the selector's goal (a SIL actor), or, inactive,
+    writes the SIL entries of an exploring env (``sil_mask`` False).
+
+    Place it last in the env's ``Compose`` (its reset then follows the selector's, and its
+    inverse replaces the action before any other inverse transform sees it).
+
+    Args:
+        selector: the env's goal selector (its :attr:`~GoalSelector.goal` is replayed).
+        goals: the env's goal transform (its settings give the returns).
+        archive: the archive whose stored actions are replayed (an ``action_key`` one).
+        gamma: discount of ``demo_return``.
+        active: replay (a SIL actor) or not (an exploring env).
+        sil_key, action_key, return_key: the entries written (the loss's SIL keys).
+    """
+
+    def __init__(
+        self,
+        selector: GoalSelector,
+        goals: GoalRewardTransform,
+        archive: PolicyArchive,
+        *,
+        gamma: float = 0.99,
+        active: bool = True,
+        sil_key: str = "sil_mask",
+        action_key: str = "demo_action",
+        return_key: str = "demo_return",
+    ) -> None:
+        super().__init__(in_keys=[], out_keys=[sil_key, action_key, return_key])
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        if active and archive.action_key is None:
+            raise ValueError("a SIL replay needs an archive that keeps actions (action_key=)")
+        self.selector, self.goals, self.archive = selector, goals, archive
+        self.gamma, self.active = float(gamma), bool(active)
+        self.sil_key, self.action_key, self.return_key = sil_key, action_key, return_key
+        self._actions = np.zeros(0, dtype=np.int64)
+        self._returns = np.zeros(0, dtype=np.float32)
+        self._t = 0
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = observation_spec.shape
+        action = self.parent.full_action_spec["action"]
+        observation_spec[self.sil_key] = Categorical(2, shape=shape, dtype=torch.bool)
+        observation_spec[self.action_key] = action.clone()
+        observation_spec[self.return_key] = Unbounded(shape=(*shape, 1), dtype=torch.float32)
+        return observation_spec
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        self._t = 0
+        goal = self.selector.goal
+        if not self.active or goal not in self.archive:
+            self._actions = np.zeros(0, dtype=np.int64)
+            self._returns = np.zeros(0, dtype=np.float32)
+            return self._write(tensordict_reset)
+        self._actions = self.archive.actions(goal)
+        g = self.goals
+        self._returns = sil_returns(
+            step_cells(self.archive.trajectory(goal)),
+            goal_trajectory(self.archive, goal, self.selector.follow_trajectory),
+            window=g.window,
+            sub_goal_reward=g.sub_goal_reward,
+            final_reward=g.final_reward,
+            gamma=self.gamma,
+        )
+        return self._write(tensordict_reset)
+
+    def _write(self, td: TensorDictBase) -> TensorDictBase:
+        replaying = self._t < len(self._actions)
+        action = int(self._actions[self._t]) if replaying else 0
+        value = float(self._returns[self._t]) if replaying else 0.0
+        td.set(self.sil_key, torch.tensor(replaying))
+        td.set(self.action_key, torch.tensor(action, dtype=torch.int64))
+        td.set(self.return_key, torch.tensor([value], dtype=torch.float32))
+        return td
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self._t >= len(self._actions):
+            return tensordict
+        action = tensordict.get("action")
+        tensordict = tensordict.clone(False)
+        tensordict.set("action", torch.full_like(action, int(self._actions[self._t])))
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        self._t += 1
+        if self.active and self._t >= len(self._actions):
+            done = next_tensordict.get(self.goals.done_key)
+            truncated = next_tensordict.get(self.goals.truncated_key)
+            end = torch.ones_like(done)
+            next_tensordict.set(self.goals.truncated_key, truncated | end)
+            next_tensordict.set(self.goals.done_key, done | end)
+        return self._write(next_tensordict)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return next_tensordict
