@@ -91,3 +91,23 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
     torch.save({"version": 1, "task": {}}, tmp_path / "checkpoint.pt")
     with pytest.raises(CheckpointError, match="not a policy-explore checkpoint"):
         PolicyExplorer.from_checkpoint(tmp_path)
+
+
+def test_evaluate_returns_to_the_best_cell(run, tmp_path):
+    out = tmp_path / "eval"
+    args = ["evaluate", "--checkpoint", str(run), "--goal", "best", "--episodes", "4"]
+    main([*args, "--num-envs", "2", "--out", str(out), "--max-steps", "200"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 4 and len(summary["scores"]) == 4
+    assert 0.0 <= summary["reached_rate"] <= 1.0 and len(summary["ci95"]) == 2
+    assert summary["sticky_prob"] == 0.25 and summary["goal"] == "best"
+    assert summary["goal_cell"]["room"] == 1  # the first room of Montezuma's Revenge
+    assert max(summary["mean_length"], 1) <= 200
+
+
+def test_evaluate_of_a_policy_run_needs_a_goal(run, tmp_path):
+    with pytest.raises(SystemExit, match="give --goal"):
+        main(["evaluate", "--checkpoint", str(run), "--out", str(tmp_path / "e")])
+    with pytest.raises(SystemExit, match="--episodes must be >= 1"):
+        main(["evaluate", "--checkpoint", str(run), "--goal", "best", "--episodes", "0",
+              "--out", str(tmp_path / "e")])  # fmt: skip

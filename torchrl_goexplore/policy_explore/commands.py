@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 from typing import Any
 
 from torchrl_goexplore.policy_explore.atari import CELL_KINDS
 
-__all__ = ["add_commands", "config_from_args", "parse_widths", "policy_explore"]
+__all__ = [
+    "add_commands",
+    "config_from_args",
+    "evaluate_return_command",
+    "parse_widths",
+    "policy_explore",
+]
 
 #: Options a resumed run may change; the others are the stored run's.
 RESUMABLE = ("frames", "minutes", "lr", "threads")
@@ -154,8 +161,73 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
+def _is_policy_run(path: str) -> bool:
+    from torchrl_goexplore.policy_explore.trainer import load_policy_checkpoint
+    from torchrl_goexplore.runs import CheckpointError
+
+    try:
+        load_policy_checkpoint(path)
+    except CheckpointError:
+        return False
+    return True
+
+
+def evaluate_return_command(args: argparse.Namespace) -> dict[str, Any]:
+    """``goexplore evaluate --checkpoint RUN --goal best``: returns to the archive's best
+    cell from the true start, sticky actions on (``summary.json`` in ``--out``)."""
+    import torch
+
+    from torchrl_goexplore.policy_explore.evaluate import evaluate_return
+
+    torch.set_num_threads(args.threads)
+    if args.episodes < 1:
+        raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
+    if args.num_envs < 1:
+        raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
+    try:
+        summary = evaluate_return(
+            args.checkpoint,
+            args.goal,
+            args.episodes,
+            num_envs=args.num_envs,
+            max_steps=args.max_steps,
+            seed=args.seed,
+            progress=True,
+        )
+    except ValueError as err:
+        raise SystemExit(f"--checkpoint {args.checkpoint}: {err}") from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k not in ("scores", "reached")}))
+    return summary
+
+
+def _evaluate(robustify_evaluate: Any, args: argparse.Namespace) -> Any:
+    """``goexplore evaluate``: a policy-explore run with ``--goal``, else robustification."""
+    if args.goal is not None:
+        return evaluate_return_command(args)
+    if _is_policy_run(args.checkpoint):
+        raise SystemExit(
+            f"--checkpoint {args.checkpoint} is a policy-explore run: give --goal "
+            "(best: return to the archive's highest-scoring cell)"
+        )
+    return robustify_evaluate(args)
+
+
 def add_commands(sub: Any) -> None:
-    """Adds ``policy-explore`` to the ``goexplore`` sub-parsers."""
+    """Adds ``policy-explore`` to the ``goexplore`` sub-parsers, and ``--goal`` to
+    ``evaluate`` (added before, by the robustification commands)."""
+    from torchrl_goexplore.policy_explore.evaluate import GOALS
+
+    ev = sub.choices["evaluate"]
+    ev.add_argument(
+        "--goal",
+        choices=GOALS,
+        default=None,
+        help="a policy-explore run: return to this archive cell (best: the highest-scoring)",
+    )
+    ev.set_defaults(func=functools.partial(_evaluate, ev.get_default("func")))
     pe = sub.add_parser(
         "policy-explore",
         help="policy-based Go-Explore: return with a goal-conditioned policy, no restore",

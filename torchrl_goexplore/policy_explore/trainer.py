@@ -58,6 +58,7 @@ __all__ = [
     "count_rooms",
     "end_returns_at_goal",
     "load_policy_checkpoint",
+    "make_policy_networks",
 ]
 
 CHECKPOINT_KIND = "torchrl_goexplore.policy_explore"
@@ -107,6 +108,23 @@ def count_rooms(cells: Any, keys: np.ndarray) -> int:
     fields = cells.decode(keys)
     level = fields.get("level", np.zeros_like(keys))
     return len(set(zip(level.tolist(), fields["room"].tolist())))
+
+
+def make_policy_networks(config: PolicyExploreConfig) -> tuple[Any, Any, Any]:
+    """``(actor, critic, gru)`` of a run: the paper's goal-conditioned network
+    (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_actor_critic`) for
+    the game's actions and the cells' goal encoding."""
+    game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())()
+    num_actions = int(game.action_space.n)
+    game.close()
+    return make_goal_conditioned_actor_critic(
+        num_actions,
+        make_cells(config.cells, config.env_id).one_hot_size,
+        widths=tuple(config.widths),
+        hidden=config.hidden,
+        frames=config.frame_stack,
+        grey=config.grey,
+    )
 
 
 def load_policy_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -159,17 +177,7 @@ class PolicyExplorer:
             score_key=("next", "episode_score"),
             action_key=ACTION_KEY,
         )
-        game = PolicyExploreGymFactory(cfg.env_id, cfg.resolved_end_on_death(), cfg.frameskip)()
-        num_actions = int(game.action_space.n)
-        game.close()
-        self.actor, self.critic, self.gru = make_goal_conditioned_actor_critic(
-            num_actions,
-            self.cells.one_hot_size,
-            widths=tuple(cfg.widths),
-            hidden=cfg.hidden,
-            frames=cfg.frame_stack,
-            grey=cfg.grey,
-        )
+        self.actor, self.critic, self.gru = make_policy_networks(cfg)
         self.policy = collection_policy(self.actor, self.critic)
         self.loss = make_loss(self.actor, self.critic, cfg)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)

@@ -15,7 +15,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
-__all__ = ["bootstrap_ci", "evaluate_policy", "summarise_scores"]
+__all__ = ["bootstrap_ci", "evaluate_policy", "reset_envs", "summarise_scores"]
 
 
 def bootstrap_ci(
@@ -121,11 +121,11 @@ def evaluate_policy(
                 score[b], length[b] = 0.0, 0
             forced = cut & ~done
             if forced.any():
-                td = _reset_envs(env, td, forced)
+                td = reset_envs(env, td, forced)
     return scores, lengths
 
 
-def _reset_envs(env: EnvBase, td: TensorDictBase, which: np.ndarray) -> TensorDictBase:
+def reset_envs(env: EnvBase, td: TensorDictBase, which: np.ndarray) -> TensorDictBase:
     """Resets the envs flagged in ``which`` (episodes cut by the step limit or score)."""
     reset_td = td.empty()
     reset_td.set("_reset", torch.as_tensor(which).reshape(*env.batch_size, 1))

@@ -1,0 +1,146 @@
+"""The test of a policy-explore run: return to the archive's best cell from the true start.
+
+The paper tests its policy-based runs by having the trained policy return, from the true
+start and with sticky actions, to the archive's highest-scoring cell. :func:`evaluate_return`
+plays ``episodes`` such episodes in goal envs whose final goal is that cell
+(:class:`~torchrl_goexplore.policy_explore.transforms.GoalSelector` with ``fixed_goal``,
+sub-goals and entropy temperature as in training, sticky actions 0.25). An episode ends when
+it reaches the goal, dies (Montezuma's Revenge), runs out of progress (``T^``) or reaches
+``max_steps``; its score is the game score at that end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.envs import ExplorationType, set_exploration_type
+
+from torchrl_goexplore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.atari import make_cells
+from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.envs import make_goal_env
+from torchrl_goexplore.policy_explore.trainer import (
+    ACTION_KEY,
+    ARCHIVE_FILE,
+    load_policy_checkpoint,
+    make_policy_networks,
+)
+from torchrl_goexplore.policy_explore.transforms import best_cell
+from torchrl_goexplore.robustify.checkpoint import checkpoint_file
+from torchrl_goexplore.robustify.evaluate import bootstrap_ci, reset_envs, summarise_scores
+
+__all__ = ["GOALS", "evaluate_return"]
+
+#: The goals ``evaluate --goal`` knows.
+GOALS = ("best",)
+
+
+def evaluate_return(
+    checkpoint: str | Path,
+    goal: str = "best",
+    episodes: int = 100,
+    *,
+    num_envs: int = 10,
+    max_steps: int | None = None,
+    sticky_prob: float = 0.25,
+    seed: int = 12345,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Plays ``episodes`` returns to ``goal`` with the actor of a run folder.
+
+    Returns:
+        ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
+        ``reached_rate`` (share of episodes that reached the goal) and its ``reached_ci95``,
+        ``goal_cell`` (its key and decoded fields) and ``goal_score`` (the archive's score
+        there), ``mean_length``, the settings.
+
+    Raises:
+        ValueError: an unknown ``goal``, ``episodes < 1`` or ``num_envs < 1``.
+        CheckpointError, ArchiveError: the run folder cannot be read (named).
+    """
+    if goal not in GOALS:
+        raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
+    if episodes < 1 or num_envs < 1:
+        raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
+    file = checkpoint_file(checkpoint)
+    state = load_policy_checkpoint(file)
+    config = PolicyExploreConfig.from_dict(state["config"])
+    archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
+    target = best_cell(archive)
+    actor, _, gru = make_policy_networks(config)
+    actor.load_state_dict(state["actor"])
+    n = min(num_envs, episodes)
+    env = make_goal_env(
+        config,
+        archive,
+        [gru.make_tensordict_primer()],
+        num_envs=n,
+        seed=seed,
+        fixed_goal=target,
+        sticky_prob=sticky_prob,
+    )
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
+    try:
+        scores, reached, lengths = _play(env, actor, episodes, max_steps, bar)
+    finally:
+        env.close()
+        if bar is not None:
+            bar.close()
+    cells = make_cells(config.cells, config.env_id)
+    summary = summarise_scores(scores, lengths=lengths)
+    summary.update(
+        goal=goal,
+        goal_cell={"key": target, **{k: int(v) for k, v in cells.decode(target).items()}},
+        goal_score=float(archive.score[archive.row(target)]),
+        reached_rate=float(np.mean(reached)),
+        reached_ci95=list(bootstrap_ci(np.asarray(reached, dtype=np.float64))),
+        reached=[bool(r) for r in reached],
+        checkpoint=str(file),
+        frames_trained=state["counters"].get("frames"),
+        sticky_prob=sticky_prob,
+        max_steps=max_steps,
+        seed=seed,
+    )
+    return summary
+
+
+def _play(env, actor, episodes, max_steps, bar) -> tuple[list[float], list[bool], list[int]]:
+    """Each env plays its share of the episodes; an episode ends at the goal too."""
+    batch = env.batch_size[0]
+    quota = np.full(batch, episodes // batch)
+    quota[: episodes % batch] += 1
+    length = np.zeros(batch, dtype=np.int64)
+    scores: list[float] = []
+    reached: list[bool] = []
+    lengths: list[int] = []
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        while (quota > 0).any():
+            td = actor(td)
+            out, td = env.step_and_maybe_reset(td)
+            nxt = out.get("next")
+            done = nxt.get("done").reshape(batch).numpy()
+            at_goal = nxt.get("exploring").reshape(batch).numpy()
+            score = nxt.get("episode_score").reshape(batch).numpy()
+            length += 1
+            cut = at_goal | (length >= max_steps if max_steps else np.zeros(batch, bool))
+            for b in np.flatnonzero(done | cut):
+                if quota[b] > 0:
+                    scores.append(float(score[b]))
+                    reached.append(bool(at_goal[b]))
+                    lengths.append(int(length[b]))
+                    quota[b] -= 1
+                    if bar is not None:
+                        bar.update(1)
+                length[b] = 0
+            forced = cut & ~done
+            if forced.any():
+                td = reset_envs(env, td, forced)
+    return scores, reached, lengths
