@@ -181,7 +181,7 @@ def test_executed_action_records_sticky_actions():
 def test_best_cell_skips_the_end_of_episode_cell():
     with pytest.raises(ValueError, match="no cell"):
         best_cell(PolicyArchive())
-    assert best_cell(_archive([1, 2, 3])) == 0  # all score 0: the first found
+    assert best_cell(_archive([1, 2, 3])) == 3  # all score 0: the furthest
 
 
 def test_bad_parameters_are_named():

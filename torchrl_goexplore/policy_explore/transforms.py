@@ -40,7 +40,9 @@ __all__ = ["ExecutedAction", "ExplorationMode", "GoalSelector", "best_cell", "go
 
 def best_cell(archive: PolicyArchive) -> int:
     """The archive's highest-scoring cell that can be returned to (not the end-of-episode
-    cell); among equal scores the first found.
+    cell); among equal scores the one with the longest stored trajectory (the furthest
+    from the start at that score: with every score 0, the start cell would make a trivial
+    test), then the first found.
 
     Raises:
         ValueError: the archive holds no such cell.
@@ -49,19 +51,20 @@ def best_cell(archive: PolicyArchive) -> int:
         >>> from tensordict import TensorDict
         >>> archive = PolicyArchive()
         >>> flag = lambda x: torch.tensor([x]).unsqueeze(-1)
-        >>> archive.update_from_batch(TensorDict({"cell": torch.tensor([[0, 1]]),
-        ...     "next": {"cell": torch.tensor([[1, 2]]), "reward": flag([5.0, 0.0]),
-        ...              "done": flag([False, False]), "terminated": flag([False, False])}},
-        ...     [1, 2]))
-        >>> best_cell(archive)  # 1 and 2 both scored 5: the first found
-        1
+        >>> archive.update_from_batch(TensorDict({"cell": torch.tensor([[0, 1, 2]]),
+        ...     "next": {"cell": torch.tensor([[1, 2, 3]]), "reward": flag([5.0, 0.0, 0.0]),
+        ...              "done": flag([False] * 3), "terminated": flag([False] * 3)}},
+        ...     [1, 3]))
+        >>> best_cell(archive)  # 1, 2 and 3 all scored 5: 3 is the furthest
+        3
     """
     cells = archive.cells
     rows = np.flatnonzero(cells != DONE_CELL)
     if len(rows) == 0:
         raise ValueError("the archive holds no cell to return to")
-    score = archive.score[rows]
-    return int(cells[rows[int(np.argmax(score))]])
+    # lexsort: the last key is the primary one; stable, so the first found wins what is left
+    order = np.lexsort((-archive.length[rows], -archive.score[rows]))
+    return int(cells[rows[order[0]]])
 
 
 def goal_trajectory(archive: PolicyArchive, goal: int, follow: bool = True) -> CellTrajectory:
