@@ -7,7 +7,21 @@ from torchrl_goexplore.policy_explore.atari import (
     make_cells,
 )
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
-from torchrl_goexplore.policy_explore.envs import make_goal_env, make_one_goal_env
+from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
+from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_return
+from torchrl_goexplore.policy_explore.sil import (
+    TrajectoryReplay,
+    draw_sil_goal,
+    sil_returns,
+    step_cells,
+)
+from torchrl_goexplore.policy_explore.trainer import (
+    PolicyExplorer,
+    count_rooms,
+    end_returns_at_goal,
+    load_policy_checkpoint,
+    make_policy_networks,
+)
 from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
     ExplorationMode,
@@ -18,15 +32,27 @@ from torchrl_goexplore.policy_explore.transforms import (
 
 __all__ = [
     "CELL_KINDS",
+    "GOALS",
+    "ROLES",
     "ExecutedAction",
     "ExplorationMode",
     "GoalSelector",
     "PixelsAndRam",
     "PolicyExploreConfig",
     "PolicyExploreGymFactory",
+    "PolicyExplorer",
+    "TrajectoryReplay",
     "best_cell",
+    "count_rooms",
+    "draw_sil_goal",
+    "end_returns_at_goal",
+    "evaluate_return",
     "goal_trajectory",
+    "load_policy_checkpoint",
     "make_cells",
     "make_goal_env",
     "make_one_goal_env",
+    "make_policy_networks",
+    "sil_returns",
+    "step_cells",
 ]
