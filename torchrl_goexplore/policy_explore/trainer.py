@@ -386,6 +386,8 @@ class PolicyExplorer:
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
+        for group in self.optimizer.param_groups:  # a resumed run may set a new rate
+            group["lr"] = self.config.lr
         for key, value in state["counters"].items():
             setattr(self, key, value)
         self.returns = deque((bool(r) for r in state.get("returns", [])), self.returns.maxlen)

@@ -1,0 +1,35 @@
+"""PolicyExplorer: wall-clock checkpoints, and a resume that restores weights and archive."""
+
+from __future__ import annotations
+
+import torch
+
+from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
+
+TINY = dict(num_envs=2, num_sil_envs=1, rollout_len=16, hidden=8, widths=(2, 2, 2))
+
+
+def test_checkpoints_by_wall_clock_and_resumes_exactly(tmp_path, monkeypatch):
+    config = PolicyExploreConfig(**TINY, checkpoint_every_s=1e-6)
+    trainer = PolicyExplorer(config, out=tmp_path)
+    saves = []
+    original = trainer.save
+    monkeypatch.setattr(trainer, "save", lambda *a: saves.append(trainer.frames) or original(*a))
+    trainer.train(frames=384)  # 3 batches of 2 envs x 16 steps x 4 frames
+    trainer.close()
+    assert saves[:3] == [128, 256, 384]  # after every batch (the clock allows), then the end
+    resumed = PolicyExplorer.from_checkpoint(tmp_path, lr=1e-3)
+    try:
+        assert resumed.frames == 384 and resumed.iterations == 3
+        assert resumed.config.lr == 1e-3 and resumed.config.hidden == 8
+        assert all(group["lr"] == 1e-3 for group in resumed.optimizer.param_groups)
+        for a, b in zip(trainer.actor.state_dict().values(), resumed.actor.state_dict().values()):
+            assert torch.equal(a, b)
+        assert resumed.archive.cells.tolist() == trainer.archive.cells.tolist()
+        for cell in trainer.archive.cells:
+            assert resumed.archive.actions(cell).tolist() == trainer.archive.actions(cell).tolist()
+        assert list(resumed.returns) == list(trainer.returns)
+        resumed.train(frames=512)
+        assert resumed.frames == 512 and len(resumed.history) == 4
+    finally:
+        resumed.close()
