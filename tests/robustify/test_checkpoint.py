@@ -232,16 +232,24 @@ def test_the_buffers_pickled_prefetch_queue_is_never_loaded(demos_dir, tmp_path)
 
 def test_env_workers_receive_only_the_demo_entries_they_read():
     from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+    from torchrl_goexplore.robustify.envs import make_robustify_env
     from torchrl_goexplore.robustify.transforms import DEMO_KEYS
 
     task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
     demo = _demo()
     demo["observation"] = torch.zeros(5, 4096)  # a large entry the workers never read
-    trainer = Robustifier(task, [demo], RobustifyConfig(num_envs=2, num_sil_envs=1))
-    factories = trainer.env.base_env.create_env_fn
+    config = RobustifyConfig(num_envs=2, num_sil_envs=1)
+    trainer = Robustifier(task, [demo], config)
+    assert all(set(d.keys()) == set(DEMO_KEYS) for d in trainer.env.base_env.demos)
+    trainer.close()
+    # the stack whose factories go to ParallelEnv workers
+    env = make_robustify_env(
+        task, [demo], torch.tensor([4]), torch.tensor([0.0]), config.resolved(task), stack="serial"
+    )
+    factories = env.base_env.create_env_fn
     for factory in factories:
         assert all(set(d.keys()) == set(DEMO_KEYS) for d in factory.demos)
     lean = len(pickle.dumps(factories[0]))
     full = len(pickle.dumps(type(factories[0])(**{**vars(factories[0]), "demos": [demo]})))
     assert full - lean >= 5 * 4096 * 4  # the observations stayed in the driver
-    trainer.close()
+    env.close(raise_if_closed=False)

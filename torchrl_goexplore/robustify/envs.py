@@ -1,7 +1,9 @@
 """The envs of a robustification run: training envs and SIL actors, evaluation envs.
 
-One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors, each a
-``TransformedEnv`` with
+One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors: a
+:class:`~torchrl_goexplore.robustify.batched.RobustifyBatchedEnv` in the driver's process
+(the fast path), or, in ``ParallelEnv`` workers or as the reference stack, a
+``TransformedEnv`` per env with
 :class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions / noise on
 policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
 (starts from the demonstrations, warm-up replay, budget, lag test),
@@ -28,6 +30,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from torchrl_goexplore.robustify.batched import RobustifyBatchedEnv
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import (
@@ -38,6 +41,7 @@ from torchrl_goexplore.robustify.transforms import (
 )
 
 __all__ = [
+    "STACKS",
     "make_eval_env",
     "make_robustify_env",
     "make_train_env",
@@ -163,16 +167,27 @@ def num_sil_envs(config: RobustifyConfig) -> int:
     return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
 
 
+#: The ways :func:`make_robustify_env` can hold the envs.
+STACKS = ("batched", "serial", "parallel")
+
+
 def make_robustify_env(
     task: RobustifyTask,
     demos: list[TensorDictBase],
     start_points: torch.Tensor,
     virtual_prob: torch.Tensor,
     config: RobustifyConfig,
+    *,
+    stack: str | None = None,
 ) -> TransformedEnv:
     """The batched env of a robustification run: ``config.num_envs`` training envs then
-    :func:`num_sil_envs` SIL actors (:func:`make_train_env`), in a ``SerialEnv`` or, with
-    ``config.env_workers``, a ``ParallelEnv``, wrapped in :func:`shared_transforms`.
+    :func:`num_sil_envs` SIL actors, wrapped in :func:`shared_transforms`.
+
+    ``stack`` says how the envs are held: ``"batched"`` (one
+    :class:`~torchrl_goexplore.robustify.batched.RobustifyBatchedEnv`, the default without
+    ``config.env_workers``), ``"serial"`` (a ``SerialEnv`` of :func:`make_train_env` envs:
+    the same outputs, more Python per step) or ``"parallel"`` (a ``ParallelEnv`` of those
+    in ``config.env_workers`` processes, the default with ``config.env_workers``).
 
     The envs start episodes from ``start_points`` / ``virtual_prob`` (the curriculum's, read
     at every reset: give memory-mapped tensors to worker processes) and receive only the
@@ -194,14 +209,22 @@ def make_robustify_env(
         (torch.Size([3]), [False, False, True])
         >>> env.close()
     """
+    if stack is None:
+        stack = "parallel" if config.env_workers > 0 else "batched"
+    if stack not in STACKS:
+        raise ValueError(f"stack must be one of {STACKS}, got {stack!r}")
     roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
+    seeds = [config.seed * 1000 + i for i in range(len(roles))]
     lean = worker_demos(demos)
-    fns = [
-        _EnvFactory(task, lean, start_points, virtual_prob, config, role, config.seed * 1000 + i)
-        for i, role in enumerate(roles)
-    ]
-    if config.env_workers > 0:
-        batched = ParallelEnv(len(fns), fns, num_threads=1)
+    if stack == "batched":
+        batched = RobustifyBatchedEnv(task, lean, start_points, virtual_prob, config, roles, seeds)
     else:
-        batched = SerialEnv(len(fns), fns)
+        fns = [
+            _EnvFactory(task, lean, start_points, virtual_prob, config, role, seed)
+            for role, seed in zip(roles, seeds, strict=True)
+        ]
+        if stack == "parallel":
+            batched = ParallelEnv(len(fns), fns, num_threads=1)
+        else:
+            batched = SerialEnv(len(fns), fns)
     return TransformedEnv(batched, Compose(*shared_transforms(task, config)))
