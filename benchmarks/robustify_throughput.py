@@ -3,13 +3,15 @@
 Runs a few PPO + SIL iterations from a `goexplore demos` folder and prints one JSON line
 with env steps per second spent collecting and optimising (and overall), and, measured in
 the same run, the raw simulator: the task's gymnasium env stepped alone with random actions
-on one core (before and after the training iterations, averaged), and the ratio of
-collection to it (the target of issue 13: >= 0.6).
+on one core (a sample before every iteration, averaged), and the ratio of collection to it
+(the target of issue 13: >= 0.6), overall and per iteration.
 
     python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4
     python benchmarks/robustify_throughput.py --demos runs/mr-key --iterations 4 \
         --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16
     python benchmarks/robustify_throughput.py --demos runs/fetch0-demos10 --iterations 4
+    python benchmarks/robustify_throughput.py --demos runs/fetch0-demos10 --iterations 4 \
+        --stack serial --plain-policy  # the stack and policy before issue 13's changes
 """
 
 from __future__ import annotations
@@ -20,27 +22,55 @@ import time
 
 import numpy as np
 import torch
+from torchrl.collectors import Collector
 
+from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 from torchrl_goexplore.robustify.commands import load_demos
+from torchrl_goexplore.robustify.envs import STACKS, make_robustify_env
 
 
-def raw_frames_per_second(task: RobustifyTask, steps: int, seed: int = 0) -> float:
-    """Steps per second of the task's gymnasium env alone, random actions, resets included."""
-    env = task.gym_env()
-    try:
-        env.action_space.seed(seed)
-        env.reset(seed=seed)
-        rng = np.random.default_rng(seed)
-        actions = [env.action_space.sample() for _ in range(min(steps, 1000))]
+class RawEnv:
+    """The task's gymnasium env alone, stepped with random actions (resets included)."""
+
+    def __init__(self, task: RobustifyTask, seed: int = 0) -> None:
+        self.env = task.gym_env()
+        self.env.action_space.seed(seed)
+        self.env.reset(seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.actions = [self.env.action_space.sample() for _ in range(1000)]
+
+    def frames_per_second(self, steps: int) -> float:
+        env, actions = self.env, self.actions
+        order = self.rng.integers(len(actions), size=steps).tolist()
         t0 = time.perf_counter()
-        for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(actions[rng.integers(len(actions))])
+        for i in order:
+            _, _, terminated, truncated, _ = env.step(actions[i])
             if terminated or truncated:
                 env.reset()
         return steps / (time.perf_counter() - t0)
-    finally:
-        env.close()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def use_reference(trainer: Robustifier, stack: str | None, plain_policy: bool) -> None:
+    """Swaps the trainer's env stack and / or collection policy (for before / after runs)."""
+    trainer.collector.shutdown()
+    trainer.env.close(raise_if_closed=False)
+    cfg = trainer.config
+    trainer.env = make_robustify_env(
+        trainer.task, trainer.demos, trainer.start_points, trainer.virtual_prob, cfg, stack=stack
+    )
+    policy = trainer.policy
+    if plain_policy and isinstance(policy, StepPolicy):
+        policy = policy.policy
+    trainer.collector = Collector(
+        trainer.env,
+        policy,
+        frames_per_batch=trainer.env.batch_size[0] * cfg.rollout_len,
+        total_frames=-1,
+    )
 
 
 def main() -> None:
@@ -56,7 +86,17 @@ def main() -> None:
     parser.add_argument("--conv-dtype", choices=("float32", "bfloat16"), default="float32")
     parser.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--raw-steps", type=int, default=3000, help="raw env steps, per sample")
+    parser.add_argument(
+        "--stack", choices=STACKS, default=None, help="how the envs are held (make_robustify_env)"
+    )
+    parser.add_argument(
+        "--plain-policy",
+        action="store_true",
+        help="collect with the TensorDictSequential policy rather than its StepPolicy",
+    )
+    parser.add_argument(
+        "--raw-steps", type=int, default=1000, help="raw env steps per sample (one per iteration)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     demos, report = load_demos(args.demos)
@@ -73,18 +113,25 @@ def main() -> None:
         rollout_len=args.rollout_len,
         env_workers=args.env_workers,
     )
-    raw_before = raw_frames_per_second(task, args.raw_steps)
     trainer = Robustifier(task, demos, config)
+    if args.stack is not None or args.plain_policy:
+        use_reference(trainer, args.stack, args.plain_policy)
+    raw_env = RawEnv(task)
     per_batch = trainer.env.batch_size[0] * args.rollout_len
     trainer.train(frames=per_batch)  # warm-up: first resets, allocations
-    collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
-    trainer.train(frames=per_batch * args.iterations)
-    frames = trainer.frames - frames0
-    collect = trainer.collect_seconds - collect0
-    optim = trainer.optim_seconds - optim0
+    raw_env.frames_per_second(args.raw_steps // 4)
+    # one raw sample beside every iteration: on a shared machine the load changes over a run
+    raws, ratios, frames, collect, optim = [], [], 0, 0.0, 0.0
+    for _ in range(args.iterations):
+        raws.append(raw_env.frames_per_second(args.raw_steps))
+        collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
+        trainer.train(frames=per_batch)
+        n, c = trainer.frames - frames0, trainer.collect_seconds - collect0
+        frames, collect, optim = frames + n, collect + c, optim + trainer.optim_seconds - optim0
+        ratios.append(n / c / raws[-1])
     trainer.close()
-    raw_after = raw_frames_per_second(task, args.raw_steps, seed=1)
-    raw = (raw_before + raw_after) / 2
+    raw_env.close()
+    raw = float(np.mean(raws))
     print(
         json.dumps(
             {
@@ -94,11 +141,14 @@ def main() -> None:
                 "optim_frames_per_second": frames / optim,
                 "frames_per_second": frames / (collect + optim),
                 "raw_frames_per_second": raw,
-                "raw_samples": [raw_before, raw_after],
+                "raw_samples": raws,
                 "collect_over_raw": frames / collect / raw,
+                "collect_over_raw_per_iteration": ratios,
                 "batch": per_batch,
                 "threads": args.threads,
                 "env_workers": args.env_workers,
+                "stack": args.stack or ("parallel" if args.env_workers else "batched"),
+                "policy": "plain" if args.plain_policy else type(trainer.policy).__name__,
             }
         )
     )

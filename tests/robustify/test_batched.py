@@ -104,3 +104,45 @@ def test_robustify_env_checks_its_arguments():
         RobustifyBatchedEnv(task, [demo], starts, virtual, config, ["train", "sil"], [0])
     with pytest.raises(ValueError, match="start_points has 2 entries"):
         RobustifyBatchedEnv(task, [demo], torch.tensor([1, 2]), virtual, config, ["sil"], [0])
+
+
+@pytest.mark.parametrize("kind", ["corridor", "fetch", "atari"])
+def test_collected_batches_same_as_serial_stack_and_plain_policy(kind):
+    """What the trainer collects: the batched env with the StepPolicy against the
+    SerialEnv of transformed envs with the TensorDictSequential policy, same seeds."""
+    from torchrl.collectors import Collector
+
+    from torchrl_goexplore.modules.step_policy import StepPolicy
+    from torchrl_goexplore.robustify.learning import make_networks
+
+    rng = np.random.default_rng(4)
+    if kind == "corridor":
+        task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
+        demo = _demo(task, task.gym_env().code.copy(), score=1.0, snapshot_every=1)
+        start = 3
+    elif kind == "fetch":
+        task = RobustifyTask("fetch", "FetchPickAndPlace-v4", max_episode_steps=40)
+        demo = _demo(task, rng.uniform(-1, 1, (30, 4)).astype(np.float32))
+        start = 25
+    else:
+        task = RobustifyTask("atari", "ALE/MontezumaRevenge-v5", hidden=16, widths=(4, 4, 4))
+        demo = _demo(task, np.repeat(rng.integers(0, 18, 10), 5))
+        start = 40
+    config = RobustifyConfig(num_envs=2, num_sil_envs=1, warmup=4, seed=5).resolved(task)
+    torch.manual_seed(0)
+    _, _, policy = make_networks(task)
+    assert isinstance(policy, StepPolicy)
+    batches = []
+    for stack, collect_policy in (("batched", policy), ("serial", policy.policy)):
+        env = make_robustify_env(
+            task, [demo], torch.tensor([start]), torch.tensor([0.3]), config, stack=stack
+        )
+        torch.manual_seed(7)
+        collector = Collector(env, collect_policy, frames_per_batch=3 * 40, total_frames=-1)
+        it = iter(collector)
+        batches.append([next(it) for _ in range(2)])
+        collector.shutdown()
+        env.close(raise_if_closed=False)
+    for i, (fast, slow) in enumerate(zip(*batches, strict=True)):
+        _assert_same(fast, slow, f"batch {i}")
+    assert bool(batches[0][1]["next", "done"].any())

@@ -17,6 +17,7 @@ from torch import nn
 from torchrl.modules import set_recurrent_mode
 from torchrl.objectives import ValueEstimators
 
+from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.tasks import RobustifyTask
@@ -79,8 +80,10 @@ def next_state_values(
     return next_value
 
 
-def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential:
-    """The actor followed by the part of the critic it does not already compute.
+def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequential | StepPolicy:
+    """The actor followed by the part of the critic it does not already compute, run per
+    step by :class:`~torchrl_goexplore.modules.step_policy.StepPolicy` (the same entries and
+    values, less tensordict work) when it can.
 
     When the critic starts with modules of the actor (a shared torso and GRU), those are
     skipped so that collection runs them once.
@@ -89,10 +92,13 @@ def collection_policy(actor: nn.Module, critic: nn.Module) -> TensorDictSequenti
     parts = list(critic.module) if isinstance(critic, TensorDictSequential) else [critic]
     while parts and id(parts[0]) in shared:
         parts.pop(0)
-    return TensorDictSequential(actor, *parts)
+    policy = TensorDictSequential(actor, *parts)
+    return StepPolicy(policy) if StepPolicy.supports(policy) else policy
 
 
-def make_networks(task: RobustifyTask) -> tuple[nn.Module, nn.Module, TensorDictSequential]:
+def make_networks(
+    task: RobustifyTask,
+) -> tuple[nn.Module, nn.Module, TensorDictSequential | StepPolicy]:
     """The task's actor and critic and the collection policy (:func:`collection_policy`).
 
     Examples:
