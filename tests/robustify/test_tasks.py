@@ -18,6 +18,17 @@ def test_downsample_frames_rgb_and_grey():
     assert torch.equal(grey[0, 0], expected)
 
 
+def test_grey_frames_are_the_rounded_mean_of_every_colour():
+    v = torch.arange(256, dtype=torch.uint8)
+    r, g = torch.meshgrid(v, v, indexing="ij")
+    for b in range(0, 256, 5):  # every red and green value beside a sweep of blues
+        rgb = torch.stack([r, g, torch.full_like(r, b)], -1)  # [256, 256, 3]
+        frames = rgb.repeat_interleave(2, 0).repeat_interleave(2, 1)  # every other pixel: rgb
+        grey = DownsampleFrames(grey=True)._apply_transform(frames)
+        expected = rgb.float().mean(-1).round().to(torch.uint8)
+        assert torch.equal(grey[0], expected)
+
+
 @pytest.mark.parametrize("grey, channels", [(False, 12), (True, 4)])
 def test_atari_pipeline_feeds_the_network(grey, channels):
     task = RobustifyTask("atari", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), grey=grey)

@@ -57,7 +57,10 @@ class DownsampleFrames(Transform):
     def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
         frames = obs[..., ::2, ::2, :].movedim(-1, -3)
         if self.grey:
-            frames = frames.float().mean(-3, keepdim=True).round().to(torch.uint8)
+            # round((r + g + b) / 3) in integers: s / 3 is never half an integer, so this
+            # is the rounded float mean exactly, without the float copy of the frames
+            total = frames.sum(-3, keepdim=True, dtype=torch.int16)
+            frames = torch.div(2 * total + 3, 6, rounding_mode="floor").to(torch.uint8)
         return frames.contiguous()
 
     def _reset(

@@ -1,12 +1,10 @@
 """The robustification trainer: backward curriculum + clipped PPO + SIL (Algorithm 2, SI 14-15).
 
-One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors, each a
-``TransformedEnv`` with
-:class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions / noise on
-policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
-(starts from the demonstrations, warm-up replay, budget, lag test),
-:class:`~torchrl_goexplore.robustify.transforms.NoopStart`, the task's observation
-transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-state primers.
+One batched env (:func:`~torchrl_goexplore.robustify.envs.make_robustify_env`) holds
+``num_envs`` training envs and ``num_sil_envs`` SIL actors with sticky actions / noise on
+policy steps, starts from the demonstrations (warm-up replay, budget, lag test), no-ops, the
+task's observation transforms, an episode score, the reward scaling of SI 15.2 and the
+recurrent-state primers.
 An ordinary TorchRL :class:`~torchrl.collectors.Collector` gathers ``[B, T]`` batches; the
 trainer reports finished episodes to its
 :class:`~torchrl_goexplore.robustify.curriculum.BackwardCurriculum`, copies the new start
