@@ -12,9 +12,10 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     out = tmp_path / "rob"
     argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "96"]
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]
-    assert main(argv + ppo + ["--epochs", "2", "--minibatches", "2"]) == 0
+    assert main(argv + ppo + ["--epochs", "2", "--minibatches", "2", "--device", "cpu"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["epochs"] == 2 and summary["config"]["minibatches"] == 2
+    assert summary["config"]["device"] == "cpu"
     assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
     assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
     assert summary["config"]["lr"] == 1e-4

@@ -256,3 +256,20 @@ def test_torchrl_gae_reproduces_the_hand_computation_and_bootstraps_only_truncat
     torch.testing.assert_close(gap, expected, rtol=0, atol=1e-5)
     assert (gap[truncated].abs() > 0).all()  # the corridor critic's values are not zero
     trainer.close()
+
+
+def test_learner_device_is_checked_and_used(tmp_path):
+    with pytest.raises(ValueError, match="device must name a torch device"):
+        Robustifier(TASK, [_demo()], _config(device="gpu zero"))
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    for device in devices:
+        trainer = Robustifier(TASK, [_demo()], _config(device=device), out=tmp_path / device)
+        trainer.train(frames=2 * 4 * 16)
+        assert trainer.frames == 128
+        params = list(trainer.loss.parameters())
+        assert all(p.device.type == device for p in params)
+        assert trainer.evaluate(episodes=2)["episodes"] == 2
+        trainer.close()
+        resumed = Robustifier.from_checkpoint(tmp_path / device, [_demo()], device="cpu")
+        assert resumed.frames == 128 and resumed.config.device == "cpu"
+        resumed.close()

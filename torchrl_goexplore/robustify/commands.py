@@ -114,6 +114,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
         env_workers=args.env_workers,
+        device=args.device,
         eval_every_frames=args.eval_every,
         eval_episodes=args.eval_episodes,
         eval_max_steps=args.eval_max_steps,
@@ -140,7 +141,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
-        overrides = {} if args.lr is None else {"lr": args.lr}
+        overrides = {"device": args.device}  # a resumed run may move to another device
+        if args.lr is not None:
+            overrides["lr"] = args.lr
         try:
             trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
         except CheckpointError as err:
@@ -344,6 +347,9 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--eval-stop-score", type=float, default=None)
     ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ro.add_argument("--threads", type=int, default=1, help="torch threads")
+    ro.add_argument(
+        "--device", default="cpu", help="the learner's torch device (cpu, cuda, ...); envs: CPU"
+    )
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=robustify)
     ev = sub.add_parser("evaluate", help="evaluate a robustified policy from the true start")

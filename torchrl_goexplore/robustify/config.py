@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import torch
+
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 
 __all__ = ["RobustifyConfig"]
@@ -19,6 +21,8 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
+    ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
+    CPU and the collector moves each step's data to the policy and back.
     ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
     ``False`` (the published runs' choice) treats the curriculum's budget and lag cuts as
     terminal, ``True`` bootstraps them from their last state.
@@ -63,6 +67,7 @@ class RobustifyConfig:
     success_score: float | None = None
     env_workers: int = 0
     collect_threads: int | None = 1
+    device: str = "cpu"
     eval_every_frames: int | None = None
     eval_episodes: int = 10
     eval_max_steps: int | None = None
@@ -92,3 +97,10 @@ class RobustifyConfig:
             )
         if self.lr <= 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError):
+            raise ValueError(
+                f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got "
+                f"{self.device!r}"
+            ) from None

@@ -22,6 +22,7 @@ It holds only tensors and plain containers and is read with ``weights_only=True`
 
 from __future__ import annotations
 
+import copy
 import functools
 import json
 import math
@@ -89,6 +90,8 @@ def evaluate_actor(
     With ``deterministic`` the actor plays its distribution's mode; the env's actuator
     noise (sticky actions, Gaussian noise, no-ops) applies either way.
     """
+    if any(p.device.type != "cpu" for p in actor.parameters()):
+        actor = copy.deepcopy(actor).cpu()  # the evaluation envs run on the CPU
     n = max(1, min(num_envs, episodes))
     fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
     env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
@@ -192,16 +195,24 @@ class Robustifier:
         self._shared_dir = None
         self.start_points = self._shared(self.curriculum.start_points.clone(), "start_points")
         self.virtual_prob = self._shared(torch.tensor([self._virtual_prob()]), "virtual_prob")
+        self.device = torch.device(cfg.device)
         self.actor, self.critic, self.policy = make_networks(task)
-        self.loss = make_loss(self.actor, self.critic, cfg)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
+        self.loss = make_loss(self.actor, self.critic, cfg).to(self.device)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.num_sil = num_sil_envs(cfg)
         self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
+        # the envs stay on the CPU; a learner elsewhere gets each step's data moved to it
+        devices = {}
+        if self.device.type != "cpu":
+            devices = dict(policy_device=self.device, env_device="cpu", storing_device="cpu")
         self.collector = Collector(
             self.env,
             self.policy,
             frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
             total_frames=-1,
+            **devices,
         )
         self._iterator: Any = None
         self.frames = 0
@@ -321,7 +332,7 @@ class Robustifier:
 
     def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
         cfg = self.config
-        batch = batch.exclude(*stale_actor_keys(self.actor))
+        batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
         compute_advantages(batch, self.loss, self.critic)
         return ppo_sil_update(
             self.loss,
