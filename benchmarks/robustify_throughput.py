@@ -85,6 +85,9 @@ def main() -> None:
     parser.add_argument("--grey", action="store_true")
     parser.add_argument("--conv-dtype", choices=("float32", "bfloat16"), default="float32")
     parser.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
+    parser.add_argument(
+        "--workers", type=int, default=0, help="MultiSyncCollector processes (0: in the driver)"
+    )
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument(
         "--stack", choices=STACKS, default=None, help="how the envs are held (make_robustify_env)"
@@ -112,12 +115,13 @@ def main() -> None:
         num_sil_envs=args.sil_envs,
         rollout_len=args.rollout_len,
         env_workers=args.env_workers,
+        collect_workers=args.workers,
     )
     trainer = Robustifier(task, demos, config)
     if args.stack is not None or args.plain_policy:
         use_reference(trainer, args.stack, args.plain_policy)
     raw_env = RawEnv(task)
-    per_batch = trainer.env.batch_size[0] * args.rollout_len
+    per_batch = trainer.frames_per_batch
     trainer.train(frames=per_batch)  # warm-up: first resets, allocations
     raw_env.frames_per_second(args.raw_steps // 4)
     # one raw sample beside every iteration: on a shared machine the load changes over a run
@@ -147,6 +151,7 @@ def main() -> None:
                 "batch": per_batch,
                 "threads": args.threads,
                 "env_workers": args.env_workers,
+                "workers": args.workers,
                 "stack": args.stack or ("parallel" if args.env_workers else "batched"),
                 "policy": "plain" if args.plain_policy else type(trainer.policy).__name__,
             }

@@ -273,3 +273,28 @@ def test_learner_device_is_checked_and_used(tmp_path):
         resumed = Robustifier.from_checkpoint(tmp_path / device, [_demo()], device="cpu")
         assert resumed.frames == 128 and resumed.config.device == "cpu"
         resumed.close()
+
+
+def test_collection_in_worker_processes():
+    with pytest.raises(ValueError, match="collect_workers must be >= 0"):
+        Robustifier(TASK, [_demo()], _config(collect_workers=-1))
+    with pytest.raises(ValueError, match="cannot both be set"):
+        Robustifier(TASK, [_demo()], _config(collect_workers=2, env_workers=1))
+    trainer = Robustifier(TASK, [_demo()], _config(collect_workers=2))
+    try:
+        assert trainer.env is None and trainer.frames_per_batch == 4 * 16
+        trainer.train(frames=2 * trainer.frames_per_batch)
+        assert trainer.frames == 128 and trainer.iterations == 2
+        batch = trainer._collect()
+        assert batch.shape == (4, 16)
+        # the one-process row order: 3 training envs, then the SIL actor
+        assert not batch["sil_mask"][:3].any() and batch["sil_mask"][3].all()
+        assert (batch["state_value"] != 0).any()
+        # the workers act with the learner's weights
+        with torch.no_grad():
+            for p in trainer.critic.parameters():
+                p.zero_()
+        trainer._send_weights()
+        assert (trainer._collect()["state_value"] == 0).all()
+    finally:
+        trainer.close()

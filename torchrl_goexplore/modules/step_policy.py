@@ -163,6 +163,16 @@ class StepPolicy(TensorDictModuleBase):
         self.in_keys = list(policy.in_keys)
         self.out_keys = list(policy.out_keys)
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the steps are closures: collector workers receive the policy and rebuild them
+        state = self.__dict__.copy()
+        state.pop("_run", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        self._run = _steps(self.policy)
+
     @staticmethod
     def supports(policy: Any) -> bool:
         """Whether :class:`StepPolicy` can run ``policy``."""

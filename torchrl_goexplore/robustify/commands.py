@@ -114,6 +114,7 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
         env_workers=args.env_workers,
+        collect_workers=args.workers,
         device=args.device,
         eval_every_frames=args.eval_every,
         eval_episodes=args.eval_episodes,
@@ -141,7 +142,8 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
-        overrides = {"device": args.device}  # a resumed run may move to another device
+        # a resumed run may move to another device or number of collector workers
+        overrides = {"device": args.device, "collect_workers": args.workers}
         if args.lr is not None:
             overrides["lr"] = args.lr
         try:
@@ -340,7 +342,13 @@ def add_commands(sub: Any) -> None:
     )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
-    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
+    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: one process)")
+    ro.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help="collect in this many processes (TorchRL MultiSyncCollector; 0: in the driver)",
+    )
     ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
     ro.add_argument("--eval-episodes", type=int, default=None)
     ro.add_argument("--eval-max-steps", type=int, default=None)

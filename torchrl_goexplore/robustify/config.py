@@ -21,6 +21,9 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
+    ``collect_workers`` > 0 collects with TorchRL's ``MultiSyncCollector`` in that many
+    processes, each stepping a share of the envs (the learner stays in the driver; the
+    workers get its weights after every update).
     ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
     CPU and the collector moves each step's data to the policy and back.
     ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
@@ -66,6 +69,7 @@ class RobustifyConfig:
     reward_multiplier: float | None = None
     success_score: float | None = None
     env_workers: int = 0
+    collect_workers: int = 0
     collect_threads: int | None = 1
     device: str = "cpu"
     eval_every_frames: int | None = None
@@ -94,6 +98,13 @@ class RobustifyConfig:
             raise ValueError(
                 f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "
                 "minibatches split the envs, keeping whole sequences"
+            )
+        if self.collect_workers < 0:
+            raise ValueError(f"collect_workers must be >= 0, got {self.collect_workers}")
+        if self.collect_workers and self.env_workers:
+            raise ValueError(
+                "collect_workers and env_workers cannot both be set: collector workers "
+                "step their own envs"
             )
         if self.lr <= 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")

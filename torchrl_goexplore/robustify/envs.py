@@ -47,6 +47,7 @@ __all__ = [
     "make_train_env",
     "num_sil_envs",
     "shared_transforms",
+    "worker_env_factories",
 ]
 
 
@@ -76,6 +77,33 @@ class _EnvFactory:
             seed=self.seed,
             pipeline=False,
         )
+
+
+@dataclass(eq=False)
+class _BatchedEnvFactory:
+    """Picklable builder of one collector worker's env: a
+    :class:`~torchrl_goexplore.robustify.batched.RobustifyBatchedEnv` of some of the run's
+    envs (``roles``, ``seeds``) in :func:`shared_transforms`."""
+
+    task: RobustifyTask
+    demos: list[Any]
+    start_points: torch.Tensor
+    virtual_prob: torch.Tensor
+    config: RobustifyConfig
+    roles: list[str]
+    seeds: list[int]
+
+    def __call__(self) -> TransformedEnv:
+        env = RobustifyBatchedEnv(
+            self.task,
+            self.demos,
+            self.start_points,
+            self.virtual_prob,
+            self.config,
+            self.roles,
+            self.seeds,
+        )
+        return TransformedEnv(env, Compose(*shared_transforms(self.task, self.config)))
 
 
 def shared_transforms(
@@ -171,6 +199,62 @@ def num_sil_envs(config: RobustifyConfig) -> int:
 STACKS = ("batched", "serial", "parallel")
 
 
+def _roles_and_seeds(config: RobustifyConfig) -> tuple[list[str], list[int]]:
+    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
+    return roles, [config.seed * 1000 + i for i in range(len(roles))]
+
+
+def worker_env_factories(
+    task: RobustifyTask,
+    demos: list[TensorDictBase],
+    start_points: torch.Tensor,
+    virtual_prob: torch.Tensor,
+    config: RobustifyConfig,
+    workers: int,
+) -> tuple[list[_BatchedEnvFactory], torch.Tensor]:
+    """The envs of :func:`make_robustify_env` split over ``workers`` collector processes.
+
+    Each worker gets a share of the training envs and of the SIL actors, with the seeds
+    they have in the one-process stack. Returns the picklable factories (their
+    ``roles`` give each worker's batch size) and the order that brings the rows of the
+    workers' batches, concatenated, back to that stack's order (training envs, then SIL
+    actors). Give the workers memory-mapped ``start_points`` / ``virtual_prob``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> task = RobustifyTask("corridor", "corridor")
+        >>> config = RobustifyConfig(num_envs=3, num_sil_envs=1).resolved(task)
+        >>> demo = TensorDict({"action": torch.zeros(4, dtype=torch.long),
+        ...     "score": torch.zeros(4, 1), "returns": torch.zeros(4, 1)}, [4])
+        >>> fns, order = worker_env_factories(
+        ...     task, [demo], torch.tensor([3]), torch.tensor([0.0]), config, workers=2)
+        >>> [f.roles for f in fns], order.tolist()
+        ([['train', 'train', 'sil'], ['train']], [0, 3, 1, 2])
+    """
+    roles, seeds = _roles_and_seeds(config)
+    if not 1 <= workers <= len(roles):
+        raise ValueError(f"workers must be in 1..{len(roles)} (the envs), got {workers}")
+    lean = worker_demos(demos)
+    train = [i for i, r in enumerate(roles) if r == "train"]
+    sil = [i for i, r in enumerate(roles) if r == "sil"]
+    shares = [train[w::workers] + sil[w::workers] for w in range(workers)]
+    fns = [
+        _BatchedEnvFactory(
+            task,
+            lean,
+            start_points,
+            virtual_prob,
+            config,
+            [roles[i] for i in share],
+            [seeds[i] for i in share],
+        )
+        for share in shares
+        if share
+    ]
+    placed = torch.tensor([i for share in shares for i in share])
+    return fns, torch.argsort(placed)
+
+
 def make_robustify_env(
     task: RobustifyTask,
     demos: list[TensorDictBase],
@@ -213,8 +297,7 @@ def make_robustify_env(
         stack = "parallel" if config.env_workers > 0 else "batched"
     if stack not in STACKS:
         raise ValueError(f"stack must be one of {STACKS}, got {stack!r}")
-    roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
-    seeds = [config.seed * 1000 + i for i in range(len(roles))]
+    roles, seeds = _roles_and_seeds(config)
     lean = worker_demos(demos)
     if stack == "batched":
         batched = RobustifyBatchedEnv(task, lean, start_points, virtual_prob, config, roles, seeds)

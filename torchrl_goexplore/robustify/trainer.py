@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import MemoryMappedTensor, TensorDictBase
+from tensordict import MemoryMappedTensor, TensorDict, TensorDictBase
 from torch import nn
-from torchrl.collectors import Collector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import (
     Compose,
     SerialEnv,
@@ -57,6 +57,7 @@ from torchrl_goexplore.robustify.envs import (
     make_robustify_env,
     num_sil_envs,
     shared_transforms,
+    worker_env_factories,
 )
 from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.learning import (
@@ -202,18 +203,23 @@ class Robustifier:
         self.loss = make_loss(self.actor, self.critic, cfg).to(self.device)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.num_sil = num_sil_envs(cfg)
-        self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
-        # the envs stay on the CPU; a learner elsewhere gets each step's data moved to it
-        devices = {}
-        if self.device.type != "cpu":
-            devices = dict(policy_device=self.device, env_device="cpu", storing_device="cpu")
-        self.collector = Collector(
-            self.env,
-            self.policy,
-            frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
-            total_frames=-1,
-            **devices,
-        )
+        self.env: TransformedEnv | None = None
+        self._row_order: torch.Tensor | None = None
+        if cfg.collect_workers > 0:
+            self.collector = self._worker_collector()
+        else:
+            self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
+            # the envs stay on the CPU; a learner elsewhere gets each step's data moved to it
+            devices = {}
+            if self.device.type != "cpu":
+                devices = dict(policy_device=self.device, env_device="cpu", storing_device="cpu")
+            self.collector = Collector(
+                self.env,
+                self.policy,
+                frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+                total_frames=-1,
+                **devices,
+            )
         self._iterator: Any = None
         self.frames = 0
         self.policy_frames = 0
@@ -232,7 +238,31 @@ class Robustifier:
             self.out.mkdir(parents=True, exist_ok=True)
             self.logger = CSVLogger("robustify", log_dir=str(self.out))
 
+    @property
+    def frames_per_batch(self) -> int:
+        """Env steps per collected batch: every env (training and SIL) times ``T``."""
+        return (self.config.num_envs + self.num_sil) * self.config.rollout_len
+
     # -- setup ---------------------------------------------------------------------
+    def _worker_collector(self) -> MultiSyncCollector:
+        """TorchRL's ``MultiSyncCollector`` over ``collect_workers`` processes, each with a
+        share of the envs (:func:`~torchrl_goexplore.robustify.envs.worker_env_factories`)
+        and a CPU copy of the collection policy."""
+        cfg = self.config
+        fns, self._row_order = worker_env_factories(
+            self.task, self.demos, self.start_points, self.virtual_prob, cfg, cfg.collect_workers
+        )
+        policy = self.policy
+        if self.device.type != "cpu":
+            policy = copy.deepcopy(policy).cpu()
+        return MultiSyncCollector(
+            fns,
+            policy,
+            frames_per_batch=[len(f.roles) * cfg.rollout_len for f in fns],
+            total_frames=-1,
+            cat_results=0,
+        )
+
     def _shared(self, tensor: torch.Tensor, name: str) -> torch.Tensor:
         """A tensor the env workers read and the trainer writes.
 
@@ -240,7 +270,7 @@ class Robustifier:
         factories by value, which would copy a shared-memory tensor); in-process envs
         share the tensor itself.
         """
-        if self.config.env_workers <= 0:
+        if self.config.env_workers <= 0 and self.config.collect_workers <= 0:
             return tensor
         if self._shared_dir is None:
             self._shared_dir = tempfile.TemporaryDirectory(prefix="goexplore-curriculum-")
@@ -316,9 +346,12 @@ class Robustifier:
         if self.config.collect_threads:
             torch.set_num_threads(self.config.collect_threads)
         try:
-            return next(self._iterator)
+            batch = next(self._iterator)
         finally:
             torch.set_num_threads(threads)
+        if self._row_order is not None:  # the workers' rows in the one-process order
+            batch = batch[self._row_order]
+        return batch
 
     def _eval_due(self, n: int) -> bool:
         every = self.config.eval_every_frames
@@ -334,7 +367,7 @@ class Robustifier:
         cfg = self.config
         batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
         compute_advantages(batch, self.loss, self.critic)
-        return ppo_sil_update(
+        stats = ppo_sil_update(
             self.loss,
             self.optimizer,
             batch,
@@ -343,6 +376,13 @@ class Robustifier:
             minibatches=cfg.minibatches,
             max_grad_norm=cfg.max_grad_norm,
         )
+        self._send_weights()
+        return stats
+
+    def _send_weights(self) -> None:
+        """Gives the collector workers the learner's weights (nothing to do in-process)."""
+        if self._row_order is not None:
+            self.collector.update_policy_weights_(TensorDict.from_module(self.policy).data.cpu())
 
     def _curriculum_stats(self) -> dict[str, Any]:
         starts = self.curriculum.start_points.double()
@@ -508,7 +548,7 @@ class Robustifier:
 
     def close(self) -> None:
         self.collector.shutdown()
-        if not self.env.is_closed:
+        if self.env is not None and not self.env.is_closed:
             self.env.close()
         if self._shared_dir is not None:
             self._shared_dir.cleanup()
