@@ -114,8 +114,8 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
         env_workers=args.env_workers,
-        collect_workers=args.workers,
-        device=args.device,
+        collect_workers=args.workers or 0,
+        device=args.device or "cpu",
         eval_every_frames=args.eval_every,
         eval_episodes=args.eval_episodes,
         eval_max_steps=args.eval_max_steps,
@@ -142,10 +142,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
-        # a resumed run may move to another device or number of collector workers
-        overrides = {"device": args.device, "collect_workers": args.workers}
-        if args.lr is not None:
-            overrides["lr"] = args.lr
+        # a resumed run may take another rate, device or number of collector workers
+        given = {"lr": args.lr, "device": args.device, "collect_workers": args.workers}
+        overrides = {k: v for k, v in given.items() if v is not None}
         try:
             trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
         except CheckpointError as err:
@@ -346,8 +345,9 @@ def add_commands(sub: Any) -> None:
     ro.add_argument(
         "--workers",
         type=int,
-        default=0,
-        help="collect in this many processes (TorchRL MultiSyncCollector; 0: in the driver)",
+        default=None,
+        help="collect in this many processes (TorchRL MultiSyncCollector; default: in the "
+        "driver's process)",
     )
     ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
     ro.add_argument("--eval-episodes", type=int, default=None)
@@ -356,7 +356,9 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ro.add_argument("--threads", type=int, default=1, help="torch threads")
     ro.add_argument(
-        "--device", default="cpu", help="the learner's torch device (cpu, cuda, ...); envs: CPU"
+        "--device",
+        default=None,
+        help="the learner's torch device (cpu, cuda, ...; default: cpu); the envs run on the CPU",
     )
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=robustify)
