@@ -227,7 +227,92 @@ run on the second core).
      -
      - 279 / 907 / 213 (``runs/fetch-mb4-norm``)
 
-Collection is bound by Python per step (TorchRL's ``SerialEnv`` of transformed envs: about
+Collection was bound by Python per step (TorchRL's ``SerialEnv`` of transformed envs: about
 2 ms per env step on top of the simulator's 0.3 ms on ALE and 1.4 ms on Fetch);
 optimisation of the Atari network by the convolutions' backward pass, which bfloat16
 makes about 2.6 times faster on this CPU (AMX).
+
+Collection against the raw simulator
+^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^
+
+Issue 13's target: collection at >= 0.6 times the raw simulator, the task's gymnasium env
+(``RobustifyTask.gym_env()``) stepped alone with random actions on one core, measured in
+the same run. The benchmark now does so: before each of the ``--iterations`` iterations it
+steps the raw env 1,000 times, and prints the mean raw rate and the ratio of collection to
+it, overall and per iteration. ``--stack serial --plain-policy`` collects with the stack
+of before (a ``SerialEnv`` of transformed envs, the ``TensorDictSequential`` policy).
+
+What changed: the training envs and SIL actors are one
+:class:`~torchrl_goexplore.robustify.batched.RobustifyBatchedEnv` (the work of
+``StochasticActions``, ``BackwardStartTransform`` and ``NoopStart`` on numpy values, one
+tensordict per step for all envs) instead of a ``SerialEnv`` of ``TransformedEnv`` s, the
+collection policy runs through :class:`~torchrl_goexplore.modules.step_policy.StepPolicy`
+(the modules on plain tensors, one tensordict write per step), and grey Atari frames are
+computed in integers. Outputs are unchanged: for the same seeds and actions the batched env
+gives the transform stack's observations, rewards, dones and episode entries, and the
+collector's batches are identical, tested on the corridor, Fetch and Montezuma's Revenge
+(``tests/robustify/test_batched.py``; ``tests/modules/test_step_policy.py``).
+
+Measured on the 2-core machine *beside other work* (two other agents' runs and tests; load
+average 3.6-5.4), so each figure is a ratio taken in its own run; before and after
+alternate, twice (steps per second; 8 training envs + 1 SIL actor, T = 128, 4 iterations,
+one torch thread). Demonstrations: ``goexplore demos --archive runs/fetch0 --count 10``
+(the seed-0 exploration run gave one demonstration, 63 steps) and ``goexplore demos
+--archive runs/mr0 --until-score 400`` (one, 200 steps)::
+
+    python benchmarks/robustify_throughput.py --demos DIR --iterations 4 [--stack serial --plain-policy]
+    # Montezuma: ... --hidden 256 --widths 32,64,64 --grey --conv-dtype bfloat16
+
+.. list-table::
+   :header-rows: 1
+
+   * - task, stack
+     - collection
+     - optimisation
+     - raw env
+     - collection / raw (per iteration)
+   * - Fetch, before (run 1 / run 2)
+     - 338 / 323
+     - 1,420 / 1,391
+     - 1,017 / 866
+     - 0.33 (0.29-0.39) / 0.37 (0.31-0.55)
+   * - Fetch, after
+     - 595 / 550
+     - 1,385 / 1,320
+     - 954 / 961
+     - **0.62** (0.56-0.68) / **0.57** (0.48-0.67)
+   * - Montezuma's Revenge, before
+     - 380 / 381
+     - 330 / 333
+     - 2,366 / 2,155
+     - 0.16 (0.14-0.20) / 0.18 (0.16-0.19)
+   * - Montezuma's Revenge, after
+     - 590 / 624
+     - 349 / 328
+     - 2,212 / 2,174
+     - **0.27** (0.24-0.28) / **0.29** (0.26-0.32)
+   * - Fetch, after, ``--workers 2``
+     - 428
+     - 1,322
+     - 908
+     - 0.47 (0.44-0.53)
+   * - Montezuma's Revenge, after, ``--workers 2``
+     - 518
+     - 387
+     - 2,840
+     - 0.18 (0.17-0.22)
+
+Collection is 1.6-1.8 times faster on both tasks; optimisation is unchanged (it was not
+touched). The target is **met on Fetch only at the margin** (0.62 and 0.57 in two runs on
+the loaded machine; per iteration 0.48-0.68) and **not met on Montezuma's Revenge**
+(0.27-0.29). What is left per step is no longer TorchRL's env machinery (cProfile: the
+batched env adds about 4% to the simulator's step) but the work the algorithm adds to the
+simulator: the policy's forward pass for every step (on Montezuma's Revenge the convolutions
+and the GRU take longer than ALE's 0.3 ms step: 0.5-0.8 ms per env step for 9 envs, measured
+beside the simulator), the demo restores at every reset (a snapshot every 100 steps on
+Atari, every 10 on Fetch, replayed up to the start: steps that are not counted as collected)
+and the frame pipeline (downsampling, frame stack). On a core of its own the raw ALE steps
+about 3,300 times a second, so 0.6 would need the whole loop, network included, at
+0.5 ms per step. ``--workers 2`` (TorchRL's ``MultiSyncCollector``, the learner in the
+driver) is slower here: the two workers share two cores with the driver and the other
+agents' work; it is meant for machines with cores to spare.
