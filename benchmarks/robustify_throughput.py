@@ -101,6 +101,8 @@ def main() -> None:
         "--raw-steps", type=int, default=1000, help="raw env steps per sample (one per iteration)"
     )
     args = parser.parse_args()
+    if args.workers and (args.stack is not None or args.plain_policy):
+        parser.error("--workers collects with the batched env and StepPolicy only")
     torch.set_num_threads(args.threads)
     demos, report = load_demos(args.demos)
     task = RobustifyTask.from_exploration_config(
