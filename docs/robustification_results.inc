@@ -251,7 +251,7 @@ collection policy runs through :class:`~torchrl_goexplore.modules.step_policy.St
 computed in integers. Outputs are unchanged: for the same seeds and actions the batched env
 gives the transform stack's observations, rewards, dones and episode entries, and the
 collector's batches are identical, tested on the corridor, Fetch and Montezuma's Revenge
-(``tests/robustify/test_batched.py``; ``tests/modules/test_step_policy.py``).
+(``tests/robustify/test_batched_env.py``; ``tests/modules/test_step_policy.py``).
 
 Measured on the 2-core machine *beside other work* (two other agents' runs and tests; load
 average 3.6-5.4), so each figure is a ratio taken in its own run; before and after

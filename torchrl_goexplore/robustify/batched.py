@@ -9,7 +9,7 @@ in one loop and does the work of
 :class:`~torchrl_goexplore.robustify.transforms.NoopStart` on plain Python and numpy values,
 then builds one tensordict of batch size ``[B]`` per step. Each sub-env draws from its own
 generators, seeded and used in the same order as those transforms, so for the same actions
-the outputs equal those of the transform stack (``tests/robustify/test_batched.py``).
+the outputs equal those of the transform stack (``tests/robustify/test_batched_env.py``).
 """
 
 from __future__ import annotations
