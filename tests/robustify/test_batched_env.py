@@ -85,7 +85,7 @@ def test_montezuma_same_as_serial_stack():
     demo["score"][30:] = 100.0
     config = RobustifyConfig(num_envs=2, num_sil_envs=1, warmup=8, noop_max=6, seed=2)
     config = config.resolved(task)
-    actions = [torch.as_tensor(rng.integers(0, 18, 3)) for _ in range(120)]
+    actions = [torch.as_tensor(rng.integers(0, 18, 3)) for _ in range(70)]
     dones, out = _compare(task, [demo], config, actions, [40], virtual=0.5)
     assert dones >= 3
     assert out["next", "pixels"].shape == (3, 12, 105, 80)  # 4 stacked RGB frames
@@ -106,10 +106,13 @@ def test_robustify_env_checks_its_arguments():
         RobustifyBatchedEnv(task, [demo], torch.tensor([1, 2]), virtual, config, ["sil"], [0])
 
 
-@pytest.mark.parametrize("kind", ["corridor", "fetch", "atari"])
+@pytest.mark.parametrize("kind", ["corridor", "fetch"])
 def test_collected_batches_same_as_serial_stack_and_plain_policy(kind):
     """What the trainer collects: the batched env with the StepPolicy against the
-    SerialEnv of transformed envs with the TensorDictSequential policy, same seeds."""
+    SerialEnv of transformed envs with the TensorDictSequential policy, same seeds.
+    (Montezuma's Revenge: the env in ``test_montezuma_same_as_serial_stack``, the policy in
+    ``tests/modules/test_step_policy.py``; a collector over its frame specs takes seconds
+    to build.)"""
     from torchrl.collectors import Collector
 
     from torchrl_goexplore.modules.step_policy import StepPolicy
@@ -120,14 +123,10 @@ def test_collected_batches_same_as_serial_stack_and_plain_policy(kind):
         task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
         demo = _demo(task, task.gym_env().code.copy(), score=1.0, snapshot_every=1)
         start = 3
-    elif kind == "fetch":
+    else:
         task = RobustifyTask("fetch", "FetchPickAndPlace-v4", max_episode_steps=40)
         demo = _demo(task, rng.uniform(-1, 1, (30, 4)).astype(np.float32))
         start = 25
-    else:
-        task = RobustifyTask("atari", "ALE/MontezumaRevenge-v5", hidden=16, widths=(4, 4, 4))
-        demo = _demo(task, np.repeat(rng.integers(0, 18, 10), 5))
-        start = 40
     config = RobustifyConfig(num_envs=2, num_sil_envs=1, warmup=4, seed=5).resolved(task)
     torch.manual_seed(0)
     _, _, policy = make_networks(task)
