@@ -114,6 +114,8 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         curriculum=not args.plain_ppo,
         reward_multiplier=multiplier,
         env_workers=args.env_workers,
+        collect_workers=args.workers or 0,
+        device=args.device or "cpu",
         eval_every_frames=args.eval_every,
         eval_episodes=args.eval_episodes,
         eval_max_steps=args.eval_max_steps,
@@ -140,7 +142,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
-        overrides = {} if args.lr is None else {"lr": args.lr}
+        # a resumed run may take another rate, device or number of collector workers
+        given = {"lr": args.lr, "device": args.device, "collect_workers": args.workers}
+        overrides = {k: v for k, v in given.items() if v is not None}
         try:
             trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
         except CheckpointError as err:
@@ -337,13 +341,25 @@ def add_commands(sub: Any) -> None:
     )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
-    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: SerialEnv)")
+    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: one process)")
+    ro.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="collect in this many processes (TorchRL MultiSyncCollector; default: in the "
+        "driver's process)",
+    )
     ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
     ro.add_argument("--eval-episodes", type=int, default=None)
     ro.add_argument("--eval-max-steps", type=int, default=None)
     ro.add_argument("--eval-stop-score", type=float, default=None)
     ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     ro.add_argument("--threads", type=int, default=1, help="torch threads")
+    ro.add_argument(
+        "--device",
+        default=None,
+        help="the learner's torch device (cpu, cuda, ...; default: cpu); the envs run on the CPU",
+    )
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=robustify)
     ev = sub.add_parser("evaluate", help="evaluate a robustified policy from the true start")
