@@ -48,6 +48,7 @@ from torchrl_goexplore.robustify.learning import (
     collection_policy,
     compute_advantages,
     make_loss,
+    next_batch,
     ppo_sil_update,
     stale_actor_keys,
 )
@@ -280,13 +281,7 @@ class PolicyExplorer:
     def _collect(self) -> TensorDictBase:
         if self._iterator is None:
             self._iterator = iter(self.collector)
-        threads = torch.get_num_threads()
-        if self.config.collect_threads:
-            torch.set_num_threads(self.config.collect_threads)
-        try:
-            return next(self._iterator)
-        finally:
-            torch.set_num_threads(threads)
+        return next_batch(self._iterator, self.config.collect_threads)
 
     def _bookkeep(self, batch: TensorDictBase) -> None:
         """The archive update from every step, return outcomes, the best score."""

@@ -9,6 +9,8 @@ mode.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -27,10 +29,26 @@ __all__ = [
     "compute_advantages",
     "make_loss",
     "make_networks",
+    "next_batch",
     "next_state_values",
     "ppo_sil_update",
     "stale_actor_keys",
 ]
+
+
+def next_batch(batches: Iterator[TensorDictBase], threads: int | None) -> TensorDictBase:
+    """The next collected batch, with torch limited to ``threads`` threads meanwhile.
+
+    The per-step batches of collection are small: extra threads cost more than they give
+    there, while the update that follows wants them all.
+    """
+    previous = torch.get_num_threads()
+    if threads:
+        torch.set_num_threads(threads)
+    try:
+        return next(batches)
+    finally:
+        torch.set_num_threads(previous)
 
 
 def next_state_values(

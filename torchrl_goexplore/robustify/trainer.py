@@ -64,6 +64,7 @@ from torchrl_goexplore.robustify.learning import (
     compute_advantages,
     make_loss,
     make_networks,
+    next_batch,
     ppo_sil_update,
     stale_actor_keys,
 )
@@ -339,16 +340,9 @@ class Robustifier:
         return stats
 
     def _collect(self) -> TensorDictBase:
-        # the per-step batches are small: extra threads cost more than they give there
         if self._iterator is None:
             self._iterator = iter(self.collector)
-        threads = torch.get_num_threads()
-        if self.config.collect_threads:
-            torch.set_num_threads(self.config.collect_threads)
-        try:
-            batch = next(self._iterator)
-        finally:
-            torch.set_num_threads(threads)
+        batch = next_batch(self._iterator, self.config.collect_threads)
         if self._row_order is not None:  # the workers' rows in the one-process order
             batch = batch[self._row_order]
         return batch
