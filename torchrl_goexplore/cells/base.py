@@ -55,9 +55,8 @@ class CellRepresentation(abc.ABC):
             )
 
     def __call__(self, tensordict: TensorDictBase) -> torch.Tensor:
-        if ("next", self.in_key) in tensordict.keys(True):
-            obs = tensordict.get(("next", self.in_key))
-        else:
+        obs = tensordict.get(("next", self.in_key), None)
+        if obs is None:
             obs = tensordict.get(self.in_key)
         return self.cells(obs)
 

@@ -89,6 +89,21 @@ def _side_rooms(offset: int) -> np.ndarray:
 _LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
 
 
+def _ram_int64(obs: torch.Tensor) -> np.ndarray:
+    """The console RAM as ``int64`` numpy: the cells of one state are a few dozen integer
+    operations on small arrays, where numpy costs a fraction of torch's per-call overhead."""
+    return np.asarray(obs.detach().cpu().numpy(), dtype=np.int64)
+
+
+def _pack_ram(values: list[np.ndarray], obs: torch.Tensor) -> torch.Tensor:
+    """:meth:`PackedCells._pack` of numpy fields, as a tensor on ``obs``'s device."""
+    key = np.zeros(np.shape(values[0]), dtype=np.int64)
+    for v in values:
+        key = key * 256 + np.minimum(np.maximum(v, 0), 255)
+    out = torch.from_numpy(np.asarray(key, dtype=np.int64))
+    return out if obs.device.type == "cpu" else out.to(obs.device)
+
+
 class PackedCells(CellRepresentation):
     """Cells whose key packs several small integer fields, 8 bits each (last field lowest)."""
 
@@ -251,7 +266,7 @@ class MontezumaCells(PackedCells):
         self.fields = ("lives", *base) if lives else base
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
-        ram = obs.to(torch.int64)
+        ram = _ram_int64(obs)
         inv = ram[..., 65] & 0x0E
         keys = ((inv >> 1) & 1) + ((inv >> 2) & 1) + ((inv >> 3) & 1)
         values = [
@@ -263,7 +278,7 @@ class MontezumaCells(PackedCells):
         ]
         if self.lives:
             values.insert(0, ram[..., 58])
-        return self._pack(values)
+        return _pack_ram(values, obs)
 
     @property
     def one_hot_sizes(self) -> dict[str, int]:
@@ -505,7 +520,7 @@ class PitfallCells(PackedCells):
         self.fields = ("lives", "room", "x", "y") if lives else ("room", "x", "y")
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
-        ram = obs.to(torch.int64)
+        ram = _ram_int64(obs)
         values = [
             ram[..., 1],
             ram[..., 97] * self.x_repeat // self.grid,
@@ -515,7 +530,7 @@ class PitfallCells(PackedCells):
             tally = ram[..., 0] >> 4
             spare = (tally & 1) + ((tally >> 1) & 1) + ((tally >> 2) & 1) + ((tally >> 3) & 1)
             values.insert(0, spare)
-        return self._pack(values)
+        return _pack_ram(values, obs)
 
     @property
     def one_hot_sizes(self) -> dict[str, int]:

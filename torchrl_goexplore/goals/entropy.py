@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["EXPLORE_EXPECTED_STEPS", "entropy_temperature"]
+__all__ = ["EXPLORE_EXPECTED_STEPS", "entropy_temperature", "temperature"]
 
 EXPLORE_EXPECTED_STEPS = 50
 """``D`` while exploring: steps without a new cell before the temperature rises."""
@@ -61,3 +61,15 @@ def entropy_temperature(
         raise ValueError(f"power must be > 0, got {power}")
     e = 1.0 + (scale * np.maximum(0.0, t - d)) ** power
     return float(e) if e.ndim == 0 else e
+
+
+def temperature(steps: int, expected: int) -> float:
+    """:func:`entropy_temperature` of one env with the published ``scale`` and ``power``,
+    in plain Python: the goal transform computes it for every env on every step, where
+    numpy's checks and conversions would cost more than the formula.
+
+    Examples:
+        >>> temperature(150, 50) == entropy_temperature(150, 50)
+        True
+    """
+    return 1.0 + (0.01 * max(0.0, float(steps - expected))) ** 2.0

@@ -28,7 +28,7 @@ exploring it keeps the final goal as ``goal_cell`` and pays no trajectory reward
 
 from __future__ import annotations
 
-from collections.abc import Container
+from collections.abc import Container, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +39,7 @@ from torchrl.envs import Transform
 
 from torchrl_goexplore.cells.base import CellRepresentation
 from torchrl_goexplore.goals.encoding import GoalEncoder
-from torchrl_goexplore.goals.entropy import EXPLORE_EXPECTED_STEPS, entropy_temperature
+from torchrl_goexplore.goals.entropy import EXPLORE_EXPECTED_STEPS, temperature
 from torchrl_goexplore.goals.trajectory import CellTrajectory, GoalEvent, SoftTrajectoryTracker
 
 __all__ = ["GoalRewardTransform"]
@@ -171,6 +171,8 @@ class GoalRewardTransform(Transform):
         self.goal_reward_key = goal_reward_key
         self._trajectories: dict[int, CellTrajectory] = {}
         self._episodes: dict[int, _Episode] = {}
+        self._encodings: dict[int, np.ndarray] = {}
+        self.last_cells = np.zeros(0, dtype=np.int64)
 
     # -- goal trajectories ---------------------------------------------------------
     def _num_envs(self) -> int:
@@ -233,7 +235,22 @@ class GoalRewardTransform(Transform):
         keys = self.cells(tensordict).reshape(-1).cpu().numpy()
         if len(keys) != n:
             raise ValueError(f"the cell representation gave {len(keys)} cells for {n} envs")
+        self.last_cells = keys
         return keys
+
+    def encode(self, goals: Sequence[int]) -> torch.Tensor:
+        """The encodings ``float32 [len(goals), one_hot_size]`` of goal cell keys, each
+        computed once by the encoder and then read from a cache (the goal of an episode
+        changes a few times; it is written on every step)."""
+        rows = []
+        for goal in goals:
+            row = self._encodings.get(goal)
+            if row is None:
+                row = self.encoder.one_hot(torch.tensor([goal])).to(torch.float32)[0].numpy()
+                row.flags.writeable = False
+                self._encodings[goal] = row
+            rows.append(row)
+        return torch.from_numpy(np.stack(rows))
 
     def _start(self, index: int, cell: int) -> _Episode:
         trajectory = self._trajectories.get(index)
@@ -267,8 +284,8 @@ class GoalRewardTransform(Transform):
 
     def _entropy(self, episode: _Episode) -> float:
         if episode.exploring:
-            return entropy_temperature(episode.since_new, self.explore_expected)
-        return entropy_temperature(episode.since_goal, episode.tracker.previous_segment_actions)
+            return temperature(episode.since_new, self.explore_expected)
+        return temperature(episode.since_goal, episode.tracker.previous_segment_actions)
 
     def _advance(self, episode: _Episode, cell: int) -> tuple[float, bool]:
         """One step of one env: the trajectory reward and whether to end the episode."""
@@ -324,23 +341,19 @@ class GoalRewardTransform(Transform):
     def _write(self, td: TensorDictBase, goal_reward: np.ndarray, entropy: np.ndarray) -> None:
         shape = td.batch_size
         episodes = [self._episodes[i] for i in range(len(goal_reward))]
-        goals = torch.tensor([e.tracker.goal for e in episodes], dtype=torch.int64)
-        exploring = torch.tensor([e.exploring for e in episodes], dtype=torch.bool)
+        goal_list = [e.tracker.goal for e in episodes]
         device = td.device
-        td.set(self.goal_key, goals.reshape(shape).to(device))
-        td.set(
-            self.goal_encoding_key,
-            self.encoder.one_hot(goals).to(torch.float32).reshape(*shape, -1).to(device),
-        )
-        td.set(
-            self.entropy_key,
-            torch.as_tensor(entropy, dtype=torch.float32).reshape(*shape, 1).to(device),
-        )
-        td.set(self.exploring_key, exploring.reshape(shape).to(device))
-        td.set(
-            self.goal_reward_key,
-            torch.as_tensor(goal_reward, dtype=torch.float32).reshape(*shape, 1).to(device),
-        )
+        entries = {
+            self.goal_key: torch.tensor(goal_list, dtype=torch.int64).reshape(shape),
+            self.goal_encoding_key: self.encode(goal_list).reshape(*shape, -1),
+            self.entropy_key: torch.from_numpy(entropy.astype(np.float32)).reshape(*shape, 1),
+            self.exploring_key: torch.tensor([e.exploring for e in episodes]).reshape(shape),
+            self.goal_reward_key: torch.from_numpy(goal_reward.astype(np.float32)).reshape(
+                *shape, 1
+            ),
+        }
+        for key, value in entries.items():
+            td.set(key, value if device is None else value.to(device))
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict

@@ -307,8 +307,9 @@ class ExplorationMode(Transform):
         return reward_spec
 
     # -- episodes ------------------------------------------------------------------
-    def _cell(self, td: TensorDictBase) -> int:
-        return int(self.goals.cells(td).reshape(-1)[0])
+    def _cell(self) -> int:
+        # the goal transform, placed before this one, computed the cell of the same state
+        return int(self.goals.last_cells[0])
 
     def _switch(self, cell: int) -> None:
         self.mode = 1 if self.rng.random() < self.random_prob else 0
@@ -320,8 +321,7 @@ class ExplorationMode(Transform):
         if self.mode == 0:
             goal = self.explore_goal.goal
             td.set(self.goals.goal_key, torch.tensor(goal, dtype=torch.int64))
-            encoding = self.goals.encoder.one_hot(torch.tensor([goal]))[0]
-            td.set(self.goals.goal_encoding_key, encoding.to(torch.float32))
+            td.set(self.goals.goal_encoding_key, self.goals.encode([goal])[0])
         td.set(self.random_key, torch.tensor(self.mode == 1))
         return td
 
@@ -332,13 +332,13 @@ class ExplorationMode(Transform):
             raise ValueError(f"ExplorationMode works on one env, got {tensordict_reset.batch_size}")
         self.mode = -1
         if bool(tensordict_reset.get(self.goals.exploring_key)):
-            self._switch(self._cell(tensordict_reset))
+            self._switch(self._cell())
         return self._write(tensordict_reset)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         exploring = bool(next_tensordict.get(self.goals.exploring_key))
         if exploring:
-            cell = self._cell(next_tensordict)
+            cell = self._cell()
             if self.mode == -1:
                 self._switch(cell)
             elif self.mode == 0 and self.explore_goal.step(cell, self.goals.reached(0)):
