@@ -172,6 +172,7 @@ class GoalRewardTransform(Transform):
         self._trajectories: dict[int, CellTrajectory] = {}
         self._episodes: dict[int, _Episode] = {}
         self._encodings: dict[int, np.ndarray] = {}
+        self._batch_envs: int | None = None  # the batch's env count, read at each reset
         self.last_cells = np.zeros(0, dtype=np.int64)
 
     # -- goal trajectories ---------------------------------------------------------
@@ -266,7 +267,7 @@ class GoalRewardTransform(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        n = self._num_envs()
+        n = self._batch_envs = self._num_envs()
         mask = tensordict.get("_reset", None) if tensordict is not None else None
         if mask is None:
             mask = np.ones(n, dtype=bool)
@@ -308,7 +309,8 @@ class GoalRewardTransform(Transform):
         return 0.0, episode.since_goal > limit
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        n = self._num_envs()
+        # the parent's batch size walks the transform chain: read it once per reset
+        n = self._num_envs() if self._batch_envs is None else self._batch_envs
         keys = self._cell_keys(next_tensordict, n)
         goal_reward = np.zeros(n)
         entropy = np.ones(n)
