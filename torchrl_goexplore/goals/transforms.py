@@ -91,6 +91,10 @@ class GoalRewardTransform(Transform):
         goal_key, goal_encoding_key, entropy_key, exploring_key, goal_reward_key: the keys
             written (observations: beside the state they qualify).
 
+    Attributes:
+        last_cells: the cell keys ``int64 [B]`` of the states of the last reset or step,
+            for the transforms after this one (they need not compute them again).
+
     Examples:
         >>> from torchrl.envs import GymWrapper, TransformedEnv
         >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
