@@ -43,18 +43,45 @@ worker, so the 1.2M-frame runs above are the figures to read. With the 16-pixel 
 earlier versions an earlier session measured 0.856x and 1.85x at 400,000 frames.
 
 **Fetch throughput** (``python benchmarks/fetch_throughput.py --steps 15000 --repeats 3``,
-medians of three alternating runs in one process, beside one exploration run on the other
-core): the collector with the CLI's Fetch settings explores at **799 steps/s**; the raw
-``gym.make("FetchPickAndPlace-v4")`` steps at 935 steps/s with the exploration policy's
-actions (held, saturated ``tanh`` actions, which MuJoCo steps more slowly) and at 1,075
-with uniform random actions: **0.86x** the raw env on the same actions (target 0.8x), 0.74x
-on uniform actions. Before this version: 0.70x and 0.64x (684 steps/s, same run length and
-machine). What changed: the per-step refresh runs inside the robotics env's step callback,
-so the observation is read once instead of twice (the same observations, bit for bit), and
-the Fetch factory caches the name lookups that every Fetch observation makes (a fifth of a
-raw Fetch step); alone in a plain loop the factory's env now steps about 20% faster than
-the raw one. The collector spends about 84% of its time in the env's step (profile); the
-rest is snapshots, cells and TorchRL's step.
+medians of three alternating runs in one process). The benchmark also splits each side's
+time per step into MuJoCo's integration (the time inside ``mujoco.mj_step``) and
+everything else:
+
+.. list-table::
+   :header-rows: 1
+
+   * - run
+     - collector
+     - raw, exploration actions
+     - raw, uniform actions
+     - ratio to raw (same actions / uniform)
+   * - beside one robustification run on the other core
+     - 840 steps/s (0.86 + 0.33 ms)
+     - 876 (0.74 + 0.40 ms)
+     - 972 (0.64 + 0.39 ms)
+     - **0.96x / 0.865x**
+   * - beside other agents' light work (load about 1.5)
+     - 936 (0.78 + 0.29 ms)
+     - 1,015 (0.65 + 0.34 ms)
+     - 1,094 (0.57 + 0.34 ms)
+     - **0.92x / 0.855x**
+   * - an earlier version of the benchmark (no split), beside one exploration run
+     - 799
+     - 935
+     - 1,075
+     - 0.86x / 0.74x
+
+Target (>= 0.8x the raw env) **met** in both of this version's runs, against either
+baseline; the earlier 0.74x was one median of three beside an exploration run, where the
+two sides met different load. The split says where the difference lies: the collector's
+own work per step (restores, snapshots, cells, the archive, TorchRL's step: 0.29-0.33 ms)
+is *less* than the raw env's outside the integration (0.34-0.40 ms: the factory's env
+reads its observation once and caches name lookups), and what remains is MuJoCo's
+integration of the exploration policy's held, saturated actions (``tanh`` of a Gaussian
+of std 2, the published runs' setting) in the states exploration visits: 0.78-0.86 ms a
+step against 0.57-0.64 for uniform actions near the initial pose. Before the factory's
+changes (refresh in the env's step callback, so the observation is read once; cached
+name lookups): 0.70x and 0.64x (684 steps/s, same run length and machine).
 
 **Montezuma's Revenge, domain knowledge, 12M frames** (``goexplore explore --env
 ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000 --seed S``, summary with
