@@ -47,6 +47,7 @@ from torchrl_goexplore.robustify.checkpoint import (
 from torchrl_goexplore.robustify.learning import (
     collection_policy,
     compute_advantages,
+    load_learner_state,
     make_loss,
     next_batch,
     ppo_sil_update,
@@ -377,12 +378,7 @@ class PolicyExplorer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        # the loss shares the actor's and critic's parameters
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        for group in self.optimizer.param_groups:  # a resumed run may set a new rate
-            group["lr"] = self.config.lr
+        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.lr)
         for key, value in state["counters"].items():
             setattr(self, key, value)
         self.returns = deque((bool(r) for r in state.get("returns", [])), self.returns.maxlen)

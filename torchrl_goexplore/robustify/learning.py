@@ -27,6 +27,7 @@ from torchrl_goexplore.robustify.tasks import RobustifyTask
 __all__ = [
     "collection_policy",
     "compute_advantages",
+    "load_learner_state",
     "make_loss",
     "make_networks",
     "next_batch",
@@ -34,6 +35,21 @@ __all__ = [
     "ppo_sil_update",
     "stale_actor_keys",
 ]
+
+
+def load_learner_state(
+    state: dict, actor: nn.Module, critic: nn.Module, optimizer: torch.optim.Optimizer, lr: float
+) -> None:
+    """Loads a checkpoint's ``"actor"``, ``"critic"`` and ``"optimizer"`` entries.
+
+    The loss shares the actor's and critic's parameters, so it needs no entry of its own.
+    The optimiser then runs at ``lr``: a resumed run may set a new rate.
+    """
+    actor.load_state_dict(state["actor"])
+    critic.load_state_dict(state["critic"])
+    optimizer.load_state_dict(state["optimizer"])
+    for group in optimizer.param_groups:
+        group["lr"] = lr
 
 
 def next_batch(batches: Iterator[TensorDictBase], threads: int | None) -> TensorDictBase:

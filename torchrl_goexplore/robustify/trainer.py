@@ -62,6 +62,7 @@ from torchrl_goexplore.robustify.envs import (
 from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
 from torchrl_goexplore.robustify.learning import (
     compute_advantages,
+    load_learner_state,
     make_loss,
     make_networks,
     next_batch,
@@ -454,12 +455,7 @@ class Robustifier:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        # the loss shares the actor's and critic's parameters
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        for group in self.optimizer.param_groups:  # a resumed run may set a new rate
-            group["lr"] = self.config.lr
+        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.lr)
         self.curriculum.load_state_dict(state["curriculum"])
         for key, value in state["counters"].items():
             setattr(self, key, value)
