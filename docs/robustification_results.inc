@@ -59,6 +59,30 @@ rate (about 50% near 800k steps); the hour is won by throughput.
 .. image:: images/mr_key_evaluation_long.png
    :width: 48%
 
+Montezuma's Revenge, through the first door (400 points), no flags
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+The demonstration: ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma
+--frames 2000000 --seed 0 --out runs/mr0``, cut where it reaches 400 points (the key, then
+the door): ``goexplore demos --archive runs/mr0 --until-score 400 --out runs/mr-door``, one
+demonstration of 200 steps. Robustified for two hours with the defaults (the measured
+preset, printed at the start: 8 envs and 1 SIL actor, the 256-wide grey network with
+bfloat16 convolutions, lr 2.5e-4, threshold 0.2, evaluations stopped at 400 points or 400
+steps), with the transform stack of before the batched env, while two or three other jobs
+shared the two cores the whole time (load 3 to 6)::
+
+    goexplore robustify --demos runs/mr-door --minutes 120 --seed 0 --out runs/mrdoor
+    goexplore evaluate --checkpoint runs/mrdoor --episodes 100 --out runs/mrdoor-eval
+
+* 618,624 agent steps in the two hours, 90 steps/s (collection 431, optimisation 113:
+  the update is the bottleneck on this CPU). The start point went from 199 to 71 at 110k
+  steps, to 8 at 210k and to the true start at about 300k steps (50 minutes).
+* The 10-episode evaluations at 100k, 200k, ..., 600k steps: mean scores 0, 0, 40, 160,
+  80, 160.
+* **4 of 100** evaluation episodes from the true start (sticky actions, up to 30 no-ops)
+  scored 400, mean 17 (95% CI 4-33; every score 0, 100 or 400): the target of 50% in two
+  hours is **not met** on a shared machine at this throughput.
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
