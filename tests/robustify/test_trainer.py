@@ -298,3 +298,32 @@ def test_collection_in_worker_processes():
         assert (trainer._collect()["state_value"] == 0).all()
     finally:
         trainer.close()
+
+
+def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
+    pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
+    with pytest.raises(ValueError, match="needs collect_workers >= 1"):
+        Robustifier(TASK, [_demo()], _config(collect_backend="ray"))
+    with pytest.raises(ValueError, match="collect_backend must be one of"):
+        Robustifier(TASK, [_demo()], _config(collect_workers=1, collect_backend="mpi"))
+    config = _config(collect_workers=2, collect_backend="ray", later_prob=0.0, spread=0)
+    trainer = Robustifier(TASK, [_demo()], config)
+    try:
+        trainer.train(frames=trainer.frames_per_batch)
+        assert trainer.frames == 64 and trainer.iterations == 1
+        # the actors start every later episode where the driver's curriculum says
+        trainer.start_points.fill_(2)
+        trainer.virtual_prob.fill_(0.0)
+        batch = trainer._collect()
+        assert batch.shape == (4, 16)
+        assert not batch["sil_mask"][:3].any() and batch["sil_mask"][3].all()
+        # a reset at the last step of the previous batch came before the change
+        starts = batch["demo_start"][:3, 1:][batch["is_init"][:3, 1:].squeeze(-1)]
+        assert len(starts) > 0 and (starts == 2).all()
+        with torch.no_grad():
+            for p in trainer.critic.parameters():
+                p.zero_()
+        trainer._send_weights()
+        assert (trainer._collect()["state_value"] == 0).all()
+    finally:
+        trainer.close()

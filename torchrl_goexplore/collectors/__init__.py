@@ -6,6 +6,7 @@ from torchrl_goexplore.collectors.policies import (
     RepeatedRandomContinuousPolicy,
     RepeatedRandomDiscretePolicy,
 )
+from torchrl_goexplore.collectors.rollouts import RolloutCollector, RolloutKernel
 from torchrl_goexplore.collectors.workers import WorkerError
 
 __all__ = [
@@ -14,5 +15,7 @@ __all__ = [
     "GoExploreCollector",
     "RepeatedRandomContinuousPolicy",
     "RepeatedRandomDiscretePolicy",
+    "RolloutCollector",
+    "RolloutKernel",
     "WorkerError",
 ]

@@ -1,7 +1,10 @@
-"""Where the exploration kernels run: in the collector's process, in processes, on Ray.
+"""Where a collector's kernels run: in the collector's process, in processes, on Ray.
 
-Every worker holds one :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel` and
-answers the same two calls, ``start_cell()`` and ``iterate(...)``, asynchronously: the
+Every worker holds one kernel, built in the worker from ``kernel(**kwargs)``: by default an
+:class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`, which answers
+``start_cell()`` and ``iterate(...)``; the
+:class:`~torchrl_goexplore.collectors.rollouts.RolloutCollector` hosts a
+:class:`~torchrl_goexplore.collectors.rollouts.RolloutKernel`. Calls are asynchronous: the
 collector submits a call to every worker, then collects the results, so the workers run at
 the same time. The archive stays with the collector; a worker receives only the start
 snapshots of its rollouts and the archive changes since its last call.
@@ -23,6 +26,7 @@ import multiprocessing as mp
 import os
 import time
 import traceback
+from collections.abc import Callable
 from typing import Any
 
 import cloudpickle
@@ -43,24 +47,35 @@ __all__ = [
 BACKENDS = ("process", "ray")
 
 
+Kernel = Callable[..., Any]
+
+
 class WorkerError(RuntimeError):
-    """An exploration worker failed, died or did not answer in time."""
+    """A collector's worker failed, died or did not answer in time."""
 
 
 class Worker(abc.ABC):
-    """One exploration kernel somewhere, called asynchronously.
+    """One kernel somewhere, called asynchronously.
 
     Args:
         index: the worker's number (in error messages).
-        kwargs: the :class:`ExplorationKernel` arguments.
+        kwargs: the kernel's arguments.
         timeout: seconds to wait for a result before :class:`WorkerError`.
+        kernel: the kernel's class (or any callable that builds it from ``kwargs``).
     """
 
-    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float) -> None:
+    def __init__(
+        self,
+        index: int,
+        kwargs: dict[str, Any],
+        timeout: float,
+        kernel: Kernel = ExplorationKernel,
+    ) -> None:
         if timeout <= 0:
             raise ValueError(f"timeout must be > 0 seconds, got {timeout}")
         self.index = index
         self.timeout = timeout
+        self.kernel_cls = kernel
 
     @abc.abstractmethod
     def submit(self, method: str, *args: Any) -> None:
@@ -78,9 +93,15 @@ class Worker(abc.ABC):
 class InProcessWorker(Worker):
     """The kernel in the caller's process: ``submit`` runs the call at once."""
 
-    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float = 600.0) -> None:
-        super().__init__(index, kwargs, timeout)
-        self.kernel = ExplorationKernel(**kwargs)
+    def __init__(
+        self,
+        index: int,
+        kwargs: dict[str, Any],
+        timeout: float = 600.0,
+        kernel: Kernel = ExplorationKernel,
+    ) -> None:
+        super().__init__(index, kwargs, timeout, kernel)
+        self.kernel = kernel(**kwargs)
         self._result: Any = None
 
     def submit(self, method: str, *args: Any) -> None:
@@ -98,7 +119,8 @@ def _serve(conn: Any, payload: bytes) -> None:
     torch.set_num_threads(1)
     kernel = None
     try:
-        kernel = ExplorationKernel(**cloudpickle.loads(payload))
+        kernel_cls, kwargs = cloudpickle.loads(payload)
+        kernel = kernel_cls(**kwargs)
         while True:
             method, args = conn.recv()
             if method == "close":
@@ -118,12 +140,18 @@ def _serve(conn: Any, payload: bytes) -> None:
 class ProcessWorker(Worker):
     """The kernel in a spawned process of this machine."""
 
-    def __init__(self, index: int, kwargs: dict[str, Any], timeout: float = 600.0) -> None:
-        super().__init__(index, kwargs, timeout)
+    def __init__(
+        self,
+        index: int,
+        kwargs: dict[str, Any],
+        timeout: float = 600.0,
+        kernel: Kernel = ExplorationKernel,
+    ) -> None:
+        super().__init__(index, kwargs, timeout, kernel)
         ctx = mp.get_context("spawn")
         self.conn, child = ctx.Pipe()
         # cloudpickle, as TorchRL sends env factories: lambdas and local classes travel too
-        payload = cloudpickle.dumps(kwargs)
+        payload = cloudpickle.dumps((kernel, kwargs))
         self.proc = ctx.Process(target=_serve, args=(child, payload), daemon=True)
         self.proc.start()
         child.close()
@@ -137,7 +165,7 @@ class ProcessWorker(Worker):
     def _died(self) -> WorkerError:
         self.proc.join(timeout=1)
         return WorkerError(
-            f"exploration worker {self.index} (pid {self.proc.pid}) died "
+            f"worker {self.index} (pid {self.proc.pid}) died "
             f"(exit code {self.proc.exitcode}): killed, or out of memory?"
         )
 
@@ -148,7 +176,7 @@ class ProcessWorker(Worker):
                 raise self._died()
             if time.monotonic() > deadline:
                 raise WorkerError(
-                    f"exploration worker {self.index} (pid {self.proc.pid}) did not answer "
+                    f"worker {self.index} (pid {self.proc.pid}) did not answer "
                     f"within {self.timeout:g} s (raise worker_timeout for slow envs)"
                 )
         try:
@@ -156,7 +184,7 @@ class ProcessWorker(Worker):
         except (EOFError, OSError) as err:
             raise self._died() from err
         if status == "error":
-            raise WorkerError(f"exploration worker {self.index} failed:\n{value}")
+            raise WorkerError(f"worker {self.index} failed:\n{value}")
         return value
 
     def close(self) -> None:
@@ -183,9 +211,12 @@ def _ray() -> Any:
 class _KernelActor:
     """The body of the Ray actor (decorated with ``ray.remote`` when first used)."""
 
-    def __init__(self, kwargs: dict[str, Any]) -> None:
+    def __init__(self, payload: bytes) -> None:
         torch.set_num_threads(1)
-        self.kernel = ExplorationKernel(**kwargs)
+        # one cloudpickle payload, as for a process: tensors shared between the kwargs
+        # (an env factory's and the kernel's) stay one tensor in the actor
+        kernel_cls, kwargs = cloudpickle.loads(payload)
+        self.kernel = kernel_cls(**kwargs)
 
     def call(self, method: str, args: tuple[Any, ...]) -> Any:
         return getattr(self.kernel, method)(*args)
@@ -218,12 +249,13 @@ class RayWorker(Worker):
         index: int,
         kwargs: dict[str, Any],
         timeout: float = 600.0,
+        kernel: Kernel = ExplorationKernel,
         actor_options: dict[str, Any] | None = None,
     ) -> None:
-        super().__init__(index, kwargs, timeout)
+        super().__init__(index, kwargs, timeout, kernel)
         ray = _ray()
         actor = ray.remote(_KernelActor).options(**(actor_options or {"num_cpus": 1}))
-        self.actor = actor.remote(kwargs)
+        self.actor = actor.remote(cloudpickle.dumps((kernel, kwargs)))
         self._ref: Any = None
 
     def submit(self, method: str, *args: Any) -> None:
@@ -235,13 +267,13 @@ class RayWorker(Worker):
             return ray.get(self._ref, timeout=self.timeout)
         except ray.exceptions.GetTimeoutError as err:
             raise WorkerError(
-                f"exploration worker {self.index} (Ray actor) did not answer within "
+                f"worker {self.index} (Ray actor) did not answer within "
                 f"{self.timeout:g} s (raise worker_timeout for slow envs)"
             ) from err
         except ray.exceptions.RayActorError as err:
-            raise WorkerError(f"exploration worker {self.index} (Ray actor) died: {err}") from err
+            raise WorkerError(f"worker {self.index} (Ray actor) died: {err}") from err
         except ray.exceptions.RayTaskError as err:
-            message = f"exploration worker {self.index} (Ray actor) failed:\n{err}"
+            message = f"worker {self.index} (Ray actor) failed:\n{err}"
             raise WorkerError(message) from err
 
     def close(self) -> None:
@@ -259,8 +291,10 @@ def make_worker(
     kwargs: dict[str, Any],
     timeout: float,
     in_process: bool = False,
+    kernel: Kernel = ExplorationKernel,
 ) -> Worker:
-    """A worker of ``backend`` (``"process"`` or ``"ray"``), or in this process.
+    """A worker of ``backend`` (``"process"`` or ``"ray"``), or in this process, holding
+    ``kernel(**kwargs)``.
 
     Raises:
         ValueError: an unknown backend.
@@ -268,7 +302,7 @@ def make_worker(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if in_process:
-        return InProcessWorker(index, kwargs, timeout)
+        return InProcessWorker(index, kwargs, timeout, kernel)
     if backend == "ray":
-        return RayWorker(index, kwargs, timeout)
-    return ProcessWorker(index, kwargs, timeout)
+        return RayWorker(index, kwargs, timeout, kernel)
+    return ProcessWorker(index, kwargs, timeout, kernel)

@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.robustify.presets import PRESETS, resolve_settings
 from torchrl_goexplore.runs import CheckpointError, read_json
 
@@ -115,6 +116,8 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         reward_multiplier=multiplier,
         env_workers=args.env_workers,
         collect_workers=args.workers or 0,
+        collect_backend=args.backend or "process",
+        ray_address=args.address,
         device=args.device or "cpu",
         eval_every_frames=args.eval_every,
         eval_episodes=args.eval_episodes,
@@ -142,9 +145,17 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         out = Path(args.resume)
         meta = _read_json(out / "robustify.json", "--resume", ("demos",))
         demos, _ = load_demos(meta["demos"])
-        # a resumed run may take another rate, device or number of collector workers
-        given = {"lr": args.lr, "device": args.device, "collect_workers": args.workers}
+        # a resumed run may take another rate, device, or other collector workers
+        given = {
+            "lr": args.lr,
+            "device": args.device,
+            "collect_workers": args.workers,
+            "collect_backend": args.backend,
+            "ray_address": args.address,
+        }
         overrides = {k: v for k, v in given.items() if v is not None}
+        if args.backend == "process":
+            overrides["ray_address"] = None  # a Ray run resumed on local processes
         try:
             trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
         except CheckpointError as err:
@@ -346,8 +357,20 @@ def add_commands(sub: Any) -> None:
         "--workers",
         type=int,
         default=None,
-        help="collect in this many processes (TorchRL MultiSyncCollector; default: in the "
-        "driver's process)",
+        help="collect in this many workers (default: in the driver's process)",
+    )
+    ro.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="with --workers: local processes (TorchRL MultiSyncCollector, the default) or "
+        "Ray actors ('ray' extra)",
+    )
+    ro.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster to join ('auto', 'ray://HOST:10001'); "
+        "default: a local Ray instance",
     )
     ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
     ro.add_argument("--eval-episodes", type=int, default=None)

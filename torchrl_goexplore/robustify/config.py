@@ -7,6 +7,7 @@ from typing import Any
 
 import torch
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 
 __all__ = ["RobustifyConfig"]
@@ -21,9 +22,12 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
-    ``collect_workers`` > 0 collects with TorchRL's ``MultiSyncCollector`` in that many
-    processes, each stepping a share of the envs (the learner stays in the driver; the
-    workers get its weights after every update).
+    ``collect_workers`` > 0 collects in that many workers, each stepping a share of the
+    envs (the learner stays in the driver; the workers get its weights after every
+    update): with ``collect_backend="process"`` TorchRL's ``MultiSyncCollector`` on this
+    machine, with ``"ray"`` a :class:`~torchrl_goexplore.collectors.RolloutCollector` of
+    Ray actors (``ray_address``: the cluster to join, ``None`` a local Ray), which receive
+    the curriculum's start points with every batch request.
     ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
     CPU and the collector moves each step's data to the policy and back.
     ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
@@ -70,6 +74,8 @@ class RobustifyConfig:
     success_score: float | None = None
     env_workers: int = 0
     collect_workers: int = 0
+    collect_backend: str = "process"
+    ray_address: str | None = None
     collect_threads: int | None = 1
     device: str = "cpu"
     eval_every_frames: int | None = None
@@ -101,6 +107,14 @@ class RobustifyConfig:
             )
         if self.collect_workers < 0:
             raise ValueError(f"collect_workers must be >= 0, got {self.collect_workers}")
+        if self.collect_backend not in BACKENDS:
+            raise ValueError(
+                f"collect_backend must be one of {BACKENDS}, got {self.collect_backend!r}"
+            )
+        if self.collect_backend == "ray" and self.collect_workers < 1:
+            raise ValueError("collect_backend='ray' needs collect_workers >= 1 (the actors)")
+        if self.ray_address is not None and self.collect_backend != "ray":
+            raise ValueError("ray_address needs collect_backend='ray'")
         if self.collect_workers and self.env_workers:
             raise ValueError(
                 "collect_workers and env_workers cannot both be set: collector workers "

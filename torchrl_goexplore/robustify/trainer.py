@@ -43,6 +43,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.robustify.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
@@ -246,10 +247,12 @@ class Robustifier:
         return (self.config.num_envs + self.num_sil) * self.config.rollout_len
 
     # -- setup ---------------------------------------------------------------------
-    def _worker_collector(self) -> MultiSyncCollector:
-        """TorchRL's ``MultiSyncCollector`` over ``collect_workers`` processes, each with a
-        share of the envs (:func:`~torchrl_goexplore.robustify.envs.worker_env_factories`)
-        and a CPU copy of the collection policy."""
+    def _worker_collector(self) -> MultiSyncCollector | RolloutCollector:
+        """The collector of ``collect_workers`` workers, each with a share of the envs
+        (:func:`~torchrl_goexplore.robustify.envs.worker_env_factories`) and a CPU copy of
+        the collection policy: TorchRL's ``MultiSyncCollector`` of processes, or a
+        :class:`~torchrl_goexplore.collectors.RolloutCollector` of Ray actors that get the
+        curriculum's tensors with every batch request."""
         cfg = self.config
         fns, self._row_order = worker_env_factories(
             self.task, self.demos, self.start_points, self.virtual_prob, cfg, cfg.collect_workers
@@ -257,6 +260,16 @@ class Robustifier:
         policy = self.policy
         if self.device.type != "cpu":
             policy = copy.deepcopy(policy).cpu()
+        if cfg.collect_backend == "ray":
+            return RolloutCollector(
+                fns,
+                policy,
+                frames_per_batch=[len(f.roles) * cfg.rollout_len for f in fns],
+                shared={"start_points": self.start_points, "virtual_prob": self.virtual_prob},
+                backend="ray",
+                ray_address=cfg.ray_address,
+                seed=cfg.seed,
+            )
         return MultiSyncCollector(
             fns,
             policy,
@@ -270,9 +283,11 @@ class Robustifier:
 
         Worker processes get file-backed memory maps (``ParallelEnv`` pickles its env
         factories by value, which would copy a shared-memory tensor); in-process envs
-        share the tensor itself.
+        share the tensor itself, and so do Ray actors' factories, whose copies the
+        :class:`~torchrl_goexplore.collectors.RolloutCollector` updates with every batch.
         """
-        if self.config.env_workers <= 0 and self.config.collect_workers <= 0:
+        cfg = self.config
+        if cfg.collect_backend == "ray" or (cfg.env_workers <= 0 and cfg.collect_workers <= 0):
             return tensor
         if self._shared_dir is None:
             self._shared_dir = tempfile.TemporaryDirectory(prefix="goexplore-curriculum-")

@@ -1,0 +1,244 @@
+"""RolloutCollector: TorchRL collectors in worker processes or Ray actors, in lock step.
+
+A learner that trains on every batch (PPO, robustification) wants each batch collected with
+its latest weights, from envs that may read some of the learner's state at every reset (the
+backward curriculum's start points). :class:`RolloutCollector` keeps one TorchRL
+``Collector`` per worker, each over an env of its own, and for every batch sends each worker
+the weights (when they changed) and the current values of the ``shared`` tensors, then
+concatenates the workers' batches along the env dimension. The workers run on this
+machine's processes or on Ray actors (``pip install torchrl-goexplore[ray]``), anywhere in a
+Ray cluster: nothing travels through shared memory or files.
+
+TorchRL's ``MultiSyncCollector`` does the same for processes on one machine when the envs
+read no driver state, or read it through memory-mapped files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.collectors import BaseCollector, Collector
+from torchrl.envs import EnvBase
+
+from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
+
+__all__ = ["RolloutCollector", "RolloutKernel"]
+
+
+class RolloutKernel:
+    """A TorchRL ``Collector`` over one env, in a worker (built there from its arguments).
+
+    Args:
+        env_fn: builds the worker's env.
+        policy: the collection policy (the worker's copy).
+        frames_per_batch: env steps per batch (the env's batch size times the rollout length).
+        shared: tensors that ``env_fn`` also holds: :meth:`next` writes the driver's current
+            values into them before collecting.
+        seed: seeds torch in the worker (the policy's sampling) and the env.
+
+    Examples:
+        >>> from torchrl.envs import GymEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env_fn = lambda: GymEnv("CartPole-v1")
+        >>> kernel = RolloutKernel(env_fn, RandomPolicy(env_fn().action_spec), 16)
+        >>> kernel.next(None, {}).batch_size
+        torch.Size([16])
+        >>> kernel.close()
+    """
+
+    def __init__(
+        self,
+        env_fn: Callable[[], EnvBase],
+        policy: TensorDictModuleBase | Callable[[TensorDictBase], TensorDictBase],
+        frames_per_batch: int,
+        shared: dict[str, torch.Tensor] | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.policy = policy
+        self.shared = dict(shared or {})
+        self.env = env_fn()
+        self.reseed(seed)
+        self.collector = Collector(
+            self.env, policy, frames_per_batch=frames_per_batch, total_frames=-1
+        )
+        self._iterator = iter(self.collector)
+
+    def reseed(self, seed: int) -> None:
+        """Seeds torch (the policy's sampling) and the env with ``seed``."""
+        torch.manual_seed(seed)
+        self.env.set_seed(seed)
+
+    def next(
+        self, weights: TensorDictBase | None, shared: dict[str, torch.Tensor]
+    ) -> TensorDictBase:
+        """Loads ``weights`` (if given) and the ``shared`` values, then collects a batch."""
+        if weights is not None:
+            weights.to_module(self.policy)
+        for name, value in shared.items():
+            self.shared[name].copy_(value)
+        return next(self._iterator)
+
+    def close(self) -> None:
+        self.collector.shutdown()
+
+
+class RolloutCollector(BaseCollector):
+    """One TorchRL ``Collector`` per worker (process or Ray actor), stepped in lock step.
+
+    Every batch is ``cat`` of the workers' batches along dimension 0 (the envs of batched
+    envs, whose batches are ``[envs, steps]``; the steps of unbatched ones), each
+    collected with the weights of the last :meth:`update_policy_weights_` and the values
+    that the driver's ``shared`` tensors hold when the batch is requested.
+
+    Args:
+        create_env_fns: one env factory per worker (picklable with ``cloudpickle``).
+        policy: the collection policy; each worker gets a copy.
+        frames_per_batch: each worker's env steps per batch (its env's batch size times the
+            rollout length), one entry per factory.
+        total_frames: stop after this many env steps (``-1``: never).
+        shared: driver tensors that the factories also hold (the same objects): their
+            values travel to every worker with every batch request.
+        backend: ``"process"`` (spawned processes of this machine) or ``"ray"``.
+        ray_address: with ``backend="ray"``, the cluster to join (``None``: a local Ray).
+        worker_timeout: seconds to wait for a worker's batch before
+            :class:`~torchrl_goexplore.collectors.workers.WorkerError`.
+        seed: worker ``w`` seeds its torch generator and env with ``seed * 1000 + w``.
+
+    Examples:
+        >>> from torchrl.envs import GymEnv
+        >>> from torchrl.envs.utils import RandomPolicy
+        >>> env_fn = lambda: GymEnv("CartPole-v1")
+        >>> collector = RolloutCollector(
+        ...     [env_fn, env_fn], RandomPolicy(env_fn().action_spec), frames_per_batch=[8, 8],
+        ...     total_frames=32)
+        >>> [batch.shape for batch in collector]  # unbatched envs: [steps] from each worker
+        [torch.Size([16]), torch.Size([16])]
+        >>> collector.shutdown()
+    """
+
+    def __init__(
+        self,
+        create_env_fns: Sequence[Callable[[], EnvBase]],
+        policy: TensorDictModuleBase | Callable[[TensorDictBase], TensorDictBase],
+        *,
+        frames_per_batch: Sequence[int],
+        total_frames: int = -1,
+        shared: dict[str, torch.Tensor] | None = None,
+        backend: str = "process",
+        ray_address: str | None = None,
+        worker_timeout: float = 600.0,
+        seed: int = 0,
+    ) -> None:
+        super().__init__()
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if not create_env_fns:
+            raise ValueError("create_env_fns must hold at least one env factory")
+        if len(frames_per_batch) != len(create_env_fns):
+            raise ValueError(
+                f"frames_per_batch must have one entry per env factory "
+                f"({len(create_env_fns)}), got {len(frames_per_batch)}"
+            )
+        if any(n < 1 for n in frames_per_batch):
+            raise ValueError(f"frames_per_batch entries must be >= 1, got {frames_per_batch}")
+        self.policy = policy
+        self.shared = dict(shared or {})
+        self.total_frames = total_frames
+        self.frames_per_batch = self.requested_frames_per_batch = sum(frames_per_batch)
+        self.frames = 0
+        self.backend = backend
+        self._started_ray = backend == "ray" and init_ray(ray_address, len(create_env_fns))
+        self._workers: list[Worker] = [
+            make_worker(
+                backend,
+                w,
+                dict(
+                    env_fn=fn,
+                    policy=policy,
+                    frames_per_batch=n,
+                    shared=self.shared,
+                    seed=seed * 1000 + w,
+                ),
+                worker_timeout,
+                kernel=RolloutKernel,
+            )
+            for w, (fn, n) in enumerate(zip(create_env_fns, frames_per_batch, strict=True))
+        ]
+        self._weights: TensorDictBase | None = None
+
+    @property
+    def num_workers(self) -> int:
+        return len(self._workers)
+
+    def iterator(self) -> Iterator[TensorDictBase]:
+        """Yields one batch (every worker's, concatenated) until ``total_frames``."""
+        while self.total_frames < 0 or self.frames < self.total_frames:
+            yield self.next_batch()
+
+    def next_batch(self) -> TensorDictBase:
+        """Collects one batch from every worker, with the latest weights and shared values."""
+        values = {name: tensor.detach().cpu().clone() for name, tensor in self.shared.items()}
+        weights, self._weights = self._weights, None
+        for worker in self._workers:
+            worker.submit("next", weights, values)
+        batch = torch.cat([worker.result() for worker in self._workers], 0)
+        self.frames += batch.numel()
+        return batch
+
+    def update_policy_weights_(
+        self,
+        policy_or_weights: TensorDictBase | nn.Module | dict | None = None,
+        *,
+        weights: TensorDictBase | dict | None = None,
+        policy: nn.Module | None = None,
+        **kwargs: Any,
+    ) -> None:
+        """Sends these weights (a module's, a ``TensorDict.from_module`` layout or a dict of
+        it; ``None``: the collector's own policy's) with the next batch request."""
+        source = next(
+            (x for x in (policy_or_weights, weights, policy) if x is not None), self.policy
+        )
+        if isinstance(source, nn.Module):
+            source = TensorDict.from_module(source)
+        elif isinstance(source, dict):
+            source = TensorDict(source).unflatten_keys(".")
+        self._weights = source.detach().cpu().clone()
+
+    def set_seed(self, seed: int, static_seed: bool = False) -> int:
+        """Reseeds worker ``w`` with ``seed * 1000 + w`` (as at construction); returns
+        ``seed``. The env's reset that follows comes with the next batch."""
+        for w, worker in enumerate(self._workers):
+            worker.submit("reseed", seed * 1000 + w)
+        for worker in self._workers:
+            worker.result()
+        return seed
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"frames": self.frames}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.frames = int(state_dict["frames"])
+
+    def shutdown(
+        self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True
+    ) -> None:
+        """Stops the workers (and the local Ray this collector started)."""
+        for worker in self._workers:
+            worker.close()
+        self._workers = []
+        if self._started_ray:
+            import ray
+
+            ray.shutdown()
+            self._started_ray = False
+
+    def __del__(self) -> None:
+        try:
+            self.shutdown()
+        except Exception:  # noqa: BLE001 - interpreter teardown
+            pass
