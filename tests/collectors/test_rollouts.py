@@ -119,6 +119,8 @@ def test_bad_arguments_are_named():
         RolloutCollector([_cartpole], policy, frames_per_batch=[8, 8])
     with pytest.raises(ValueError, match="at least one env factory"):
         RolloutCollector([], policy, frames_per_batch=[])
+    with pytest.raises(TypeError, match=r"shared\['rng'\] must be a tensor or have state_dict"):
+        RolloutCollector([_cartpole], policy, frames_per_batch=[8], shared={"rng": 3})
 
 
 def test_a_failing_worker_raises_with_its_traceback():

@@ -47,6 +47,10 @@ def test_resume_continues_to_the_new_total(run, capsys):
     lines = (run / "policy_explore" / "scalars" / "cells.csv").read_text().splitlines()
     steps = [float(line.split(",")[0]) for line in lines]
     assert steps == sorted(set(steps))  # one row per step, in order
+    # a resumed run may collect in worker processes
+    main(["policy-explore", "--resume", str(run), "--frames", "2560", "--workers", "2", "--quiet"])
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["frames"] == 2560 and summary["config"]["workers"] == 2
 
 
 def test_ablation_switches_reach_the_config(tmp_path):
@@ -66,6 +70,8 @@ def test_ablation_switches_reach_the_config(tmp_path):
         (["--widths", "2,2"], "--widths must be 3 filter counts"),
         (["--num-envs", "0"], "--num-envs must be >= 1"),
         (["--cells", "pitfall"], "Pitfall"),
+        (["--workers", "9"], "--workers must be <= 3"),
+        (["--backend", "ray"], "needs workers >= 1"),
     ],
 )
 def test_bad_options_are_named(tmp_path, extra, message):

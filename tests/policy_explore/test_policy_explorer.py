@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
@@ -33,3 +34,38 @@ def test_checkpoints_by_wall_clock_and_resumes_exactly(tmp_path, monkeypatch):
         assert resumed.frames == 512 and len(resumed.history) == 4
     finally:
         resumed.close()
+
+
+def test_bad_worker_settings_are_named():
+    for kwargs, match in [
+        (dict(workers=-1), "workers must be >= 0"),
+        (dict(workers=4), "workers must be <= 3"),
+        (dict(workers=1, backend="mpi"), "backend must be one of"),
+        (dict(backend="ray"), "needs workers >= 1"),
+        (dict(workers=1, ray_address="auto"), "ray_address needs backend 'ray'"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            PolicyExploreConfig(**TINY, **kwargs).validate()
+
+
+def test_worker_processes_draw_goals_from_the_trainers_archive():
+    trainer = PolicyExplorer(PolicyExploreConfig(**TINY, workers=2))
+    try:
+        assert trainer.env is None
+        trainer.train(frames=3 * 128)  # 3 batches of 2 envs x 16 steps x 4 frames
+        assert trainer.frames == 384 and len(trainer.archive) > 1
+        known = set(trainer.archive.cells.tolist())
+        batches = [trainer._collect() for _ in range(2)]
+        for batch in batches:
+            assert batch.shape == (3, 16)  # 2 exploring envs, then the SIL actor
+            assert set(batch["final_goal"][:2].unique().tolist()) <= known
+        # the workers' archives are the trainer's: they draw goals other than the start
+        assert any(bool(b["return_attempt"][:2].any()) for b in batches)
+        # and they act with the trainer's latest weights
+        with torch.no_grad():
+            for p in trainer.critic.parameters():
+                p.zero_()
+        trainer.collector.update_policy_weights_(trainer.policy)
+        assert (trainer._collect()["state_value"] == 0).all()
+    finally:
+        trainer.close()

@@ -16,7 +16,7 @@ read no driver state, or read it through memory-mapped files.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -27,7 +27,27 @@ from torchrl.envs import EnvBase
 
 from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
 
-__all__ = ["RolloutCollector", "RolloutKernel"]
+__all__ = ["RolloutCollector", "RolloutKernel", "Shared"]
+
+
+@runtime_checkable
+class Stateful(Protocol):
+    """An object whose state a worker's copy loads (a goal archive)."""
+
+    def state_dict(self) -> Any: ...
+
+    def load_state_dict(self, state: Any) -> None: ...
+
+
+#: What the driver shares with the workers' envs: a tensor, or an object with a state.
+Shared = torch.Tensor | Stateful
+
+
+def _current(value: Shared) -> Any:
+    """What travels to the workers: a copy of a tensor, or an object's state."""
+    if isinstance(value, torch.Tensor):
+        return value.detach().cpu().clone()
+    return value.state_dict()
 
 
 class RolloutKernel:
@@ -37,7 +57,8 @@ class RolloutKernel:
         env_fn: builds the worker's env.
         policy: the collection policy (the worker's copy).
         frames_per_batch: env steps per batch (the env's batch size times the rollout length).
-        shared: tensors that ``env_fn`` also holds: :meth:`next` writes the driver's current
+        shared: tensors, or objects with ``state_dict()`` / ``load_state_dict()`` (an
+            archive), that ``env_fn`` also holds: :meth:`next` loads the driver's current
             values into them before collecting.
         seed: seeds torch in the worker (the policy's sampling) and the env.
 
@@ -56,7 +77,7 @@ class RolloutKernel:
         env_fn: Callable[[], EnvBase],
         policy: TensorDictModuleBase | Callable[[TensorDictBase], TensorDictBase],
         frames_per_batch: int,
-        shared: dict[str, torch.Tensor] | None = None,
+        shared: dict[str, Shared] | None = None,
         seed: int = 0,
     ) -> None:
         self.policy = policy
@@ -73,14 +94,16 @@ class RolloutKernel:
         torch.manual_seed(seed)
         self.env.set_seed(seed)
 
-    def next(
-        self, weights: TensorDictBase | None, shared: dict[str, torch.Tensor]
-    ) -> TensorDictBase:
+    def next(self, weights: TensorDictBase | None, shared: dict[str, Any]) -> TensorDictBase:
         """Loads ``weights`` (if given) and the ``shared`` values, then collects a batch."""
         if weights is not None:
             weights.to_module(self.policy)
         for name, value in shared.items():
-            self.shared[name].copy_(value)
+            target = self.shared[name]
+            if isinstance(target, torch.Tensor):
+                target.copy_(value)
+            else:
+                target.load_state_dict(value)
         return next(self._iterator)
 
     def close(self) -> None:
@@ -101,8 +124,10 @@ class RolloutCollector(BaseCollector):
         frames_per_batch: each worker's env steps per batch (its env's batch size times the
             rollout length), one entry per factory.
         total_frames: stop after this many env steps (``-1``: never).
-        shared: driver tensors that the factories also hold (the same objects): their
-            values travel to every worker with every batch request.
+        shared: driver tensors, or objects with ``state_dict()`` / ``load_state_dict()``
+            (an archive the envs draw goals from), that the factories also hold (the same
+            objects): their current values (states) travel to every worker with every
+            batch request.
         backend: ``"process"`` (spawned processes of this machine) or ``"ray"``.
         ray_address: with ``backend="ray"``, the cluster to join (``None``: a local Ray).
         worker_timeout: seconds to wait for a worker's batch before
@@ -128,7 +153,7 @@ class RolloutCollector(BaseCollector):
         *,
         frames_per_batch: Sequence[int],
         total_frames: int = -1,
-        shared: dict[str, torch.Tensor] | None = None,
+        shared: dict[str, Shared] | None = None,
         backend: str = "process",
         ray_address: str | None = None,
         worker_timeout: float = 600.0,
@@ -144,6 +169,12 @@ class RolloutCollector(BaseCollector):
                 f"frames_per_batch must have one entry per env factory "
                 f"({len(create_env_fns)}), got {len(frames_per_batch)}"
             )
+        for name, value in (shared or {}).items():
+            if not isinstance(value, (torch.Tensor, Stateful)):
+                raise TypeError(
+                    f"shared[{name!r}] must be a tensor or have state_dict() and "
+                    f"load_state_dict(), got {type(value).__name__}"
+                )
         if any(n < 1 for n in frames_per_batch):
             raise ValueError(f"frames_per_batch entries must be >= 1, got {frames_per_batch}")
         self.policy = policy
@@ -182,7 +213,7 @@ class RolloutCollector(BaseCollector):
 
     def next_batch(self) -> TensorDictBase:
         """Collects one batch from every worker, with the latest weights and shared values."""
-        values = {name: tensor.detach().cpu().clone() for name, tensor in self.shared.items()}
+        values = {name: _current(value) for name, value in self.shared.items()}
         weights, self._weights = self._weights, None
         for worker in self._workers:
             worker.submit("next", weights, values)

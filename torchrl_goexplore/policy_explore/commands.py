@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.policy_explore.atari import CELL_KINDS
 
 __all__ = [
@@ -19,7 +20,7 @@ __all__ = [
 ]
 
 #: Options a resumed run may change; the others are the stored run's.
-RESUMABLE = ("frames", "minutes", "lr", "threads")
+RESUMABLE = ("frames", "minutes", "lr", "threads", "workers", "backend", "address")
 
 
 def parse_widths(text: str | None, option: str = "--widths") -> tuple[int, int, int] | None:
@@ -63,6 +64,9 @@ def config_from_args(args: argparse.Namespace) -> Any:
         "final_reward": "final_reward",
         "random_explore_prob": "random_explore_prob",
         "checkpoint_every_s": "checkpoint_seconds",
+        "workers": "workers",
+        "backend": "backend",
+        "ray_address": "address",
     }
     for field, option in options.items():
         value = getattr(args, option, None)
@@ -94,6 +98,7 @@ def _as_option(message: str) -> str:
         "rollout_len": "--rollout-len",
         "random_explore_prob": "--random-explore-prob",
         "checkpoint_every_s": "--checkpoint-seconds",
+        "ray_address": "--address",
     }
     head, _, rest = message.partition(" ")
     option = names.get(head, "--" + head.replace("_", "-"))
@@ -126,7 +131,15 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
                 f"--resume continues the stored run with its own settings; leave out "
                 f"{', '.join(fixed)} (a resumed run may change {allowed})"
             )
-        overrides = {"lr": args.lr} if args.lr is not None else {}
+        given = {
+            "lr": args.lr,
+            "workers": args.workers,
+            "backend": args.backend,
+            "ray_address": args.address,
+        }
+        overrides = {k: v for k, v in given.items() if v is not None}
+        if args.backend == "process":
+            overrides["ray_address"] = None  # a Ray run resumed on local processes
         trainer = PolicyExplorer.from_checkpoint(args.resume, **overrides)
         if args.frames is not None and trainer.frames >= args.frames:
             print(
@@ -263,6 +276,25 @@ def add_commands(sub: Any) -> None:
     pe.add_argument("--widths", default=None, help="conv filters (64,128,128)")
     pe.add_argument(
         "--checkpoint-seconds", type=float, default=None, help="seconds between checkpoints (300)"
+    )
+    pe.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="collect in this many workers, each with a share of the envs (0: in the "
+        "trainer's process, the default)",
+    )
+    pe.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="with --workers: local processes (default) or Ray actors ('ray' extra)",
+    )
+    pe.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster to join ('auto', 'ray://HOST:10001'); "
+        "default: a local Ray instance",
     )
     pe.add_argument("--threads", type=int, default=1, help="torch threads")
     pe.add_argument("--quiet", action="store_true", help="no progress bar")

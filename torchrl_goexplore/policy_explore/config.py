@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.envs.atari import is_atari
 from torchrl_goexplore.policy_explore.atari import CELL_KINDS, make_cells
 
@@ -19,7 +20,10 @@ class PolicyExploreConfig:
     one SIL actor (``num_sil_envs``; the paper: one per 16 envs). ``end_on_death`` ``None``
     is the game's rule (SI 19): Montezuma's Revenge ends at the first lost life, Pitfall
     does not. ``follow_trajectory=False`` returns to the final goal without sub-goals (SI
-    3.9); ``sil_coef=0`` is the run without SIL (SI 3.8).
+    3.9); ``sil_coef=0`` is the run without SIL (SI 3.8). ``workers`` > 0 collects in that
+    many workers (``backend``: local processes or Ray actors, ``ray_address`` the cluster
+    to join), each stepping a share of the envs with a copy of the archive that loads the
+    trainer's before every batch; ``0`` steps the envs in the trainer's process.
 
     Examples:
         >>> config = PolicyExploreConfig(cells="pitfall", env_id="ALE/Pitfall-v5")
@@ -72,6 +76,9 @@ class PolicyExploreConfig:
     success_window: int = 1000
     checkpoint_every_s: float = 300.0
     collect_threads: int | None = 1
+    workers: int = 0
+    backend: str = "process"
+    ray_address: str | None = None
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -121,6 +128,21 @@ class PolicyExploreConfig:
         for name, low in at_least.items():
             if getattr(self, name) < low:
                 raise ValueError(f"{name} must be >= {low}, got {getattr(self, name)}")
+        if self.workers < 0:
+            raise ValueError(
+                f"workers must be >= 0 (0: in the trainer's process), got {self.workers}"
+            )
+        envs = self.num_envs + (self.num_sil_envs if self.sil_coef > 0 else 0)
+        if self.workers > envs:
+            raise ValueError(
+                f"workers must be <= {envs} (the envs and SIL actors), got {self.workers}"
+            )
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "ray" and self.workers < 1:
+            raise ValueError("backend 'ray' needs workers >= 1 (the actors)")
+        if self.ray_address is not None and self.backend != "ray":
+            raise ValueError("ray_address needs backend 'ray'")
         if self.minibatches > self.num_envs:
             raise ValueError(
                 f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "

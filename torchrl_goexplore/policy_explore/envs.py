@@ -20,15 +20,18 @@ One env of the batch is a ``TransformedEnv`` of :class:`PolicyExploreGymFactory
    (``role="sil"``) it replays the stored actions of an archive cell (no sticky actions,
    no random exploration); in an exploring env it only writes ``sil_mask`` False.
 
-A ``SerialEnv`` holds the batch, the exploring envs then the SIL actors (the transforms
-read the trainer's archive, so the envs run in its process), wrapped in the frame stack,
-:class:`~torchrl.envs.InitTracker` and the GRU primer of the network.
+A ``SerialEnv`` holds the batch, the exploring envs then the SIL actors, wrapped in the
+frame stack, :class:`~torchrl.envs.InitTracker` and the GRU primer of the network. The
+transforms read the trainer's archive: in its process, or, split over collector workers
+(:func:`goal_env_factories`), each worker's copy of it, which the
+:class:`~torchrl_goexplore.collectors.RolloutCollector` loads before every batch.
 """
 
 from __future__ import annotations
 
 import functools
 
+import torch
 from torchrl.envs import (
     CatFrames,
     Compose,
@@ -53,7 +56,7 @@ from torchrl_goexplore.policy_explore.transforms import (
 from torchrl_goexplore.robustify.tasks import DownsampleFrames
 from torchrl_goexplore.robustify.transforms import StochasticActions
 
-__all__ = ["ROLES", "make_goal_env", "make_one_goal_env"]
+__all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]
 
 #: What an env of the batch does: explore (return and explore) or replay (a SIL actor).
 ROLES = ("explore", "sil")
@@ -138,6 +141,40 @@ def make_one_goal_env(
     return env
 
 
+def _goal_env_batch(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    primers: list[Transform],
+    roles: list[str],
+    seeds: list[int],
+    fixed_goal: int | None = None,
+    sticky_prob: float | None = None,
+) -> TransformedEnv:
+    """The goal envs of ``roles`` / ``seeds`` in a ``SerialEnv`` with the shared transforms."""
+    fns = [
+        functools.partial(
+            make_one_goal_env,
+            config,
+            archive,
+            seed=seed,
+            fixed_goal=fixed_goal,
+            sticky_prob=sticky_prob,
+            role=role,
+        )
+        for role, seed in zip(roles, seeds, strict=True)
+    ]
+    shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
+    return TransformedEnv(SerialEnv(len(fns), fns), Compose(*shared, *primers))
+
+
+def _roles_and_seeds(
+    config: PolicyExploreConfig, num_envs: int, num_sil_envs: int, seed: int | None
+) -> tuple[list[str], list[int]]:
+    base_seed = config.seed * 1000 if seed is None else seed
+    roles = ["explore"] * num_envs + ["sil"] * num_sil_envs
+    return roles, [base_seed + i for i in range(len(roles))]
+
+
 def make_goal_env(
     config: PolicyExploreConfig,
     archive: PolicyArchive,
@@ -154,19 +191,49 @@ def make_goal_env(
     frame stack, ``is_init`` and ``primers`` (the network's recurrent state:
     ``gru.make_tensordict_primer()``)."""
     n = config.num_envs if num_envs is None else num_envs
-    base_seed = config.seed * 1000 if seed is None else seed
-    roles = ["explore"] * n + ["sil"] * num_sil_envs
+    roles, seeds = _roles_and_seeds(config, n, num_sil_envs, seed)
+    return _goal_env_batch(config, archive, primers, roles, seeds, fixed_goal, sticky_prob)
+
+
+def goal_env_factories(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    primers: list[Transform],
+    workers: int,
+    num_sil_envs: int = 0,
+) -> tuple[list[functools.partial[TransformedEnv]], list[int], torch.Tensor]:
+    """The envs of :func:`make_goal_env` split over ``workers`` collector workers.
+
+    Each worker gets a share of the exploring envs and of the SIL actors, with the seeds
+    they have in the one-process batch, and reads its own copy of ``archive`` (give the
+    collector ``shared={"archive": archive}`` so that the copies load the driver's archive
+    before every batch). Returns the picklable factories, each one's number of envs, and
+    the order that brings the rows of the workers' batches, concatenated, back to the
+    one-process order (exploring envs, then SIL actors).
+
+    Examples:
+        >>> config = PolicyExploreConfig(num_envs=3)
+        >>> fns, sizes, order = goal_env_factories(
+        ...     config, PolicyArchive(), [], workers=2, num_sil_envs=1)
+        >>> sizes, order.tolist()
+        ([3, 1], [0, 3, 1, 2])
+    """
+    roles, seeds = _roles_and_seeds(config, config.num_envs, num_sil_envs, None)
+    if not 1 <= workers <= len(roles):
+        raise ValueError(f"workers must be in 1..{len(roles)} (the envs), got {workers}")
+    explore = [i for i, r in enumerate(roles) if r == "explore"]
+    sil = [i for i, r in enumerate(roles) if r == "sil"]
+    shares = [s for s in (explore[w::workers] + sil[w::workers] for w in range(workers)) if s]
     fns = [
         functools.partial(
-            make_one_goal_env,
+            _goal_env_batch,
             config,
             archive,
-            seed=base_seed + i,
-            fixed_goal=fixed_goal,
-            sticky_prob=sticky_prob,
-            role=role,
+            primers,
+            [roles[i] for i in share],
+            [seeds[i] for i in share],
         )
-        for i, role in enumerate(roles)
+        for share in shares
     ]
-    shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
-    return TransformedEnv(SerialEnv(len(fns), fns), Compose(*shared, *primers))
+    placed = torch.tensor([i for share in shares for i in share])
+    return fns, [len(share) for share in shares], torch.argsort(placed)

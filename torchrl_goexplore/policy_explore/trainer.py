@@ -33,11 +33,12 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
 from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
-from torchrl_goexplore.policy_explore.envs import make_goal_env
+from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
 from torchrl_goexplore.robustify.checkpoint import (
     CheckpointError,
     checkpoint_file,
@@ -184,13 +185,9 @@ class PolicyExplorer:
         self.loss = make_loss(self.actor, self.critic, cfg)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 else 0
-        self.env = self._make_env()
-        self.collector = Collector(
-            self.env,
-            self.policy,
-            frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
-            total_frames=-1,
-        )
+        self.env: Any = None
+        self._row_order: torch.Tensor | None = None
+        self.collector = self._make_collector()
         self._iterator: Any = None
         self.frames = 0  # emulator frames of the exploring envs (SIL steps count none)
         self.steps = 0
@@ -213,9 +210,32 @@ class PolicyExplorer:
             self.out.mkdir(parents=True, exist_ok=True)
             self.logger = CSVLogger("policy_explore", log_dir=str(self.out))
 
-    def _make_env(self) -> Any:
+    def _make_collector(self) -> Collector | RolloutCollector:
+        """A TorchRL ``Collector`` of the goal env in this process, or, with
+        ``config.workers``, a :class:`~torchrl_goexplore.collectors.RolloutCollector` whose
+        workers' archives load this one's before every batch."""
+        cfg = self.config
         primers = [self.gru.make_tensordict_primer()]
-        return make_goal_env(self.config, self.archive, primers, num_sil_envs=self.num_sil)
+        if cfg.workers == 0:
+            self.env = make_goal_env(cfg, self.archive, primers, num_sil_envs=self.num_sil)
+            return Collector(
+                self.env,
+                self.policy,
+                frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+                total_frames=-1,
+            )
+        fns, sizes, self._row_order = goal_env_factories(
+            cfg, self.archive, primers, cfg.workers, self.num_sil
+        )
+        return RolloutCollector(
+            fns,
+            self.policy,
+            frames_per_batch=[n * cfg.rollout_len for n in sizes],
+            shared={"archive": self.archive},
+            backend=cfg.backend,
+            ray_address=cfg.ray_address,
+            seed=cfg.seed,
+        )
 
     # -- training ------------------------------------------------------------------
     def train(
@@ -282,7 +302,10 @@ class PolicyExplorer:
     def _collect(self) -> TensorDictBase:
         if self._iterator is None:
             self._iterator = iter(self.collector)
-        return next_batch(self._iterator, self.config.collect_threads)
+        batch = next_batch(self._iterator, self.config.collect_threads)
+        if self._row_order is not None:  # the workers' rows in the one-process order
+            batch = batch[self._row_order]
+        return batch
 
     def _bookkeep(self, batch: TensorDictBase) -> None:
         """The archive update from every step, return outcomes, the best score."""
@@ -325,6 +348,8 @@ class PolicyExplorer:
             minibatches=cfg.minibatches,
             max_grad_norm=cfg.max_grad_norm,
         )
+        if self._row_order is not None:  # the workers act with the new weights
+            self.collector.update_policy_weights_(self.policy)
         return {
             "ppo_steps": returning,
             "sil_replayed": replayed,
@@ -457,5 +482,5 @@ class PolicyExplorer:
 
     def close(self) -> None:
         self.collector.shutdown()
-        if not self.env.is_closed:
+        if self.env is not None and not self.env.is_closed:
             self.env.close()
