@@ -327,3 +327,16 @@ def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
         assert (trainer._collect()["state_value"] == 0).all()
     finally:
         trainer.close()
+
+
+def test_evaluation_and_close_keep_the_torch_thread_count():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        trainer = Robustifier(TASK, [_demo()], _config())
+        trainer.evaluate(episodes=3, num_envs=3)
+        assert torch.get_num_threads() == 1
+        trainer.close()
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

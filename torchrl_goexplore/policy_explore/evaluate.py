@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torchrl.envs import ExplorationType, set_exploration_type
 
+from torchrl_goexplore.envs.threads import close_batched_env
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.atari import make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
@@ -90,7 +91,7 @@ def evaluate_return(
     try:
         scores, reached, lengths = _play(env, actor, episodes, max_steps, bar)
     finally:
-        env.close()
+        close_batched_env(env)
         if bar is not None:
             bar.close()
     cells = make_cells(config.cells, config.env_id)

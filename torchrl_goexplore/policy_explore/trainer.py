@@ -34,6 +34,7 @@ from torchrl.collectors import Collector
 
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
+from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
@@ -481,6 +482,7 @@ class PolicyExplorer:
         }
 
     def close(self) -> None:
-        self.collector.shutdown()
-        if self.env is not None and not self.env.is_closed:
-            self.env.close()
+        with keep_torch_threads():  # TorchRL's env close raises torch's thread count
+            self.collector.shutdown()
+            if self.env is not None and not self.env.is_closed:
+                self.env.close()

@@ -44,6 +44,7 @@ from torchrl.envs import (
 )
 
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
+from torchrl_goexplore.envs.threads import close_batched_env, keep_torch_threads
 from torchrl_goexplore.robustify.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
@@ -115,7 +116,7 @@ def evaluate_actor(
             progress=bar,
         )
     finally:
-        env.close()
+        close_batched_env(env)
         if bar is not None:
             bar.close()
     return summarise_scores(scores, config.success_score, lengths)
@@ -552,8 +553,9 @@ class Robustifier:
         }
 
     def close(self) -> None:
-        self.collector.shutdown()
-        if self.env is not None and not self.env.is_closed:
-            self.env.close()
+        with keep_torch_threads():  # TorchRL's env close raises torch's thread count
+            self.collector.shutdown()
+            if self.env is not None and not self.env.is_closed:
+                self.env.close()
         if self._shared_dir is not None:
             self._shared_dir.cleanup()
