@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torchrl.collectors import Collector
 
+from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 from torchrl_goexplore.robustify.commands import load_demos
@@ -56,8 +57,9 @@ class RawEnv:
 
 def use_reference(trainer: Robustifier, stack: str | None, plain_policy: bool) -> None:
     """Swaps the trainer's env stack and / or collection policy (for before / after runs)."""
-    trainer.collector.shutdown()
-    trainer.env.close(raise_if_closed=False)
+    with keep_torch_threads():  # TorchRL's env close would raise the thread count
+        trainer.collector.shutdown()
+        trainer.env.close(raise_if_closed=False)
     cfg = trainer.config
     trainer.env = make_robustify_env(
         trainer.task, trainer.demos, trainer.start_points, trainer.virtual_prob, cfg, stack=stack
