@@ -207,6 +207,28 @@ observation is computed twice per step by gymnasium-robotics), optimisation 1,01
 .. image:: images/fetch_sil_evaluation.png
    :width: 70%
 
+Torch's thread count after in-run evaluations
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+TorchRL's ``SerialEnv.close()`` raises torch's intra-op thread count by its number of
+sub-envs, up to the count torch had when TorchRL was imported: it gives back the threads a
+``ParallelEnv`` takes from the main process, and a ``SerialEnv``, which took none, does the
+same. The trainer's in-run evaluations play in a ``SerialEnv`` and close it, so from the
+first evaluation on a run limited to one thread (``--threads 1``, the default) updated its
+networks with every core, and two runs side by side on the two cores had their OpenMP
+threads spin against each other. Collection was not affected (it runs under one thread
+whatever the count). Found on 2026-12-20 in two Fetch runs of the measured preset side by
+side (an AMD EPYC with AVX2 and no AMX, nothing else running): optimisation 25-170 steps/s
+per run with two threads, **580-820 steps/s** once the running processes were set back to
+one thread (with ``gdb``, ``omp_set_num_threads(1)``), collection 270-420 steps/s in both.
+The trainers and evaluations now close their envs through
+:func:`~torchrl_goexplore.envs.threads.close_batched_env`, which keeps the count
+(``tests/envs/test_threads.py``, and a trainer test). Optimisation figures above from runs
+with in-run evaluations (the door run's 113 steps/s among them) may have been taken with
+two threads after the first evaluation; the throughput benchmark below runs no evaluation,
+but its "before" runs swap the env stack by closing it and so optimised with two threads
+(their collection figures are unaffected).
+
 Throughput of the training loop
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
