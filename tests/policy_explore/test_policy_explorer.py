@@ -36,8 +36,9 @@ def test_checkpoints_by_wall_clock_and_resumes_exactly(tmp_path, monkeypatch):
         resumed.close()
 
 
-def test_bad_worker_settings_are_named():
+def test_bad_worker_and_device_settings_are_named():
     for kwargs, match in [
+        (dict(device="gpu0"), "device must name a torch device"),
         (dict(workers=-1), "workers must be >= 0"),
         (dict(workers=4), "workers must be <= 3"),
         (dict(workers=1, backend="mpi"), "backend must be one of"),

@@ -20,7 +20,7 @@ __all__ = [
 ]
 
 #: Options a resumed run may change; the others are the stored run's.
-RESUMABLE = ("frames", "minutes", "lr", "threads", "workers", "backend", "address")
+RESUMABLE = ("frames", "minutes", "lr", "threads", "workers", "backend", "address", "device")
 
 
 def parse_widths(text: str | None, option: str = "--widths") -> tuple[int, int, int] | None:
@@ -67,6 +67,7 @@ def config_from_args(args: argparse.Namespace) -> Any:
         "workers": "workers",
         "backend": "backend",
         "ray_address": "address",
+        "device": "device",
     }
     for field, option in options.items():
         value = getattr(args, option, None)
@@ -136,6 +137,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
             "workers": args.workers,
             "backend": args.backend,
             "ray_address": args.address,
+            "device": args.device,
         }
         overrides = {k: v for k, v in given.items() if v is not None}
         if args.backend == "process":
@@ -295,6 +297,11 @@ def add_commands(sub: Any) -> None:
         default=None,
         help="with --backend ray: the cluster to join ('auto', 'ray://HOST:10001'); "
         "default: a local Ray instance",
+    )
+    pe.add_argument(
+        "--device",
+        default=None,
+        help="the learner's torch device (cpu, cuda, ...; default: cpu); the envs run on the CPU",
     )
     pe.add_argument("--threads", type=int, default=1, help="torch threads")
     pe.add_argument("--quiet", action="store_true", help="no progress bar")

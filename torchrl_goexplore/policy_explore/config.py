@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import torch
+
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.envs.atari import is_atari
 from torchrl_goexplore.policy_explore.atari import CELL_KINDS, make_cells
@@ -24,6 +26,9 @@ class PolicyExploreConfig:
     many workers (``backend``: local processes or Ray actors, ``ray_address`` the cluster
     to join), each stepping a share of the envs with a copy of the archive that loads the
     trainer's before every batch; ``0`` steps the envs in the trainer's process.
+    ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
+    CPU, and the collection policy runs on ``device`` in the trainer's process or on a CPU
+    copy in the workers.
 
     Examples:
         >>> config = PolicyExploreConfig(cells="pitfall", env_id="ALE/Pitfall-v5")
@@ -79,6 +84,7 @@ class PolicyExploreConfig:
     workers: int = 0
     backend: str = "process"
     ray_address: str | None = None
+    device: str = "cpu"
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -143,6 +149,13 @@ class PolicyExploreConfig:
             raise ValueError("backend 'ray' needs workers >= 1 (the actors)")
         if self.ray_address is not None and self.backend != "ray":
             raise ValueError("ray_address needs backend 'ray'")
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError):
+            raise ValueError(
+                f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got "
+                f"{self.device!r}"
+            ) from None
         if self.minibatches > self.num_envs:
             raise ValueError(
                 f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "

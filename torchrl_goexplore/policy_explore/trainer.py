@@ -20,6 +20,7 @@ history; tensors and plain containers only, read with ``weights_only=True``) and
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import time
@@ -181,9 +182,12 @@ class PolicyExplorer:
             score_key=("next", "episode_score"),
             action_key=ACTION_KEY,
         )
+        self.device = torch.device(cfg.device)
         self.actor, self.critic, self.gru = make_policy_networks(cfg)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
         self.policy = collection_policy(self.actor, self.critic)
-        self.loss = make_loss(self.actor, self.critic, cfg)
+        self.loss = make_loss(self.actor, self.critic, cfg).to(self.device)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 else 0
         self.env: Any = None
@@ -217,20 +221,26 @@ class PolicyExplorer:
         workers' archives load this one's before every batch."""
         cfg = self.config
         primers = [self.gru.make_tensordict_primer()]
+        on_cpu = self.device.type == "cpu"
         if cfg.workers == 0:
             self.env = make_goal_env(cfg, self.archive, primers, num_sil_envs=self.num_sil)
+            # the envs stay on the CPU; a learner elsewhere gets each step's data moved to it
+            devices = {}
+            if not on_cpu:
+                devices = dict(policy_device=self.device, env_device="cpu", storing_device="cpu")
             return Collector(
                 self.env,
                 self.policy,
                 frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
                 total_frames=-1,
+                **devices,
             )
         fns, sizes, self._row_order = goal_env_factories(
             cfg, self.archive, primers, cfg.workers, self.num_sil
         )
         return RolloutCollector(
             fns,
-            self.policy,
+            self.policy if on_cpu else copy.deepcopy(self.policy).cpu(),
             frames_per_batch=[n * cfg.rollout_len for n in sizes],
             shared={"archive": self.archive},
             backend=cfg.backend,
@@ -338,7 +348,7 @@ class PolicyExplorer:
         replayed = int(batch.get("sil_mask")[cfg.num_envs :].sum())
         if returning == 0 and replayed == 0:
             return {"ppo_steps": 0, "sil_replayed": 0}  # nothing to learn from: every step explored
-        batch = batch.exclude(*stale_actor_keys(self.actor))
+        batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
         compute_advantages(batch, self.loss, self.critic)
         losses = ppo_sil_update(
             self.loss,
