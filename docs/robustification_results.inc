@@ -185,6 +185,61 @@ cut by the session's time) reached the same start points by 560k steps and **0.1
 (0.09-0.23) over 100 episodes there, behind seed 0 at that budget; it was not run to 1M
 steps.
 
+**The command with no flags, two seeds to 1M steps (2026-12-20): 0.01 and 0.38, target not
+met.** Demonstrations made again on this day's machine (an AMD EPYC with AVX2)::
+
+    goexplore explore --env FetchPickAndPlace-v4 --cells fetch --frames 150000 --seed 0 --out runs/fetch0_demos
+    goexplore demos --archive runs/fetch0_demos --count 10 --out runs/fetch0-demos10
+    goexplore robustify --demos runs/fetch0-demos10 --frames 1000000 --seed S --out runs/fetch-sS
+    goexplore evaluate --checkpoint runs/fetch-sS --episodes 100 --out runs/fetch-sS-eval
+
+The exploration found its first success after 4,775 steps, as before, but then went
+another way (14 successful trajectories instead of 22; it is not bit-identical across
+machines), so the ten demonstrations differ from the ones above: lengths 54, 96, 115, 191,
+78, 96, 67, 56, 65, 65. ``robustify`` printed the measured preset (16 envs, 2 SIL actors, 4
+minibatches, 4 epochs, lr 5e-4, ``--obs-norm``, evaluations of 20 episodes every 100k
+steps). Seeds 0 and 2 ran side by side, one core each; both were stopped once (at 438k and
+327k steps) and resumed with ``--resume`` to pick up the thread fix below, which tripled
+their optimisation rate.
+
+.. list-table::
+   :header-rows: 1
+   :widths: 10 18 30 42
+
+   * - seed
+     - steps
+     - start points at the end
+     - success from the true start, 100 episodes (95% CI)
+   * - 0
+     - 1,002,240
+     - 2, 0, 1, 119, 0, 0, 0, 1, 2, 0
+     - **0.01** (0.00-0.03); 20-episode evaluations 0.00-0.20, no trend
+   * - 2
+     - 1,002,240
+     - 0, 0, 0, 150, 0, 0, 0, 0, 0, 0
+     - **0.38** (0.29-0.48); 20-episode evaluations rising 0.10, 0.20, 0.25, 0.30 over the
+       last 300k steps
+   * - 1
+     - not run
+     -
+     -
+
+In both runs the curriculum brought nine of the ten start points within three steps of the
+true start (by 696k steps for seed 0, 606k for seed 2); the fourth demonstration (191 steps)
+stayed at 119 and 150. The policy from the true start is what differs: seed 0 never turned its start-point
+successes into a robust policy, seed 2 was still improving at 1M steps. With the 0.88 of
+seed 0 on last month's demonstrations and 0.16 of seed 1 at 560k steps, the result depends
+strongly on the seed and on the demonstrations; 1M steps is not enough for a reliable 50%.
+
+.. image:: images/fetch_noflags_s0_curriculum.png
+   :width: 48%
+
+.. image:: images/fetch_noflags_s2_curriculum.png
+   :width: 48%
+
+.. image:: images/fetch_noflags_s2_evaluation.png
+   :width: 70%
+
 .. image:: images/fetch_nosil_norm_curriculum.png
    :width: 48%
 

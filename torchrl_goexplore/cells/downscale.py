@@ -203,7 +203,10 @@ class DownscaleCells(CellRepresentation):
         return self.w, self.h, self.d
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
-        frames = obs.to(torch.float32)
+        # float64 means: a float32 sum over a whole frame (33,600 pixels for 1 x 1 cells)
+        # drifts by ~1e-4, enough to put a whole-number mean on the level below, and by how
+        # much depends on the CPU's matrix kernels
+        frames = obs.to(torch.float64)
         if frames.dim() == 4:  # [B, H, W, C] RGB: use the mean channel
             frames = frames.mean(-1)
         n, n_h, n_w = frames.shape
@@ -216,7 +219,10 @@ class DownscaleCells(CellRepresentation):
     def _weights(self, n_h: int, n_w: int) -> tuple[torch.Tensor, torch.Tensor]:
         key = (n_h, n_w, self.h, self.w)
         if getattr(self, "_cache_key", None) != key:
-            self._cache = (area_weights(n_h, self.h), area_weights(n_w, self.w))
+            self._cache = (
+                area_weights(n_h, self.h).double(),
+                area_weights(n_w, self.w).double(),
+            )
             self._cache_key = key
         return self._cache
 
