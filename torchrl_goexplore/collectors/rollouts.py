@@ -15,6 +15,7 @@ read no driver state, or read it through memory-mapped files.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -269,7 +270,6 @@ class RolloutCollector(BaseCollector):
             self._started_ray = False
 
     def __del__(self) -> None:
-        try:
+        # at interpreter teardown the workers' pipes or Ray may already be gone
+        with contextlib.suppress(Exception):
             self.shutdown()
-        except Exception:  # noqa: BLE001 - interpreter teardown
-            pass
