@@ -105,3 +105,13 @@ def test_bfloat16_convolutions_stay_close_to_float32_and_train():
 def test_unknown_conv_dtype_is_refused():
     with pytest.raises(ValueError, match="conv_dtype"):
         AtariTorso(channels=4, conv_dtype=torch.float16)
+
+
+def test_fast_bfloat16_is_false_where_bfloat16_would_be_emulated(monkeypatch):
+    from torchrl_goexplore.modules.policies import fast_bfloat16
+
+    assert fast_bfloat16("meta") is False
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert fast_bfloat16("cuda") is False
+    monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: False)
+    assert fast_bfloat16("cpu") is False

@@ -59,3 +59,21 @@ def test_cli_prints_and_stores_the_settings(demos_dir, tmp_path, capsys):
     assert preset["name"] == "paper" and preset["task"] == "corridor"
     assert preset["settings"]["num_envs"] == 2 and preset["settings"]["sil_envs"] == 2
     assert summary["config"]["num_sil_envs"] == 2 and summary["config"]["threshold"] == 0.1
+
+
+@pytest.mark.parametrize(("native", "expected"), [(True, "bfloat16"), (False, "float32")])
+def test_measured_atari_asks_for_bfloat16_only_where_it_runs_natively(
+    monkeypatch, native, expected
+):
+    devices = []
+
+    def fake_fast_bfloat16(device):
+        devices.append(device)
+        return native
+
+    monkeypatch.setattr("torchrl_goexplore.robustify.presets.fast_bfloat16", fake_fast_bfloat16)
+    settings = resolve_settings({"device": "cuda:0"}, "measured", "atari", KEY_DEMO)
+    assert settings["conv_dtype"] == expected and devices == ["cuda:0"]
+    given = {"conv_dtype": "bfloat16"}  # the command line still wins
+    assert resolve_settings(given, "measured", "atari", KEY_DEMO)["conv_dtype"] == "bfloat16"
+    assert devices[-1] == "cpu"

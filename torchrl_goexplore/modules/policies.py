@@ -25,6 +25,7 @@ __all__ = [
     "CONV_DTYPES",
     "AtariTorso",
     "SharedTorsoCritic",
+    "fast_bfloat16",
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
     "make_mlp_actor_critic",
@@ -33,6 +34,26 @@ __all__ = [
 
 #: Names of the Atari convolutions' precisions (``--conv-dtype`` on the CLI).
 CONV_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+
+
+def fast_bfloat16(device: str | torch.device = "cpu") -> bool:
+    """Whether ``device`` runs bfloat16 convolutions natively.
+
+    A CPU does through oneDNN when it has AVX512-BF16 or AMX; on one with only AVX2 the
+    bfloat16 convolutions are emulated and run several times slower than float32 (on an
+    AVX2 EPYC a bfloat16 robustification of Montezuma's Revenge made 17 steps/s, the same
+    run in float32 100). A CUDA device does when it supports bfloat16.
+
+    Examples:
+        >>> isinstance(fast_bfloat16("cpu"), bool)
+        True
+    """
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if device.type != "cpu" or not torch.backends.mkldnn.is_available():
+        return False
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
 class AtariTorso(nn.Module):

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from torchrl_goexplore.modules.policies import fast_bfloat16
+
 __all__ = ["BASE", "PRESETS", "preset_settings", "resolve_settings"]
 
 PRESETS = ("measured", "paper")
@@ -93,12 +95,16 @@ _PAPER: dict[str, dict[str, Any]] = {
 }
 
 
-def preset_settings(preset: str, kind: str, report: dict[str, Any]) -> dict[str, Any]:
+def preset_settings(
+    preset: str, kind: str, report: dict[str, Any], device: str = "cpu"
+) -> dict[str, Any]:
     """The settings ``preset`` gives for a task ``kind`` and its demonstrations' report.
 
     Atari's measured evaluation stops an episode at the demonstrations' best score and
     after twice the longest demonstration (rounded up to 100 steps), as the first-key run
-    did (score 100, 400 steps for a 195-step demonstration).
+    did (score 100, 400 steps for a 195-step demonstration). Its bfloat16 convolutions
+    become float32 where the learner's ``device`` would only emulate bfloat16
+    (:func:`~torchrl_goexplore.modules.policies.fast_bfloat16`).
 
     Raises:
         ValueError: an unknown preset or task kind.
@@ -114,6 +120,8 @@ def preset_settings(preset: str, kind: str, report: dict[str, Any]) -> dict[str,
         longest = max(int(d["length"]) for d in demos)
         settings["eval_max_steps"] = 100 * math.ceil(2 * longest / 100)
         settings["eval_stop_score"] = max(float(d["score"]) for d in demos)
+    if settings.get("conv_dtype") == "bfloat16" and not fast_bfloat16(device):
+        settings["conv_dtype"] = "float32"
     return settings
 
 
@@ -122,8 +130,10 @@ def resolve_settings(
 ) -> dict[str, Any]:
     """Every setting of :data:`BASE`: from ``given`` (the command line; ``None`` means not
     given), else the preset, else :data:`BASE`. A preset's minibatch count is capped at
-    the number of training envs when fewer are given (minibatches split the envs)."""
-    from_preset = preset_settings(preset, kind, report)
+    the number of training envs when fewer are given (minibatches split the envs).
+    ``given["device"]`` (default ``"cpu"``) is the learner's device, which decides the
+    preset's convolution precision."""
+    from_preset = preset_settings(preset, kind, report, given.get("device") or "cpu")
     settings = {}
     for key, default in BASE.items():
         value = given.get(key)
