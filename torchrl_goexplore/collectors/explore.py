@@ -54,7 +54,13 @@ from torchrl_goexplore.cells.downscale import (
     FramePool,
 )
 from torchrl_goexplore.collectors.kernel import EnvSource
-from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
+from torchrl_goexplore.collectors.workers import (
+    BACKENDS,
+    Worker,
+    init_ray,
+    make_worker,
+    policy_weights,
+)
 from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot
 from torchrl_goexplore.runs import CheckpointError, read_json
 
@@ -338,14 +344,7 @@ class GoExploreCollector(BaseCollector):
                 "this collector explores with the repeated-random policy, which has no "
                 "weights; build it with policy=... to explore with a learned one"
             )
-        source = next(
-            (x for x in (policy_or_weights, weights, policy) if x is not None), self.policy
-        )
-        if isinstance(source, nn.Module):
-            source = TensorDict.from_module(source)
-        elif isinstance(source, dict):
-            source = TensorDict(source).unflatten_keys(".")
-        source = source.detach().cpu()
+        source = policy_weights(policy_or_weights, weights, policy, self.policy)
         if worker_ids is None:
             ids = list(range(len(self._workers)))
         else:

@@ -20,13 +20,19 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import BaseCollector, Collector
 from torchrl.envs import EnvBase
 
-from torchrl_goexplore.collectors.workers import BACKENDS, Worker, init_ray, make_worker
+from torchrl_goexplore.collectors.workers import (
+    BACKENDS,
+    Worker,
+    init_ray,
+    make_worker,
+    policy_weights,
+)
 
 __all__ = ["RolloutCollector", "RolloutKernel", "Shared"]
 
@@ -232,14 +238,7 @@ class RolloutCollector(BaseCollector):
     ) -> None:
         """Sends these weights (a module's, a ``TensorDict.from_module`` layout or a dict of
         it; ``None``: the collector's own policy's) with the next batch request."""
-        source = next(
-            (x for x in (policy_or_weights, weights, policy) if x is not None), self.policy
-        )
-        if isinstance(source, nn.Module):
-            source = TensorDict.from_module(source)
-        elif isinstance(source, dict):
-            source = TensorDict(source).unflatten_keys(".")
-        self._weights = source.detach().cpu().clone()
+        self._weights = policy_weights(policy_or_weights, weights, policy, self.policy).clone()
 
     def set_seed(self, seed: int, static_seed: bool = False) -> int:
         """Reseeds worker ``w`` with ``seed * 1000 + w`` (as at construction); returns

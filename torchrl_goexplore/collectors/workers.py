@@ -31,6 +31,8 @@ from typing import Any
 
 import cloudpickle
 import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import nn
 
 from torchrl_goexplore.collectors.kernel import ExplorationKernel
 
@@ -42,12 +44,36 @@ __all__ = [
     "Worker",
     "WorkerError",
     "make_worker",
+    "policy_weights",
 ]
 
 BACKENDS = ("process", "ray")
 
 
 Kernel = Callable[..., Any]
+
+
+def policy_weights(*sources: TensorDictBase | nn.Module | dict | None) -> TensorDictBase:
+    """The first of ``sources`` that is not ``None``, as the detached CPU ``TensorDict``
+    a worker loads: a module's weights (``TensorDict.from_module``), a tensordict of that
+    layout, or a dict of it (nested or with ``"."``-joined keys); the argument handling of
+    the collectors' ``update_policy_weights_``.
+
+    Examples:
+        >>> weights = policy_weights(None, nn.Linear(2, 1))
+        >>> sorted(weights.keys()), weights["weight"].requires_grad
+        (['bias', 'weight'], False)
+        >>> policy_weights({"0.bias": torch.zeros(1)})["0", "bias"]
+        tensor([0.])
+    """
+    source = next((x for x in sources if x is not None), None)
+    if source is None:
+        raise ValueError("policy weights: every source is None")
+    if isinstance(source, nn.Module):
+        source = TensorDict.from_module(source)
+    elif isinstance(source, dict):
+        source = TensorDict(source).unflatten_keys(".")
+    return source.detach().cpu()
 
 
 class WorkerError(RuntimeError):
