@@ -32,8 +32,11 @@ lint: $(STAMP)
 docs: $(STAMP)
 	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
+# two pytest workers (pytest-xdist), each test file on one of them so that a file's
+# module fixtures are built once; the 25 slowest tests are listed at the end
 test: $(STAMP) lint docs
-	$(PY) -m pytest -q --doctest-modules torchrl_goexplore tests
+	$(PY) -m pytest -q -n auto --maxprocesses 2 --dist loadfile --durations 25 \
+		--doctest-modules torchrl_goexplore tests
 
 bench: $(STAMP)
 	$(PY) benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 --workers 1
