@@ -240,6 +240,49 @@ strongly on the seed and on the demonstrations; 1M steps is not enough for a rel
 .. image:: images/fetch_noflags_s2_evaluation.png
    :width: 70%
 
+Fetch: bootstrapping truncated episodes
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+The same demonstrations (made again on 2026-12-20 with the commands above; the same ten
+lengths), the no-flag command of seed 0 with one switch, on one core next to one
+Montezuma's Revenge run::
+
+    goexplore robustify --demos runs/fetch0-demos10 --frames 1000000 --seed 0 \
+        --bootstrap-truncated --out runs/fetch-s0-boot
+    goexplore evaluate --checkpoint runs/fetch-s0-boot --episodes 100 --out runs/fetch-s0-boot-eval
+    goexplore evaluate --checkpoint runs/fetch-s0-boot --episodes 100 --deterministic \
+        --out runs/fetch-s0-boot-evaldet
+
+.. list-table::
+   :header-rows: 1
+   :widths: 24 30 46
+
+   * - seed 0, 1M steps
+     - start points at the end
+     - success from the true start, 100 episodes (95% CI)
+   * - terminal (default)
+     - 2, 0, 1, 119, 0, 0, 0, 1, 2, 0
+     - **0.01** (0.00-0.03)
+   * - ``--bootstrap-truncated``
+     - all ten at 0 (nine by 159k steps, demo 3 at 862k)
+     - **0.27** (0.18-0.35) sampling actions; **0.61** (0.51-0.70) playing the mode
+
+1,002,240 steps in 68 minutes (245 steps/s; collection 386, optimisation 666). The
+20-episode evaluations of the run: 0.10, 0.05, 0.05, 0.10, 0.20, 0.10, 0.20, 0.25, 0.15,
+0.20 at 100k, 200k, ..., 1M steps. With bootstrapping the curriculum moved faster (nine
+start points at 0 by 159k steps; without, the plot above shows them within 5 steps of
+the start only at about 250k) and
+brought even the 191-step demonstration back to the start. One seed: a second pair
+(seed 2) and the Montezuma's Revenge key are the comparisons still to make. The gap
+between the sampled and the deterministic success (0.27 against 0.61) says the policy's
+mean action is the better part of it: at 1M steps the Gaussian's spread still costs
+more than half of the successes (last month's 0.88 run had 0.88 against 0.95).
+
+.. image:: images/fetch_boot_s0_curriculum.png
+   :width: 48%
+.. image:: images/fetch_boot_s0_evaluation.png
+   :width: 70%
+
 .. image:: images/fetch_nosil_norm_curriculum.png
    :width: 48%
 

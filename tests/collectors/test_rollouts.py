@@ -12,6 +12,7 @@ from torchrl.envs import GymEnv, Transform, TransformedEnv
 from torchrl.envs.utils import RandomPolicy
 
 from torchrl_goexplore.collectors import RolloutCollector, WorkerError
+from torchrl_goexplore.collectors.workers import init_ray
 
 # the workers unpickle this module's env factories and transforms by value
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -140,7 +141,7 @@ def test_a_failing_worker_raises_with_its_traceback():
 
 def test_ray_actors_collect_like_local_processes():
     ray = pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    init_ray(None, 2)
     try:
         local = _batches(_random_collector("process"), 2)
         remote = _batches(_random_collector("ray"), 2)

@@ -13,6 +13,7 @@ from torchrl_goexplore.collectors import GoExploreCollector, WorkerError
 from torchrl_goexplore.collectors.workers import (
     InProcessWorker,
     ProcessWorker,
+    init_ray,
     make_worker,
 )
 from torchrl_goexplore.envs import AtariExploreEnvFactory
@@ -110,7 +111,7 @@ def test_bad_backend_and_timeout():
 @pytest.fixture(scope="module")
 def local_ray():
     ray = pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    assert init_ray(None, 2)
     yield ray
     ray.shutdown()
 
@@ -126,8 +127,16 @@ def test_ray_workers_explore_like_local_processes(local_ray):
     assert local_ray.is_initialized()  # the collector leaves a Ray it did not start
 
 
+def test_a_local_ray_runs_its_workers_at_the_drivers_priority(local_ray):
+    @local_ray.remote
+    def niceness():
+        return os.nice(0)
+
+    assert local_ray.get(niceness.remote()) == os.nice(0)
+
+
 def test_a_failing_ray_worker_raises_with_its_traceback(local_ray):
-    worker = make_worker("ray", 4, _kwargs("ALE/NoSuchGame-v5"), 120.0)
+    worker = make_worker("ray", 4, _kwargs("ALE/NoSuchGame-v5"), 300.0)
     try:
         worker.submit("start_cell")
         with pytest.raises(WorkerError, match="worker 4") as err:

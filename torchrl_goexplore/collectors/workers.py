@@ -254,14 +254,23 @@ class _KernelActor:
 def init_ray(address: str | None, num_workers: int) -> bool:
     """Connects to Ray (``address``) or starts a local instance; returns whether it started.
 
-    A local instance gets at least ``num_workers`` CPUs so that every actor is scheduled.
+    A local instance gets at least ``num_workers`` CPUs so that every actor is scheduled,
+    and its workers run at the driver's priority: Ray's default niceness of 15 for workers
+    keeps a driver responsive, but here the actors do the work, and beside any busy
+    process (the learner, another run) a niced actor starves (a Ray test that takes
+    seconds on a quiet machine took minutes beside two busy processes on two cores).
     """
     ray = _ray()
     if ray.is_initialized():
         return False
     if address is None:
         cpus = max(os.cpu_count() or 1, num_workers)
-        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+        ray.init(
+            num_cpus=cpus,
+            include_dashboard=False,
+            log_to_driver=False,
+            _system_config={"worker_niceness": 0},
+        )
     else:
         ray.init(address=address, log_to_driver=False)
     return True
