@@ -83,6 +83,30 @@ shared the two cores the whole time (load 3 to 6)::
   scored 400, mean 17 (95% CI 4-33; every score 0, 100 or 400): the target of 50% in two
   hours is **not met** on a shared machine at this throughput.
 
+**Again on 2026-12-20, on an AVX2 CPU (no AMX).** The same commands (``--frames 2000000
+--seed 0`` exploration, ``--until-score 400``: again one demonstration of 200 steps), then
+``goexplore robustify --demos runs/mr-door --minutes 120 --seed 0 --conv-dtype float32
+--out runs/mrdoor`` with the batched env and the thread fix, on one core beside one Fetch
+run and, for about 35 of the 120 minutes, a fresh-clone CI run (load 4 to 5). The
+``--conv-dtype float32`` is what the preset now picks on this CPU (see "bfloat16" in the
+method above): its first try with the preset's bfloat16 made 17 steps/s.
+
+* 646,272 agent steps in 118 minutes, 92 steps/s (collection 368, optimisation 122: the
+  update of the 256-wide network in float32 is the bottleneck on this CPU). The start
+  point went from 199 to 61 in 113k steps, stayed there until 352k, and reached 14 at
+  597k steps; it did not reach the true start.
+* 10-episode evaluations at 100k, 200k, ..., 600k steps: mean scores 0, 0, 0, 40, 40, 40.
+* ``goexplore evaluate --checkpoint runs/mrdoor --episodes 100 --out runs/mrdoor-eval``:
+  **5 of 100** scored 400 (every other episode 0), mean 20 (95% CI 4-40). Target (50%)
+  **not met**: in two hours this CPU gives the run about a third of the steps the first-key
+  run had in one hour on an AMX machine (906k), and the start point is still 14 steps
+  from the true start.
+
+.. image:: images/mr_door_fp32_curriculum.png
+   :width: 48%
+.. image:: images/mr_door_fp32_evaluation.png
+   :width: 48%
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
@@ -282,6 +306,12 @@ more than half of the successes (last month's 0.88 run had 0.88 against 0.95).
    :width: 48%
 .. image:: images/fetch_boot_s0_evaluation.png
    :width: 70%
+
+The seed-2 pair was started (``--seed 2 --bootstrap-truncated --out runs/fetch-s2-boot``)
+and stopped at 465k steps to free the machine for the session's last CI run; its
+20-episode evaluations at 100k, 200k, 300k and 400k steps were 0.00, 0.30, 0.05 and 0.20,
+against 0.00, 0.05, 0.10 and 0.00 for seed 2 without bootstrapping at the same steps (20
+episodes each, so a hint, not a result). It has to be run again to 1M steps.
 
 .. image:: images/fetch_nosil_norm_curriculum.png
    :width: 48%
