@@ -206,14 +206,18 @@ class DownscaleCells(CellRepresentation):
         # float64 means: a float32 sum over a whole frame (33,600 pixels for 1 x 1 cells)
         # drifts by ~1e-4, enough to put a whole-number mean on the level below, and by how
         # much depends on the CPU's matrix kernels
-        frames = obs.to(torch.float64)
-        if frames.dim() == 4:  # [B, H, W, C] RGB: use the mean channel
-            frames = frames.mean(-1)
+        if obs.dim() == 4:  # [B, H, W, C] RGB: the mean channel, summed exactly in integers
+            channels = obs.shape[-1]
+            frames = obs.sum(-1, dtype=torch.int32).to(torch.float64)
+        else:
+            channels, frames = 1, obs.to(torch.float64)
         n, n_h, n_w = frames.shape
         rows, cols = self._weights(n_h, n_w)
         # one 2-D product (a batched one is several times slower for these shapes)
         narrow = (frames.reshape(n * n_h, n_w) @ cols.T).reshape(n, n_h, self.w)
         means = torch.einsum("hr,brw->bhw", rows, narrow)
+        if channels > 1:
+            means /= channels
         return quantised_keys(means, self.d)
 
     def _weights(self, n_h: int, n_w: int) -> tuple[torch.Tensor, torch.Tensor]:
