@@ -67,6 +67,24 @@ def test_bad_sizes():
         make_atari_actor_critic(0)
     with pytest.raises(ValueError, match="obs_dim"):
         make_fetch_actor_critic(0)
+    with pytest.raises(ValueError, match="init_scale"):
+        make_fetch_actor_critic(10, init_scale=0.0)
+
+
+@pytest.mark.parametrize("init_scale", [1.0, 0.3])
+def test_fetch_actor_scale_starts_at_init_scale(init_scale):
+    torch.manual_seed(0)
+    actor, _, _ = make_fetch_actor_critic(10, init_scale=init_scale)
+    head = actor.module[0][-1].module[0]  # Linear(128, 2 * action_dim)
+    torch.nn.init.zeros_(head.weight)
+    torch.nn.init.zeros_(head.bias)
+    td = TensorDict(
+        {"observation_vector": torch.randn(5, 10), "is_init": torch.ones(5, 1, dtype=torch.bool)},
+        [5],
+    )
+    td = actor(td)
+    torch.testing.assert_close(td["scale"], torch.full((5, 4), init_scale))
+    torch.testing.assert_close(td["loc"], torch.zeros(5, 4))
 
 
 def _reference_torso(torso, pixels):

@@ -70,6 +70,8 @@ def test_from_exploration_config_picks_the_kind():
         (dict(kind="chess", env_id="x"), "kind"),
         (dict(kind="atari", env_id="CartPole-v1"), "ALE"),
         (dict(kind="fetch", env_id="ALE/Pong-v5"), "Fetch"),
+        (dict(kind="fetch", env_id="FetchPickAndPlace-v4", init_scale=-1.0), "init_scale"),
+        (dict(kind="atari", env_id="ALE/Pong-v5", init_scale=0.5), "fetch tasks only"),
     ],
 )
 def test_bad_tasks(kwargs, match):
@@ -94,6 +96,14 @@ def test_conv_dtype_reaches_the_network_and_is_checked():
     assert RobustifyTask(**task.to_dict()).conv_dtype == "bfloat16"
     with pytest.raises(ValueError, match="conv_dtype"):
         RobustifyTask("atari", "ALE/Pong-v5", conv_dtype="float16")
+
+
+def test_init_scale_reaches_the_fetch_policy():
+    task = RobustifyTask("fetch", "FetchPickAndPlace-v4", init_scale=0.25)
+    actor, _, _ = task.make_networks()
+    extractors = [m for m in actor.modules() if type(m).__name__ == "NormalParamExtractor"]
+    assert extractors and float(extractors[0].scale_mapping(torch.zeros(1))) == pytest.approx(0.25)
+    assert RobustifyTask(**task.to_dict()).init_scale == 0.25
 
 
 def _fetch_demo(steps: int, offset: float) -> TensorDict:

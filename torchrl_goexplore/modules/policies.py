@@ -234,12 +234,15 @@ def _tower(obs_dim: int, out_key: str, prefix: str) -> tuple[TensorDictModule, G
 
 
 def make_fetch_actor_critic(
-    obs_dim: int, action_dim: int = 4
+    obs_dim: int, action_dim: int = 4, init_scale: float = 1.0
 ) -> tuple[ProbabilisticActor, TensorDictSequential, list[GRUModule]]:
     """Fetch actor and critic: separate FC 256 -> FC 128 + LayerNorm -> GRU 128 towers.
 
     The observation is read from ``"observation_vector"`` (concatenate observation and
-    goal with TorchRL's ``CatTensors``). Returns ``(actor, critic, [actor_gru, critic_gru])``.
+    goal with TorchRL's ``CatTensors``). The actor is a ``TanhNormal`` whose scale (before
+    the tanh) is a biased softplus of the head's output, ``init_scale`` where the output
+    is zero: the policy's spread at the start of training. Returns
+    ``(actor, critic, [actor_gru, critic_gru])``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -252,10 +255,15 @@ def make_fetch_actor_critic(
     """
     if obs_dim < 1 or action_dim < 1:
         raise ValueError(f"obs_dim and action_dim must be >= 1, got {obs_dim}, {action_dim}")
+    if not init_scale > 0:
+        raise ValueError(f"init_scale must be > 0, got {init_scale}")
     p_tower, p_gru = _tower(obs_dim, "policy_features", "policy")
     v_tower, v_gru = _tower(obs_dim, "value_features", "value")
     head = TensorDictModule(
-        nn.Sequential(nn.Linear(128, 2 * action_dim), NormalParamExtractor()),
+        nn.Sequential(
+            nn.Linear(128, 2 * action_dim),
+            NormalParamExtractor(scale_mapping=f"biased_softplus_{float(init_scale)}"),
+        ),
         ["policy_features"],
         ["loc", "scale"],
     )

@@ -174,6 +174,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
             widths=widths,
             grey=args.grey,
             conv_dtype=args.conv_dtype,
+            init_scale=args.init_scale,
         )
         if args.obs_norm:
             task = task.with_observation_norm(demos)
@@ -346,9 +347,16 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
     ro.add_argument(
         "--bootstrap-truncated",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="bootstrap the value of truncated episodes' last states (off: as the published "
         "runs, which treat every episode end as terminal)",
+    )
+    ro.add_argument(
+        "--init-scale",
+        type=float,
+        default=None,
+        help="Fetch: the policy's Gaussian scale (before the tanh) at the start (1.0)",
     )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")

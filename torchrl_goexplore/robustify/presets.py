@@ -39,6 +39,8 @@ BASE: dict[str, Any] = {
     "grey": False,
     "conv_dtype": "float32",
     "obs_norm": False,
+    "init_scale": 1.0,
+    "bootstrap_truncated": False,
     "eval_every": None,
     "eval_episodes": 10,
     "eval_max_steps": None,

@@ -102,6 +102,8 @@ class RobustifyTask:
             feature (``None``: raw inputs, as in the paper). See
             :meth:`with_observation_norm`.
         obs_clip: bound of the standardised inputs.
+        init_scale: Fetch only: the policy's Gaussian scale (before the tanh) at the start
+            of training (:func:`~torchrl_goexplore.modules.make_fetch_actor_critic`).
 
     Examples:
         >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
@@ -125,6 +127,7 @@ class RobustifyTask:
     obs_loc: tuple[float, ...] | None = None
     obs_scale: tuple[float, ...] | None = None
     obs_clip: float = 5.0
+    init_scale: float = 1.0
 
     def __post_init__(self) -> None:
         from torchrl_goexplore.modules.policies import CONV_DTYPES
@@ -139,6 +142,11 @@ class RobustifyTask:
             raise ValueError(f"an atari task needs an ALE/... env_id, got {self.env_id!r}")
         if self.kind == "fetch" and not is_robotics(self.env_id):
             raise ValueError(f"a fetch task needs a Fetch env_id, got {self.env_id!r}")
+        if not self.init_scale > 0:
+            raise ValueError(f"init_scale must be > 0, got {self.init_scale}")
+        if self.kind != "fetch" and self.init_scale != 1.0:
+            raise ValueError(f"init_scale applies to fetch tasks only, got {self.kind!r}")
+        self.init_scale = float(self.init_scale)
         self._check_observation_norm()
 
     def _check_observation_norm(self) -> None:
@@ -292,7 +300,7 @@ class RobustifyTask:
                 space = env.observation_space
                 obs_dim = space["observation"].shape[0] + space["desired_goal"].shape[0]
                 actor, critic, grus = make_fetch_actor_critic(
-                    obs_dim, int(env.action_space.shape[0])
+                    obs_dim, int(env.action_space.shape[0]), init_scale=self.init_scale
                 )
                 return actor, critic, [g.make_tensordict_primer() for g in grus]
             actor, critic = make_mlp_actor_critic(
