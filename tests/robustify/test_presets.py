@@ -77,3 +77,24 @@ def test_measured_atari_asks_for_bfloat16_only_where_it_runs_natively(
     given = {"conv_dtype": "bfloat16"}  # the command line still wins
     assert resolve_settings(given, "measured", "atari", KEY_DEMO)["conv_dtype"] == "bfloat16"
     assert devices[-1] == "cpu"
+
+
+def test_cli_switches_reach_the_config_and_a_bad_init_scale_is_refused(demos_dir, tmp_path):
+    out = tmp_path / "rob"
+    argv = ["robustify", "--demos", str(demos_dir), "--frames", "32", "--num-envs", "2"]
+    assert main(argv + ["--rollout-len", "16", "--bootstrap-truncated", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["bootstrap_truncated"] is True
+    assert summary["config"]["extra"]["preset"]["settings"]["bootstrap_truncated"] is True
+    with pytest.raises(SystemExit, match="init_scale applies to fetch tasks only"):
+        main(argv + ["--init-scale", "0.3", "--out", str(tmp_path / "bad")])
+
+
+def test_a_switch_turned_off_on_the_command_line_wins(monkeypatch):
+    fetch = {**preset_settings("measured", "fetch", {}), "bootstrap_truncated": True}
+    monkeypatch.setattr(
+        "torchrl_goexplore.robustify.presets.preset_settings", lambda *args: dict(fetch)
+    )
+    assert resolve_settings({}, "measured", "fetch", {})["bootstrap_truncated"] is True
+    given = {"bootstrap_truncated": False}  # --no-bootstrap-truncated
+    assert resolve_settings(given, "measured", "fetch", {})["bootstrap_truncated"] is False

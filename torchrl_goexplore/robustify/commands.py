@@ -167,15 +167,18 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         demos, report = load_demos(args.demos)
         preset = apply_preset(args, report)
         widths = tuple(int(w) for w in args.widths.split(","))
-        task = RobustifyTask.from_exploration_config(
-            report["exploration"],
-            env_id=args.env,
-            hidden=args.hidden,
-            widths=widths,
-            grey=args.grey,
-            conv_dtype=args.conv_dtype,
-            init_scale=args.init_scale,
-        )
+        try:
+            task = RobustifyTask.from_exploration_config(
+                report["exploration"],
+                env_id=args.env,
+                hidden=args.hidden,
+                widths=widths,
+                grey=args.grey,
+                conv_dtype=args.conv_dtype,
+                init_scale=args.init_scale,
+            )
+        except ValueError as err:
+            raise SystemExit(f"robustify: {err}") from None
         if args.obs_norm:
             task = task.with_observation_norm(demos)
         out = Path(args.out)
