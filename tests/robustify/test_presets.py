@@ -90,11 +90,11 @@ def test_cli_switches_reach_the_config_and_a_bad_init_scale_is_refused(demos_dir
         main(argv + ["--init-scale", "0.3", "--out", str(tmp_path / "bad")])
 
 
-def test_a_switch_turned_off_on_the_command_line_wins(monkeypatch):
-    fetch = {**preset_settings("measured", "fetch", {}), "bootstrap_truncated": True}
-    monkeypatch.setattr(
-        "torchrl_goexplore.robustify.presets.preset_settings", lambda *args: dict(fetch)
-    )
-    assert resolve_settings({}, "measured", "fetch", {})["bootstrap_truncated"] is True
-    given = {"bootstrap_truncated": False}  # --no-bootstrap-truncated
-    assert resolve_settings(given, "measured", "fetch", {})["bootstrap_truncated"] is False
+def test_measured_fetch_bootstraps_and_starts_narrow_unless_told_otherwise():
+    settings = resolve_settings({}, "measured", "fetch", {})
+    assert settings["bootstrap_truncated"] is True and settings["init_scale"] == 0.3
+    given = {"bootstrap_truncated": False, "init_scale": 1.0}  # --no-bootstrap-truncated
+    settings = resolve_settings(given, "measured", "fetch", {})
+    assert settings["bootstrap_truncated"] is False and settings["init_scale"] == 1.0
+    paper = resolve_settings({}, "paper", "fetch", {})
+    assert paper["bootstrap_truncated"] is False and paper["init_scale"] == 1.0

@@ -50,8 +50,9 @@ BASE: dict[str, Any] = {
 gives it."""
 
 _MEASURED: dict[str, dict[str, Any]] = {
-    # FetchPickAndPlace, ten demonstrations of exploration seed 0: 0.88 success from the
-    # true start over 100 episodes after 988k steps
+    # FetchPickAndPlace, ten demonstrations of exploration seed 0, 1M steps: 0.88 (seed 0)
+    # and 0.86 (seed 2) success from the true start over 100 episodes, sampled actions;
+    # without the last two entries 0.01 and 0.38
     "fetch": {
         "num_envs": 16,
         "sil_envs": 2,
@@ -59,6 +60,8 @@ _MEASURED: dict[str, dict[str, Any]] = {
         "epochs": 4,
         "lr": 5e-4,
         "obs_norm": True,
+        "bootstrap_truncated": True,
+        "init_scale": 0.3,
         "eval_every": 100_000,
         "eval_episodes": 20,
     },
