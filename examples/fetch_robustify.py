@@ -6,10 +6,10 @@ A TorchRL training script, top to bottom: the env stack of robustification (back
 starts from the demonstrations, sticky actions and actuator noise on policy steps, SIL
 actors), a TorchRL ``Collector``, TorchRL's GAE, clipped PPO + SIL, the curriculum hook that
 reads the finished episodes of each batch, and an evaluation from the true start with sticky
-actions (0.25) and Gaussian actuator noise (std 0.05). The settings below are those of the
-run that met 50% (0.88 after 988k steps, about 80 minutes on one core: docs, robustification
-results). ``goexplore robustify`` runs the same parts (``Robustifier``) with checkpoints,
-plots and periodic evaluations.
+actions (0.25) and Gaussian actuator noise (std 0.05). The settings below are those of
+Fetch's measured preset, which met 50% on two seeds (0.88 and 0.86 after 1M steps, about
+an hour on one core: docs, robustification results). ``goexplore robustify`` runs the same
+parts (``Robustifier``) with checkpoints, plots and periodic evaluations.
 """
 
 import json
@@ -42,6 +42,8 @@ OUT = Path("runs/example_fetch_robustify")
 TOTAL_FRAMES = 1_000_000
 USE_SIL = True
 OBS_NORM = True  # standardise the inputs with the demonstrations' mean and std
+INIT_SCALE = 0.3  # the policy's Gaussian scale (before the tanh) at the start
+BOOTSTRAP_TRUNCATED = True  # budget and lag cuts are truncations, not terminal states
 NUM_ENVS, SIL_ENVS, ROLLOUT = 16, 2, 128
 EPOCHS, MINIBATCHES, LR = 4, 4, 5e-4
 EVAL_EPISODES, EVAL_ENVS = 50, 10
@@ -53,7 +55,7 @@ if not (DEMOS / "demos.json").exists():
     raise SystemExit(f"no demonstrations at {DEMOS}: run examples/fetch_explore.py first")
 buffer = DemoBuffer.load(DEMOS)
 demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
-task = RobustifyTask("fetch", ENV_ID, seed=EXPLORATION_SEED)
+task = RobustifyTask("fetch", ENV_ID, seed=EXPLORATION_SEED, init_scale=INIT_SCALE)
 if OBS_NORM:
     task = task.with_observation_norm(demos)
 
@@ -66,6 +68,7 @@ config = RobustifyConfig(
     minibatches=MINIBATCHES,
     lr=LR,
     sil_coef=0.1 if USE_SIL else 0.0,
+    bootstrap_truncated=BOOTSTRAP_TRUNCATED,
     seed=SEED,
 ).resolved(task)  # fills in the task's settings (gamma, lag window, sticky actions, ...)
 config.validate()
