@@ -209,8 +209,9 @@ cut by the session's time) reached the same start points by 560k steps and **0.1
 (0.09-0.23) over 100 episodes there, behind seed 0 at that budget; it was not run to 1M
 steps.
 
-**The command with no flags, two seeds to 1M steps (2026-12-20): 0.01 and 0.38, target not
-met.** Demonstrations made again on this day's machine (an AMD EPYC with AVX2)::
+**The command with no flags, two seeds to 1M steps (2026-12-20, with the preset of that
+day): 0.01 and 0.38, target not met.** (The preset has since changed: see "Fetch: the
+preset that meets the target" below.) Demonstrations made again on this day's machine (an AMD EPYC with AVX2)::
 
     goexplore explore --env FetchPickAndPlace-v4 --cells fetch --frames 150000 --seed 0 --out runs/fetch0_demos
     goexplore demos --archive runs/fetch0_demos --count 10 --out runs/fetch0-demos10
@@ -312,6 +313,82 @@ and stopped at 465k steps to free the machine for the session's last CI run; its
 20-episode evaluations at 100k, 200k, 300k and 400k steps were 0.00, 0.30, 0.05 and 0.20,
 against 0.00, 0.05, 0.10 and 0.00 for seed 2 without bootstrapping at the same steps (20
 episodes each, so a hint, not a result). It has to be run again to 1M steps.
+
+Fetch: the preset that meets the target
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+The run above played its mode twice as well as it sampled (0.61 against 0.27): the mean
+action was learnt, and the Gaussian's spread around it cost most of the successes. The policy's
+scale is a biased softplus of the network's output, 1.0 where the output is zero, so
+training starts from an action distribution close to uniform on [-1, 1] (a pre-tanh
+standard deviation of 1). ``--init-scale 0.3`` starts it at 0.3 instead; the env's sticky
+actions and actuator noise are unchanged. The same demonstrations, seeds 0 and 2 side by
+side, one core each (2026-12-20, third session)::
+
+    goexplore robustify --demos runs/fetch0-demos10 --frames 1000000 --seed S \
+        --bootstrap-truncated --init-scale 0.3 --out runs/fetch-sS-b03
+    goexplore evaluate --checkpoint runs/fetch-sS-b03 --episodes 100 --out runs/fetch-sS-b03-eval
+    goexplore evaluate --checkpoint runs/fetch-sS-b03 --episodes 100 --deterministic \
+        --out runs/fetch-sS-b03-evaldet
+
+These two switches are now part of Fetch's measured preset, so the command with no flags
+(``goexplore robustify --demos runs/fetch0-demos10 --frames 1000000 --seed S --out
+runs/fetch-sS``) runs the same settings; it printed the same settings line for seed 1,
+which ran with no flags after the preset changed.
+
+.. list-table::
+   :header-rows: 1
+   :widths: 22 14 24 40
+
+   * - run (1M steps)
+     - steps/s (collection, optimisation)
+     - start points at the end
+     - success from the true start, 100 episodes (95% CI): sampled; mode
+   * - seed 0, neither switch (above)
+     - see above
+     - 2, 0, 1, 119, 0, 0, 0, 1, 2, 0
+     - 0.01 (0.00-0.03); not measured
+   * - seed 0, ``--bootstrap-truncated`` (above)
+     - 245 (386, 666)
+     - all ten at 0
+     - 0.27 (0.18-0.35); 0.61 (0.51-0.70)
+   * - seed 0, both switches
+     - 294 (453, 837)
+     - 0, 0, 0, 150, 0, 0, 0, 0, 0, 0
+     - **0.88** (0.81-0.94); 0.95 (0.90-0.99)
+   * - seed 2, both switches
+     - 292 (454, 822)
+     - all ten at 0
+     - **0.86** (0.79-0.93); 0.93 (0.87-0.98)
+   * - seed 1, no flags (the new preset)
+     - 254 (396, 704)
+     - 0, 0, 0, 119, 0, 0, 0, 0, 0, 0
+     - **0.98** (0.95-1.00); 1.00 (1.00-1.00)
+
+20-episode evaluations during the runs, at 100k, 200k, ..., 1M steps: seed 0 0.05, 0.25,
+0.20, 0.75, 0.60, 0.80, 0.85, 0.85, 0.95, 0.90; seed 2 0.05, 0.15, 0.50, 0.55, 0.55, 0.90,
+0.90, 0.60, 0.85, 0.85. Mean episode lengths from the true start: 53 and 67 steps sampled,
+35 and 46 playing the mode. Seed 1 (no flags): 0.05, 0.00, 0.15, 0.35, 0.60, 0.45, 0.75,
+0.90, 1.00, 0.95; mean episode lengths 29 sampled, 23 playing the mode.
+
+**Target met: 0.88, 0.98 and 0.86 for seeds 0, 1 and 2** (>= 0.5 on at least two of the
+three). Seed 1 ran the command with no flags, 1,002,240 steps in 66 minutes, beside a
+fresh-clone CI run for its first 18 minutes and beside another Fetch run for the rest; the
+seeds 0 and 2 runs shared the machine with each other. In all three runs the 191-step demo 3
+kept a start point between 119 and 150 (seed 2 brought it to 0 at the end), so the policy
+from the true start learnt from the nine others. The bootstrapping comparison of item 1 on
+Fetch, seed 0, is now: neither switch 0.01, bootstrapping 0.27, bootstrapping and the
+narrower start 0.88 (the narrower start alone: below).
+
+.. image:: images/fetch_preset_s0_curriculum.png
+   :width: 32%
+.. image:: images/fetch_preset_s1_curriculum.png
+   :width: 32%
+.. image:: images/fetch_preset_s2_curriculum.png
+   :width: 32%
+
+.. image:: images/fetch_preset_s1_evaluation.png
+   :width: 70%
 
 .. image:: images/fetch_nosil_norm_curriculum.png
    :width: 48%
