@@ -352,8 +352,8 @@ def add_commands(sub: Any) -> None:
         "--bootstrap-truncated",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="bootstrap the value of truncated episodes' last states (off: as the published "
-        "runs, which treat every episode end as terminal)",
+        help="bootstrap the value of truncated episodes' last states (off in the paper "
+        "preset and on Atari, as the published runs; on in Fetch's measured preset)",
     )
     ro.add_argument(
         "--init-scale",

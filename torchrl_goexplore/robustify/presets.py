@@ -50,9 +50,9 @@ BASE: dict[str, Any] = {
 gives it."""
 
 _MEASURED: dict[str, dict[str, Any]] = {
-    # FetchPickAndPlace, ten demonstrations of exploration seed 0, 1M steps: 0.88 (seed 0)
-    # and 0.86 (seed 2) success from the true start over 100 episodes, sampled actions;
-    # without the last two entries 0.01 and 0.38
+    # FetchPickAndPlace, ten demonstrations of exploration seed 0, 1M steps: 0.88, 0.98 and
+    # 0.86 success from the true start over 100 episodes (seeds 0, 1, 2; sampled actions);
+    # without the last two entries seeds 0 and 2 had 0.01 and 0.38
     "fetch": {
         "num_envs": 16,
         "sil_envs": 2,
