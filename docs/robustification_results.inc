@@ -360,6 +360,10 @@ which ran with no flags after the preset changed.
      - 292 (454, 822)
      - all ten at 0
      - **0.86** (0.79-0.93); 0.93 (0.87-0.98)
+   * - seed 0, ``--no-bootstrap-truncated`` (the narrower start alone)
+     - 273 (428, 753)
+     - 0, 0, 0, 97, 0, 0, 0, 0, 0, 0
+     - **0.99** (0.97-1.00); 1.00 (1.00-1.00)
    * - seed 1, no flags (the new preset)
      - 254 (396, 704)
      - 0, 0, 0, 119, 0, 0, 0, 0, 0, 0
@@ -378,7 +382,13 @@ seeds 0 and 2 runs shared the machine with each other. In all three runs the 191
 kept a start point between 119 and 150 (seed 2 brought it to 0 at the end), so the policy
 from the true start learnt from the nine others. The bootstrapping comparison of item 1 on
 Fetch, seed 0, is now: neither switch 0.01, bootstrapping 0.27, bootstrapping and the
-narrower start 0.88 (the narrower start alone: below).
+narrower start 0.88, the narrower start alone **0.99** (``goexplore robustify --demos
+runs/fetch0-demos10 --frames 1000000 --seed 0 --no-bootstrap-truncated --out
+runs/fetch-s0-noboot``, run after the preset changed; 20-episode evaluations 0.05, 0.30,
+0.35, 0.60, 0.50, 0.75, 0.90, 0.95, 0.95, 1.00). So the policy's starting spread is what
+mattered: bootstrapping helped the wide start (0.01 to 0.27) and did not help the narrow
+one on this seed (0.88 against 0.99). The preset keeps both, the settings measured on all
+three seeds; whether it should drop bootstrapping needs seeds 1 and 2 without it.
 
 .. image:: images/fetch_preset_s0_curriculum.png
    :width: 32%
