@@ -33,6 +33,7 @@ from torchrl_goexplore.policy_explore.trainer import (
     count_rooms,
     end_returns_at_goal,
     make_policy_networks,
+    pack_for_update,
 )
 from torchrl_goexplore.robustify.learning import (
     collection_policy,
@@ -109,6 +110,8 @@ for batch in collector:
     if mask.any() or batch["sil_mask"][config.num_envs :].any():
         batch = batch.exclude(*stale_actor_keys(actor))
         compute_advantages(batch, loss, critic)
+        # the network runs over the steps the loss reads only (the same loss, less work)
+        batch = pack_for_update(batch, config.num_envs)
         losses = ppo_sil_update(loss, optimizer, batch, config.num_envs, epochs=config.epochs)
         for key, value in losses.items():
             logger.log_scalar(key, value, step=archive.frames)

@@ -9,6 +9,7 @@ from torchrl_goexplore.policy_explore.atari import (
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
 from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_return
+from torchrl_goexplore.policy_explore.packing import needed_runs, pack_masked_steps
 from torchrl_goexplore.policy_explore.sil import (
     TrajectoryReplay,
     draw_sil_goal,
@@ -21,6 +22,7 @@ from torchrl_goexplore.policy_explore.trainer import (
     end_returns_at_goal,
     load_policy_checkpoint,
     make_policy_networks,
+    pack_for_update,
 )
 from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
@@ -53,6 +55,9 @@ __all__ = [
     "make_goal_env",
     "make_one_goal_env",
     "make_policy_networks",
+    "needed_runs",
+    "pack_for_update",
+    "pack_masked_steps",
     "sil_returns",
     "step_cells",
 ]

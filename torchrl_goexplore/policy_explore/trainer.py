@@ -11,7 +11,8 @@ make_goal_conditioned_actor_critic`); then
    reached or not (``return_success``: the share of the last ``success_window``);
 3. PPO (:class:`~torchrl_goexplore.objectives.PPOSILLoss`, its SIL term on the SIL actors'
    rows) trains on the returning steps only: exploration steps are masked out
-   (``loss_mask``), and the step that reaches the final goal ends the return for GAE.
+   (``loss_mask``) and left out of the update's network passes (:func:`pack_for_update`),
+   and the step that reaches the final goal ends the return for GAE.
 
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, counters,
 history; tensors and plain containers only, read with ``weights_only=True``) and
@@ -41,6 +42,7 @@ from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_cr
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
+from torchrl_goexplore.policy_explore.packing import pack_masked_steps
 from torchrl_goexplore.robustify.checkpoint import (
     CheckpointError,
     checkpoint_file,
@@ -64,6 +66,7 @@ __all__ = [
     "end_returns_at_goal",
     "load_policy_checkpoint",
     "make_policy_networks",
+    "pack_for_update",
 ]
 
 CHECKPOINT_KIND = "torchrl_goexplore.policy_explore"
@@ -93,6 +96,21 @@ def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring")
     for key in ("done", "terminated"):
         entry = batch.get(("next", key))
         batch.set(("next", key), entry | reached.reshape(entry.shape))
+
+
+def pack_for_update(batch: TensorDictBase, num_envs: int) -> TensorDictBase:
+    """The batch's steps that the update reads (:func:`~torchrl_goexplore.policy_explore.
+    packing.pack_masked_steps`): the exploring envs' returning steps (``loss_mask``) and the
+    SIL actors' replayed steps (``sil_mask``), each group packed in its rows, padded to one
+    length. The update's losses are those of the whole batch; exploration steps, which carry
+    no gradient, cost no forward or backward pass."""
+    if batch.shape[0] == num_envs:
+        return pack_masked_steps(batch)
+    ppo = pack_masked_steps(batch[:num_envs])
+    sil = pack_masked_steps(batch[num_envs:], mask_key="sil_mask", length=ppo.shape[1])
+    if sil.shape[1] > ppo.shape[1]:
+        ppo = pack_masked_steps(batch[:num_envs], length=sil.shape[1])
+    return torch.cat([ppo, sil], 0)
 
 
 def count_rooms(cells: Any, keys: np.ndarray) -> int:
@@ -336,20 +354,34 @@ class PolicyExplorer:
         best = float(nxt.get("episode_score").max())
         self.max_score = best if self.max_score is None else max(self.max_score, best)
 
-    def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
-        cfg = self.config
+    def mask_returns(self, batch: TensorDictBase) -> TensorDictBase:
+        """Marks, in place, what the update learns from: each return ends where it reaches
+        its final goal (:func:`end_returns_at_goal`), and ``loss_mask`` holds the exploring
+        envs' returning steps (the SIL actors' rows train the SIL term only)."""
         end_returns_at_goal(batch)
         mask = ~batch.get("exploring")
-        mask[cfg.num_envs :] = False  # SIL rows train the SIL term only
+        mask[self.config.num_envs :] = False
         batch.set("loss_mask", mask)
+        return batch
+
+    def update_batch(self, batch: TensorDictBase, pack: bool = True) -> TensorDictBase:
+        """A masked batch (:meth:`mask_returns`) as the update reads it: on the learner's
+        device, without the actor's stale outputs, with advantages, and with ``pack`` only
+        the steps the update reads (:func:`pack_for_update`)."""
+        batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
+        compute_advantages(batch, self.loss, self.critic)
+        return pack_for_update(batch, self.config.num_envs) if pack else batch
+
+    def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
+        cfg = self.config
+        mask = self.mask_returns(batch).get("loss_mask")
         returning = int(mask[: cfg.num_envs].sum())
         self.ppo_steps += returning
         self.sil_steps += max(0, batch.shape[0] - cfg.num_envs) * batch.shape[1]
         replayed = int(batch.get("sil_mask")[cfg.num_envs :].sum())
         if returning == 0 and replayed == 0:
             return {"ppo_steps": 0, "sil_replayed": 0}  # nothing to learn from: every step explored
-        batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
-        compute_advantages(batch, self.loss, self.critic)
+        batch = self.update_batch(batch)
         losses = ppo_sil_update(
             self.loss,
             self.optimizer,
