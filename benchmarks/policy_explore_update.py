@@ -26,7 +26,6 @@ import time
 import torch
 
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
-from torchrl_goexplore.robustify.learning import ppo_sil_update
 
 
 def learner_tensors(explorer: PolicyExplorer) -> list[torch.Tensor]:
@@ -40,17 +39,8 @@ def timed_update(explorer: PolicyExplorer, batch, state) -> tuple[float, dict[st
         for tensor, saved in zip(learner_tensors(explorer), state[0]):
             tensor.copy_(saved)
     explorer.optimizer.load_state_dict(copy.deepcopy(state[1]))  # Adam steps its state in place
-    cfg = explorer.config
     start = time.perf_counter()
-    losses = ppo_sil_update(
-        explorer.loss,
-        explorer.optimizer,
-        batch,
-        cfg.num_envs,
-        epochs=cfg.epochs,
-        minibatches=cfg.minibatches,
-        max_grad_norm=cfg.max_grad_norm,
-    )
+    losses = explorer.update(batch)
     return time.perf_counter() - start, losses
 
 

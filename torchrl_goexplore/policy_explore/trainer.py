@@ -372,6 +372,20 @@ class PolicyExplorer:
         compute_advantages(batch, self.loss, self.critic)
         return pack_for_update(batch, self.config.num_envs) if pack else batch
 
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """PPO + SIL on an update batch (:meth:`update_batch`) with the run's epochs and
+        minibatches; the mean of each loss term."""
+        cfg = self.config
+        return ppo_sil_update(
+            self.loss,
+            self.optimizer,
+            batch,
+            cfg.num_envs,
+            epochs=cfg.epochs,
+            minibatches=cfg.minibatches,
+            max_grad_norm=cfg.max_grad_norm,
+        )
+
     def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
         cfg = self.config
         mask = self.mask_returns(batch).get("loss_mask")
@@ -381,16 +395,7 @@ class PolicyExplorer:
         replayed = int(batch.get("sil_mask")[cfg.num_envs :].sum())
         if returning == 0 and replayed == 0:
             return {"ppo_steps": 0, "sil_replayed": 0}  # nothing to learn from: every step explored
-        batch = self.update_batch(batch)
-        losses = ppo_sil_update(
-            self.loss,
-            self.optimizer,
-            batch,
-            cfg.num_envs,
-            epochs=cfg.epochs,
-            minibatches=cfg.minibatches,
-            max_grad_norm=cfg.max_grad_norm,
-        )
+        losses = self.update(self.update_batch(batch))
         if self._row_order is not None:  # the workers act with the new weights
             self.collector.update_policy_weights_(self.policy)
         return {
