@@ -10,7 +10,8 @@ one from the same weights and optimiser state, alternating which goes first, and
 packed update's weights (so training goes on as in a run). It prints one JSON line: the
 share of the exploring envs' steps that explore, the packed length against the rollout's,
 optimisation steps per second of each (collected agent steps over update seconds), their
-ratio, and the largest difference between the two updates' loss terms.
+ratio, and the largest difference between the two updates' loss terms (the diagnostics,
+such as the entropy over every step, differ by design).
 
     python benchmarks/policy_explore_update.py --fill 8 --batches 4
     python benchmarks/policy_explore_update.py --hidden 800 --widths 64,128,128  # the paper's
@@ -40,7 +41,7 @@ def timed_update(explorer: PolicyExplorer, batch, state) -> tuple[float, dict[st
             tensor.copy_(saved)
     explorer.optimizer.load_state_dict(copy.deepcopy(state[1]))  # Adam steps its state in place
     start = time.perf_counter()
-    losses = explorer.update(batch)
+    losses = explorer.update(*batch)
     return time.perf_counter() - start, losses
 
 
@@ -83,7 +84,7 @@ def main() -> None:
             exploring += float(batch[: args.num_envs].get("exploring").float().mean())
             variants = {"whole": explorer.update_batch(batch, pack=False)}
             variants["packed"] = explorer.update_batch(batch)
-            lengths += variants["packed"].shape[1]
+            lengths += variants["packed"][0].shape[1]
             state = (
                 [t.detach().clone() for t in learner_tensors(explorer)],
                 copy.deepcopy(explorer.optimizer.state_dict()),
@@ -93,9 +94,8 @@ def main() -> None:
             for name in order:
                 spent, losses[name] = timed_update(explorer, variants[name], state)
                 seconds[name] += spent
-            worst = max(
-                worst, max(abs(losses["whole"][k] - losses["packed"][k]) for k in losses["whole"])
-            )
+            terms = [k for k in losses["whole"] if k.startswith("loss_")]  # not diagnostics
+            worst = max(worst, *(abs(losses["whole"][k] - losses["packed"][k]) for k in terms))
             if order[-1] == "whole":  # go on from the packed update's weights
                 timed_update(explorer, variants["packed"], state)
             steps += batch.numel()

@@ -111,8 +111,10 @@ for batch in collector:
         batch = batch.exclude(*stale_actor_keys(actor))
         compute_advantages(batch, loss, critic)
         # the network runs over the steps the loss reads only (the same loss, less work)
-        batch = pack_for_update(batch, config.num_envs)
-        losses = ppo_sil_update(loss, optimizer, batch, config.num_envs, epochs=config.epochs)
+        ppo_rows, sil_rows = pack_for_update(batch, config.num_envs)
+        losses = ppo_sil_update(
+            loss, optimizer, ppo_rows, config.num_envs, epochs=config.epochs, sil_rows=sil_rows
+        )
         for key, value in losses.items():
             logger.log_scalar(key, value, step=archive.frames)
 

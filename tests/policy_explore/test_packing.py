@@ -102,12 +102,12 @@ def test_the_update_batch_packs_returning_and_replayed_steps(explorer_batch):
     mask = ~batch["exploring"]
     mask[3:] = False
     batch.set("loss_mask", mask)
-    packed = pack_for_update(batch, num_envs=3)
-    assert packed.shape[0] == 4 and packed.shape[1] <= batch.shape[1]
-    assert int(packed["loss_mask"][:3].sum()) == int(mask.sum())
-    assert int(packed["sil_mask"][3:].sum()) == int(batch["sil_mask"][3:].sum())
-    assert not packed["loss_mask"][3:].any()
+    ppo, sil = pack_for_update(batch, num_envs=3)
+    assert ppo.shape[0] == 3 and sil.shape[0] == 1
+    assert int(ppo["loss_mask"].sum()) == int(mask.sum())
+    assert int(sil["sil_mask"].sum()) == int(batch["sil_mask"][3:].sum())
+    assert not sil["loss_mask"].any()
     full, _ = _loss_and_grads(explorer.loss, batch[:3], batch[3:])
-    short, _ = _loss_and_grads(explorer.loss, packed[:3], packed[3:])
+    short, _ = _loss_and_grads(explorer.loss, ppo, sil)
     for key in full.keys():
         torch.testing.assert_close(short[key], full[key], rtol=1e-4, atol=1e-6)

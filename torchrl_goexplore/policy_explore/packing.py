@@ -54,7 +54,6 @@ def pack_masked_steps(
     batch: TensorDictBase,
     mask_key: NestedKey = "loss_mask",
     is_init_key: NestedKey = "is_init",
-    length: int = 0,
 ) -> TensorDictBase:
     """The steps of a ``[rows, time]`` batch that a recurrent loss over ``mask_key`` needs
     (:func:`needed_runs`), packed into as many rows, padded to the longest.
@@ -70,7 +69,6 @@ def pack_masked_steps(
         batch: collected steps, shape ``[rows, time]``, with ``mask_key`` and ``is_init_key``.
         mask_key: the boolean entry of the steps the loss uses.
         is_init_key: the entry that marks a fresh recurrent state (TorchRL's ``InitTracker``).
-        length: pad the rows to at least this many steps (to join another packed batch).
 
     Returns:
         A batch of shape ``[rows, length]`` with ``length <= time``: ``batch`` itself when
@@ -94,7 +92,7 @@ def pack_masked_steps(
     is_init = batch.get(is_init_key).reshape(rows, time)
     runs = needed_runs(mask.cpu().numpy(), is_init.cpu().numpy())
     layout = _layout(runs, rows, is_init.cpu().numpy())
-    length = max(length, 1, *(sum(b - a for _, a, b in row) for row in layout))
+    length = max(1, *(sum(b - a for _, a, b in row) for row in layout))
     if length >= time:
         return batch
     row_index = np.zeros((rows, length), dtype=np.int64)

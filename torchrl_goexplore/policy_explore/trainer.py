@@ -98,19 +98,18 @@ def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring")
         batch.set(("next", key), entry | reached.reshape(entry.shape))
 
 
-def pack_for_update(batch: TensorDictBase, num_envs: int) -> TensorDictBase:
-    """The batch's steps that the update reads (:func:`~torchrl_goexplore.policy_explore.
-    packing.pack_masked_steps`): the exploring envs' returning steps (``loss_mask``) and the
-    SIL actors' replayed steps (``sil_mask``), each group packed in its rows, padded to one
-    length. The update's losses are those of the whole batch; exploration steps, which carry
-    no gradient, cost no forward or backward pass."""
-    if batch.shape[0] == num_envs:
-        return pack_masked_steps(batch)
+def pack_for_update(
+    batch: TensorDictBase, num_envs: int
+) -> tuple[TensorDictBase, TensorDictBase | None]:
+    """The steps the update reads (:func:`~torchrl_goexplore.policy_explore.packing.
+    pack_masked_steps`): the exploring envs' returning steps (``loss_mask``) and the SIL
+    actors' replayed steps (``sil_mask``, ``None`` without SIL actors), each group packed
+    in its own rows. The update's losses are those of the whole batch; exploration steps,
+    which carry no gradient, cost no forward or backward pass."""
     ppo = pack_masked_steps(batch[:num_envs])
-    sil = pack_masked_steps(batch[num_envs:], mask_key="sil_mask", length=ppo.shape[1])
-    if sil.shape[1] > ppo.shape[1]:
-        ppo = pack_masked_steps(batch[:num_envs], length=sil.shape[1])
-    return torch.cat([ppo, sil], 0)
+    if batch.shape[0] == num_envs:
+        return ppo, None
+    return ppo, pack_masked_steps(batch[num_envs:], mask_key="sil_mask")
 
 
 def count_rooms(cells: Any, keys: np.ndarray) -> int:
@@ -364,26 +363,35 @@ class PolicyExplorer:
         batch.set("loss_mask", mask)
         return batch
 
-    def update_batch(self, batch: TensorDictBase, pack: bool = True) -> TensorDictBase:
-        """A masked batch (:meth:`mask_returns`) as the update reads it: on the learner's
-        device, without the actor's stale outputs, with advantages, and with ``pack`` only
-        the steps the update reads (:func:`pack_for_update`)."""
+    def update_batch(
+        self, batch: TensorDictBase, pack: bool = True
+    ) -> tuple[TensorDictBase, TensorDictBase | None]:
+        """A masked batch (:meth:`mask_returns`) as the update reads it, the exploring envs'
+        rows and the SIL actors' (``None`` without): on the learner's device, without the
+        actor's stale outputs, with advantages, and with ``pack`` only the steps the update
+        reads (:func:`pack_for_update`)."""
         batch = batch.exclude(*stale_actor_keys(self.actor)).to(self.device)
         compute_advantages(batch, self.loss, self.critic)
-        return pack_for_update(batch, self.config.num_envs) if pack else batch
+        if pack:
+            return pack_for_update(batch, self.config.num_envs)
+        num_envs = self.config.num_envs
+        return batch[:num_envs], batch[num_envs:] if batch.shape[0] > num_envs else None
 
-    def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """PPO + SIL on an update batch (:meth:`update_batch`) with the run's epochs and
-        minibatches; the mean of each loss term."""
+    def update(
+        self, ppo_rows: TensorDictBase, sil_rows: TensorDictBase | None = None
+    ) -> dict[str, float]:
+        """PPO + SIL on the rows of an update batch (:meth:`update_batch`) with the run's
+        epochs and minibatches; the mean of each loss term."""
         cfg = self.config
         return ppo_sil_update(
             self.loss,
             self.optimizer,
-            batch,
+            ppo_rows,
             cfg.num_envs,
             epochs=cfg.epochs,
             minibatches=cfg.minibatches,
             max_grad_norm=cfg.max_grad_norm,
+            sil_rows=sil_rows,
         )
 
     def _optimise(self, batch: TensorDictBase) -> dict[str, Any]:
@@ -395,7 +403,7 @@ class PolicyExplorer:
         replayed = int(batch.get("sil_mask")[cfg.num_envs :].sum())
         if returning == 0 and replayed == 0:
             return {"ppo_steps": 0, "sil_replayed": 0}  # nothing to learn from: every step explored
-        losses = self.update(self.update_batch(batch))
+        losses = self.update(*self.update_batch(batch))
         if self._row_order is not None:  # the workers act with the new weights
             self.collector.update_policy_weights_(self.policy)
         return {

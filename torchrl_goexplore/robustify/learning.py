@@ -213,15 +213,19 @@ def ppo_sil_update(
     epochs: int = 4,
     minibatches: int = 1,
     max_grad_norm: float | None = 0.5,
+    sil_rows: TensorDictBase | None = None,
 ) -> dict[str, float]:
     """PPO on the batch's first ``num_envs`` rows (the training envs, split into
     ``minibatches`` groups of whole rows, which keeps the GRU sequences), SIL on the rest
     (the SIL actors), ``epochs`` times; returns the mean of each loss term.
 
-    The batch must hold the advantages (:func:`compute_advantages`).
+    The batch must hold the advantages (:func:`compute_advantages`). ``sil_rows``, when
+    given, are the SIL actors' rows apart from ``batch`` (which then holds the training
+    envs' rows only), as when the two are packed to different lengths.
     """
     ppo_rows = batch[:num_envs]
-    sil_rows = batch[num_envs:] if batch.shape[0] > num_envs else None
+    if sil_rows is None and batch.shape[0] > num_envs:
+        sil_rows = batch[num_envs:]
     totals: dict[str, float] = {}
     splits = np.array_split(np.arange(num_envs), minibatches)
     count = 0
