@@ -107,6 +107,40 @@ method above): its first try with the preset's bfloat16 made 17 steps/s.
 .. image:: images/mr_door_fp32_evaluation.png
    :width: 48%
 
+**The whole machine for one run (2026-12-21, the same AVX2 CPU).** The same demonstration
+(made again with the two commands above: 200 steps, the key at step 82, the door at step
+199), robustified with the preset and the update on two threads, alone on the two cores
+except for a few minutes of unit tests and one benchmark::
+
+    goexplore robustify --demos runs/mr-door --minutes 120 --seed 0 --threads 2 --out runs/mrdoor-t2
+    goexplore evaluate --checkpoint runs/mrdoor-t2 --episodes 100 --threads 2 --out runs/mrdoor-t2-eval
+
+* 1,011,456 agent steps in 117 minutes, 144 steps/s (collection 460, optimisation 210 on
+  two threads): 1.6 times the steps of the one-core run above.
+* The start point went from 199 to 56 in about 105k steps and stayed there until about
+  298k: step 56 is where the demonstration jumps the rolling skull on the bottom floor
+  (frames below). It reached the true start at about 335k steps (45 minutes) and stayed
+  there.
+* 10-episode evaluations at 100k, 200k, ..., 1M steps: mean scores 0, 0, 0, 80, 90, 40,
+  90, 50, 40, 60.
+* The final test: **18 of 100** episodes scored 400 (one scored 100, 81 scored 0), mean 73
+  (95% CI 44-105). The target (50%) is **not met**; it is 18% against 5% and 4% before.
+  Per agent step at the true start the door is slower to make robust than the first key
+  (which reached 70% after 660k steps there; the door has 18% after 680k): its
+  demonstration passes the skull twice, on the way to the key and back.
+
+.. image:: images/mr_door_t2_curriculum.png
+   :width: 48%
+.. image:: images/mr_door_t2_evaluation.png
+   :width: 48%
+
+.. image:: images/mr_door_demo_steps.png
+   :width: 100%
+
+The door demonstration at the steps shown (its stored frames): down the right ladder by step
+48, the skull jumped at steps 56-60, the key at step 82, back past the skull, up the
+ladders and over the rope to the right door at step 199.
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
