@@ -18,6 +18,7 @@ from torchrl_goexplore.cells.base import DONE_CELL  # noqa: E402
 from torchrl_goexplore.envs.snapshot import decode_snapshot  # noqa: E402
 
 __all__ = [
+    "plot_cell_grids",
     "plot_policy_explore",
     "plot_progress",
     "plot_robustify",
@@ -195,3 +196,96 @@ def plot_policy_explore(history: list[dict[str, Any]], path: str | Path) -> None
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_cell_grids(
+    cells: np.ndarray,
+    fields: dict[str, np.ndarray],
+    actions: np.ndarray,
+    path: str | Path,
+    *,
+    goal: int | None = None,
+    x_field: str = "x",
+    y_field: str = "y",
+    max_panels: int = 24,
+) -> int:
+    """Draws an archive of domain cells as position grids, one panel per value of the other
+    fields (level, room, keys held), each cell a square coloured by the actions taken in it
+    (the count that sets its selection weight), on a log scale.
+
+    Args:
+        cells: the cell keys (:data:`~torchrl_goexplore.cells.DONE_CELL` is left out).
+        fields: the decoded fields of ``cells`` (``PackedCells.decode``), one array each.
+        actions: the actions taken in each cell.
+        path: the image file.
+        goal: a cell to outline in red (the test's goal, ``best_cell``).
+        x_field, y_field: the position fields; y grows upwards, as in the RAM.
+        max_panels: draw at most this many panels, those with the most cells.
+
+    Returns:
+        the number of panels drawn.
+
+    Raises:
+        KeyError: ``x_field`` or ``y_field`` not among ``fields``.
+
+    Examples:
+        >>> import tempfile
+        >>> from torchrl_goexplore.cells import PitfallCells
+        >>> cells = PitfallCells(lives=False)
+        >>> keys = cells.encode({"room": np.array([196, 196, 195]), "x": np.array([1, 2, 5]),
+        ...                      "y": np.array([3, 3, 3])})
+        >>> with tempfile.TemporaryDirectory() as folder:
+        ...     plot_cell_grids(keys, cells.decode(keys), np.array([9, 1, 0]),
+        ...                     f"{folder}/cells.png")
+        2
+    """
+    for name in (x_field, y_field):
+        if name not in fields:
+            raise KeyError(f"{name!r} is not a field of the cells; fields: {sorted(fields)}")
+    valid = np.asarray(cells) != DONE_CELL
+    group_fields = [name for name in fields if name not in (x_field, y_field)]
+    groups: dict[tuple[int, ...], np.ndarray] = {}
+    group_keys = list(zip(*(np.asarray(fields[n])[valid].tolist() for n in group_fields)))
+    rows = np.flatnonzero(valid)
+    for key in sorted(set(group_keys)):
+        groups[key] = rows[[k == key for k in group_keys]]
+    shown = sorted(groups, key=lambda k: -len(groups[k]))[:max_panels]
+    shown.sort()
+    xs, ys = np.asarray(fields[x_field]), np.asarray(fields[y_field])
+    x_range = (int(xs[valid].min()) - 0.5, int(xs[valid].max()) + 0.5) if valid.any() else (0, 1)
+    y_range = (int(ys[valid].min()) - 0.5, int(ys[valid].max()) + 0.5) if valid.any() else (0, 1)
+    cols = min(4, max(1, len(shown)))
+    n_rows = max(1, int(np.ceil(len(shown) / cols)))
+    fig, axes = plt.subplots(
+        n_rows, cols, figsize=(3.4 * cols, 2.4 * n_rows + 0.4), squeeze=False, layout="constrained"
+    )
+    counts = np.log10(1 + np.asarray(actions, dtype=np.float64))
+    vmax = max(float(counts[valid].max()) if valid.any() else 1.0, 1.0)
+    image = None
+    for ax, key in zip(axes.ravel(), shown):
+        members = groups[key]
+        image = ax.scatter(
+            xs[members],
+            ys[members],
+            c=counts[members],
+            cmap="viridis",
+            vmin=0,
+            vmax=vmax,
+            marker="s",
+            s=60,
+        )
+        if goal is not None:
+            at = members[np.asarray(cells)[members] == goal]
+            ax.scatter(xs[at], ys[at], facecolors="none", edgecolors="red", marker="s", s=140)
+        ax.set_xlim(*x_range)
+        ax.set_ylim(*y_range)
+        ax.set_title(", ".join(f"{n} {v}" for n, v in zip(group_fields, key)), fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[len(shown) :]:
+        ax.axis("off")
+    if image is not None:
+        fig.colorbar(image, ax=axes.ravel().tolist(), label="log10(1 + actions in cell)")
+    fig.suptitle(f"{int(valid.sum())} cells")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return len(shown)

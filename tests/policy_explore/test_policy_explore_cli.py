@@ -29,7 +29,8 @@ def test_tiny_run_writes_summary_archive_logs_and_plot(run):
     assert summary["frames"] == 1024  # 8 batches of 2 envs x 16 steps x 4 frames
     assert summary["cells"] >= 2 and summary["rooms"] == 1
     assert summary["config"]["sticky_prob"] == 0.25
-    assert (run / "policy_archive.npz").is_file() and (run / "progress.png").is_file()
+    for name in ("policy_archive.npz", "progress.png", "cells.png"):
+        assert (run / name).is_file(), name
     scalars = run / "policy_explore" / "scalars"
     assert (scalars / "cells.csv").is_file() and (scalars / "max_score.csv").is_file()
     state = load_policy_checkpoint(run)

@@ -43,6 +43,7 @@ from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
 from torchrl_goexplore.policy_explore.packing import pack_masked_steps
+from torchrl_goexplore.policy_explore.transforms import best_cell
 from torchrl_goexplore.robustify.checkpoint import (
     CheckpointError,
     checkpoint_file,
@@ -467,7 +468,8 @@ class PolicyExplorer:
 
     def save(self, path: str | Path | None = None) -> Path:
         """Writes ``policy_archive.npz``, ``checkpoint.pt`` (each atomically),
-        ``summary.json`` and ``progress.png``; returns the checkpoint's path."""
+        ``summary.json``, ``progress.png`` and ``cells.png`` (the archive's position grids);
+        returns the checkpoint's path."""
         folder = Path(path) if path is not None else self.out
         if folder is None:
             raise ValueError("no output folder: give path or construct with out=")
@@ -479,8 +481,20 @@ class PolicyExplorer:
             from torchrl_goexplore.plot import plot_policy_explore
 
             plot_policy_explore(self.history, folder / "progress.png")
+        self._plot_cells(folder / "cells.png")
         self._last_checkpoint = time.monotonic()
         return file
+
+    def _plot_cells(self, path: Path) -> None:
+        """The archive's cells on their position grids, the test's goal outlined."""
+        keys = self.archive.cells
+        if not (keys != DONE_CELL).any():
+            return
+        from torchrl_goexplore.plot import plot_cell_grids
+
+        fields = self.cells.decode(np.where(keys == DONE_CELL, 0, keys))
+        goal = best_cell(self.archive)
+        plot_cell_grids(keys, fields, self.archive.action_count, path, goal=goal)
 
     @classmethod
     def from_checkpoint(
