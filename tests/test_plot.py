@@ -40,3 +40,10 @@ def test_a_missing_position_field_is_named(tmp_path):
     keys, fields = _archive()
     with pytest.raises(KeyError, match="'col' is not a field"):
         plot_cell_grids(keys, fields, np.ones(5), tmp_path / "c.png", x_field="col")
+
+
+def test_only_the_done_cell_draws_nothing(tmp_path):
+    path = tmp_path / "c.png"
+    fields = {"room": np.array([0]), "x": np.array([0]), "y": np.array([0])}
+    assert plot_cell_grids(np.array([DONE_CELL]), fields, np.ones(1), path) == 0
+    assert not path.exists()

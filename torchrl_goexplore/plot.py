@@ -223,7 +223,7 @@ def plot_cell_grids(
         max_panels: draw at most this many panels, those with the most cells.
 
     Returns:
-        the number of panels drawn.
+        the number of panels drawn (0, and no file, when only the done cell is given).
 
     Raises:
         KeyError: ``x_field`` or ``y_field`` not among ``fields``.
@@ -243,24 +243,24 @@ def plot_cell_grids(
         if name not in fields:
             raise KeyError(f"{name!r} is not a field of the cells; fields: {sorted(fields)}")
     valid = np.asarray(cells) != DONE_CELL
+    if not valid.any():
+        return 0
     group_fields = [name for name in fields if name not in (x_field, y_field)]
-    groups: dict[tuple[int, ...], np.ndarray] = {}
-    group_keys = list(zip(*(np.asarray(fields[n])[valid].tolist() for n in group_fields)))
     rows = np.flatnonzero(valid)
-    for key in sorted(set(group_keys)):
-        groups[key] = rows[[k == key for k in group_keys]]
-    shown = sorted(groups, key=lambda k: -len(groups[k]))[:max_panels]
-    shown.sort()
+    values = np.stack([np.asarray(fields[n])[rows] for n in group_fields], axis=1)
+    keys, group_of = np.unique(values, axis=0, return_inverse=True)
+    groups = {tuple(k.tolist()): rows[group_of.ravel() == i] for i, k in enumerate(keys)}
+    shown = sorted(sorted(groups, key=lambda k: -len(groups[k]))[:max_panels])
     xs, ys = np.asarray(fields[x_field]), np.asarray(fields[y_field])
-    x_range = (int(xs[valid].min()) - 0.5, int(xs[valid].max()) + 0.5) if valid.any() else (0, 1)
-    y_range = (int(ys[valid].min()) - 0.5, int(ys[valid].max()) + 0.5) if valid.any() else (0, 1)
+    x_range = (int(xs[rows].min()) - 0.5, int(xs[rows].max()) + 0.5)
+    y_range = (int(ys[rows].min()) - 0.5, int(ys[rows].max()) + 0.5)
     cols = min(4, max(1, len(shown)))
     n_rows = max(1, int(np.ceil(len(shown) / cols)))
     fig, axes = plt.subplots(
         n_rows, cols, figsize=(3.4 * cols, 2.4 * n_rows + 0.4), squeeze=False, layout="constrained"
     )
     counts = np.log10(1 + np.asarray(actions, dtype=np.float64))
-    vmax = max(float(counts[valid].max()) if valid.any() else 1.0, 1.0)
+    vmax = max(float(counts[rows].max()), 1.0)
     image = None
     for ax, key in zip(axes.ravel(), shown):
         members = groups[key]

@@ -489,7 +489,7 @@ class PolicyExplorer:
         """The archive's cells on their position grids, the test's goal outlined."""
         keys = self.archive.cells
         if not (keys != DONE_CELL).any():
-            return
+            return  # best_cell needs a cell to return to
         from torchrl_goexplore.plot import plot_cell_grids
 
         fields = self.cells.decode(np.where(keys == DONE_CELL, 0, keys))
