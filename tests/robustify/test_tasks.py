@@ -6,6 +6,7 @@ from tensordict import TensorDict
 from torchrl.envs import Compose, GymWrapper, InitTracker, TransformedEnv
 
 from torchrl_goexplore.robustify import DownsampleFrames, RobustifyTask
+from torchrl_goexplore.robustify.tasks import _grey_torch
 
 
 def test_downsample_frames_rgb_and_grey():
@@ -27,6 +28,8 @@ def test_grey_frames_are_the_rounded_mean_of_every_colour():
         grey = DownsampleFrames(grey=True)._apply_transform(frames)
         expected = rgb.float().mean(-1).round().to(torch.uint8)
         assert torch.equal(grey[0], expected)
+        # the torch form, used for frames off the CPU
+        assert torch.equal(_grey_torch(rgb), expected)
 
 
 @pytest.mark.parametrize("grey, channels", [(False, 12), (True, 4)])

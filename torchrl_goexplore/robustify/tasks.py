@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torch import nn
@@ -55,13 +56,14 @@ class DownsampleFrames(Transform):
         self.grey = grey
 
     def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
-        frames = obs[..., ::2, ::2, :].movedim(-1, -3)
-        if self.grey:
-            # round((r + g + b) / 3) in integers: s / 3 is never half an integer, so this
-            # is the rounded float mean exactly, without the float copy of the frames
-            total = frames.sum(-3, keepdim=True, dtype=torch.int16)
-            frames = torch.div(2 * total + 3, 6, rounding_mode="floor").to(torch.uint8)
-        return frames.contiguous()
+        half = obs[..., ::2, ::2, :]
+        if not self.grey:
+            return half.movedim(-1, -3).contiguous()
+        if half.device.type == "cpu":
+            # numpy's strided integer arithmetic is 3-5 times faster here than torch's
+            # (its integer division above all), and this runs at every env step
+            return torch.from_numpy(_grey_numpy(half.numpy())).unsqueeze(-3)
+        return _grey_torch(half).unsqueeze(-3)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
@@ -78,6 +80,24 @@ class DownsampleFrames(Transform):
             0, 255, shape=shape, dtype=torch.uint8, device=spec.device
         )
         return observation_spec
+
+
+def _grey_numpy(rgb: np.ndarray) -> np.ndarray:
+    """``round((r + g + b) / 3)`` of ``[..., 3]`` uint8 pixels, in integers: ``s / 3`` is
+    never half an integer, so ``(2 s + 3) // 6`` is the rounded float mean exactly."""
+    total = rgb[..., 0].astype(np.uint16)
+    total += rgb[..., 1]
+    total += rgb[..., 2]
+    total *= 2
+    total += 3
+    total //= 6
+    return total.astype(np.uint8)
+
+
+def _grey_torch(rgb: torch.Tensor) -> torch.Tensor:
+    """:func:`_grey_numpy` in torch, for frames on another device."""
+    total = rgb.sum(-1, dtype=torch.int16)
+    return torch.div(2 * total + 3, 6, rounding_mode="floor").to(torch.uint8)
 
 
 @dataclass
