@@ -141,6 +141,33 @@ The door demonstration at the steps shown (its stored frames): down the right la
 48, the skull jumped at steps 56-60, the key at step 82, back past the skull, up the
 ladders and over the rope to the right door at step 199.
 
+**Four minibatches (2026-12-21, the same AVX2 CPU, whole machine).** The same two commands
+made the same demonstration (200 steps, 400 points); robustified as in the run above with
+each epoch split into four minibatches of two training envs (the SIL actor's rows in every
+minibatch), four times the updates for about the same arithmetic, the lever Fetch's preset
+uses. Alone on the machine except for about 7 minutes of unit tests at ``nice 19``
+around minute 10::
+
+    goexplore robustify --demos runs/mr-door --minutes 115 --seed 0 --threads 2 --minibatches 4 --out runs/mrdoor-mb4
+    goexplore evaluate --checkpoint runs/mrdoor-mb4 --episodes 100 --threads 2 --out runs/mrdoor-mb4-eval
+
+* 820,224 agent steps in 113 minutes, 121 steps/s (collection 469, optimisation 163: the
+  SIL rows repeated in each minibatch add a third to the update).
+* The start point went from 199 to 48 in 50k steps (the one-minibatch run took 105k to
+  reach 56), to 17 by 314k, and stayed at 16 from 432k to the end, the success rate
+  there falling from 0.13 to 0.08 (the threshold is 0.2): it never reached the true start.
+* 10-episode evaluations at 100k, ..., 800k steps: mean scores 10, 20, 50, 40, 10, 50,
+  50, 40.
+* The final test: **1 of 100** episodes scored 400 (7 scored 100, 92 scored 0), mean 11
+  (95% CI 3-21), against 18 of 100 with one minibatch. More, smaller updates move the
+  start back faster at first and then stall 16 steps from the true start; the preset keeps
+  one minibatch on Atari.
+
+.. image:: images/mr_door_mb4_curriculum.png
+   :width: 48%
+.. image:: images/mr_door_mb4_evaluation.png
+   :width: 48%
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
@@ -611,3 +638,43 @@ about 3,300 times a second, so 0.6 would need the whole loop, network included, 
 0.5 ms per step. ``--workers 2`` (TorchRL's ``MultiSyncCollector``, the learner in the
 driver) is slower here: the two workers share two cores with the driver and the other
 agents' work; it is meant for machines with cores to spare.
+
+**Again on 2026-12-21, an AVX2 CPU, the machine otherwise idle** (after the door run
+above), float32 convolutions (what the preset picks without BF16), one after the other::
+
+    python benchmarks/robustify_throughput.py --demos runs/mr-door --iterations 4 \
+        --hidden 256 --widths 32,64,64 --grey --conv-dtype float32 [--workers 2]
+
+The raw ALE rate moved between runs minutes apart (1,161, 1,330 and 1,729 steps per second:
+the host's load on this virtual machine), so only each run's ratio compares.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Montezuma's Revenge
+     - collection
+     - raw env
+     - collection / raw (per iteration)
+   * - before the grey frames on numpy (``f52b7a8``)
+     - 375
+     - 1,330
+     - 0.28 (0.25-0.33)
+   * - grey frames on numpy
+     - 345
+     - 1,161
+     - 0.30 (0.29-0.33)
+   * - grey frames on numpy, ``--workers 2``
+     - 527
+     - 1,729
+     - 0.31 (0.28-0.35)
+
+Grey frames now come from numpy (the same values; 0.16 against 0.87 ms for the nine
+frames of a step, timed beside a training run), a gain within the noise of these runs. Two collector workers on
+the two cores collect 1.5 times the one-process rate of the run before, but their ratio to
+the raw env (stepped in the driver while the workers wait) stays at 0.31. Still **not
+met on Montezuma's Revenge**: on this CPU the policy's forward pass alone (three
+convolutions, about 20 MFLOP per frame stack) costs about 1.3 times ALE's step
+(``cProfile`` of the collector: 10.2 s in the policy against 7.9 s in ALE's steps), which
+bounds one process below 0.45 of the raw rate however lean the rest; 0.6 needs the forward
+pass on other cores than the simulators, and two workers on this machine's two virtual
+CPUs did not give it.
