@@ -14,7 +14,7 @@ Two measurements, printed as one JSON line:
 * ``env_only``: the goal envs and the same game without the goal transforms (sticky
   actions, frames at half resolution, frame stack), stepped with uniform random actions
   and no network; ``goal_transforms_share`` is one minus the ratio of their step rates (it
-  also counts the copies of the goal entries between the envs and the batch, which the
+  also counts the TorchRL work of the goal entries in the batch's tensordicts, which the
   timers above do not see).
 
     python benchmarks/policy_explore_overhead.py --num-envs 8 --batches 4
@@ -30,8 +30,9 @@ from collections.abc import Callable
 from typing import Any
 
 import torch
-from torchrl.envs import CatFrames, Compose, GymWrapper, InitTracker, SerialEnv, TransformedEnv
+from torchrl.envs import CatFrames, Compose, InitTracker, TransformedEnv
 
+from torchrl_goexplore.envs import BatchedGymEnv
 from torchrl_goexplore.goals import GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore import (
     ExecutedAction,
@@ -76,14 +77,15 @@ class Timer:
 
 
 def time_goal_transforms(env: TransformedEnv, timer: Timer) -> int:
-    """Wraps the resets, steps and inverses of every goal transform of the batch's envs."""
+    """Wraps the resets, steps and inverses of every goal transform of the batched env."""
     wrapped = 0
-    for sub in env.base_env._envs:
-        for transform in sub.transform:
-            if isinstance(transform, GOAL_TRANSFORMS):
-                for name in ("_reset", "_step", "_inv_call"):
-                    setattr(transform, name, timer.wrap(getattr(transform, name)))
-                wrapped += 1
+    for transform in env.transform:
+        if isinstance(transform, GOAL_TRANSFORMS):
+            for name in ("_reset", "_step", "_inv_call"):
+                setattr(transform, name, timer.wrap(getattr(transform, name)))
+            wrapped += 1
+    if wrapped != len(GOAL_TRANSFORMS):
+        raise RuntimeError(f"found {wrapped} of the {len(GOAL_TRANSFORMS)} goal transforms")
     return wrapped
 
 
@@ -113,10 +115,17 @@ def collection_share(config: PolicyExploreConfig, batches: int, fill: int) -> di
     }
 
 
-def bare_env(config: PolicyExploreConfig, seed: int) -> TransformedEnv:
-    game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())()
-    transforms = [StochasticActions(config.sticky_prob, seed=seed), DownsampleFrames()]
-    return TransformedEnv(GymWrapper(game, categorical_action_encoding=True), Compose(*transforms))
+def bare_env(config: PolicyExploreConfig) -> TransformedEnv:
+    """The goal env's batch without the goal transforms: the same batched game, sticky
+    actions, frames at half resolution, frame stack."""
+    game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())
+    transforms = [
+        StochasticActions(config.sticky_prob, seed=0),
+        DownsampleFrames(),
+        CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]),
+        InitTracker(),
+    ]
+    return TransformedEnv(BatchedGymEnv(game, config.num_envs, seed=0), Compose(*transforms))
 
 
 def steps_per_second(env, steps: int, archive=None, cells=None) -> float:
@@ -142,9 +151,7 @@ def env_only_share(config: PolicyExploreConfig, steps: int, repeats: int) -> dic
     )
     goal = make_goal_env(config, archive, [])
     steps_per_second(goal, steps // 4, archive, cells)  # fill the archive
-    fns = [functools.partial(bare_env, config, i) for i in range(config.num_envs)]
-    shared = Compose(CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker())
-    bare = TransformedEnv(SerialEnv(config.num_envs, fns), shared)
+    bare = bare_env(config)
     # alternated, best of each: the machine may be shared
     goal_sps = bare_sps = 0.0
     for _ in range(repeats):

@@ -77,6 +77,14 @@ def test_seeded_reset_is_reproducible_and_per_env():
     assert not torch.equal(a[0], a[1])
 
 
+def test_one_seed_per_env():
+    obs = BatchedGymEnv(_cartpole, 2, seed=[9, 2]).reset()["observation"]
+    expected = np.stack([_cartpole().reset(seed=s)[0] for s in (9, 2)])
+    np.testing.assert_array_equal(obs.numpy(), expected)
+    with pytest.raises(ValueError, match="seed gives 3 seeds for 2 envs"):
+        BatchedGymEnv(_cartpole, 2, seed=[1, 2, 3])
+
+
 def test_step_matches_individual_envs():
     env = BatchedGymEnv(_cartpole, 2, seed=0)
     refs = [_cartpole() for _ in range(2)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -9,9 +10,10 @@ import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.envs import Compose, GymWrapper, TransformedEnv
+from torchrl.envs import Compose, GymWrapper, SerialEnv, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
+from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CorridorCells
 from torchrl_goexplore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore import (
@@ -139,7 +141,7 @@ def test_random_mode_replaces_actions_with_held_random_ones():
     td = env.reset()
     td = _step(env, td, 1)
     td = _step(env, td, 2)  # the final goal: the mode is drawn
-    assert bool(td["random_explore"]) and mode.mode == 1
+    assert bool(td["random_explore"]) and mode.modes[0] == 1
     executed = []
     for _ in range(200):
         td = _step(env, td, 5)  # the policy asks for cell 5; random actions go elsewhere
@@ -155,11 +157,11 @@ def test_policy_mode_sets_exploration_goals_and_pays_on_reaching_them():
     td = env.reset()
     td = _step(env, td, 1)
     td = _step(env, td, 2)
-    assert not bool(td["random_explore"]) and mode.mode == 0
+    assert not bool(td["random_explore"]) and mode.modes[0] == 0
     paid = 0
     for _ in range(50):
         goal = int(td["goal_cell"])
-        assert goal == mode.explore_goal.goal
+        assert goal == mode.explore_goals[0].goal
         assert torch.equal(td["goal"], goals.encoder.one_hot(torch.tensor([goal]))[0])
         td = _step(env, td, goal)  # teleport onto the exploration goal
         assert float(td["goal_reward"]) == 3.0
@@ -191,5 +193,72 @@ def test_bad_parameters_are_named():
         ExplorationMode(goals, _line, PolicyArchive(), random_prob=2.0)
     with pytest.raises(ValueError, match="hold_mean"):
         ExplorationMode(goals, _line, PolicyArchive(), hold_mean=0.5)
+    with pytest.raises(ValueError, match="random_prob"):
+        ExplorationMode(goals, _line, PolicyArchive(), random_prob=[0.5, 1.5])
     with pytest.raises(TypeError, match="goals"):
         GoalSelector(object(), PolicyArchive())  # type: ignore[arg-type]
+
+
+def test_a_setting_per_env_must_give_one_value_per_env():
+    archive = _archive([1, 2])
+    transforms = _episode_transforms(archive, [0.5, 0.5], 0.0, [0, 1, 2])
+    env = TransformedEnv(BatchedGymEnv(_Teleport, 3), Compose(*transforms))
+    with pytest.raises(ValueError, match="random_prob gives 2 values for 3 envs"):
+        env.reset()
+
+
+def _episode_transforms(archive, random_prob, sticky, seed):
+    """The goal transforms of one env (scalars) or of a batch (one value per env)."""
+    cells = CorridorCells()
+    goals = GoalRewardTransform(
+        cells,
+        FieldOneHot(cells, {"position": N}),
+        known_cells=archive,
+        return_patience=3,
+        explore_patience=4,
+    )
+    seeds = np.asarray(seed)
+    selector = GoalSelector(goals, archive, seed=(seeds + 1).tolist())
+    mode = ExplorationMode(goals, _line, archive, random_prob=random_prob, seed=seed, horizon=3)
+    return [ExecutedAction(), StochasticActions(sticky, seed=seed), selector, goals, mode]
+
+
+def test_a_batch_steps_as_lone_envs_with_the_same_seeds():
+    # env i of the batch draws from its own generators, so the batch's outputs are those
+    # of a SerialEnv of lone envs, partial resets (the no-progress end) included
+    archive = _archive([1, 2, 3, 4, 3, 5])
+    probs, stickies, seeds = [0.0, 1.0, 0.5], [0.25, 0.0, 0.5], [3, 8, 21]
+
+    def lone(i):
+        transforms = _episode_transforms(archive, probs[i], stickies[i], seeds[i])
+        return TransformedEnv(
+            GymWrapper(_Teleport(), categorical_action_encoding=True), Compose(*transforms)
+        )
+
+    def batch():
+        transforms = _episode_transforms(archive, probs, stickies, seeds)
+        return TransformedEnv(BatchedGymEnv(_Teleport, 3), Compose(*transforms))
+
+    check_env_specs(batch(), seed=0)
+    serial = SerialEnv(3, [functools.partial(lone, i) for i in range(3)])
+    batched = batch()
+    keys = ["goal_cell", "goal", "reward", "done", "truncated", "exploring", "random_explore"]
+    keys += ["entropy_temperature", "executed_action", "final_goal", "return_attempt"]
+    gen = torch.Generator().manual_seed(0)
+    tds = [serial.reset(), batched.reset()]
+    resets = 0
+    for _ in range(60):
+        action = torch.randint(N, (3,), generator=gen)
+        steps = []
+        for k, env in enumerate((serial, batched)):
+            tds[k]["action"] = action.clone()
+            step, tds[k] = env.step_and_maybe_reset(tds[k])
+            steps.append(step)
+        for key in keys:
+            torch.testing.assert_close(steps[1]["next", key], steps[0]["next", key])
+        assert set(tds[1].keys()) == set(tds[0].keys())
+        for key in tds[0].keys():
+            torch.testing.assert_close(tds[1][key], tds[0][key])
+        resets += int(steps[0]["next", "done"].sum())
+    assert resets >= 3  # partial resets happened
+    serial.close()

@@ -38,7 +38,7 @@ def test_a_sil_replay_walks_the_stored_cells_of_its_goal(explorer):
     checked = 0
     for _ in range(4):
         td = env.reset()
-        goal = env.transform[3].goal  # the GoalSelector
+        goal = env.transform[3].final_goals[0]  # the GoalSelector
         expected = step_cells(archive.trajectory(goal)).tolist()
         actions = archive.actions(goal).tolist()
         seen, demo = [int(cells.cells(td["ram"]))], []

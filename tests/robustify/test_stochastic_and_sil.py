@@ -118,6 +118,32 @@ def test_gaussian_noise_is_clipped_to_the_bounds():
     assert executed.abs().item() <= 2.0 and executed.item() != 1.5
 
 
+def test_a_batch_draws_as_lone_envs_with_its_seeds():
+    import gymnasium as gym
+    from torchrl.envs import GymEnv
+
+    from torchrl_goexplore.envs import BatchedGymEnv
+
+    batch = TransformedEnv(
+        BatchedGymEnv(lambda: gym.make("Pendulum-v1"), 2),
+        StochasticActions([0.5, 0.0], noise_std=0.3, seed=[4, 7]),
+    )
+    lone = [
+        TransformedEnv(GymEnv("Pendulum-v1"), StochasticActions(p, noise_std=0.3, seed=s))
+        for p, s in ((0.5, 4), (0.0, 7))
+    ]
+    td = batch.reset()
+    tds = [env.reset() for env in lone]
+    for t in range(6):
+        td["action"] = torch.full((2, 1), 0.1 * t)
+        executed = batch.transform._inv_call(td.clone())["action"]
+        for i, env in enumerate(lone):
+            tds[i]["action"] = torch.full((1,), 0.1 * t)
+            torch.testing.assert_close(
+                executed[i], env.transform._inv_call(tds[i].clone())["action"]
+            )
+
+
 def test_noop_start_only_after_ordinary_resets(demo):
     # the corridor's action 0 is a no-op only where it is wrong; count the env's steps
     env = _env([_start(demo, 6, virtual=1.0), NoopStart(noop_max=5, seed=1)])
@@ -134,7 +160,11 @@ def test_noop_start_only_after_ordinary_resets(demo):
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [(dict(sticky_prob=1.5), "sticky_prob"), (dict(noise_std=-1.0), "noise_std")],
+    [
+        (dict(sticky_prob=1.5), "sticky_prob"),
+        (dict(sticky_prob=[0.25, -0.1]), "sticky_prob"),
+        (dict(noise_std=-1.0), "noise_std"),
+    ],
 )
 def test_stochastic_actions_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -50,7 +50,8 @@ class BatchedGymEnv(EnvBase):
         num_envs: the batch size ``B``.
         observation_key: the key for a ``Box`` observation; dict observation spaces keep
             their own keys.
-        seed: seeds sub-env ``i`` with ``seed + i`` on the first reset.
+        seed: seeds sub-env ``i`` with ``seed + i`` on the first reset (or with ``seed[i]``,
+            one seed per sub-env).
         device: device of the output tensordicts.
 
     Examples:
@@ -68,11 +69,13 @@ class BatchedGymEnv(EnvBase):
         num_envs: int,
         *,
         observation_key: str = "observation",
-        seed: int | None = None,
+        seed: int | Sequence[int] | None = None,
         device: str | torch.device = "cpu",
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if isinstance(seed, Sequence) and len(seed) != num_envs:
+            raise ValueError(f"seed gives {len(seed)} seeds for {num_envs} envs: give one or all")
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.env_fn = env_fn
         self.num_envs = num_envs
@@ -166,7 +169,7 @@ class BatchedGymEnv(EnvBase):
             mask = np.ones(self.num_envs, dtype=bool)
         for i in np.flatnonzero(mask):
             if not self._seeded and self._seed is not None:
-                obs, _ = self.envs[i].reset(seed=self._seed + int(i))
+                obs, _ = self.envs[i].reset(seed=self._sub_seed(int(i)))
             else:
                 obs, _ = self.envs[i].reset()
             self.write_observation(int(i), obs)
@@ -190,11 +193,16 @@ class BatchedGymEnv(EnvBase):
             done[i] = te or tr
         return self._output(with_reward=True)
 
-    def _set_seed(self, seed: int | None) -> None:
+    def _sub_seed(self, index: int) -> int:
+        if isinstance(self._seed, Sequence):
+            return int(self._seed[index])
+        return int(self._seed) + index
+
+    def _set_seed(self, seed: int | Sequence[int] | None) -> None:
         self._seed = seed
         self._seeded = False
         for i, env in enumerate(self.envs):
-            env.action_space.seed(None if seed is None else seed + i)
+            env.action_space.seed(None if seed is None else self._sub_seed(i))
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         for env in self.envs:

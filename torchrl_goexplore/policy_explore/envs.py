@@ -1,7 +1,9 @@
 """The goal env of policy-based Go-Explore: an ALE game with the goal-conditioned episode.
 
-One env of the batch is a ``TransformedEnv`` of :class:`PolicyExploreGymFactory
-<torchrl_goexplore.policy_explore.atari.PolicyExploreGymFactory>`'s game with, in order:
+The batch is one :class:`~torchrl_goexplore.envs.batched.BatchedGymEnv` of
+:class:`PolicyExploreGymFactory
+<torchrl_goexplore.policy_explore.atari.PolicyExploreGymFactory>`'s games, the exploring envs
+then the SIL actors, with these transforms, in order, each keeping a state per env:
 
 1. :class:`~torchrl_goexplore.policy_explore.transforms.ExecutedAction` (the action the
    emulator executed);
@@ -18,18 +20,21 @@ One env of the batch is a ``TransformedEnv`` of :class:`PolicyExploreGymFactory
    (:class:`~torchrl_goexplore.robustify.tasks.DownsampleFrames`);
 8. :class:`~torchrl_goexplore.policy_explore.sil.TrajectoryReplay`: in a SIL actor
    (``role="sil"``) it replays the stored actions of an archive cell (no sticky actions,
-   no random exploration); in an exploring env it only writes ``sil_mask`` False.
+   no random exploration); in an exploring env it only writes ``sil_mask`` False;
 
-A ``SerialEnv`` holds the batch, the exploring envs then the SIL actors, wrapped in the
-frame stack, :class:`~torchrl.envs.InitTracker` and the GRU primer of the network. The
-transforms read the trainer's archive: in its process, or, split over collector workers
-(:func:`goal_env_factories`), each worker's copy of it, which the
+then the frame stack, :class:`~torchrl.envs.InitTracker` and the GRU primer of the
+network. Env ``i`` draws from its own generators (seeded from its seed as a lone env's
+are), so the batch gives what a ``SerialEnv`` of lone envs (:func:`make_one_goal_env`)
+would, with the TorchRL work of one tensordict per step instead of one per env and
+transform. The transforms read the trainer's archive: in its process, or, split over
+collector workers (:func:`goal_env_factories`), each worker's copy of it, which the
 :class:`~torchrl_goexplore.collectors.RolloutCollector` loads before every batch.
 """
 
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import torch
 from torchrl.envs import (
@@ -38,11 +43,11 @@ from torchrl.envs import (
     GymWrapper,
     InitTracker,
     RewardSum,
-    SerialEnv,
     Transform,
     TransformedEnv,
 )
 
+from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
@@ -62,6 +67,62 @@ __all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]
 ROLES = ("explore", "sil")
 
 
+def _goal_transforms(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    roles: Sequence[str],
+    seeds: Sequence[int],
+    fixed_goal: int | None,
+    sticky_prob: float | None,
+) -> list[Transform]:
+    """The goal transforms of envs with ``roles`` and ``seeds`` (one env each), in order."""
+    unknown = sorted(set(roles) - set(ROLES))
+    if unknown:
+        raise ValueError(f"role must be one of {ROLES}, got {unknown[0]!r}")
+    sil = [role == "sil" for role in roles]
+    cells = make_cells(config.cells, config.env_id)
+    goals = GoalRewardTransform(
+        cells,
+        window=config.window,
+        sub_goal_reward=config.sub_goal_reward,
+        final_reward=config.final_reward,
+        return_patience=config.return_patience,
+        explore_patience=config.explore_patience,
+        known_cells=archive,
+    )
+    sticky = config.sticky_prob if sticky_prob is None else sticky_prob
+    selector = GoalSelector(
+        goals,
+        archive,
+        follow_trajectory=config.follow_trajectory,
+        fixed_goal=fixed_goal,
+        draw=[draw_sil_goal if s else None for s in sil],
+        seed=[seed + 7919 for seed in seeds],
+    )
+    return [
+        ExecutedAction(),
+        StochasticActions([0.0 if s else sticky for s in sil], seed=list(seeds)),
+        RewardSum(in_keys=["reward"], out_keys=["episode_score"]),
+        selector,
+        goals,
+        ExplorationMode(
+            goals,
+            cells.neighbours,
+            archive,
+            random_prob=[0.0 if s else config.random_explore_prob for s in sil],
+            hold_mean=config.hold_mean,
+            horizon=config.explore_horizon,
+            seed=[seed + 104729 for seed in seeds],
+        ),
+        DownsampleFrames("pixels", "pixels", grey=config.grey),
+        TrajectoryReplay(selector, goals, archive, gamma=config.gamma, active=sil),
+    ]
+
+
+def _gym_factory(config: PolicyExploreConfig) -> PolicyExploreGymFactory:
+    return PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death(), config.frameskip)
+
+
 def make_one_goal_env(
     config: PolicyExploreConfig,
     archive: PolicyArchive,
@@ -71,7 +132,8 @@ def make_one_goal_env(
     sticky_prob: float | None = None,
     role: str = "explore",
 ) -> TransformedEnv:
-    """One env of the batch (batch size ``[]``), without the shared frame stack.
+    """One goal env (batch size ``[]``): the game in a ``GymWrapper`` with the goal
+    transforms, without the frame stack.
 
     Args:
         config: the run's settings.
@@ -91,51 +153,10 @@ def make_one_goal_env(
         >>> env.reset()["goal"].shape
         torch.Size([81])
     """
-    if role not in ROLES:
-        raise ValueError(f"role must be one of {ROLES}, got {role!r}")
-    sil = role == "sil"
-    cells = make_cells(config.cells, config.env_id)
-    gym_env = PolicyExploreGymFactory(
-        config.env_id, config.resolved_end_on_death(), config.frameskip
-    )()
-    goals = GoalRewardTransform(
-        cells,
-        window=config.window,
-        sub_goal_reward=config.sub_goal_reward,
-        final_reward=config.final_reward,
-        return_patience=config.return_patience,
-        explore_patience=config.explore_patience,
-        known_cells=archive,
-    )
-    sticky = config.sticky_prob if sticky_prob is None else sticky_prob
-    selector = GoalSelector(
-        goals,
-        archive,
-        follow_trajectory=config.follow_trajectory,
-        fixed_goal=fixed_goal,
-        draw=draw_sil_goal if sil else None,
-        seed=seed + 7919,
-    )
-    transforms: list[Transform] = [
-        ExecutedAction(),
-        StochasticActions(0.0 if sil else sticky, seed=seed),
-        RewardSum(in_keys=["reward"], out_keys=["episode_score"]),
-        selector,
-        goals,
-        ExplorationMode(
-            goals,
-            cells.neighbours,
-            archive,
-            random_prob=0.0 if sil else config.random_explore_prob,
-            hold_mean=config.hold_mean,
-            horizon=config.explore_horizon,
-            seed=seed + 104729,
-        ),
-        DownsampleFrames("pixels", "pixels", grey=config.grey),
-        TrajectoryReplay(selector, goals, archive, gamma=config.gamma, active=sil),
-    ]
+    transforms = _goal_transforms(config, archive, [role], [seed], fixed_goal, sticky_prob)
     env = TransformedEnv(
-        GymWrapper(gym_env, categorical_action_encoding=True), Compose(*transforms)
+        GymWrapper(_gym_factory(config)(), categorical_action_encoding=True),
+        Compose(*transforms),
     )
     env.set_seed(seed)
     return env
@@ -150,21 +171,11 @@ def _goal_env_batch(
     fixed_goal: int | None = None,
     sticky_prob: float | None = None,
 ) -> TransformedEnv:
-    """The goal envs of ``roles`` / ``seeds`` in a ``SerialEnv`` with the shared transforms."""
-    fns = [
-        functools.partial(
-            make_one_goal_env,
-            config,
-            archive,
-            seed=seed,
-            fixed_goal=fixed_goal,
-            sticky_prob=sticky_prob,
-            role=role,
-        )
-        for role, seed in zip(roles, seeds, strict=True)
-    ]
+    """The goal envs of ``roles`` / ``seeds`` in one batched env with the shared transforms."""
+    transforms = _goal_transforms(config, archive, roles, seeds, fixed_goal, sticky_prob)
     shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
-    return TransformedEnv(SerialEnv(len(fns), fns), Compose(*shared, *primers))
+    base = BatchedGymEnv(_gym_factory(config), len(roles), seed=seeds)
+    return TransformedEnv(base, Compose(*transforms, *shared, *primers))
 
 
 def _roles_and_seeds(
@@ -187,7 +198,7 @@ def make_goal_env(
     sticky_prob: float | None = None,
 ) -> TransformedEnv:
     """The batch of ``num_envs`` (default ``config.num_envs``) exploring goal envs, then
-    ``num_sil_envs`` SIL actors (:func:`make_one_goal_env`), in a ``SerialEnv`` with the
+    ``num_sil_envs`` SIL actors, in one batched env with the
     frame stack, ``is_init`` and ``primers`` (the network's recurrent state:
     ``gru.make_tensordict_primer()``)."""
     n = config.num_envs if num_envs is None else num_envs

@@ -21,6 +21,8 @@ batch have the same specs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -28,6 +30,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.envs.per_env import per_env, reset_rows
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.goals.trajectory import CellTrajectory, GoalEvent, SoftTrajectoryTracker
 from torchrl_goexplore.goals.transforms import GoalRewardTransform
@@ -106,14 +109,17 @@ class TrajectoryReplay(Transform):
     writes the SIL entries of an exploring env (``sil_mask`` False).
 
     Place it last in the env's ``Compose`` (its reset then follows the selector's, and its
-    inverse replaces the action before any other inverse transform sees it).
+    inverse replaces the action before any other inverse transform sees it). On an env of
+    batch size ``[B]``, ``active`` says which envs are SIL actors.
 
     Args:
-        selector: the env's goal selector (its :attr:`~GoalSelector.goal` is replayed).
+        selector: the env's goal selector (its :attr:`~GoalSelector.final_goals` are
+            replayed).
         goals: the env's goal transform (its settings give the returns).
         archive: the archive whose stored actions are replayed (an ``action_key`` one).
         gamma: discount of ``demo_return``.
-        active: replay (a SIL actor) or not (an exploring env).
+        active: replay (a SIL actor) or not (an exploring env): one for every env, or one
+            per env.
         sil_key, action_key, return_key: the entries written (the loss's SIL keys).
     """
 
@@ -124,7 +130,7 @@ class TrajectoryReplay(Transform):
         archive: PolicyArchive,
         *,
         gamma: float = 0.99,
-        active: bool = True,
+        active: bool | Sequence[bool] = True,
         sil_key: str = "sil_mask",
         action_key: str = "demo_action",
         return_key: str = "demo_return",
@@ -132,14 +138,28 @@ class TrajectoryReplay(Transform):
         super().__init__(in_keys=[], out_keys=[sil_key, action_key, return_key])
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-        if active and archive.action_key is None:
+        flags = list(active) if isinstance(active, Sequence) else [active]
+        if any(flags) and archive.action_key is None:
             raise ValueError("a SIL replay needs an archive that keeps actions (action_key=)")
-        self.selector, self.goals, self.archive = selector, goals, archive
-        self.gamma, self.active = float(gamma), bool(active)
+        # plain references, not submodules: the transforms of one env chain share them
+        vars(self).update(_selector=selector, _goals=goals, archive=archive)
+        self.gamma, self.active = float(gamma), active
         self.sil_key, self.action_key, self.return_key = sil_key, action_key, return_key
-        self._actions = np.zeros(0, dtype=np.int64)
-        self._returns = np.zeros(0, dtype=np.float32)
-        self._t = 0
+        self._active: list[bool] = []
+        self._actions: list[np.ndarray] = []
+        self._returns: list[np.ndarray] = []
+        self._t = np.zeros(0, dtype=np.int64)
+        self._lengths = np.zeros(0, dtype=np.int64)
+
+    @property
+    def selector(self) -> GoalSelector:
+        """The env's goal selector."""
+        return self._selector
+
+    @property
+    def goals(self) -> GoalRewardTransform:
+        """The env's goal transform."""
+        return self._goals
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape = observation_spec.shape
@@ -149,50 +169,76 @@ class TrajectoryReplay(Transform):
         observation_spec[self.return_key] = Unbounded(shape=(*shape, 1), dtype=torch.float32)
         return observation_spec
 
+    def _setup(self, n: int) -> None:
+        if len(self._active) == n:
+            return
+        self._active = [bool(a) for a in per_env(self.active, n, "active")]
+        self._actions = [np.zeros(0, dtype=np.int64)] * n
+        self._returns = [np.zeros(0, dtype=np.float32)] * n
+        self._t = np.zeros(n, dtype=np.int64)
+        self._lengths = np.zeros(n, dtype=np.int64)
+
+    def _load(self, i: int) -> None:
+        """The replay of env ``i``'s new episode (nothing where it is not a SIL actor)."""
+        self._t[i] = 0
+        goal = self.selector.final_goals[i]
+        if not self._active[i] or goal not in self.archive:
+            self._actions[i] = np.zeros(0, dtype=np.int64)
+            self._returns[i] = np.zeros(0, dtype=np.float32)
+        else:
+            self._actions[i] = self.archive.actions(goal)
+            g = self.goals
+            self._returns[i] = sil_returns(
+                step_cells(self.archive.trajectory(goal)),
+                goal_trajectory(self.archive, goal, self.selector.follow_trajectory),
+                window=g.window,
+                sub_goal_reward=g.sub_goal_reward,
+                final_reward=g.final_reward,
+                gamma=self.gamma,
+            )
+        self._lengths[i] = len(self._actions[i])
+
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        self._t = 0
-        goal = self.selector.goal
-        if not self.active or goal not in self.archive:
-            self._actions = np.zeros(0, dtype=np.int64)
-            self._returns = np.zeros(0, dtype=np.float32)
-            return self._write(tensordict_reset)
-        self._actions = self.archive.actions(goal)
-        g = self.goals
-        self._returns = sil_returns(
-            step_cells(self.archive.trajectory(goal)),
-            goal_trajectory(self.archive, goal, self.selector.follow_trajectory),
-            window=g.window,
-            sub_goal_reward=g.sub_goal_reward,
-            final_reward=g.final_reward,
-            gamma=self.gamma,
-        )
+        n = tensordict_reset.batch_size.numel()
+        self._setup(n)
+        for i in reset_rows(tensordict, n).tolist():
+            self._load(i)
         return self._write(tensordict_reset)
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
-        replaying = self._t < len(self._actions)
-        action = int(self._actions[self._t]) if replaying else 0
-        value = float(self._returns[self._t]) if replaying else 0.0
-        td.set(self.sil_key, torch.tensor(replaying))
-        td.set(self.action_key, torch.tensor(action, dtype=torch.int64))
-        td.set(self.return_key, torch.tensor([value], dtype=torch.float32))
+        shape = td.batch_size
+        replaying = self._t < self._lengths
+        actions = np.zeros(len(replaying), dtype=np.int64)
+        values = np.zeros(len(replaying), dtype=np.float32)
+        for i in np.flatnonzero(replaying).tolist():
+            t = self._t[i]
+            actions[i], values[i] = self._actions[i][t], self._returns[i][t]
+        td.set(self.sil_key, torch.from_numpy(replaying).reshape(shape))
+        td.set(self.action_key, torch.from_numpy(actions).reshape(shape))
+        td.set(self.return_key, torch.from_numpy(values).reshape(*shape, 1))
         return td
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        if self._t >= len(self._actions):
+        rows = np.flatnonzero(self._t < self._lengths).tolist()
+        if not rows:
             return tensordict
-        action = tensordict.get("action")
+        action = tensordict.get("action").clone()
+        flat = action.view(len(self._t), -1)
+        for i in rows:
+            flat[i] = int(self._actions[i][self._t[i]])
         tensordict = tensordict.clone(False)
-        tensordict.set("action", torch.full_like(action, int(self._actions[self._t])))
+        tensordict.set("action", action)
         return tensordict
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         self._t += 1
-        if self.active and self._t >= len(self._actions):
+        spent = np.asarray(self._active) & (self._t >= self._lengths)
+        if spent.any():
             done = next_tensordict.get(self.goals.done_key)
+            end = torch.from_numpy(spent).reshape(done.shape)
             truncated = next_tensordict.get(self.goals.truncated_key)
-            end = torch.ones_like(done)
             next_tensordict.set(self.goals.truncated_key, truncated | end)
             next_tensordict.set(self.goals.done_key, done | end)
         return self._write(next_tensordict)

@@ -21,7 +21,7 @@ they read is the trainer's own object, so the envs must live in its process.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -30,10 +30,14 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.envs.per_env import per_env, per_env_seeds, reset_rows
 from torchrl_goexplore.goals.archive import PolicyArchive
 from torchrl_goexplore.goals.exploration import ExplorationGoal, Neighbours
 from torchrl_goexplore.goals.trajectory import CellTrajectory
 from torchrl_goexplore.goals.transforms import GoalRewardTransform
+
+#: ``draw(archive, start, rng)``: an episode's final goal, or ``None`` (explore from the start).
+GoalDraw = Callable[[PolicyArchive, int, np.random.Generator], int | None]
 
 __all__ = ["ExecutedAction", "ExplorationMode", "GoalSelector", "best_cell", "goal_trajectory"]
 
@@ -89,6 +93,7 @@ class GoalSelector(Transform):
     explores from the start. ``fixed_goal`` (an archive cell) replaces the draw: the test
     of a trained policy. Writes, beside each state, the final goal (``final_goal_key``) and
     whether the episode is a return (``attempt_key``: its final goal is not its start cell).
+    On an env of batch size ``[B]`` each env draws its own goals, from its own generator.
 
     Args:
         goals: the episode's goal transform.
@@ -98,11 +103,12 @@ class GoalSelector(Transform):
         fixed_goal: draw nothing, always return to this cell.
         draw: replaces the draw by selection weight: ``draw(archive, start, rng)`` gives
             the goal (or ``None``: explore from the start); the SIL actors' draw is
-            :func:`~torchrl_goexplore.policy_explore.sil.draw_sil_goal`.
-        seed: seed of the draws.
+            :func:`~torchrl_goexplore.policy_explore.sil.draw_sil_goal`. One for every env
+            or one per env (``None`` where an env draws by selection weight).
+        seed: seed of the draws (one, ``seed + i`` for env ``i``, or one per env).
 
     Attributes:
-        goal: the final goal of the current episode.
+        final_goals: the final goal of each env's current episode.
 
     Examples:
         >>> from torchrl.envs import Compose, GymWrapper, TransformedEnv
@@ -125,22 +131,29 @@ class GoalSelector(Transform):
         *,
         follow_trajectory: bool = True,
         fixed_goal: int | None = None,
-        draw: Callable[[PolicyArchive, int, np.random.Generator], int | None] | None = None,
-        seed: int = 0,
+        draw: GoalDraw | None | Sequence[GoalDraw | None] = None,
+        seed: int | Sequence[int] = 0,
         final_goal_key: str = "final_goal",
         attempt_key: str = "return_attempt",
     ) -> None:
         super().__init__(in_keys=[], out_keys=[final_goal_key, attempt_key])
         if not isinstance(goals, GoalRewardTransform):
             raise TypeError(f"goals must be a GoalRewardTransform, got {type(goals).__name__}")
-        self.goals, self.archive = goals, archive
+        # plain references, not submodules: the transforms of one env chain share them
+        vars(self).update(_goals=goals, archive=archive)
         self.follow_trajectory = bool(follow_trajectory)
         self.fixed_goal = None if fixed_goal is None else int(fixed_goal)
-        self.draw = draw
-        self.rng = np.random.default_rng(seed)
+        self.draw, self.seed = draw, seed
         self.final_goal_key, self.attempt_key = final_goal_key, attempt_key
-        self.goal = 0
-        self._attempt = False
+        self.final_goals: list[int] = []
+        self._attempts: list[bool] = []
+        self._draws: list[GoalDraw | None] = []
+        self._rngs: list[np.random.Generator] = []
+
+    @property
+    def goals(self) -> GoalRewardTransform:
+        """The episode's goal transform."""
+        return self._goals
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         shape = observation_spec.shape
@@ -148,34 +161,45 @@ class GoalSelector(Transform):
         observation_spec[self.attempt_key] = Categorical(2, shape=shape, dtype=torch.bool)
         return observation_spec
 
-    def _draw(self, start: int) -> int:
+    def _setup(self, n: int) -> None:
+        if len(self._rngs) == n:
+            return
+        self._draws = per_env(self.draw, n, "draw")
+        self._rngs = [np.random.default_rng(s) for s in per_env_seeds(self.seed, n)]
+        self.final_goals, self._attempts = [0] * n, [False] * n
+
+    def _draw(self, i: int, start: int) -> int:
         if self.fixed_goal is not None:
             return self.fixed_goal
-        if self.draw is not None:
-            goal = self.draw(self.archive, start, self.rng)
+        draw, rng = self._draws[i], self._rngs[i]
+        if draw is not None:
+            goal = draw(self.archive, start, rng)
             return start if goal is None else int(goal)
         if len(self.archive) == 0 or not self.archive.selection_weights().sum() > 0:
             return start
-        return int(self.archive.sample(1, self.rng)[0])
+        return int(self.archive.sample(1, rng)[0])
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        if tensordict_reset.batch_dims:
-            raise ValueError(f"GoalSelector works on one env, got {tensordict_reset.batch_size}")
-        start = int(self.goals.cells(tensordict_reset).reshape(-1)[0])
-        goal = self._draw(start)
-        if goal == start and goal not in self.archive:
-            trajectory = CellTrajectory(np.array([start]), np.array([0]))
-        else:
-            trajectory = goal_trajectory(self.archive, goal, self.follow_trajectory)
-        self.goals.set_goal_trajectory(0, trajectory)
-        self.goal, self._attempt = goal, goal != start
+        n = tensordict_reset.batch_size.numel()
+        self._setup(n)
+        starts = self.goals.cells(tensordict_reset).reshape(-1).cpu().numpy()
+        for i in reset_rows(tensordict, n).tolist():
+            start = int(starts[i])
+            goal = self._draw(i, start)
+            if goal == start and goal not in self.archive:
+                trajectory = CellTrajectory(np.array([start]), np.array([0]))
+            else:
+                trajectory = goal_trajectory(self.archive, goal, self.follow_trajectory)
+            self.goals.set_goal_trajectory(i, trajectory)
+            self.final_goals[i], self._attempts[i] = goal, goal != start
         return self._write(tensordict_reset)
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
-        td.set(self.final_goal_key, torch.tensor(self.goal, dtype=torch.int64))
-        td.set(self.attempt_key, torch.tensor(self._attempt))
+        shape = td.batch_size
+        td.set(self.final_goal_key, torch.tensor(self.final_goals).reshape(shape))
+        td.set(self.attempt_key, torch.tensor(self._attempts).reshape(shape))
         return td
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -187,10 +211,10 @@ class GoalSelector(Transform):
 
 class _ArchiveOrEpisode:
     """The archive exploration goals are drawn from, or, while it has no selectable cell
-    (the first episodes of a run), the cells the episode reached, uniformly."""
+    (the first episodes of a run), the cells env ``index``'s episode reached, uniformly."""
 
-    def __init__(self, archive: PolicyArchive, goals: GoalRewardTransform) -> None:
-        self.archive, self.goals = archive, goals
+    def __init__(self, archive: PolicyArchive, goals: GoalRewardTransform, index: int) -> None:
+        self.archive, self.goals, self.index = archive, goals, index
 
     def _selectable(self) -> bool:
         return len(self.archive) > 0 and self.archive.selection_weights().sum() > 0
@@ -199,12 +223,12 @@ class _ArchiveOrEpisode:
     def cells(self) -> np.ndarray:
         if self._selectable():
             return self.archive.cells
-        return np.array(sorted(self.goals.reached(0)), dtype=np.int64)
+        return np.array(sorted(self.goals.reached(self.index)), dtype=np.int64)
 
     def selection_weights(self) -> np.ndarray:
         if self._selectable():
             return self.archive.selection_weights()
-        return np.ones(len(self.goals.reached(0)))
+        return np.ones(len(self.goals.reached(self.index)))
 
     def __contains__(self, cell: int) -> bool:
         return cell in self.archive
@@ -222,20 +246,26 @@ class ExplorationMode(Transform):
     current one as the goal (``goal_cell`` and its encoding, in place of the final goal)
     and pays ``goal_reward`` (``r^G``) into the reward and ``goal_reward`` entries when one
     is reached. Writes, beside each state, whether the action taken from it is random
-    (``random_key``).
+    (``random_key``). On an env of batch size ``[B]`` each env has its own mode and
+    generator.
 
     Args:
         goals: the episode's goal transform (placed before this one).
         neighbours: the grid neighbours of cells (the domain cells' ``neighbours``).
         archive: the archive exploration goals are drawn from.
-        random_prob: probability of random exploration.
+        random_prob: probability of random exploration (one, or one per env).
         hold_mean: mean number of steps a random action is held.
         goal_reward: reward of a reached exploration goal (default: ``goals.final_reward``).
         horizon: steps without reaching an exploration goal before a new one is drawn.
         unknown_prob, neighbour_prob: see
             :func:`~torchrl_goexplore.goals.exploration.choose_exploration_goal`.
-        seed: seed of the draws.
+        seed: seed of the draws (one, ``seed + i`` for env ``i``, or one per env).
         random_key: the flag written.
+
+    Attributes:
+        modes: each env's mode: -1 returning, 0 policy exploration, 1 random exploration.
+        explore_goals: each env's
+            :class:`~torchrl_goexplore.goals.exploration.ExplorationGoal`.
 
     Examples:
         >>> from torchrl.envs import Compose, GymWrapper, TransformedEnv
@@ -258,39 +288,45 @@ class ExplorationMode(Transform):
         neighbours: Neighbours,
         archive: PolicyArchive,
         *,
-        random_prob: float = 0.5,
+        random_prob: float | Sequence[float] = 0.5,
         hold_mean: float = 20.0,
         goal_reward: float | None = None,
         horizon: int = 100,
         unknown_prob: float = 0.1,
         neighbour_prob: float = 0.25,
-        seed: int = 0,
+        seed: int | Sequence[int] = 0,
         random_key: str = "random_explore",
         action_key: str = "action",
     ) -> None:
         super().__init__(in_keys=[], out_keys=[random_key])
         if not isinstance(goals, GoalRewardTransform):
             raise TypeError(f"goals must be a GoalRewardTransform, got {type(goals).__name__}")
-        if not 0.0 <= random_prob <= 1.0:
-            raise ValueError(f"random_prob must be in [0, 1], got {random_prob}")
+        probs = list(random_prob) if isinstance(random_prob, Sequence) else [random_prob]
+        if not probs or not all(0.0 <= p <= 1.0 for p in probs):
+            raise ValueError(f"random_prob must be in [0, 1] (one per env), got {random_prob}")
         if not hold_mean >= 1.0:
             raise ValueError(f"hold_mean must be >= 1 step, got {hold_mean}")
-        self.goals = goals
-        self.random_prob, self.hold_mean = float(random_prob), float(hold_mean)
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1 step, got {horizon}")
+        vars(self).update(_goals=goals, archive=archive)
+        self.neighbours = neighbours
+        self.random_prob, self.hold_mean = random_prob, float(hold_mean)
         self.goal_reward = goals.final_reward if goal_reward is None else float(goal_reward)
-        self.rng = np.random.default_rng(seed)
-        self.explore_goal = ExplorationGoal(
-            neighbours,
-            _ArchiveOrEpisode(archive, goals),
-            self.rng,
-            horizon=horizon,
-            unknown_prob=unknown_prob,
-            neighbour_prob=neighbour_prob,
-        )
+        self.horizon, self.unknown_prob, self.neighbour_prob = horizon, unknown_prob, neighbour_prob
+        self.seed = seed
         self.random_key, self.action_key = random_key, action_key
-        self.mode = -1  # -1 returning, 0 policy exploration, 1 random exploration
-        self._held = 0
-        self._left = 0
+        self.modes: list[int] = []
+        self.explore_goals: list[ExplorationGoal] = []
+        self._probs: list[float] = []
+        self._rngs: list[np.random.Generator] = []
+        self._held: list[int] = []
+        self._left: list[int] = []
+        self._actions = 0
+
+    @property
+    def goals(self) -> GoalRewardTransform:
+        """The episode's goal transform."""
+        return self._goals
 
     # -- specs ---------------------------------------------------------------------
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -307,56 +343,95 @@ class ExplorationMode(Transform):
         return reward_spec
 
     # -- episodes ------------------------------------------------------------------
-    def _cell(self) -> int:
-        # the goal transform, placed before this one, computed the cell of the same state
-        return int(self.goals.last_cells[0])
+    def _setup(self, n: int) -> None:
+        if len(self._rngs) == n:
+            return
+        self._probs = [float(p) for p in per_env(self.random_prob, n, "random_prob")]
+        self._rngs = [np.random.default_rng(s) for s in per_env_seeds(self.seed, n)]
+        self.explore_goals = [
+            ExplorationGoal(
+                self.neighbours,
+                _ArchiveOrEpisode(self.archive, self.goals, i),
+                rng,
+                horizon=self.horizon,
+                unknown_prob=self.unknown_prob,
+                neighbour_prob=self.neighbour_prob,
+            )
+            for i, rng in enumerate(self._rngs)
+        ]
+        self.modes, self._held, self._left = [-1] * n, [0] * n, [0] * n
+        self._actions = int(self.parent.full_action_spec[self.action_key].space.n)
 
-    def _switch(self, cell: int) -> None:
-        self.mode = 1 if self.rng.random() < self.random_prob else 0
-        self._left = 0
-        if self.mode == 0:
-            self.explore_goal.start(cell, self.goals.reached(0))
+    def _switch(self, i: int) -> None:
+        # the goal transform, placed before this one, computed the cell of the same state
+        cell = int(self.goals.last_cells[i])
+        self.modes[i] = 1 if self._rngs[i].random() < self._probs[i] else 0
+        self._left[i] = 0
+        if self.modes[i] == 0:
+            self.explore_goals[i].start(cell, self.goals.reached(i))
 
     def _write(self, td: TensorDictBase) -> TensorDictBase:
-        if self.mode == 0:
-            goal = self.explore_goal.goal
-            td.set(self.goals.goal_key, torch.tensor(goal, dtype=torch.int64))
-            td.set(self.goals.goal_encoding_key, self.goals.encode([goal])[0])
-        td.set(self.random_key, torch.tensor(self.mode == 1))
+        shape = td.batch_size
+        policy = [i for i, mode in enumerate(self.modes) if mode == 0]
+        if policy:
+            goals = [self.explore_goals[i].goal for i in policy]
+            n = len(self.modes)
+            goal = td.get(self.goals.goal_key).clone()
+            goal.view(n)[policy] = torch.tensor(goals)
+            encoding = td.get(self.goals.goal_encoding_key).clone()
+            encoding.view(n, -1)[policy] = self.goals.encode(goals)
+            td.set(self.goals.goal_key, goal)
+            td.set(self.goals.goal_encoding_key, encoding)
+        td.set(self.random_key, torch.tensor([mode == 1 for mode in self.modes]).reshape(shape))
         return td
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        if tensordict_reset.batch_dims:
-            raise ValueError(f"ExplorationMode works on one env, got {tensordict_reset.batch_size}")
-        self.mode = -1
-        if bool(tensordict_reset.get(self.goals.exploring_key)):
-            self._switch(self._cell())
+        n = tensordict_reset.batch_size.numel()
+        self._setup(n)
+        exploring = tensordict_reset.get(self.goals.exploring_key).reshape(-1).tolist()
+        for i in reset_rows(tensordict, n).tolist():
+            self.modes[i] = -1
+            if exploring[i]:
+                self._switch(i)
         return self._write(tensordict_reset)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        exploring = bool(next_tensordict.get(self.goals.exploring_key))
-        if exploring:
-            cell = self._cell()
-            if self.mode == -1:
-                self._switch(cell)
-            elif self.mode == 0 and self.explore_goal.step(cell, self.goals.reached(0)):
-                for key in (self.goals.reward_key, self.goals.goal_reward_key):
-                    next_tensordict.set(key, next_tensordict.get(key) + self.goal_reward)
+        exploring = next_tensordict.get(self.goals.exploring_key).reshape(-1).tolist()
+        paid = []
+        for i, mode in enumerate(self.modes):
+            if not exploring[i]:
+                continue
+            if mode == -1:
+                self._switch(i)
+            elif mode == 0:
+                cell = int(self.goals.last_cells[i])
+                if self.explore_goals[i].step(cell, self.goals.reached(i)):
+                    paid.append(i)
+        if paid:
+            n = len(self.modes)
+            for key in (self.goals.reward_key, self.goals.goal_reward_key):
+                value = next_tensordict.get(key).clone()
+                value.view(n, -1)[paid] += self.goal_reward
+                next_tensordict.set(key, value)
         return self._write(next_tensordict)
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        if self.mode != 1:
+        rows = [i for i, mode in enumerate(self.modes) if mode == 1]
+        if not rows:
             return tensordict
-        if self._left <= 0:
-            n = int(self.parent.full_action_spec[self.action_key].space.n)
-            self._held = int(self.rng.integers(n))
-            self._left = int(self.rng.geometric(1.0 / self.hold_mean))
-        self._left -= 1
-        action = tensordict.get(self.action_key)
+        action = tensordict.get(self.action_key).clone()
+        flat = action.view(len(self.modes), -1)
+        for i in rows:
+            if self._left[i] <= 0:
+                rng = self._rngs[i]
+                self._held[i] = int(rng.integers(self._actions))
+                self._left[i] = int(rng.geometric(1.0 / self.hold_mean))
+            self._left[i] -= 1
+            flat[i] = self._held[i]
         tensordict = tensordict.clone(False)
-        tensordict.set(self.action_key, torch.full_like(action, self._held))
+        tensordict.set(self.action_key, action)
         return tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
