@@ -14,9 +14,12 @@ and pays its sub-goal rewards; these transforms give it the rest of an episode:
 * :class:`ExecutedAction` records the action the emulator executed (after sticky actions
   and random exploration), which is what a stored trajectory replays.
 
-Each works on one env (batch size ``[]``); a batch of them is a ``SerialEnv`` of
-transformed envs (:func:`~torchrl_goexplore.policy_explore.envs.make_goal_env`). The archive
-they read is the trainer's own object, so the envs must live in its process.
+Each works on an env of batch size ``[]`` or ``[B]``, with a state, settings and random
+generators per env (:mod:`~torchrl_goexplore.envs.per_env`): env ``i`` of a batch draws
+what a lone env with its seeds draws, so one batched env
+(:func:`~torchrl_goexplore.policy_explore.envs.make_goal_env`) gives the outputs of a
+``SerialEnv`` of lone ones at a fraction of the TorchRL work per step. The archive they
+read is the trainer's own object, so the envs must live in its process.
 """
 
 from __future__ import annotations
