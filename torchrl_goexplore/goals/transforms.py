@@ -283,8 +283,9 @@ class GoalRewardTransform(Transform):
         keys = self._cell_keys(tensordict_reset, n)
         for i in np.flatnonzero(mask):
             self._episodes[int(i)] = self._start(int(i), int(keys[i]))
-        entropy = [1.0 if mask[i] else self._entropy(self._episodes[i]) for i in range(n)]
-        self._write(tensordict_reset, np.zeros(n), np.asarray(entropy))
+        episodes = [self._episodes[i] for i in range(n)]
+        entropy = [1.0 if mask[i] else self._entropy(e) for i, e in enumerate(episodes)]
+        self._write(tensordict_reset, [0.0] * n, entropy, episodes)
         return tensordict_reset
 
     def _entropy(self, episode: _Episode) -> float:
@@ -315,48 +316,52 @@ class GoalRewardTransform(Transform):
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         # the parent's batch size walks the transform chain: read it once per reset
         n = self._num_envs() if self._batch_envs is None else self._batch_envs
-        keys = self._cell_keys(next_tensordict, n)
-        goal_reward = np.zeros(n)
-        entropy = np.ones(n)
-        stop = np.zeros(n, dtype=bool)
+        keys = self._cell_keys(next_tensordict, n).tolist()
+        # per env on Python lists: numpy's per-element access costs more than the work
+        goal_reward, entropy, stop = [0.0] * n, [1.0] * n, [False] * n
+        episodes = []
         for i in range(n):
             episode = self._episodes.get(i)
             if episode is None:
                 raise RuntimeError(f"env {i} is stepped before its first reset")
             if not episode.ended:
-                goal_reward[i], stop[i] = self._advance(episode, int(keys[i]))
-                episode.timed_out = bool(stop[i])
-            stop[i] |= episode.timed_out
+                goal_reward[i], episode.timed_out = self._advance(episode, keys[i])
+            stop[i] = episode.timed_out
             entropy[i] = self._entropy(episode)
+            episodes.append(episode)
         done = next_tensordict.get(self.done_key)
-        ended = done.reshape(n, -1).any(-1).cpu().numpy() | stop
-        for i in np.flatnonzero(ended):
-            self._episodes[int(i)].ended = True
-        if stop.any():
-            stop_t = torch.as_tensor(stop, device=done.device).reshape(done.shape)
+        ended = done.reshape(n, -1).any(-1).tolist()
+        for episode, end, timed_out in zip(episodes, ended, stop):
+            if end or timed_out:
+                episode.ended = True
+        if any(stop):
+            stop_t = torch.tensor(stop, device=done.device).reshape(done.shape)
             truncated = next_tensordict.get(self.truncated_key)
             next_tensordict.set(self.truncated_key, truncated | stop_t)
             next_tensordict.set(self.done_key, done | stop_t)
         reward = next_tensordict.get(self.reward_key)
         low, high = self.reward_clip
-        bonus = torch.as_tensor(goal_reward, dtype=reward.dtype, device=reward.device)
+        bonus = torch.tensor(goal_reward, dtype=reward.dtype, device=reward.device)
         next_tensordict.set(self.reward_key, reward.clamp(low, high) + bonus.reshape(reward.shape))
-        self._write(next_tensordict, goal_reward, entropy)
+        self._write(next_tensordict, goal_reward, entropy, episodes)
         return next_tensordict
 
-    def _write(self, td: TensorDictBase, goal_reward: np.ndarray, entropy: np.ndarray) -> None:
+    def _write(
+        self,
+        td: TensorDictBase,
+        goal_reward: Sequence[float],
+        entropy: Sequence[float],
+        episodes: Sequence[_Episode],
+    ) -> None:
         shape = td.batch_size
-        episodes = [self._episodes[i] for i in range(len(goal_reward))]
         goal_list = [e.tracker.goal for e in episodes]
         device = td.device
         entries = {
             self.goal_key: torch.tensor(goal_list, dtype=torch.int64).reshape(shape),
             self.goal_encoding_key: self.encode(goal_list).reshape(*shape, -1),
-            self.entropy_key: torch.from_numpy(entropy.astype(np.float32)).reshape(*shape, 1),
+            self.entropy_key: torch.tensor(entropy, dtype=torch.float32).reshape(*shape, 1),
             self.exploring_key: torch.tensor([e.exploring for e in episodes]).reshape(shape),
-            self.goal_reward_key: torch.from_numpy(goal_reward.astype(np.float32)).reshape(
-                *shape, 1
-            ),
+            self.goal_reward_key: torch.tensor(goal_reward, dtype=torch.float32).reshape(*shape, 1),
         }
         for key, value in entries.items():
             td.set(key, value if device is None else value.to(device))
