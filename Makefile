@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 TORCH_SPEC := torch==2.13.0
 
-.PHONY: demo report test lint docs bench clean
+.PHONY: demo report test test-slow lint docs bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,11 @@ docs: $(STAMP)
 test: $(STAMP) lint docs
 	$(PY) -m pytest -q -n auto --maxprocesses 2 --dist loadfile --durations 25 \
 		--doctest-modules torchrl_goexplore tests
+
+# the tests marked slow: longer end-to-end runs, the packaging check, and the joins of two
+# parts that the default suite tests apart (a command on Ray workers)
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -n auto --maxprocesses 2 --dist loadfile -m slow tests
 
 bench: $(STAMP)
 	$(PY) benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 --workers 1

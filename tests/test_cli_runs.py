@@ -341,6 +341,9 @@ def test_namespace_of_a_new_run_has_no_hidden_defaults():
 
 
 # -- workers on Ray ----------------------------------------------------------------------
+# slow: Ray's exploration workers are tested in tests/collectors/test_workers.py, the
+# command's worker option with processes here; this joins the two (make test-slow)
+@pytest.mark.slow
 def test_explore_on_ray_with_two_workers(tmp_path):
     pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
     import ray

@@ -136,24 +136,28 @@ def _policy(seed):
     return TensorDictModule(_LinearRamPolicy(), in_keys=["observation"], out_keys=["action"])
 
 
+def _acted_as(policy, batch):
+    """Whether every step of ``batch`` took the action ``policy`` picks on its observation."""
+    mask = batch["collector", "mask"]
+    with torch.no_grad():
+        picked = policy(batch.select("observation").clone())["action"]
+    return torch.equal(batch["action"][mask], picked[mask])
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_learned_policy_explores_and_takes_new_weights(workers):
-    policy = _policy(0)
-    c = _collector(num_workers=workers, policy=policy)
+    # in one process the collector's policy is this module, and new weights overwrite it:
+    # compare with fresh copies
+    c = _collector(num_workers=workers, policy=_policy(0), keep_observations=True)
     try:
         batch = c.step()
         obs_actions = batch["action"][batch["collector", "mask"]]
         assert obs_actions.dtype == torch.int64 and obs_actions.max() < 18
-        # new weights: every worker acts as a fresh copy of the new policy would
-        new = _policy(1)
-        c.update_policy_weights_(new)
-        reference = _collector(num_workers=workers, policy=_policy(1), seed=0)
-        try:
-            reference.load_state_dict(c.state_dict())
-            x, y = c.step(), reference.step()
-            assert torch.equal(x["action"], y["action"])
-        finally:
-            reference.shutdown()
+        assert _acted_as(_policy(0), batch)
+        # new weights: every worker acts as the new policy does
+        c.update_policy_weights_(_policy(1))
+        batch = c.step()
+        assert _acted_as(_policy(1), batch) and not _acted_as(_policy(0), batch)
     finally:
         c.shutdown()
 
@@ -167,7 +171,8 @@ def test_the_random_policy_has_no_weights_to_update():
         c.shutdown()
 
 
-@pytest.mark.parametrize("workers", [1, 2])
+# two workers: slow (make test-slow); their batch layout is checked above
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_observations_kept_on_request(workers):
     c = _collector(num_workers=workers, keep_observations=True)
     try:

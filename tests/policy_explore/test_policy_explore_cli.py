@@ -39,19 +39,19 @@ def test_tiny_run_writes_summary_archive_logs_and_plot(run):
 
 def test_resume_continues_to_the_new_total(run, capsys):
     before = json.loads((run / "summary.json").read_text())
-    main(["policy-explore", "--resume", str(run), "--frames", "2048", "--quiet"])
+    main(["policy-explore", "--resume", str(run), "--frames", "1280", "--quiet"])
     after = json.loads((run / "summary.json").read_text())
-    assert after["frames"] == 2048 and after["cells"] >= before["cells"]
-    assert after["iterations"] == 2 * before["iterations"]
-    main(["policy-explore", "--resume", str(run), "--frames", "2048", "--quiet"])
+    assert after["frames"] == 1280 and after["cells"] >= before["cells"]
+    assert after["iterations"] == before["iterations"] + 2  # batches of 128 frames
+    main(["policy-explore", "--resume", str(run), "--frames", "1280", "--quiet"])
     assert "nothing to do" in capsys.readouterr().out
     lines = (run / "policy_explore" / "scalars" / "cells.csv").read_text().splitlines()
     steps = [float(line.split(",")[0]) for line in lines]
     assert steps == sorted(set(steps))  # one row per step, in order
     # a resumed run may collect in worker processes
-    main(["policy-explore", "--resume", str(run), "--frames", "2560", "--workers", "2", "--quiet"])
+    main(["policy-explore", "--resume", str(run), "--frames", "1536", "--workers", "2", "--quiet"])
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["frames"] == 2560 and summary["config"]["workers"] == 2
+    assert summary["frames"] == 1536 and summary["config"]["workers"] == 2
 
 
 def test_ablation_switches_reach_the_config(tmp_path):

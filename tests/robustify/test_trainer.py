@@ -300,6 +300,9 @@ def test_collection_in_worker_processes():
         trainer.close()
 
 
+# slow: RolloutCollector on Ray is tested in tests/collectors/test_rollouts.py, the
+# trainer's collection workers with processes above; this joins the two (make test-slow)
+@pytest.mark.slow
 def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
     pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
     with pytest.raises(ValueError, match="needs collect_workers >= 1"):
