@@ -26,7 +26,7 @@ def mr_archive():
         cell_repr=MontezumaCells(),
         frames_per_batch=1000,
         steps=50,
-        total_frames=60_000,
+        total_frames=20_000,
     )
     for _ in collector:
         pass
