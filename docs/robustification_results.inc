@@ -168,6 +168,36 @@ around minute 10::
 .. image:: images/mr_door_mb4_evaluation.png
    :width: 48%
 
+**Bootstrapping truncated episodes (2026-12-21, the same AVX2 CPU, whole machine).** The
+one-minibatch run above (``runs/mrdoor-t2``, no bootstrap: the published runs' choice)
+again, with the one change ``--bootstrap-truncated``: the ends of episodes cut by the
+curriculum's budget or lag test take ``gamma * V(s_T)`` instead of zero. Alone on the
+machine except for a one-test pytest run at ``nice 19`` for its first minutes::
+
+    goexplore robustify --demos runs/mr-door --minutes 115 --seed 0 --threads 2 --bootstrap-truncated --out runs/mrdoor-boot
+    goexplore evaluate --checkpoint runs/mrdoor-boot --episodes 100 --threads 2 --out runs/mrdoor-boot-eval
+
+* 963,072 agent steps in 112 minutes, 143 steps/s (collection 424, optimisation 216), as
+  fast as the run without it (144).
+* The start point went from 199 to 37 in 182k steps (the run without bootstrap was at 56
+  then), then stayed at 36-37 for 700k steps: the success rate there stayed near 0 while
+  the starts one or two steps later succeeded about 40% of the time (the curriculum's
+  counts in the checkpoint). It reached 9 at 888k steps and the true start at 937k, 26k
+  steps before the end. Without bootstrap the start reached 0 at 335k steps.
+* 10-episode evaluations from the true start at 100k, ..., 900k steps: mean scores 0, 90,
+  0, 50, 100, 170, 0, 170, 80 (without bootstrap: 0, 0, 0, 80, 90, 40, 90, 50, 40, 60).
+* The final test: **5 of 100** episodes scored 400 (4 scored 100, 91 scored 0), mean 24
+  (95% CI 9-43), against 18 of 100 without bootstrap. On this demonstration bootstrapping
+  the truncations did not help: the curriculum stalled one step earlier in the demo, the
+  evaluations were no better, and the run ended with 26k steps at the true start against
+  680k. The Atari presets keep ``bootstrap_truncated`` off. Between the two test runs of
+  100 episodes the gap (5 against 18) is beyond test-episode noise (two-proportion z = 2.9),
+  but each side is one training seed, and how far a curriculum stalls varies between
+  seeds; neither run is near the target.
+
+.. image:: images/mr_door_boot_vs_t2.png
+   :width: 100%
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
