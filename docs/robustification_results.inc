@@ -198,6 +198,56 @@ machine except for a one-test pytest run at ``nice 19`` for its first minutes::
 .. image:: images/mr_door_boot_vs_t2.png
    :width: 100%
 
+**On an AMX CPU, one core, beside the full-demonstration run (2026-12-21).** The same two
+commands on an Intel Xeon with AMX-BF16 made the same 200-step, 400-point demonstration
+(exploration 2.0M frames in 155 s, 853 cells, 15 rooms, best 3,600); robustified with no
+flag but the time, where the preset picks bfloat16 convolutions on this CPU, one thread,
+while the full-demonstration run below had the other core::
+
+    goexplore robustify --demos runs/mr-door --minutes 115 --seed 0 --out runs/mrdoor-amx
+
+* About 330 steps/s on one core (2.3 times the AVX2 whole-machine run): about 2,146,000
+  agent steps by minute 114.
+* The start point reached the true start by about 262k steps (13 minutes) and stayed there.
+* 10-episode evaluations at 100k, 200k, ..., 1.7M steps, mean scores: 0, 160, 80, 200, 40,
+  160, 120, 280, 200, 160, 120, 80, 240, 200, 320, 120, 280 (a mean of 280 is at most 7 of
+  10 episodes at 400).
+* **Not finished:** the machine was stopped as the run ended, before ``goexplore evaluate
+  --checkpoint runs/mrdoor-amx --episodes 100``, and its files were lost. The figures above
+  are the ones the run printed. With twice the agent steps of the AVX2 runs, the evaluations
+  after 1M steps are higher than any before, but without the 100-episode test the target
+  cannot be called met. The run also had one core of an AMX machine, not the 2-core AVX2
+  machine the target names.
+
+**Two epochs per batch (2026-12-21, the AVX2 CPU, whole machine).** The AMX run above got
+twice the agent steps and the better evaluations, so on the AVX2 CPU the update was halved
+for more steps: the same two commands made the same demonstration (2.0M frames in 465 s,
+853 cells, 15 rooms, best 3,600; 200 steps, 400 points), robustified with the one change
+``--epochs 2``, nothing else running::
+
+    goexplore robustify --demos runs/mr-door --minutes 112 --seed 0 --threads 2 --epochs 2 --out runs/mrdoor-e2
+    goexplore evaluate --checkpoint runs/mrdoor-e2 --episodes 100 --threads 2 --out runs/mrdoor-e2-eval
+
+* 890,496 agent steps in 108 minutes, 137 steps/s (collection 305, optimisation 248).
+  This day's machine was slower than the one of the four-epoch run (collection 305 against
+  460), so the halved update bought no more steps than that run had (1.01M).
+* The start point went from 199 to 147 at 46k steps, 69 at 127k, 14 at 196k and the true
+  start at 232k steps (the four-epoch run: 335k), where it stayed.
+* 10-episode evaluations at 100k, ..., 800k steps: mean scores 0, 0, 40, 80, 140, 80, 120, 50.
+* The final test: **25 of 100** episodes scored 400 (75 scored 0), mean 100 (95% CI
+  68-136), against 18 of 100 with four epochs. The target (50%) is **not met**; it is the
+  best of the six two-hour attempts with a 100-episode test (4 of 100 on the shared AMX
+  machine; 5, 18, 1, 5 and now 25 on the AVX2 one). Playing the policy's mode instead of
+  sampling (``goexplore evaluate --checkpoint runs/mrdoor-e2 --episodes 100 --threads 2
+  --deterministic --out runs/mrdoor-e2-evaldet``; sticky actions and no-ops unchanged):
+  **41 of 100** scored 400 (one 100, 58 scored 0), mean 165 (95% CI 126-204), still short
+  of 50%.
+
+.. image:: images/mr_door_e2_curriculum.png
+   :width: 48%
+.. image:: images/mr_door_e2_evaluation.png
+   :width: 48%
+
 Montezuma's Revenge, full demonstration
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
 
@@ -222,6 +272,30 @@ second room; longer runs were not made.
 
 .. image:: images/mr_full_curriculum_bf16.png
    :width: 48%
+
+**A 12M-frame exploration, two hours (2026-12-21, an AMX CPU, one core).** The exploration
+``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 12000000
+--seed 0 --out runs/mr12m``: 12,007,460 frames in 888 s (13,519 frames/s, beside other
+runs), 1,882 cells in 22 rooms, best score 7,100. Its best trajectory (``goexplore demos
+--archive runs/mr12m --out runs/mr12m-full``) is one demonstration of 1,523 steps and
+7,100 points (reward multiplier 0.00381); it scores at steps 82 (100, the key), 199 (400,
+the door), 332, 547, 599, 902, 1232, 1393, 1497 and 1515. Robustified with no flag but the
+time (the preset; evaluations of up to 3,100 steps, stopped at 7,100 points), beside the
+door run above::
+
+    goexplore robustify --demos runs/mr12m-full --minutes 115 --seed 0 --out runs/mrfull12m
+
+* 300-330 steps/s on one core, about 2,070,000 agent steps by minute 112.
+* The start point went from 1,482 to 1,373 at 214k steps, 1,338 at 412k, 1,323 at 606k,
+  1,317 at 954k, 1,288 at 1.18M and 1,283 at about 1.5M, where it stayed until the end:
+  about 240 of the 1,523 steps robustified. The stall is in the room with the purple
+  rolling skull (the demonstration's frames 1,317-1,340: the agent at the bottom ladder
+  with the skull rolling towards it), between the rewards at steps 1,232 and 1,393.
+* Every 10-episode evaluation from the true start scored 0.
+* As with the door run, the machine stopped before the 100-episode test and the files
+  (curves included) were lost; the figures are the ones the run printed. In two hours the
+  curriculum covers the last sixth of this demonstration, as the earlier runs covered the
+  last 30% of the 1,107-step one: the full demonstration is far from robust in two hours.
 
 Fetch pick-and-place, with and without SIL
 ~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
