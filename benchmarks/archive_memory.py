@@ -15,9 +15,10 @@ import json
 import torch
 
 from torchrl_goexplore.archive import Archive
-from torchrl_goexplore.cells import FetchCells, MontezumaCells
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import AtariExploreEnvFactory, FetchExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.fetch import FetchCells
+from torchrl_goexplore.tasks.montezuma import MontezumaCells
 
 
 def measure(archive: Archive) -> dict:

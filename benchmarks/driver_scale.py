@@ -1,7 +1,7 @@
 """How fast the exploration driver absorbs worker results, by workers and archive size.
 
 ``python benchmarks/driver_scale.py`` times the driver's side of one iteration of
-:class:`~torchrl_goexplore.collectors.GoExploreCollector` with synthetic worker results in
+:class:`~torchrl_goexplore.explore.GoExploreCollector` with synthetic worker results in
 place of real workers, on a Montezuma's Revenge archive with the domain selection weights
 (the most expensive selection rule) filled with ``--cells`` synthetic cells:
 
@@ -12,7 +12,7 @@ place of real workers, on a Montezuma's Revenge archive with the domain selectio
 * ``absorb``: merging them, offering the candidates to the archive, extending the trajectory
   log, the seen counts, and the batch tensordict.
 
-A worker's result is what :class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`
+A worker's result is what :class:`~torchrl_goexplore.explore.kernel.ExplorationKernel`
 returns: ``steps`` steps for each of its cells, with ``--candidate-rate`` of the steps
 offered as new or better cells (each with a snapshot of ``--snapshot-bytes``), a tenth of
 them new. It prints one JSON line: for each (workers, archive cells, cells an iteration),
@@ -30,9 +30,10 @@ import time
 import numpy as np
 
 from torchrl_goexplore.archive import Archive
-from torchrl_goexplore.cells import DONE_CELL, MontezumaCells, MontezumaSelectionWeights
-from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.montezuma import MontezumaCells, MontezumaSelectionWeights
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

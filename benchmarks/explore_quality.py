@@ -15,7 +15,7 @@ import json
 import statistics
 from pathlib import Path
 
-from torchrl_goexplore.cli import main as cli_main
+from torchrl_goexplore.cli.commands import main as cli_main
 
 FIGURES = ("frames", "cells", "rooms", "levels", "max_score", "max_cell_score", "seconds")
 

@@ -16,9 +16,10 @@ import time
 
 import numpy as np
 
-from torchrl_goexplore.cells import MontezumaCells, PitfallCells
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.montezuma import MontezumaCells
+from torchrl_goexplore.tasks.pitfall import PitfallCells
 
 
 def ram_cell(ram: np.ndarray, game: str, x_repeat: int) -> tuple[int, ...]:

@@ -7,7 +7,7 @@ probability 0.9, as the collector draws them). The second is the same physical w
 saturated actions push the arm into its limits and the table, and MuJoCo steps them more
 slowly. The collector explores with the CLI's Fetch settings
 (:class:`~torchrl_goexplore.envs.FetchExploreEnvFactory`, 8 cm
-:class:`~torchrl_goexplore.cells.FetchCells`, 16 cells of 30 steps an iteration),
+:class:`~torchrl_goexplore.tasks.fetch.FetchCells`, 16 cells of 30 steps an iteration),
 restoring, snapshotting and updating its archive. The three alternate ``--repeats`` times
 in one process and the medians are compared.
 
@@ -30,9 +30,9 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from torchrl_goexplore.cells import FetchCells
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.envs import FetchExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.fetch import FetchCells
 
 
 class PhysicsClock:

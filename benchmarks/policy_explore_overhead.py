@@ -32,8 +32,7 @@ from typing import Any
 import torch
 from torchrl.envs import CatFrames, Compose, InitTracker, TransformedEnv
 
-from torchrl_goexplore.envs import BatchedGymEnv
-from torchrl_goexplore.goals import GoalRewardTransform, PolicyArchive
+from torchrl_goexplore.envs import BatchedGymEnv, DownsampleFrames, StochasticActions
 from torchrl_goexplore.policy_explore import (
     ExecutedAction,
     ExplorationMode,
@@ -44,9 +43,10 @@ from torchrl_goexplore.policy_explore import (
     make_cells,
     make_goal_env,
 )
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+from torchrl_goexplore.policy_explore.goals import GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay
 from torchrl_goexplore.policy_explore.trainer import ACTION_KEY
-from torchrl_goexplore.robustify import DownsampleFrames, StochasticActions
 
 #: The goal bookkeeping: the transforms a goal env has beyond the bare game's.
 GOAL_TRANSFORMS = (
@@ -189,7 +189,9 @@ def main() -> None:
     base = {"env_id": args.env, "cells": args.cells, "num_envs": args.num_envs}
     result: dict[str, Any] = {"env": args.env, "num_envs": args.num_envs}
     for name, net in networks.items():
-        config = PolicyExploreConfig(**base, rollout_len=args.rollout_len, **net)
+        config = PolicyExploreConfig(
+            **base, **net, ppo=PolicyExplorePPOConfig(rollout_len=args.rollout_len)
+        )
         config.validate()
         result[name] = collection_share(config, args.batches, args.fill)
     result["env_only"] = env_only_share(PolicyExploreConfig(**base), args.steps, args.repeats)

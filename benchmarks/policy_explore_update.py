@@ -27,6 +27,7 @@ import time
 import torch
 
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 
 
 def learner_tensors(explorer: PolicyExplorer) -> list[torch.Tensor]:
@@ -64,11 +65,10 @@ def main() -> None:
         env_id=args.env,
         cells=args.cells,
         num_envs=args.num_envs,
-        rollout_len=args.rollout_len,
         hidden=args.hidden,
         widths=tuple(int(w) for w in args.widths.split(",")),
-        epochs=args.epochs,
         seed=args.seed,
+        ppo=PolicyExplorePPOConfig(rollout_len=args.rollout_len, epochs=args.epochs),
     )
     explorer = PolicyExplorer(config)
     try:

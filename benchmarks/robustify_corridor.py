@@ -14,9 +14,10 @@ import time
 
 import torch
 
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import extract_atari_demo, replay_demonstration
 from torchrl_goexplore.envs.toy import CorridorCells
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.learning import PPOConfig
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 
 
@@ -46,8 +47,8 @@ def run(args: argparse.Namespace) -> dict:
     results = {"length": args.length, "explore_steps": explore_steps, "demo_length": len(demo)}
     for name, curriculum in (("robustified", True), ("plain_ppo", False)):
         config = RobustifyConfig(
-            num_envs=8, num_sil_envs=1, rollout_len=32, lr=args.lr, entropy_coeff=1e-3,
-            curriculum=curriculum, seed=args.seed, warmup=0,
+            num_envs=8, num_sil_envs=1, curriculum=curriculum, seed=args.seed, warmup=0,
+            ppo=PPOConfig(rollout_len=32, lr=args.lr, entropy_coeff=1e-3),
         )  # fmt: skip
         trainer = Robustifier(task, [demo], config)
         t = time.monotonic()

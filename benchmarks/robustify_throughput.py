@@ -25,9 +25,10 @@ import torch
 from torchrl.collectors import Collector
 
 from torchrl_goexplore.envs.threads import keep_torch_threads
+from torchrl_goexplore.learning import PPOConfig
 from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
-from torchrl_goexplore.robustify.commands import load_demos
+from torchrl_goexplore.robustify.demos import load_demos
 from torchrl_goexplore.robustify.envs import STACKS, make_robustify_env
 
 
@@ -70,7 +71,7 @@ def use_reference(trainer: Robustifier, stack: str | None, plain_policy: bool) -
     trainer.collector = Collector(
         trainer.env,
         policy,
-        frames_per_batch=trainer.env.batch_size[0] * cfg.rollout_len,
+        frames_per_batch=trainer.env.batch_size[0] * cfg.ppo.rollout_len,
         total_frames=-1,
     )
 
@@ -117,9 +118,9 @@ def main() -> None:
     config = RobustifyConfig(
         num_envs=args.num_envs,
         num_sil_envs=args.sil_envs,
-        rollout_len=args.rollout_len,
         env_workers=args.env_workers,
-        collect_workers=args.workers,
+        workers=args.workers,
+        ppo=PPOConfig(rollout_len=args.rollout_len),
     )
     trainer = Robustifier(task, demos, config)
     if args.stack is not None or args.plain_policy:

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
+from torchrl_goexplore.learning import PPOConfig
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 
 
@@ -55,7 +56,10 @@ def main() -> None:
         snapshot_every=args.snapshot_every,
     )
     config = RobustifyConfig(
-        num_envs=args.num_envs, num_sil_envs=args.sil_envs, rollout_len=16, env_workers=1
+        num_envs=args.num_envs,
+        num_sil_envs=args.sil_envs,
+        env_workers=1,
+        ppo=PPOConfig(rollout_len=16),
     )
     trainer = Robustifier(task, [demo], config)
     trainer._collect()  # the workers are running and have built their envs

@@ -10,8 +10,6 @@ from pathlib import Path
 from torchrl.record.loggers import CSVLogger
 from tqdm import tqdm
 
-from torchrl_goexplore.cells import MontezumaCells, MontezumaSelectionWeights
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import (
     DemoBuffer,
     extract_atari_demo,
@@ -19,7 +17,9 @@ from torchrl_goexplore.data import (
     reward_multiplier,
 )
 from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
 from torchrl_goexplore.plot import plot_progress, plot_rooms
+from torchrl_goexplore.tasks.montezuma import MontezumaCells, MontezumaSelectionWeights
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "ALE/MontezumaRevenge-v5"

@@ -21,26 +21,26 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger
 
-from torchrl_goexplore.goals import PolicyArchive
+from torchrl_goexplore.learning.update import (
+    collection_policy,
+    compute_advantages,
+    make_loss,
+    ppo_sil_update,
+    stale_actor_keys,
+)
 from torchrl_goexplore.policy_explore import (
     PolicyExploreConfig,
-    best_cell,
     make_cells,
     make_goal_env,
 )
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+from torchrl_goexplore.policy_explore.goals import PolicyArchive
 from torchrl_goexplore.policy_explore.trainer import (
     ACTION_KEY,
     count_rooms,
     end_returns_at_goal,
     make_policy_networks,
     pack_for_update,
-)
-from torchrl_goexplore.robustify.learning import (
-    collection_policy,
-    compute_advantages,
-    make_loss,
-    ppo_sil_update,
-    stale_actor_keys,
 )
 
 # ---- configuration -------------------------------------------------------------------
@@ -59,11 +59,11 @@ config = PolicyExploreConfig(
     env_id=args.env,
     cells=args.cells,
     num_envs=args.num_envs,
-    num_sil_envs=1,  # one SIL actor (the paper: one per 16 envs)
-    rollout_len=args.rollout_len,
+    num_sil_envs=1,
     hidden=args.hidden,
     widths=tuple(int(w) for w in args.widths.split(",")),
     seed=args.seed,
+    ppo=PolicyExplorePPOConfig(rollout_len=args.rollout_len),
 )
 config.validate()
 OUT = Path(args.out)
@@ -85,11 +85,11 @@ env = make_goal_env(config, archive, [gru.make_tensordict_primer()], num_sil_env
 collector = Collector(
     env,
     collection_policy(actor, critic),
-    frames_per_batch=env.batch_size[0] * config.rollout_len,
+    frames_per_batch=env.batch_size[0] * config.ppo.rollout_len,
     total_frames=-1,
 )
-loss = make_loss(actor, critic, config)
-optimizer = torch.optim.Adam(loss.parameters(), lr=config.lr, eps=config.adam_eps)
+loss = make_loss(actor, critic, config.ppo)
+optimizer = torch.optim.Adam(loss.parameters(), lr=config.ppo.lr, eps=config.ppo.adam_eps)
 logger = CSVLogger("policy_explore", log_dir=str(OUT))
 
 start, best_score = time.perf_counter(), 0.0
@@ -113,7 +113,7 @@ for batch in collector:
         # the network runs over the steps the loss reads only (the same loss, less work)
         ppo_rows, sil_rows = pack_for_update(batch, config.num_envs)
         losses = ppo_sil_update(
-            loss, optimizer, ppo_rows, config.num_envs, epochs=config.epochs, sil_rows=sil_rows
+            loss, optimizer, ppo_rows, config.num_envs, epochs=config.ppo.epochs, sil_rows=sil_rows
         )
         for key, value in losses.items():
             logger.log_scalar(key, value, step=archive.frames)
@@ -134,7 +134,7 @@ summary = {
     "cells": archive.stats()["cells"],
     "rooms": count_rooms(cells, archive.cells),
     "max_score": best_score,
-    "best_cell": best_cell(archive),
+    "best_cell": archive.best_cell(),
 }
 OUT.mkdir(parents=True, exist_ok=True)
 (OUT / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -45,7 +45,12 @@ from torchrl.record.loggers import CSVLogger
 from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
-from torchrl_goexplore.goals import CellTrajectory, FieldOneHot, GoalRewardTransform, PolicyArchive
+from torchrl_goexplore.policy_explore.goals import (
+    CellTrajectory,
+    FieldOneHot,
+    GoalRewardTransform,
+    PolicyArchive,
+)
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -18,20 +18,23 @@ from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger
 from tqdm import tqdm
 
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import extract_atari_demo, replay_demonstration
 from torchrl_goexplore.envs.toy import CorridorCells
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.learning import (
+    PPOConfig,
+    compute_advantages,
+    make_loss,
+    ppo_sil_update,
+    stale_actor_keys,
+)
 from torchrl_goexplore.robustify import (
     BackwardCurriculum,
     RobustifyConfig,
     RobustifyTask,
-    compute_advantages,
     evaluate_actor,
-    make_loss,
     make_networks,
     make_robustify_env,
-    ppo_sil_update,
-    stale_actor_keys,
 )
 
 # ---- configuration -------------------------------------------------------------------
@@ -68,14 +71,16 @@ torch.manual_seed(SEED)
 config = RobustifyConfig(
     num_envs=NUM_ENVS,
     num_sil_envs=SIL_ENVS,
-    rollout_len=ROLLOUT,
-    epochs=EPOCHS,
-    minibatches=MINIBATCHES,
-    lr=LR,
-    sil_coef=0.1 if USE_SIL else 0.0,
-    entropy_coeff=1e-3,
     warmup=0,
     seed=SEED,
+    ppo=PPOConfig(
+        rollout_len=ROLLOUT,
+        epochs=EPOCHS,
+        minibatches=MINIBATCHES,
+        lr=LR,
+        sil_coef=0.1 if USE_SIL else 0.0,
+        entropy_coeff=1e-3,
+    ),
 ).resolved(task)  # fills in the task's settings (gamma, lag window, sticky actions, ...)
 config.validate()
 
@@ -95,8 +100,8 @@ virtual_prob = torch.tensor([curriculum.virtual_prob()])
 # NUM_ENVS training envs, then the SIL actors replaying the demonstrations
 env = make_robustify_env(task, demos, start_points, virtual_prob, config)
 actor, critic, policy = make_networks(task)
-loss = make_loss(actor, critic, config)  # clipped PPO + SIL, TorchRL's GAE inside
-optimizer = torch.optim.Adam(loss.parameters(), lr=config.lr, eps=config.adam_eps)
+loss = make_loss(actor, critic, config.ppo)  # clipped PPO + SIL, TorchRL's GAE inside
+optimizer = torch.optim.Adam(loss.parameters(), lr=config.ppo.lr, eps=config.ppo.adam_eps)
 collector = Collector(
     env,
     policy,

@@ -10,10 +10,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from torchrl_goexplore.cells import DONE_CELL, FetchCells
-from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.data import DemoBuffer, extract_robotics_demos, replay_demonstration
 from torchrl_goexplore.envs import FetchExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.fetch import FetchCells
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "FetchPickAndPlace-v4"
@@ -60,7 +61,7 @@ with tqdm(total=TOTAL_STEPS, unit="step", unit_scale=True) as bar:
 archive = collector.archive
 result = {"steps": collector.frames, "cells": collector.stats()["cells"]}
 if success_found(archive):
-    actions, _ = archive.trajectory(DONE_CELL)
+    actions, _ = archive.actions_and_rewards(DONE_CELL)
     result.update(success=True, first_success_steps=first_success, trajectory_length=len(actions))
 else:
     result.update(success=False)

@@ -21,7 +21,7 @@ import torch
 from tqdm import tqdm
 
 from torchrl_goexplore.cells import DONE_CELL, CellRepresentation
-from torchrl_goexplore.collectors import GoExploreCollector
+from torchrl_goexplore.explore import GoExploreCollector
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "Hopper-v5"
@@ -84,7 +84,7 @@ archive = collector.archive
 fields = archive.fields()
 valid = archive.cells != DONE_CELL
 furthest_row = int(np.argmax(np.where(valid, fields["x"], np.iinfo(np.int64).min)))
-actions, rewards = archive.trajectory(int(archive.cells[furthest_row]))
+actions, rewards = archive.actions_and_rewards(int(archive.cells[furthest_row]))
 
 # replay the furthest cell's actions from the start: the same place and rewards
 env = HopperFactory()()

@@ -16,7 +16,8 @@ from torchrl_goexplore.archive import (
     TrajectoryLog,
     is_better,
 )
-from torchrl_goexplore.cells import DONE_CELL, MontezumaCells, MontezumaSelectionWeights
+from torchrl_goexplore.cells import DONE_CELL
+from torchrl_goexplore.tasks.montezuma import MontezumaCells, MontezumaSelectionWeights
 
 COLUMNS = (
     "cells",
@@ -149,10 +150,10 @@ def test_done_cell_has_weight_zero_and_is_never_sampled():
     a.offer(6, 0.0, 3, b"t", 1)
     w = a.selection_weights()
     assert w[a.row(DONE_CELL)] == 0.0 and (w[[a.row(5), a.row(6)]] > 0).all()
-    rows = a.sample(5000, np.random.default_rng(0))
-    assert rows.shape == (5000,)
-    assert a.row(DONE_CELL) not in set(rows.tolist())
-    assert set(rows.tolist()) == {a.row(5), a.row(6)}
+    cells = a.sample(5000, np.random.default_rng(0))
+    assert cells.shape == (5000,)
+    assert set(cells.tolist()) == {5, 6}  # never the end-of-episode cell
+    assert set(a.rows(cells).tolist()) == {a.row(5), a.row(6)}
 
 
 def test_sample_raises_with_only_done_cell():
@@ -341,8 +342,8 @@ def test_archive_trajectory():
     a.add_start(1, b"s")
     e = a.log.append_chain(-1, np.array([4, 5, 6]), np.array([0.0, 0.0, 1.0]))
     a.offer(2, 1.0, 3, b"t", e)
-    assert a.trajectory(2)[0].tolist() == [4, 5, 6]
-    assert a.trajectory(1)[0].tolist() == []
+    assert a.actions_and_rewards(2)[0].tolist() == [4, 5, 6]
+    assert a.actions_and_rewards(1)[0].tolist() == []
 
 
 # -- stats -------------------------------------------------------------------------------
@@ -430,7 +431,7 @@ def _assert_archives_equal(a, b):
         assert x.dtype == y.dtype
     for c in a.cells:
         assert b.row(c) == a.row(c)
-        for x, y in zip(a.trajectory(c), b.trajectory(c)):
+        for x, y in zip(a.actions_and_rewards(c), b.actions_and_rewards(c)):
             np.testing.assert_array_equal(x, y)
     assert a.finished.keys() == b.finished.keys()
     for k in a.finished:

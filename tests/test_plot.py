@@ -6,8 +6,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from torchrl_goexplore.cells import DONE_CELL, MontezumaCells
+from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.plot import plot_cell_grids
+from torchrl_goexplore.tasks.montezuma import MontezumaCells
 
 
 def _archive():

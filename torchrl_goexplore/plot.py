@@ -230,7 +230,7 @@ def plot_cell_grids(
 
     Examples:
         >>> import tempfile
-        >>> from torchrl_goexplore.cells import PitfallCells
+        >>> from torchrl_goexplore.tasks.pitfall import PitfallCells
         >>> cells = PitfallCells(lives=False)
         >>> keys = cells.encode({"room": np.array([196, 196, 195]), "x": np.array([1, 2, 5]),
         ...                      "y": np.array([3, 3, 3])})
@@ -289,3 +289,39 @@ def plot_cell_grids(
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return len(shown)
+
+
+def plot_fetch_cells(archive: Archive, grid: float, path: str | Path | Any) -> bool:
+    """Draws a Fetch archive: its cells at the object's position (grid centres), top and
+    side views, coloured by their score. ``False`` (nothing drawn) without a cell."""
+    valid = archive.cells != DONE_CELL
+    f = {k: v[valid] for k, v in archive.fields().items()}
+    if not len(f.get("ox", [])):
+        return False
+    xyz = [(f[k] - 128 + 0.5) * grid for k in ("ox", "oy", "oz")]
+    score = archive.score[valid]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    rng = np.random.default_rng(0)
+    jitter = [rng.uniform(-0.3, 0.3, len(score)) * grid for _ in range(3)]
+    for ax, (i, j, name) in zip(axes, [(0, 1, "top (x, y)"), (0, 2, "side (x, z)")]):
+        sc = ax.scatter(
+            xyz[i] + jitter[i],
+            xyz[j] + jitter[j],
+            c=score,
+            s=8,
+            cmap="viridis",
+            vmin=0,
+            vmax=max(1.0, float(score.max())),
+        )
+        ax.set_title(f"object position, {name}")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)" if j == 1 else "z (m)")
+    fig.colorbar(sc, ax=axes, label="cell score")
+    title = f"{int(valid.sum())} cells (object grid {grid} m)"
+    if score.min() == score.max():
+        # the success reward ends the episode: it goes to the end-of-episode cell only
+        title += f"; every cell scores {score.max():g} (a success is the end-of-episode cell)"
+    fig.suptitle(title)
+    fig.savefig(path, format="png", dpi=90)
+    plt.close(fig)
+    return True

@@ -8,8 +8,7 @@ import signal
 import numpy as np
 import pytest
 
-from torchrl_goexplore.cells import MontezumaCells
-from torchrl_goexplore.collectors import GoExploreCollector, WorkerError
+from torchrl_goexplore.collectors import WorkerError
 from torchrl_goexplore.collectors.workers import (
     InProcessWorker,
     ProcessWorker,
@@ -17,6 +16,8 @@ from torchrl_goexplore.collectors.workers import (
     make_worker,
 )
 from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.explore import ExplorationKernel, GoExploreCollector
+from torchrl_goexplore.tasks.montezuma import MontezumaCells
 
 MR = "ALE/MontezumaRevenge-v5"
 
@@ -52,7 +53,10 @@ def _run(backend, iterations=3, workers=2):
 
 # -- local processes -----------------------------------------------------------------------
 def test_in_process_and_process_workers_give_the_same_results():
-    local, remote = InProcessWorker(0, _kwargs()), ProcessWorker(0, _kwargs(), timeout=120)
+    local, remote = (
+        InProcessWorker(ExplorationKernel, 0, _kwargs()),
+        ProcessWorker(ExplorationKernel, 0, _kwargs(), timeout=120),
+    )
     try:
         for w in (local, remote):
             w.submit("start_cell")
@@ -63,7 +67,7 @@ def test_in_process_and_process_workers_give_the_same_results():
 
 
 def test_a_worker_that_fails_raises_with_its_traceback():
-    worker = ProcessWorker(3, _kwargs("ALE/NoSuchGame-v5"), timeout=120)
+    worker = ProcessWorker(ExplorationKernel, 3, _kwargs("ALE/NoSuchGame-v5"), timeout=120)
     try:
         worker.submit("start_cell")
         with pytest.raises(WorkerError, match="worker 3 failed") as err:
@@ -74,7 +78,7 @@ def test_a_worker_that_fails_raises_with_its_traceback():
 
 
 def test_a_killed_worker_is_reported_not_waited_for():
-    worker = ProcessWorker(1, _kwargs(), timeout=120)
+    worker = ProcessWorker(ExplorationKernel, 1, _kwargs(), timeout=120)
     try:
         worker.submit("start_cell")
         worker.result()
@@ -88,7 +92,7 @@ def test_a_killed_worker_is_reported_not_waited_for():
 
 
 def test_a_worker_that_does_not_answer_times_out():
-    worker = ProcessWorker(2, _kwargs(), timeout=0.5)
+    worker = ProcessWorker(ExplorationKernel, 2, _kwargs(), timeout=0.5)
     try:
         worker.proc.join(timeout=0)  # still starting: no answer within 0.5 s
         os.kill(worker.proc.pid, signal.SIGSTOP)
@@ -102,9 +106,9 @@ def test_a_worker_that_does_not_answer_times_out():
 
 def test_bad_backend_and_timeout():
     with pytest.raises(ValueError, match="backend must be one of"):
-        make_worker("mpi", 0, _kwargs(), 10.0)
+        make_worker("mpi", ExplorationKernel, 0, _kwargs(), 10.0)
     with pytest.raises(ValueError, match="timeout must be > 0"):
-        ProcessWorker(0, _kwargs(), timeout=0)
+        ProcessWorker(ExplorationKernel, 0, _kwargs(), timeout=0)
 
 
 # -- Ray -----------------------------------------------------------------------------------
@@ -136,7 +140,7 @@ def test_a_local_ray_runs_its_workers_at_the_drivers_priority(local_ray):
 
 
 def test_a_failing_ray_worker_raises_with_its_traceback(local_ray):
-    worker = make_worker("ray", 4, _kwargs("ALE/NoSuchGame-v5"), 300.0)
+    worker = make_worker("ray", ExplorationKernel, 4, _kwargs("ALE/NoSuchGame-v5"), 300.0)
     try:
         worker.submit("start_cell")
         with pytest.raises(WorkerError, match="worker 4") as err:
@@ -147,7 +151,9 @@ def test_a_failing_ray_worker_raises_with_its_traceback(local_ray):
 
 
 def test_a_killed_ray_worker_is_reported(local_ray):
-    worker = make_worker("ray", 5, _kwargs(), 300.0)  # an actor starts slowly on a busy machine
+    worker = make_worker(
+        "ray", ExplorationKernel, 5, _kwargs(), 300.0
+    )  # an actor starts slowly on a busy machine
     try:
         worker.submit("start_cell")
         worker.result()

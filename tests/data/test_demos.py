@@ -3,8 +3,6 @@
 import numpy as np
 import pytest
 
-from torchrl_goexplore.cells import MontezumaCells
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import (
     ArchiveTrajectory,
     DemoReplayError,
@@ -15,6 +13,8 @@ from torchrl_goexplore.data import (
     restore_demo,
 )
 from torchrl_goexplore.envs import AtariExploreEnvFactory, FetchExploreEnvFactory
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.tasks.montezuma import MontezumaCells
 
 MR = "ALE/MontezumaRevenge-v5"
 

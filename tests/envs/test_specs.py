@@ -20,6 +20,7 @@ from torchrl_goexplore.envs import (
     FetchExploreEnvFactory,
     StateRestoreTransform,
 )
+from torchrl_goexplore.learning import PPOConfig
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -176,7 +177,7 @@ def test_tensor_state_env(snapshot_on_step):
 def test_robustify_env_stacks_on_the_corridor():
     from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
-    from torchrl_goexplore.robustify.envs import make_eval_env, make_train_env
+    from torchrl_goexplore.robustify.single_env import make_eval_env, make_train_env
 
     task = RobustifyTask("corridor", "corridor", corridor={"length": 6})
     code = task.gym_env().code.copy()
@@ -185,7 +186,9 @@ def test_robustify_env_stacks_on_the_corridor():
     demo = replay_demonstration(
         task.gym_env, ArchiveTrajectory(code, rewards, 1.0), gamma=0.99, snapshot_every=1
     )
-    cfg = RobustifyConfig(num_envs=2, num_sil_envs=1, rollout_len=16, seed=0).resolved(task)
+    cfg = RobustifyConfig(
+        num_envs=2, num_sil_envs=1, seed=0, ppo=PPOConfig(rollout_len=16)
+    ).resolved(task)
     starts, virtual = torch.full((1,), 3), torch.zeros(1)
     check_env_specs(make_train_env(task, [demo], starts, virtual, cfg))
     check_env_specs(make_train_env(task, [demo], starts, virtual, cfg, role="sil"))

@@ -8,13 +8,13 @@ from torch import nn
 
 from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.robustify import RobustifyTask
-from torchrl_goexplore.robustify.learning import make_networks
+from torchrl_goexplore.robustify.tasks import make_networks
 
 
 def _inputs(task, batch=5):
-    if task.kind == "fetch":
+    if task.task == "fetch":
         td = TensorDict({"observation_vector": torch.randn(batch, 28)}, [batch])
-    elif task.kind == "atari":
+    elif task.task == "downscaled":
         pixels = torch.randint(0, 256, (batch, 12, 105, 80), dtype=torch.uint8)
         td = TensorDict({"pixels": pixels}, [batch])
     else:
@@ -31,7 +31,9 @@ def _inputs(task, batch=5):
     "task",
     [
         RobustifyTask("fetch", "FetchPickAndPlace-v4"),
-        RobustifyTask("atari", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), conv_dtype="bfloat16"),
+        RobustifyTask(
+            "downscaled", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), conv_dtype="bfloat16"
+        ),
         RobustifyTask("corridor", "corridor"),
     ],
     ids=["fetch", "atari", "corridor"],

@@ -7,7 +7,6 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from torchrl_goexplore.goals import PolicyArchive
 from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
 from torchrl_goexplore.policy_explore import (
     PolicyExploreConfig,
@@ -15,6 +14,8 @@ from torchrl_goexplore.policy_explore import (
     make_goal_env,
     make_one_goal_env,
 )
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+from torchrl_goexplore.policy_explore.goals import PolicyArchive
 
 
 def test_batched_goal_env_passes_check_env_specs_with_the_network_primer():
@@ -78,4 +79,4 @@ def test_cells_and_config_errors_name_the_parameter():
     with pytest.raises(ValueError, match="env_id"):
         PolicyExploreConfig(env_id="CartPole-v1").validate()
     with pytest.raises(ValueError, match="minibatches"):
-        PolicyExploreConfig(num_envs=2, minibatches=4).validate()
+        PolicyExploreConfig(num_envs=2, ppo=PolicyExplorePPOConfig(minibatches=4)).validate()

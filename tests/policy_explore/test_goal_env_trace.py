@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_goexplore.goals import PolicyArchive
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, make_cells, make_goal_env
+from torchrl_goexplore.policy_explore.goals import PolicyArchive
 from torchrl_goexplore.policy_explore.trainer import ACTION_KEY
 
 TRACE = Path(__file__).parent / "data" / "goal_env_trace.npz"

@@ -13,16 +13,15 @@ from tensordict import TensorDict
 from torchrl.envs import Compose, GymWrapper, SerialEnv, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
+from torchrl_goexplore.envs import StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CorridorCells
-from torchrl_goexplore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore import (
     ExecutedAction,
     ExplorationMode,
     GoalSelector,
-    best_cell,
 )
-from torchrl_goexplore.robustify import StochasticActions
+from torchrl_goexplore.policy_explore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 
 N = 16
 
@@ -182,8 +181,8 @@ def test_executed_action_records_sticky_actions():
 
 def test_best_cell_skips_the_end_of_episode_cell():
     with pytest.raises(ValueError, match="no cell"):
-        best_cell(PolicyArchive())
-    assert best_cell(_archive([1, 2, 3])) == 3  # all score 0: the furthest
+        PolicyArchive().best_cell()
+    assert _archive([1, 2, 3]).best_cell() == 3  # all score 0: the furthest
 
 
 def test_bad_parameters_are_named():

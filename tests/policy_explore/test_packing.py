@@ -8,10 +8,11 @@ import torch
 from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
 
+from torchrl_goexplore.learning.update import compute_advantages, stale_actor_keys
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.packing import needed_runs, pack_masked_steps
 from torchrl_goexplore.policy_explore.trainer import end_returns_at_goal, pack_for_update
-from torchrl_goexplore.robustify.learning import compute_advantages, stale_actor_keys
 
 
 def test_needed_runs_reach_back_to_the_last_fresh_state():
@@ -50,7 +51,12 @@ def test_unshortened_batch_is_returned_as_is():
 @pytest.fixture(scope="module")
 def explorer_batch():
     config = PolicyExploreConfig(
-        num_envs=3, num_sil_envs=1, rollout_len=32, hidden=8, widths=(2, 2, 2), seed=3
+        num_envs=3,
+        num_sil_envs=1,
+        hidden=8,
+        widths=(2, 2, 2),
+        seed=3,
+        ppo=PolicyExplorePPOConfig(rollout_len=32),
     )
     explorer = PolicyExplorer(config)
     explorer.train(frames=2 * 3 * 32 * 4)

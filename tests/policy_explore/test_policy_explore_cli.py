@@ -59,7 +59,7 @@ def test_ablation_switches_reach_the_config(tmp_path):
     args = [*NEW, "--frames", "128", "--out", str(out), *TINY, "--quiet", "--no-sil"]
     main([*args, "--no-trajectory", "--final-reward", "5", "--random-explore-prob", "0.2"])
     config = json.loads((out / "summary.json").read_text())["config"]
-    assert config["sil_coef"] == 0.0 and config["num_sil_envs"] == 0
+    assert config["ppo"]["sil_coef"] == 0.0 and config["num_sil_envs"] == 0
     assert config["follow_trajectory"] is False
     assert config["final_reward"] == 5.0 and config["random_explore_prob"] == 0.2
 

@@ -6,8 +6,15 @@ import pytest
 import torch
 
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 
-TINY = dict(num_envs=2, num_sil_envs=1, rollout_len=16, hidden=8, widths=(2, 2, 2))
+TINY = dict(
+    num_envs=2,
+    num_sil_envs=1,
+    hidden=8,
+    widths=(2, 2, 2),
+    ppo=PolicyExplorePPOConfig(rollout_len=16),
+)
 
 
 def test_checkpoints_by_wall_clock_and_resumes_exactly(tmp_path, monkeypatch):
@@ -19,10 +26,10 @@ def test_checkpoints_by_wall_clock_and_resumes_exactly(tmp_path, monkeypatch):
     trainer.train(frames=384)  # 3 batches of 2 envs x 16 steps x 4 frames
     trainer.close()
     assert saves[:3] == [128, 256, 384]  # after every batch (the clock allows), then the end
-    resumed = PolicyExplorer.from_checkpoint(tmp_path, lr=1e-3)
+    resumed = PolicyExplorer.from_checkpoint(tmp_path, ppo={"lr": 1e-3})
     try:
         assert resumed.frames == 384 and resumed.iterations == 3
-        assert resumed.config.lr == 1e-3 and resumed.config.hidden == 8
+        assert resumed.config.ppo.lr == 1e-3 and resumed.config.hidden == 8
         assert all(group["lr"] == 1e-3 for group in resumed.optimizer.param_groups)
         for a, b in zip(trainer.actor.state_dict().values(), resumed.actor.state_dict().values()):
             assert torch.equal(a, b)

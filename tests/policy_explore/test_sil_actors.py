@@ -7,8 +7,9 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from torchrl_goexplore.goals import CellTrajectory, PolicyArchive
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, make_one_goal_env
+from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+from torchrl_goexplore.policy_explore.goals import CellTrajectory, PolicyArchive
 from torchrl_goexplore.policy_explore.sil import (
     TrajectoryReplay,
     draw_sil_goal,
@@ -17,7 +18,13 @@ from torchrl_goexplore.policy_explore.sil import (
 )
 from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 
-TINY = dict(num_envs=2, num_sil_envs=1, rollout_len=32, hidden=8, widths=(2, 2, 2))
+TINY = dict(
+    num_envs=2,
+    num_sil_envs=1,
+    hidden=8,
+    widths=(2, 2, 2),
+    ppo=PolicyExplorePPOConfig(rollout_len=32),
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +72,9 @@ def test_sil_rows_feed_the_sil_term_and_not_the_archive(explorer):
 
 
 def test_no_sil_has_no_sil_actors():
-    trainer = PolicyExplorer(PolicyExploreConfig(**{**TINY, "sil_coef": 0.0}))
+    trainer = PolicyExplorer(
+        PolicyExploreConfig(**{**TINY, "ppo": PolicyExplorePPOConfig(rollout_len=32, sil_coef=0.0)})
+    )
     try:
         assert trainer.env.batch_size[0] == 2
     finally:

@@ -20,6 +20,6 @@ def demos_dir(tmp_path_factory):
     buffer = DemoBuffer(len(demo), scratch_dir=folder / "scratch")
     buffer.add_demo(demo, "corridor")
     buffer.save(folder / "buffer")
-    report = {"exploration": {"env": "corridor", "corridor": {"length": 5}}}
+    report = {"exploration": {"env": "corridor", "cells": "corridor", "corridor": {"length": 5}}}
     (folder / "report.json").write_text(json.dumps(report))
     return folder

@@ -79,7 +79,7 @@ def test_fetch_same_as_serial_stack():
 
 
 def test_montezuma_same_as_serial_stack():
-    task = RobustifyTask("atari", "ALE/MontezumaRevenge-v5", hidden=16, widths=(4, 4, 4))
+    task = RobustifyTask("montezuma", "ALE/MontezumaRevenge-v5", hidden=16, widths=(4, 4, 4))
     rng = np.random.default_rng(2)
     demo = _demo(task, np.repeat(rng.integers(0, 18, 10), 5))
     demo["score"][30:] = 100.0
@@ -116,7 +116,7 @@ def test_collected_batches_same_as_serial_stack_and_plain_policy(kind):
     from torchrl.collectors import Collector
 
     from torchrl_goexplore.modules.step_policy import StepPolicy
-    from torchrl_goexplore.robustify.learning import make_networks
+    from torchrl_goexplore.robustify.tasks import make_networks
 
     rng = np.random.default_rng(4)
     if kind == "corridor":

@@ -14,7 +14,7 @@ from torch import nn
 from torchrl_goexplore.cli import main
 from torchrl_goexplore.data import ArchiveTrajectory, DemoBuffer, replay_demonstration
 from torchrl_goexplore.envs.toy import CodeCorridorEnv
-from torchrl_goexplore.robustify.commands import load_demos
+from torchrl_goexplore.robustify.demos import load_demos
 
 
 class _RunsCode:
@@ -41,7 +41,7 @@ def _demos_folder(folder, demo):
     buffer = DemoBuffer(len(demo), scratch_dir=folder / "scratch")
     buffer.add_demo(demo, "corridor")
     buffer.save(folder / "buffer")
-    report = {"exploration": {"env": "corridor", "corridor": {"length": 5}}}
+    report = {"exploration": {"env": "corridor", "cells": "corridor", "corridor": {"length": 5}}}
     (folder / "report.json").write_text(json.dumps(report))
     return folder
 
@@ -97,7 +97,7 @@ def _break_checkpoint(case, file, marker):
         torch.save(state, file)
     elif case == "foreign_task":
         state = torch.load(file, weights_only=True)
-        state["task"] = {"kind": "chess", "env_id": "chess-v0"}
+        state["task"] = {"task": "chess", "env_id": "chess-v0"}
         torch.save(state, file)
     else:
         raise AssertionError(case)
@@ -140,7 +140,7 @@ def test_checkpoints_hold_only_plain_contents(run_dir):
 
 
 def test_to_plain_converts_numpy_and_refuses_other_objects():
-    from torchrl_goexplore.robustify.checkpoint import to_plain
+    from torchrl_goexplore.learning.checkpoint import to_plain
 
     plain = to_plain({"a": np.float32(1.5), "b": np.arange(3), "c": (np.int64(2),)})
     assert type(plain["a"]) is float and type(plain["c"][0]) is int

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from torchrl_goexplore.cli import main
-from torchrl_goexplore.robustify.commands import load_demos
+from torchrl_goexplore.robustify.demos import load_demos
 
 
 def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
@@ -14,15 +14,15 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]
     assert main(argv + ppo + ["--epochs", "2", "--minibatches", "2", "--device", "cpu"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["config"]["epochs"] == 2 and summary["config"]["minibatches"] == 2
+    assert summary["config"]["ppo"]["epochs"] == 2 and summary["config"]["ppo"]["minibatches"] == 2
     assert summary["config"]["device"] == "cpu"
-    assert summary["frames"] == 96 and summary["task"]["kind"] == "corridor"
+    assert summary["frames"] == 96 and summary["task"]["task"] == "corridor"
     assert (out / "checkpoint.pt").exists() and (out / "curriculum.png").exists()
-    assert summary["config"]["lr"] == 1e-4
-    assert summary["config"]["bootstrap_truncated"] is False
+    assert summary["config"]["ppo"]["lr"] == 1e-4
+    assert summary["config"]["ppo"]["bootstrap_truncated"] is False
     assert main(["robustify", "--resume", str(out), "--frames", "48", "--lr", "3e-5"]) == 0
     resumed = json.loads((out / "summary.json").read_text())
-    assert resumed["frames"] == 144 and resumed["config"]["lr"] == 3e-5
+    assert resumed["frames"] == 144 and resumed["config"]["ppo"]["lr"] == 3e-5
     ev = tmp_path / "eval"
     argv = ["evaluate", "--checkpoint", str(out), "--episodes", "6", "--out", str(ev)]
     assert main(argv + ["--num-envs", "3"]) == 0
@@ -57,10 +57,10 @@ def test_bootstrap_truncated_flag_reaches_the_loss(demos_dir, tmp_path):
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]
     assert main(argv + ppo + ["--bootstrap-truncated"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["config"]["bootstrap_truncated"] is True
+    assert summary["config"]["ppo"]["bootstrap_truncated"] is True
     # a resumed run keeps it: the option is part of the saved configuration
     assert main(["robustify", "--resume", str(out), "--frames", "16"]) == 0
-    assert json.loads((out / "summary.json").read_text())["config"]["bootstrap_truncated"]
+    assert json.loads((out / "summary.json").read_text())["config"]["ppo"]["bootstrap_truncated"]
 
 
 def test_robustify_collects_in_worker_processes(demos_dir, tmp_path):
@@ -69,6 +69,6 @@ def test_robustify_collects_in_worker_processes(demos_dir, tmp_path):
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16", "--workers", "1"]
     assert main(argv + ppo) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["config"]["collect_workers"] == 1 and summary["frames"] == 48
+    assert summary["config"]["workers"] == 1 and summary["frames"] == 48
     with pytest.raises(SystemExit, match="--workers must be >= 1"):
         main(argv + ["--workers", "0"])

@@ -25,27 +25,30 @@ def test_preset_minibatches_never_exceed_the_envs_given():
 
 
 def test_measured_atari_evaluation_follows_the_demonstrations():
-    settings = preset_settings("measured", "atari", KEY_DEMO)
+    settings = preset_settings("measured", "montezuma", KEY_DEMO)
     # the first-key run: stop at 100 points, cut at 400 steps for a 195-step demonstration
     assert settings["eval_stop_score"] == 100.0 and settings["eval_max_steps"] == 400
     assert settings["grey"] is True and settings["hidden"] == 256
     longer = {"demos": [{"length": 195, "score": 100.0}, {"length": 260, "score": 400.0}]}
-    settings = preset_settings("measured", "atari", longer)
+    settings = preset_settings("measured", "montezuma", longer)
     assert settings["eval_stop_score"] == 400.0 and settings["eval_max_steps"] == 600
 
 
 def test_paper_preset_is_the_published_hyperparameters():
-    settings = resolve_settings({}, "paper", "atari", KEY_DEMO)
+    settings = resolve_settings({}, "paper", "montezuma", KEY_DEMO)
     assert (settings["num_envs"], settings["sil_envs"]) == (32, 2)
     assert (settings["rollout_len"], settings["epochs"], settings["minibatches"]) == (128, 4, 1)
     assert settings["lr"] == 1e-4 and settings["hidden"] == 800 and settings["grey"] is False
     assert settings["eval_max_steps"] is None  # evaluation as the command's defaults
 
 
-@pytest.mark.parametrize(("preset", "kind"), [("fast", "atari"), ("paper", "pong")])
-def test_unknown_preset_or_kind_is_refused(preset, kind):
-    with pytest.raises(ValueError, match="must be one of"):
-        preset_settings(preset, kind, {})
+@pytest.mark.parametrize(
+    ("preset", "task", "match"),
+    [("fast", "montezuma", "must be one of"), ("paper", "pong", "unknown task 'pong'")],
+)
+def test_unknown_preset_or_task_is_refused(preset, task, match):
+    with pytest.raises(ValueError, match=match):
+        preset_settings(preset, task, {})
 
 
 def test_cli_prints_and_stores_the_settings(demos_dir, tmp_path, capsys):
@@ -72,10 +75,10 @@ def test_measured_atari_asks_for_bfloat16_only_where_it_runs_natively(
         return native
 
     monkeypatch.setattr("torchrl_goexplore.robustify.presets.fast_bfloat16", fake_fast_bfloat16)
-    settings = resolve_settings({"device": "cuda:0"}, "measured", "atari", KEY_DEMO)
+    settings = resolve_settings({"device": "cuda:0"}, "measured", "montezuma", KEY_DEMO)
     assert settings["conv_dtype"] == expected and devices == ["cuda:0"]
     given = {"conv_dtype": "bfloat16"}  # the command line still wins
-    assert resolve_settings(given, "measured", "atari", KEY_DEMO)["conv_dtype"] == "bfloat16"
+    assert resolve_settings(given, "measured", "montezuma", KEY_DEMO)["conv_dtype"] == "bfloat16"
     assert devices[-1] == "cpu"
 
 
@@ -84,7 +87,7 @@ def test_cli_switches_reach_the_config_and_a_bad_init_scale_is_refused(demos_dir
     argv = ["robustify", "--demos", str(demos_dir), "--frames", "32", "--num-envs", "2"]
     assert main(argv + ["--rollout-len", "16", "--bootstrap-truncated", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["config"]["bootstrap_truncated"] is True
+    assert summary["config"]["ppo"]["bootstrap_truncated"] is True
     assert summary["config"]["extra"]["preset"]["settings"]["bootstrap_truncated"] is True
     with pytest.raises(SystemExit, match="init_scale applies to fetch tasks only"):
         main(argv + ["--init-scale", "0.3", "--out", str(tmp_path / "bad")])

@@ -6,13 +6,9 @@ import torch
 from torchrl.envs import Compose, GymWrapper, TransformedEnv
 
 from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
+from torchrl_goexplore.envs import StochasticActions
 from torchrl_goexplore.envs.toy import CodeCorridorEnv
-from torchrl_goexplore.robustify import (
-    VIRTUAL_DEMO,
-    BackwardStartTransform,
-    NoopStart,
-    StochasticActions,
-)
+from torchrl_goexplore.robustify import VIRTUAL_DEMO, BackwardStartTransform, NoopStart
 
 LENGTH = 12
 

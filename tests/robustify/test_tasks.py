@@ -5,8 +5,9 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs import Compose, GymWrapper, InitTracker, TransformedEnv
 
-from torchrl_goexplore.robustify import DownsampleFrames, RobustifyTask
-from torchrl_goexplore.robustify.tasks import _grey_torch
+from torchrl_goexplore.envs import DownsampleFrames
+from torchrl_goexplore.envs.frames import _grey_torch
+from torchrl_goexplore.robustify import RobustifyTask
 
 
 def test_downsample_frames_rgb_and_grey():
@@ -34,7 +35,7 @@ def test_grey_frames_are_the_rounded_mean_of_every_colour():
 
 @pytest.mark.parametrize("grey, channels", [(False, 12), (True, 4)])
 def test_atari_pipeline_feeds_the_network(grey, channels):
-    task = RobustifyTask("atari", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), grey=grey)
+    task = RobustifyTask("downscaled", "ALE/Pong-v5", hidden=32, widths=(8, 8, 8), grey=grey)
     actor, critic, primers = task.make_networks()
     env = TransformedEnv(
         GymWrapper(task.gym_env(), categorical_action_encoding=True),
@@ -57,24 +58,30 @@ def test_fetch_pipeline_concatenates_observation_and_goal():
     assert task.defaults()["gamma"] == 0.99 and task.defaults()["noise_std"] == 0.05
 
 
-def test_from_exploration_config_picks_the_kind():
-    assert RobustifyTask.from_exploration_config({"env": "ALE/Pitfall-v5"}).kind == "atari"
-    fetch = RobustifyTask.from_exploration_config({"env": "FetchPickAndPlace-v4", "seed": 2})
-    assert fetch.kind == "fetch" and fetch.seed == 2
-    corridor = RobustifyTask.from_exploration_config({"env": "corridor", "corridor": {"length": 3}})
+def test_from_exploration_config_takes_the_runs_task():
+    pitfall = {"env": "ALE/Pitfall-v5", "cells": "pitfall"}
+    assert RobustifyTask.from_exploration_config(pitfall).task == "pitfall"
+    config = {"env": "FetchPickAndPlace-v4", "cells": "fetch", "seed": 2}
+    fetch = RobustifyTask.from_exploration_config(config)
+    assert fetch.task == "fetch" and fetch.seed == 2
+    corridor = RobustifyTask.from_exploration_config(
+        {"env": "corridor", "cells": "corridor", "corridor": {"length": 3}}
+    )
     assert corridor.gym_env().length == 3
-    over = RobustifyTask.from_exploration_config({"env": "ALE/Pong-v5"}, env_id="ALE/Breakout-v5")
+    pong = {"env": "ALE/Pong-v5", "cells": "downscaled"}
+    over = RobustifyTask.from_exploration_config(pong, env_id="ALE/Breakout-v5")
     assert over.env_id == "ALE/Breakout-v5"
 
 
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(kind="chess", env_id="x"), "kind"),
-        (dict(kind="atari", env_id="CartPole-v1"), "ALE"),
-        (dict(kind="fetch", env_id="ALE/Pong-v5"), "Fetch"),
-        (dict(kind="fetch", env_id="FetchPickAndPlace-v4", init_scale=-1.0), "init_scale"),
-        (dict(kind="atari", env_id="ALE/Pong-v5", init_scale=0.5), "fetch tasks only"),
+        (dict(task="chess", env_id="x"), "unknown task 'chess'"),
+        (dict(task="downscaled", env_id="CartPole-v1"), "ALE"),
+        (dict(task="montezuma", env_id="ALE/Pong-v5"), "MontezumaCells"),
+        (dict(task="fetch", env_id="ALE/Pong-v5"), "Fetch"),
+        (dict(task="fetch", env_id="FetchPickAndPlace-v4", init_scale=-1.0), "init_scale"),
+        (dict(task="downscaled", env_id="ALE/Pong-v5", init_scale=0.5), "fetch tasks only"),
     ],
 )
 def test_bad_tasks(kwargs, match):
@@ -85,20 +92,22 @@ def test_bad_tasks(kwargs, match):
 
 
 def test_atari_evaluation_env_has_sticky_actions():
-    task = RobustifyTask("atari", "ALE/Pong-v5")
+    task = RobustifyTask("downscaled", "ALE/Pong-v5")
     train, evaluation = task.gym_env(), task.gym_env(evaluation=True)
     get = lambda e: e.unwrapped.ale.getFloat("repeat_action_probability")  # noqa: E731
     assert get(train) == 0.0 and get(evaluation) == pytest.approx(0.25)
 
 
 def test_conv_dtype_reaches_the_network_and_is_checked():
-    task = RobustifyTask("atari", "ALE/Pong-v5", hidden=16, widths=(4, 4, 4), conv_dtype="bfloat16")
+    task = RobustifyTask(
+        "downscaled", "ALE/Pong-v5", hidden=16, widths=(4, 4, 4), conv_dtype="bfloat16"
+    )
     actor, _, _ = task.make_networks()
     torsos = [m for m in actor.modules() if type(m).__name__ == "AtariTorso"]
     assert torsos and torsos[0].conv_dtype == torch.bfloat16
     assert RobustifyTask(**task.to_dict()).conv_dtype == "bfloat16"
     with pytest.raises(ValueError, match="conv_dtype"):
-        RobustifyTask("atari", "ALE/Pong-v5", conv_dtype="float16")
+        RobustifyTask("downscaled", "ALE/Pong-v5", conv_dtype="float16")
 
 
 def test_init_scale_reaches_the_fetch_policy():

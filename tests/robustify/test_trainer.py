@@ -2,24 +2,23 @@
 fast end-to-end check of issue 4 (robustified >= 90% success where plain PPO gets nothing)."""
 
 import json
+from dataclasses import fields
 
 import numpy as np
 import pytest
 import torch
 
-from torchrl_goexplore.collectors import GoExploreCollector
 from torchrl_goexplore.data import ArchiveTrajectory, extract_atari_demo, replay_demonstration
 from torchrl_goexplore.envs.toy import CorridorCells
-from torchrl_goexplore.robustify import (
-    Robustifier,
-    RobustifyConfig,
-    RobustifyTask,
-    compute_advantages,
-    stale_actor_keys,
-)
-from torchrl_goexplore.robustify.learning import collection_policy
+from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.learning import PPOConfig, compute_advantages, stale_actor_keys
+from torchrl_goexplore.learning.update import collection_policy
+from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 
 TASK = RobustifyTask("corridor", "corridor", corridor={"length": 6})
+
+
+PPO_FIELDS = {f.name for f in fields(PPOConfig)}
 
 
 def _demo(task=TASK):
@@ -32,17 +31,19 @@ def _demo(task=TASK):
 
 
 def _config(**kwargs):
+    """A small config; PPO settings among ``kwargs`` go to its ``ppo``."""
     base = dict(num_envs=3, num_sil_envs=1, rollout_len=16, lr=1e-3, seed=0)
     base.update(kwargs)
-    return RobustifyConfig(**base)
+    ppo = {k: base.pop(k) for k in list(base) if k in PPO_FIELDS}
+    return RobustifyConfig(ppo=PPOConfig(**ppo), **base)
 
 
 def test_config_takes_the_task_defaults():
-    cfg = RobustifyConfig().resolved(RobustifyTask("atari", "ALE/MontezumaRevenge-v5"))
-    assert (cfg.gamma, cfg.lag_window, cfg.extra_coef, cfg.spread) == (0.999, 12, 7.0, 40)
+    cfg = RobustifyConfig().resolved(RobustifyTask("montezuma", "ALE/MontezumaRevenge-v5"))
+    assert (cfg.ppo.gamma, cfg.lag_window, cfg.extra_coef, cfg.spread) == (0.999, 12, 7.0, 40)
     assert (cfg.sticky_prob, cfg.noop_max) == (0.25, 30)
-    cfg = RobustifyConfig(gamma=0.5).resolved(TASK)
-    assert cfg.gamma == 0.5
+    cfg = RobustifyConfig(ppo=PPOConfig(gamma=0.5)).resolved(TASK)
+    assert cfg.ppo.gamma == 0.5
 
 
 @pytest.mark.parametrize(
@@ -108,9 +109,9 @@ def test_checkpoint_resume_round_trip(tmp_path):
     resumed.train(frames=64)
     assert resumed.frames == frames + 64
     resumed.close()
-    assert resumed.optimizer.param_groups[0]["lr"] == trainer.config.lr
-    slower = Robustifier.from_checkpoint(tmp_path, [demo], lr=1e-5)
-    assert slower.config.lr == 1e-5 and slower.optimizer.param_groups[0]["lr"] == 1e-5
+    assert resumed.optimizer.param_groups[0]["lr"] == trainer.config.ppo.lr
+    slower = Robustifier.from_checkpoint(tmp_path, [demo], ppo={"lr": 1e-5})
+    assert slower.config.ppo.lr == 1e-5 and slower.optimizer.param_groups[0]["lr"] == 1e-5
     assert slower.optimizer.state_dict()["state"]  # Adam's moments kept
     slower.close()
     with pytest.raises(ValueError, match="unknown config"):
@@ -161,8 +162,8 @@ def test_fast_end_to_end_robustification_beats_plain_ppo():
     results = {}
     for name, curriculum in (("robustified", True), ("plain", False)):
         config = RobustifyConfig(
-            num_envs=8, num_sil_envs=1, rollout_len=32, lr=1e-3, entropy_coeff=1e-3,
-            curriculum=curriculum, warmup=0, seed=0,
+            num_envs=8, num_sil_envs=1, curriculum=curriculum, warmup=0, seed=0,
+            ppo=PPOConfig(rollout_len=32, lr=1e-3, entropy_coeff=1e-3),
         )  # fmt: skip
         trainer = Robustifier(task, [demo], config)
         trainer.train(frames=30_000)
@@ -221,7 +222,14 @@ def _hand_advantages(trainer, batch):
     done = batch["next", "done"]
     cfg = trainer.config
     return generalized_advantage_estimate(
-        cfg.gamma, cfg.lmbda, value, next_value, batch["next", "reward"], done, done, time_dim=-2
+        cfg.ppo.gamma,
+        cfg.ppo.lmbda,
+        value,
+        next_value,
+        batch["next", "reward"],
+        done,
+        done,
+        time_dim=-2,
     )
 
 
@@ -245,13 +253,13 @@ def test_torchrl_gae_reproduces_the_hand_computation_and_bootstraps_only_truncat
 
     def deltas(a):  # delta_t = A_t - gamma * lambda * (1 - done_t) * A_{t+1}
         following = torch.cat([a[:, 1:], torch.zeros_like(a[:, :1])], 1)
-        return a - cfg.gamma * cfg.lmbda * (1 - done) * following
+        return a - cfg.ppo.gamma * cfg.ppo.lmbda * (1 - done) * following
 
     with torch.no_grad():
         states = nxt[truncated].clone()
         last_value = trainer.critic(states)["state_value"]
     expected = torch.zeros_like(adv)
-    expected[truncated] = cfg.gamma * last_value
+    expected[truncated] = cfg.ppo.gamma * last_value
     gap = deltas(boot["advantage"]) - deltas(default["advantage"])
     torch.testing.assert_close(gap, expected, rtol=0, atol=1e-5)
     assert (gap[truncated].abs() > 0).all()  # the corridor critic's values are not zero
@@ -276,11 +284,11 @@ def test_learner_device_is_checked_and_used(tmp_path):
 
 
 def test_collection_in_worker_processes():
-    with pytest.raises(ValueError, match="collect_workers must be >= 0"):
-        Robustifier(TASK, [_demo()], _config(collect_workers=-1))
+    with pytest.raises(ValueError, match="workers must be >= 0"):
+        Robustifier(TASK, [_demo()], _config(workers=-1))
     with pytest.raises(ValueError, match="cannot both be set"):
-        Robustifier(TASK, [_demo()], _config(collect_workers=2, env_workers=1))
-    trainer = Robustifier(TASK, [_demo()], _config(collect_workers=2))
+        Robustifier(TASK, [_demo()], _config(workers=2, env_workers=1))
+    trainer = Robustifier(TASK, [_demo()], _config(workers=2))
     try:
         assert trainer.env is None and trainer.frames_per_batch == 4 * 16
         trainer.train(frames=2 * trainer.frames_per_batch)
@@ -305,11 +313,11 @@ def test_collection_in_worker_processes():
 @pytest.mark.slow
 def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
     pytest.importorskip("ray", reason="the Ray backend needs the 'ray' extra")
-    with pytest.raises(ValueError, match="needs collect_workers >= 1"):
-        Robustifier(TASK, [_demo()], _config(collect_backend="ray"))
-    with pytest.raises(ValueError, match="collect_backend must be one of"):
-        Robustifier(TASK, [_demo()], _config(collect_workers=1, collect_backend="mpi"))
-    config = _config(collect_workers=2, collect_backend="ray", later_prob=0.0, spread=0)
+    with pytest.raises(ValueError, match="needs workers >= 1"):
+        Robustifier(TASK, [_demo()], _config(backend="ray"))
+    with pytest.raises(ValueError, match="backend must be one of"):
+        Robustifier(TASK, [_demo()], _config(workers=1, backend="mpi"))
+    config = _config(workers=2, backend="ray", later_prob=0.0, spread=0)
     trainer = Robustifier(TASK, [_demo()], config)
     try:
         trainer.train(frames=trainer.frames_per_batch)

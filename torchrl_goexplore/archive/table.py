@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from torchrl_goexplore.archive.best import best_cell
 from torchrl_goexplore.archive.io import (
     FORMAT_VERSION,
     ArchiveError,
@@ -275,14 +276,27 @@ class Archive:
         return self.weights(self)
 
     def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
-        """Draws ``k`` rows with replacement, proportionally to the selection weights."""
+        """Draws ``k`` cells with replacement, proportionally to the selection weights.
+
+        Returns:
+            The cell keys, ``int64 [k]`` (:meth:`rows` gives their rows).
+        """
         if k < 1:
             raise ValueError(f"k must be >= 1, got {k}")
         w = self.selection_weights()
         total = w.sum()
         if not total > 0:
             raise RuntimeError("no selectable cell in the archive (only the end-of-episode cell)")
-        return rng.choice(len(w), size=k, p=w / total)
+        return self.cells[rng.choice(len(w), size=k, p=w / total)]
+
+    def rows(self, cells: np.ndarray) -> np.ndarray:
+        """The rows of ``cells``, ``int64`` of their shape.
+
+        Raises:
+            KeyError: a cell is not in the archive.
+        """
+        keys = np.asarray(cells, dtype=np.int64)
+        return np.array([self.row(k) for k in keys.reshape(-1)], dtype=np.int64).reshape(keys.shape)
 
     def mark_chosen(self, rows: np.ndarray, found_new: np.ndarray | None = None) -> None:
         """Counts a selection of ``rows``; rows whose rollout found a new cell reset
@@ -299,9 +313,18 @@ class Archive:
         row = self._index.get(DONE_CELL)
         return None if row is None else float(self._score.data[row])
 
-    def trajectory(self, cell: int) -> tuple[np.ndarray, np.ndarray]:
-        """Actions and rewards of the best known trajectory to ``cell``."""
+    def best_cell(self, include_done: bool = False) -> int:
+        """:func:`~torchrl_goexplore.archive.best.best_cell` of this archive."""
+        return best_cell(self, include_done)
+
+    def actions_and_rewards(self, cell: int) -> tuple[np.ndarray, np.ndarray]:
+        """Actions and rewards of the best known trajectory to ``cell`` (replayed from the
+        start they reach it)."""
         return self.log.trajectory(int(self.traj_entry[self.row(cell)]))
+
+    def actions(self, cell: int) -> np.ndarray:
+        """The actions of the best known trajectory to ``cell``, as ``PolicyArchive.actions``."""
+        return self.actions_and_rewards(cell)[0]
 
     def nbytes(self) -> int:
         """Approximate memory: snapshots, columns, index and trajectory log."""

@@ -33,6 +33,7 @@ from torchrl_goexplore.cells.base import CellRepresentation
 __all__ = [
     "DownscaleCells",
     "DynamicDownscaleSearch",
+    "DynamicRepresentationConfig",
     "FramePool",
     "area_downscale",
     "area_from_rows",
@@ -348,3 +349,27 @@ class DynamicDownscaleSearch:
             if score >= best_score:
                 best, best_score, best_n = cand, score, n
         return best, {"objective": best_score, "cells_in_pool": best_n, "pool": len(frames)}
+
+
+@dataclass
+class DynamicRepresentationConfig:
+    """When and how the downscaling representation is recomputed (Algorithm 1, line 9).
+
+    Attributes:
+        first_recompute_steps: steps before the first search (F, 10,000).
+        recompute_interval_steps: steps between searches (I, 10 million).
+        max_cells: recompute when the archive outgrows this (M, 50,000).
+        pool_size: frames in the pool (10,000).
+        sample_prob: probability that a visited frame enters the pool (p_s, 0.01).
+        proposals, target_fraction, min_means: see
+            :class:`~torchrl_goexplore.cells.downscale.DynamicDownscaleSearch`.
+    """
+
+    first_recompute_steps: int = 10_000
+    recompute_interval_steps: int = 10_000_000
+    max_cells: int = 50_000
+    pool_size: int = 10_000
+    sample_prob: float = 0.01
+    proposals: int = 3000
+    target_fraction: float = 0.125
+    min_means: tuple[float, float, float] = (8.0, 10.5, 12.0)

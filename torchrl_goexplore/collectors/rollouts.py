@@ -33,6 +33,7 @@ from torchrl_goexplore.collectors.workers import (
     make_worker,
     policy_weights,
 )
+from torchrl_goexplore.seeds import worker_seed
 
 __all__ = ["RolloutCollector", "RolloutKernel", "Shared"]
 
@@ -194,16 +195,16 @@ class RolloutCollector(BaseCollector):
         self._workers: list[Worker] = [
             make_worker(
                 backend,
+                RolloutKernel,
                 w,
                 dict(
                     env_fn=fn,
                     policy=policy,
                     frames_per_batch=n,
                     shared=self.shared,
-                    seed=seed * 1000 + w,
+                    seed=worker_seed(seed, w),
                 ),
                 worker_timeout,
-                kernel=RolloutKernel,
             )
             for w, (fn, n) in enumerate(zip(create_env_fns, frames_per_batch, strict=True))
         ]
@@ -244,7 +245,7 @@ class RolloutCollector(BaseCollector):
         """Reseeds worker ``w`` with ``seed * 1000 + w`` (as at construction); returns
         ``seed``. The env's reset that follows comes with the next batch."""
         for w, worker in enumerate(self._workers):
-            worker.submit("reseed", seed * 1000 + w)
+            worker.submit("reseed", worker_seed(seed, w))
         for worker in self._workers:
             worker.result()
         return seed

@@ -1,10 +1,11 @@
 """Where a collector's kernels run: in the collector's process, in processes, on Ray.
 
-Every worker holds one kernel, built in the worker from ``kernel(**kwargs)``: by default an
-:class:`~torchrl_goexplore.collectors.kernel.ExplorationKernel`, which answers
-``start_cell()`` and ``iterate(...)``; the
+Every worker holds one kernel, built in the worker from ``kernel(**kwargs)``: the
+exploration collector's :class:`~torchrl_goexplore.explore.kernel.ExplorationKernel`
+answers ``start_cell()`` and ``iterate(...)``; the
 :class:`~torchrl_goexplore.collectors.rollouts.RolloutCollector` hosts a
-:class:`~torchrl_goexplore.collectors.rollouts.RolloutKernel`. Calls are asynchronous: the
+:class:`~torchrl_goexplore.collectors.rollouts.RolloutKernel`. This module knows no kernel:
+the collector names its own. Calls are asynchronous: the
 collector submits a call to every worker, then collects the results, so the workers run at
 the same time. The archive stays with the collector; a worker receives only the start
 snapshots of its rollouts and the archive changes since its last call.
@@ -33,8 +34,6 @@ import cloudpickle
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
-
-from torchrl_goexplore.collectors.kernel import ExplorationKernel
 
 __all__ = [
     "BACKENDS",
@@ -92,10 +91,10 @@ class Worker(abc.ABC):
 
     def __init__(
         self,
+        kernel: Kernel,
         index: int,
         kwargs: dict[str, Any],
         timeout: float,
-        kernel: Kernel = ExplorationKernel,
     ) -> None:
         if timeout <= 0:
             raise ValueError(f"timeout must be > 0 seconds, got {timeout}")
@@ -121,12 +120,12 @@ class InProcessWorker(Worker):
 
     def __init__(
         self,
+        kernel: Kernel,
         index: int,
         kwargs: dict[str, Any],
         timeout: float = 600.0,
-        kernel: Kernel = ExplorationKernel,
     ) -> None:
-        super().__init__(index, kwargs, timeout, kernel)
+        super().__init__(kernel, index, kwargs, timeout)
         self.kernel = kernel(**kwargs)
         self._result: Any = None
 
@@ -168,12 +167,12 @@ class ProcessWorker(Worker):
 
     def __init__(
         self,
+        kernel: Kernel,
         index: int,
         kwargs: dict[str, Any],
         timeout: float = 600.0,
-        kernel: Kernel = ExplorationKernel,
     ) -> None:
-        super().__init__(index, kwargs, timeout, kernel)
+        super().__init__(kernel, index, kwargs, timeout)
         ctx = mp.get_context("spawn")
         self.conn, child = ctx.Pipe()
         # cloudpickle, as TorchRL sends env factories: lambdas and local classes travel too
@@ -281,13 +280,13 @@ class RayWorker(Worker):
 
     def __init__(
         self,
+        kernel: Kernel,
         index: int,
         kwargs: dict[str, Any],
         timeout: float = 600.0,
-        kernel: Kernel = ExplorationKernel,
         actor_options: dict[str, Any] | None = None,
     ) -> None:
-        super().__init__(index, kwargs, timeout, kernel)
+        super().__init__(kernel, index, kwargs, timeout)
         ray = _ray()
         actor = ray.remote(_KernelActor).options(**(actor_options or {"num_cpus": 1}))
         self.actor = actor.remote(cloudpickle.dumps((kernel, kwargs)))
@@ -322,11 +321,11 @@ class RayWorker(Worker):
 
 def make_worker(
     backend: str,
+    kernel: Kernel,
     index: int,
     kwargs: dict[str, Any],
     timeout: float,
     in_process: bool = False,
-    kernel: Kernel = ExplorationKernel,
 ) -> Worker:
     """A worker of ``backend`` (``"process"`` or ``"ray"``), or in this process, holding
     ``kernel(**kwargs)``.
@@ -337,7 +336,7 @@ def make_worker(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if in_process:
-        return InProcessWorker(index, kwargs, timeout, kernel)
+        return InProcessWorker(kernel, index, kwargs, timeout)
     if backend == "ray":
-        return RayWorker(index, kwargs, timeout, kernel)
-    return ProcessWorker(index, kwargs, timeout, kernel)
+        return RayWorker(kernel, index, kwargs, timeout)
+    return ProcessWorker(kernel, index, kwargs, timeout)

@@ -69,7 +69,7 @@ def extract_atari_demo(archive: Archive, source: str = "") -> ArchiveTrajectory:
         raise ValueError(
             "no trajectory in this archive reached the end of an episode; explore longer"
         )
-    actions, rewards = archive.trajectory(DONE_CELL)
+    actions, rewards = archive.actions_and_rewards(DONE_CELL)
     return ArchiveTrajectory(actions, rewards, float(archive.done_score), source)
 
 

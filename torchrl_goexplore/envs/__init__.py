@@ -1,5 +1,8 @@
-"""Environments: snapshot backends, the state-restoring transform, batched envs, factories."""
+"""Environments: snapshot backends, the state-restoring transform, batched envs, factories,
+and the generic TorchRL transforms the systems share (actions: :class:`StochasticActions`;
+observations: :class:`DownsampleFrames`)."""
 
+from torchrl_goexplore.envs.actions import StochasticActions
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
 from torchrl_goexplore.envs.backends import (
     BatchedGymBackend,
@@ -9,6 +12,7 @@ from torchrl_goexplore.envs.backends import (
     restore_backend_for,
 )
 from torchrl_goexplore.envs.batched import BatchedGymEnv
+from torchrl_goexplore.envs.frames import DownsampleFrames
 from torchrl_goexplore.envs.restore import StateRestoreTransform
 from torchrl_goexplore.envs.robotics import (
     FetchExploreEnvFactory,
@@ -34,6 +38,7 @@ __all__ = [
     "BatchedGymBackend",
     "BatchedGymEnv",
     "CodeCorridorEnv",
+    "DownsampleFrames",
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
     "GymEnvBackend",
@@ -44,6 +49,7 @@ __all__ = [
     "SnapshotBackend",
     "SnapshotError",
     "StateRestoreTransform",
+    "StochasticActions",
     "TensorStateBackend",
     "decode_snapshot",
     "encode_snapshot",

@@ -4,9 +4,9 @@
 goal -> FC 800 + LayerNorm -> GRU 800 -> the policy and value heads, which both read
 ``[GRU output, FC output]``. The policy's logits are divided by the entropy temperature of
 UPDATEENTROPY, which
-:class:`~torchrl_goexplore.goals.transforms.GoalRewardTransform` writes beside each state
-(``entropy_temperature``, with the goal's one-hot ``goal``), so a temperature above 1 makes
-the policy explore more.
+:class:`~torchrl_goexplore.policy_explore.goals.transforms.GoalRewardTransform` writes beside
+each state (``entropy_temperature``, with the goal's one-hot ``goal``), so a temperature
+above 1 makes the policy explore more.
 
 The convolutions and FC layer are the robustification network's
 :class:`~torchrl_goexplore.modules.policies.AtariTorso` (with ``goal_size``); the GRU is

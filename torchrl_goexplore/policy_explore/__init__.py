@@ -1,9 +1,9 @@
 """Policy-based Go-Explore (Supplementary Algorithm 3) on Atari: goal env, trainer, evaluation."""
 
 from torchrl_goexplore.policy_explore.atari import (
-    CELL_KINDS,
     PixelsAndRam,
     PolicyExploreGymFactory,
+    goal_task_names,
     make_cells,
 )
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
@@ -28,12 +28,10 @@ from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
     ExplorationMode,
     GoalSelector,
-    best_cell,
     goal_trajectory,
 )
 
 __all__ = [
-    "CELL_KINDS",
     "GOALS",
     "ROLES",
     "ExecutedAction",
@@ -44,12 +42,12 @@ __all__ = [
     "PolicyExploreGymFactory",
     "PolicyExplorer",
     "TrajectoryReplay",
-    "best_cell",
     "count_rooms",
     "draw_sil_goal",
     "end_returns_at_goal",
     "evaluate_return",
     "goal_trajectory",
+    "goal_task_names",
     "load_policy_checkpoint",
     "make_cells",
     "make_goal_env",

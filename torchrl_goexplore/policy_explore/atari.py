@@ -4,7 +4,7 @@ The policy reads the screen and the domain cells read the console RAM, so the gy
 returns both (:class:`PixelsAndRam`: ``pixels`` and ``ram``). Nothing is restored: the
 emulator is ALE's deterministic one (``repeat_action_probability=0``, frame skip 4) and the
 sticky actions of SI 10 come from
-:class:`~torchrl_goexplore.robustify.transforms.StochasticActions`, which the goal env puts
+:class:`~torchrl_goexplore.envs.actions.StochasticActions`, which the goal env puts
 in front of it, so the action executed on every step is known and a stored trajectory of
 executed actions replays exactly (the SIL actors,
 :mod:`~torchrl_goexplore.policy_explore.sil`).
@@ -17,13 +17,11 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from torchrl_goexplore.cells.domain import MontezumaCells, PackedCells, PitfallCells
+from torchrl_goexplore.cells.packed import PackedCells
 from torchrl_goexplore.envs.atari import EndOnLifeLoss, make_atari
+from torchrl_goexplore.tasks import get_task, task_names
 
-__all__ = ["CELL_KINDS", "PixelsAndRam", "PolicyExploreGymFactory", "make_cells"]
-
-#: The domain cells policy-based Go-Explore runs with, by name.
-CELL_KINDS = ("montezuma", "pitfall")
+__all__ = ["PixelsAndRam", "PolicyExploreGymFactory", "goal_task_names", "make_cells"]
 
 
 class PixelsAndRam(gym.ObservationWrapper):
@@ -75,8 +73,14 @@ class PolicyExploreGymFactory:
         return EndOnLifeLoss(env) if self.end_on_death else env
 
 
+def goal_task_names() -> tuple[str, ...]:
+    """The tasks policy-based Go-Explore runs on (their cells encode goals and know their
+    grid neighbours)."""
+    return tuple(n for n in task_names() if "policy_explore" in get_task(n).systems)
+
+
 def make_cells(kind: str, env_id: str | None = None) -> PackedCells:
-    """The domain cells ``kind`` (one of :data:`CELL_KINDS`) reading the ``ram`` entry.
+    """The goal cells of task ``kind`` (one of :func:`goal_task_names`), reading ``ram``.
 
     Raises:
         ValueError: an unknown ``kind``, or cells that do not know ``env_id``'s game.
@@ -85,8 +89,9 @@ def make_cells(kind: str, env_id: str | None = None) -> PackedCells:
         >>> make_cells("montezuma").one_hot_size
         81
     """
-    if kind not in CELL_KINDS:
-        raise ValueError(f"cells must be one of {CELL_KINDS}, got {kind!r}")
-    cls = MontezumaCells if kind == "montezuma" else PitfallCells
-    cls.check_env(env_id)
-    return cls(in_key="ram")
+    if kind not in goal_task_names():
+        raise ValueError(f"cells must be one of {goal_task_names()}, got {kind!r}")
+    task = get_task(kind)
+    if env_id is not None:
+        task.check_env(env_id)
+    return task.goal_cells()

@@ -9,9 +9,22 @@ import torch
 
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.envs.atari import is_atari
-from torchrl_goexplore.policy_explore.atari import CELL_KINDS, make_cells
+from torchrl_goexplore.learning.config import PPOConfig
+from torchrl_goexplore.policy_explore.atari import goal_task_names, make_cells
+from torchrl_goexplore.tasks import get_task
 
-__all__ = ["PolicyExploreConfig"]
+__all__ = ["PolicyExploreConfig", "PolicyExplorePPOConfig"]
+
+
+@dataclass
+class PolicyExplorePPOConfig(PPOConfig):
+    """:class:`~torchrl_goexplore.learning.PPOConfig` with the published policy-based runs'
+    values where they differ from robustification's (rate, discount, entropy)."""
+
+    lr: float = 2.5e-4
+    gamma: float | None = 0.99
+    entropy_coeff: float = 1e-4
+    sil_entropy_coef: float = 0.0
 
 
 @dataclass
@@ -22,10 +35,12 @@ class PolicyExploreConfig:
     one SIL actor (``num_sil_envs``; the paper: one per 16 envs). ``end_on_death`` ``None``
     is the game's rule (SI 19): Montezuma's Revenge ends at the first lost life, Pitfall
     does not. ``follow_trajectory=False`` returns to the final goal without sub-goals (SI
-    3.9); ``sil_coef=0`` is the run without SIL (SI 3.8). ``workers`` > 0 collects in that
-    many workers (``backend``: local processes or Ray actors, ``ray_address`` the cluster
-    to join), each stepping a share of the envs with a copy of the archive that loads the
-    trainer's before every batch; ``0`` steps the envs in the trainer's process.
+    3.9); ``ppo.sil_coef=0`` is the run without SIL (SI 3.8). ``ppo`` holds the PPO + SIL
+    settings (:class:`PolicyExplorePPOConfig`: the published runs' values). ``workers`` > 0
+    collects in that many workers (``backend``: local processes or Ray actors,
+    ``ray_address`` the cluster to join), each stepping a share of the envs with a copy of
+    the archive that loads the trainer's before every batch; ``0`` steps the envs in the
+    trainer's process.
     ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
     CPU, and the collection policy runs on ``device`` in the trainer's process or on a CPU
     copy in the workers.
@@ -45,23 +60,7 @@ class PolicyExploreConfig:
     cells: str = "montezuma"
     num_envs: int = 8
     num_sil_envs: int = 1
-    rollout_len: int = 128
-    epochs: int = 4
-    minibatches: int = 1
-    lr: float = 2.5e-4
-    adam_eps: float = 1e-6
-    gamma: float = 0.99
-    lmbda: float = 0.95
-    bootstrap_truncated: bool = False
-    clip_epsilon: float = 0.1
-    clip_value: float = 0.1
-    entropy_coeff: float = 1e-4
-    critic_coeff: float = 0.5
-    l2_coeff: float = 1e-7
-    max_grad_norm: float | None = 0.5
-    sil_coef: float = 0.1
-    sil_value_coef: float = 0.01
-    sil_entropy_coef: float = 0.0
+    ppo: PPOConfig = field(default_factory=PolicyExplorePPOConfig)
     sticky_prob: float = 0.25
     end_on_death: bool | None = None
     window: int = 10
@@ -92,7 +91,7 @@ class PolicyExploreConfig:
         """Whether episodes end at the first lost life (``end_on_death``, else the game's rule)."""
         if self.end_on_death is not None:
             return bool(self.end_on_death)
-        return self.cells == "montezuma"
+        return get_task(self.cells).end_on_death()
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -102,25 +101,26 @@ class PolicyExploreConfig:
         """A config from :meth:`to_dict` (tuples come back from lists)."""
         values = dict(values)
         values["widths"] = tuple(values.get("widths", cls.widths))
-        return cls(**values)
+        ppo = values.pop("ppo", {})
+        if not isinstance(ppo, PPOConfig):
+            ppo = PolicyExplorePPOConfig.from_dict(ppo)
+        return cls(ppo=ppo, **values)
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the first setting out of range and its allowed values."""
         if not is_atari(self.env_id):
             raise ValueError(f"env_id must be an ALE game (ALE/...-v5), got {self.env_id!r}")
-        if self.cells not in CELL_KINDS:
-            raise ValueError(f"cells must be one of {CELL_KINDS}, got {self.cells!r}")
+        if self.cells not in goal_task_names():
+            raise ValueError(f"cells must be one of {goal_task_names()}, got {self.cells!r}")
         try:
             make_cells(self.cells, self.env_id)
         except ValueError as err:
             raise ValueError(
                 f"cells {self.cells!r} do not fit env_id {self.env_id!r}: {err}"
             ) from None
+        self.ppo.validate()
         at_least = {
             "num_envs": 1,
-            "rollout_len": 1,
-            "epochs": 1,
-            "minibatches": 1,
             "num_sil_envs": 0,
             "window": 1,
             "return_patience": 0,
@@ -138,7 +138,7 @@ class PolicyExploreConfig:
             raise ValueError(
                 f"workers must be >= 0 (0: in the trainer's process), got {self.workers}"
             )
-        envs = self.num_envs + (self.num_sil_envs if self.sil_coef > 0 else 0)
+        envs = self.num_envs + (self.num_sil_envs if self.ppo.sil_coef > 0 else 0)
         if self.workers > envs:
             raise ValueError(
                 f"workers must be <= {envs} (the envs and SIL actors), got {self.workers}"
@@ -156,9 +156,9 @@ class PolicyExploreConfig:
                 f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got "
                 f"{self.device!r}"
             ) from None
-        if self.minibatches > self.num_envs:
+        if self.ppo.minibatches > self.num_envs:
             raise ValueError(
-                f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "
+                f"minibatches ({self.ppo.minibatches}) must be <= num_envs ({self.num_envs}): "
                 "minibatches split the envs, keeping whole sequences"
             )
         for name in ("sticky_prob", "random_explore_prob"):
@@ -166,13 +166,8 @@ class PolicyExploreConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.hold_mean >= 1.0:
             raise ValueError(f"hold_mean must be >= 1 step, got {self.hold_mean}")
-        for name in ("lr", "gamma"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 <= self.lmbda <= 1.0 or not self.gamma <= 1.0:
-            raise ValueError(f"gamma and lmbda must be in (0, 1], got {self.gamma}, {self.lmbda}")
-        if self.sil_coef < 0:
-            raise ValueError(f"sil_coef must be >= 0, got {self.sil_coef}")
+        if self.ppo.gamma is None:
+            raise ValueError("gamma must be set (the published runs: 0.99), got None")
         if len(self.widths) != 3 or min(self.widths) < 1:
             raise ValueError(f"widths must be 3 filter counts >= 1, got {self.widths}")
         if self.checkpoint_every_s <= 0:

@@ -7,17 +7,18 @@ then the SIL actors, with these transforms, in order, each keeping a state per e
 
 1. :class:`~torchrl_goexplore.policy_explore.transforms.ExecutedAction` (the action the
    emulator executed);
-2. :class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions 0.25
+2. :class:`~torchrl_goexplore.envs.actions.StochasticActions` (sticky actions 0.25
    on every step);
 3. a :class:`~torchrl.envs.RewardSum` of the game reward (``episode_score``: the archive's
    score, before any goal reward);
 4. :class:`~torchrl_goexplore.policy_explore.transforms.GoalSelector` (the final goal);
-5. :class:`~torchrl_goexplore.goals.transforms.GoalRewardTransform` (sub-goals, ``r^g`` /
-   ``r^G`` on the clipped game reward, the entropy temperature, the no-progress end);
+5. :class:`~torchrl_goexplore.policy_explore.goals.transforms.GoalRewardTransform`
+   (sub-goals, ``r^g`` / ``r^G`` on the clipped game reward, the entropy temperature, the
+   no-progress end);
 6. :class:`~torchrl_goexplore.policy_explore.transforms.ExplorationMode` (RANDSELECT,
    random actions, exploration goals);
 7. the frames at half resolution
-   (:class:`~torchrl_goexplore.robustify.tasks.DownsampleFrames`);
+   (:class:`~torchrl_goexplore.envs.frames.DownsampleFrames`);
 8. :class:`~torchrl_goexplore.policy_explore.sil.TrajectoryReplay`: in a SIL actor
    (``role="sil"``) it replays the stored actions of an archive cell (no sticky actions,
    no random exploration); in an exploring env it only writes ``sil_mask`` False;
@@ -47,19 +48,20 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from torchrl_goexplore.envs.actions import StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
-from torchrl_goexplore.goals.archive import PolicyArchive
-from torchrl_goexplore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.envs.frames import DownsampleFrames
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
 from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
     ExplorationMode,
     GoalSelector,
 )
-from torchrl_goexplore.robustify.tasks import DownsampleFrames
-from torchrl_goexplore.robustify.transforms import StochasticActions
+from torchrl_goexplore.seeds import stream_seed, worker_seed
 
 __all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]
 
@@ -97,7 +99,7 @@ def _goal_transforms(
         follow_trajectory=config.follow_trajectory,
         fixed_goal=fixed_goal,
         draw=[draw_sil_goal if s else None for s in sil],
-        seed=[seed + 7919 for seed in seeds],
+        seed=[stream_seed(seed, "choices") for seed in seeds],
     )
     return [
         ExecutedAction(),
@@ -112,10 +114,10 @@ def _goal_transforms(
             random_prob=[0.0 if s else config.random_explore_prob for s in sil],
             hold_mean=config.hold_mean,
             horizon=config.explore_horizon,
-            seed=[seed + 104729 for seed in seeds],
+            seed=[stream_seed(seed, "noops") for seed in seeds],
         ),
         DownsampleFrames("pixels", "pixels", grey=config.grey),
-        TrajectoryReplay(selector, goals, archive, gamma=config.gamma, active=sil),
+        TrajectoryReplay(selector, goals, archive, gamma=config.ppo.gamma, active=sil),
     ]
 
 
@@ -181,9 +183,10 @@ def _goal_env_batch(
 def _roles_and_seeds(
     config: PolicyExploreConfig, num_envs: int, num_sil_envs: int, seed: int | None
 ) -> tuple[list[str], list[int]]:
-    base_seed = config.seed * 1000 if seed is None else seed
     roles = ["explore"] * num_envs + ["sil"] * num_sil_envs
-    return roles, [base_seed + i for i in range(len(roles))]
+    if seed is None:
+        return roles, [worker_seed(config.seed, i) for i in range(len(roles))]
+    return roles, [seed + i for i in range(len(roles))]
 
 
 def make_goal_env(

@@ -19,19 +19,18 @@ import torch
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from torchrl_goexplore.envs.threads import close_batched_env
-from torchrl_goexplore.goals.archive import PolicyArchive
+from torchrl_goexplore.learning.checkpoint import checkpoint_file
+from torchrl_goexplore.learning.evaluation import bootstrap_ci, reset_envs, summarise_scores
 from torchrl_goexplore.policy_explore.atari import make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import make_goal_env
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.trainer import (
     ACTION_KEY,
     ARCHIVE_FILE,
     load_policy_checkpoint,
     make_policy_networks,
 )
-from torchrl_goexplore.policy_explore.transforms import best_cell
-from torchrl_goexplore.robustify.checkpoint import checkpoint_file
-from torchrl_goexplore.robustify.evaluate import bootstrap_ci, reset_envs, summarise_scores
 
 __all__ = ["GOALS", "evaluate_return"]
 
@@ -70,7 +69,7 @@ def evaluate_return(
     state = load_policy_checkpoint(file)
     config = PolicyExploreConfig.from_dict(state["config"])
     archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
-    target = best_cell(archive)
+    target = archive.best_cell()
     actor, _, gru = make_policy_networks(config)
     actor.load_state_dict(state["actor"])
     n = min(num_envs, episodes)

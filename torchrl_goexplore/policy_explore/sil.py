@@ -1,9 +1,10 @@
 """SIL actors of policy-based Go-Explore: envs that replay archive trajectories (SI 3.8).
 
 A SIL actor is a goal env whose episode replays, from the true start, the stored actions
-of an archive cell's trajectory (:meth:`~torchrl_goexplore.goals.archive.PolicyArchive.
-actions`; the actions the emulator executed, so a replay in the deterministic emulator
-goes where the stored episode went). Its goal transforms run as in any episode, so the
+of an archive cell's trajectory
+(:meth:`~torchrl_goexplore.policy_explore.goals.archive.PolicyArchive.actions`; the actions
+the emulator executed, so a replay in the deterministic emulator goes where the stored
+episode went). Its goal transforms run as in any episode, so the
 network sees the sub-goals it would see returning to that cell. :class:`TrajectoryReplay`
 replaces the policy's actions with the stored ones and writes, beside each state of the
 replay, what the SIL term of :class:`~torchrl_goexplore.objectives.PPOSILLoss` reads:
@@ -31,9 +32,13 @@ from torchrl.envs import Transform
 
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.envs.per_env import per_env, reset_rows
-from torchrl_goexplore.goals.archive import PolicyArchive
-from torchrl_goexplore.goals.trajectory import CellTrajectory, GoalEvent, SoftTrajectoryTracker
-from torchrl_goexplore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.goals.trajectory import (
+    CellTrajectory,
+    GoalEvent,
+    SoftTrajectoryTracker,
+)
+from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.transforms import GoalSelector, goal_trajectory
 
 __all__ = ["TrajectoryReplay", "draw_sil_goal", "sil_returns", "step_cells"]

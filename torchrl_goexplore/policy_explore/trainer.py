@@ -5,7 +5,7 @@ the goal envs (:func:`~torchrl_goexplore.policy_explore.envs.make_goal_env`) wit
 goal-conditioned network (:func:`~torchrl_goexplore.modules.goal_policy.
 make_goal_conditioned_actor_critic`); then
 
-1. every step updates the :class:`~torchrl_goexplore.goals.archive.PolicyArchive`
+1. every step updates the :class:`~torchrl_goexplore.policy_explore.goals.archive.PolicyArchive`
    (Algorithm 3, lines 43-46), the score being the episode's game score;
 2. each finished return attempt (an episode whose final goal was not its start) counts as
    reached or not (``return_success``: the share of the last ``success_window``);
@@ -37,20 +37,14 @@ from torchrl.collectors import Collector
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.envs.threads import keep_torch_threads
-from torchrl_goexplore.goals.archive import PolicyArchive
-from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
-from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
-from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
-from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
-from torchrl_goexplore.policy_explore.packing import pack_masked_steps
-from torchrl_goexplore.policy_explore.transforms import best_cell
-from torchrl_goexplore.robustify.checkpoint import (
+from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
     checkpoint_file,
     load_checkpoint,
     save_checkpoint,
 )
-from torchrl_goexplore.robustify.learning import (
+from torchrl_goexplore.learning.config import merge_settings
+from torchrl_goexplore.learning.update import (
     collection_policy,
     compute_advantages,
     load_learner_state,
@@ -59,6 +53,12 @@ from torchrl_goexplore.robustify.learning import (
     ppo_sil_update,
     stale_actor_keys,
 )
+from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
+from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
+from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.packing import pack_masked_steps
 
 __all__ = [
     "CHECKPOINT_KIND",
@@ -117,7 +117,7 @@ def count_rooms(cells: Any, keys: np.ndarray) -> int:
     """Distinct (level, room) pairs among cell keys (the end-of-episode cell left out).
 
     Examples:
-        >>> from torchrl_goexplore.cells import MontezumaCells
+        >>> from torchrl_goexplore.tasks.montezuma import MontezumaCells
         >>> cells = MontezumaCells()
         >>> keys = [cells.encode({"level": 0, "room": r, "keys": 0, "x": 1, "y": 1})
         ...         for r in (1, 1, 0)]
@@ -178,8 +178,9 @@ class PolicyExplorer:
         logger: a TorchRL logger (a ``CSVLogger`` under ``out`` by default).
 
     Examples:
-        >>> config = PolicyExploreConfig(num_envs=2, num_sil_envs=0, rollout_len=8,
-        ...                              hidden=8, widths=(2, 2, 2))
+        >>> from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+        >>> config = PolicyExploreConfig(num_envs=2, num_sil_envs=0, hidden=8, widths=(2, 2, 2),
+        ...                              ppo=PolicyExplorePPOConfig(rollout_len=8))
         >>> explorer = PolicyExplorer(config)
         >>> stats = explorer.train(frames=128)  # 2 batches of 2 envs x 8 steps x 4 frames
         >>> explorer.frames, explorer.summary()["cells"] >= 1
@@ -205,9 +206,11 @@ class PolicyExplorer:
         self.actor.to(self.device)
         self.critic.to(self.device)
         self.policy = collection_policy(self.actor, self.critic)
-        self.loss = make_loss(self.actor, self.critic, cfg).to(self.device)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.num_sil = cfg.num_sil_envs if cfg.sil_coef > 0 else 0
+        self.loss = make_loss(self.actor, self.critic, cfg.ppo).to(self.device)
+        self.optimizer = torch.optim.Adam(
+            self.loss.parameters(), lr=cfg.ppo.lr, eps=cfg.ppo.adam_eps
+        )
+        self.num_sil = cfg.num_sil_envs if cfg.ppo.sil_coef > 0 else 0
         self.env: Any = None
         self._row_order: torch.Tensor | None = None
         self.collector = self._make_collector()
@@ -249,7 +252,7 @@ class PolicyExplorer:
             return Collector(
                 self.env,
                 self.policy,
-                frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+                frames_per_batch=self.env.batch_size[0] * cfg.ppo.rollout_len,
                 total_frames=-1,
                 **devices,
             )
@@ -259,7 +262,7 @@ class PolicyExplorer:
         return RolloutCollector(
             fns,
             self.policy if on_cpu else copy.deepcopy(self.policy).cpu(),
-            frames_per_batch=[n * cfg.rollout_len for n in sizes],
+            frames_per_batch=[n * cfg.ppo.rollout_len for n in sizes],
             shared={"archive": self.archive},
             backend=cfg.backend,
             ray_address=cfg.ray_address,
@@ -389,9 +392,9 @@ class PolicyExplorer:
             self.optimizer,
             ppo_rows,
             cfg.num_envs,
-            epochs=cfg.epochs,
-            minibatches=cfg.minibatches,
-            max_grad_norm=cfg.max_grad_norm,
+            epochs=cfg.ppo.epochs,
+            minibatches=cfg.ppo.minibatches,
+            max_grad_norm=cfg.ppo.max_grad_norm,
             sil_rows=sil_rows,
         )
 
@@ -460,7 +463,7 @@ class PolicyExplorer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.lr)
+        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.ppo.lr)
         for key, value in state["counters"].items():
             setattr(self, key, value)
         self.returns = deque((bool(r) for r in state.get("returns", [])), self.returns.maxlen)
@@ -493,7 +496,7 @@ class PolicyExplorer:
         from torchrl_goexplore.plot import plot_cell_grids
 
         fields = self.cells.decode(np.where(keys == DONE_CELL, 0, keys))
-        goal = best_cell(self.archive)
+        goal = self.archive.best_cell()
         plot_cell_grids(keys, fields, self.archive.action_count, path, goal=goal)
 
     @classmethod
@@ -502,7 +505,8 @@ class PolicyExplorer:
     ) -> PolicyExplorer:
         """Rebuilds a trainer from a run folder (``checkpoint.pt`` and the archive beside).
 
-        ``config_overrides`` replace settings of the stored config (e.g. ``lr``).
+        ``config_overrides`` replace settings of the stored config; a nested ``ppo`` dict
+        replaces only the PPO settings it names (``ppo={"lr": 1e-3}``).
 
         Raises:
             CheckpointError: the checkpoint cannot be read or does not fit this package.
@@ -511,7 +515,9 @@ class PolicyExplorer:
         file = checkpoint_file(path)
         state = load_policy_checkpoint(file)
         try:
-            config = PolicyExploreConfig.from_dict({**state["config"], **config_overrides})
+            config = PolicyExploreConfig.from_dict(
+                merge_settings(state["config"], config_overrides)
+            )
             config.validate()
         except (TypeError, ValueError) as err:
             raise CheckpointError(

@@ -1,7 +1,7 @@
 """The transforms of a goal-conditioned episode beyond the trajectory rewards (Algorithm 3).
 
-:class:`~torchrl_goexplore.goals.transforms.GoalRewardTransform` follows a stored trajectory
-and pays its sub-goal rewards; these transforms give it the rest of an episode:
+:class:`~torchrl_goexplore.policy_explore.goals.transforms.GoalRewardTransform` follows a stored
+trajectory and pays its sub-goal rewards; these transforms give it the rest of an episode:
 
 * :class:`GoalSelector` draws each episode's final goal from the archive at its reset
   (SELECTCELL) and hands the goal transform the goal's cell trajectory (or, without
@@ -9,8 +9,8 @@ and pays its sub-goal rewards; these transforms give it the rest of an episode:
 * :class:`ExplorationMode` is RANDSELECT at the final goal: for the rest of the episode
   random actions (uniform, held ``Geom(1 / hold_mean)`` steps) with probability
   ``random_prob``, else policy exploration toward exploration goals
-  (:class:`~torchrl_goexplore.goals.exploration.ExplorationGoal`), each reached one paying
-  ``r^G``;
+  (:class:`~torchrl_goexplore.policy_explore.goals.exploration.ExplorationGoal`),
+  each reached one paying ``r^G``;
 * :class:`ExecutedAction` records the action the emulator executed (after sticky actions
   and random exploration), which is what a stored trajectory replays.
 
@@ -32,46 +32,16 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
-from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.envs.per_env import per_env, per_env_seeds, reset_rows
-from torchrl_goexplore.goals.archive import PolicyArchive
-from torchrl_goexplore.goals.exploration import ExplorationGoal, Neighbours
-from torchrl_goexplore.goals.trajectory import CellTrajectory
-from torchrl_goexplore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.goals.exploration import ExplorationGoal, Neighbours
+from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
+from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 
 #: ``draw(archive, start, rng)``: an episode's final goal, or ``None`` (explore from the start).
 GoalDraw = Callable[[PolicyArchive, int, np.random.Generator], int | None]
 
-__all__ = ["ExecutedAction", "ExplorationMode", "GoalSelector", "best_cell", "goal_trajectory"]
-
-
-def best_cell(archive: PolicyArchive) -> int:
-    """The archive's highest-scoring cell that can be returned to (not the end-of-episode
-    cell); among equal scores the one with the longest stored trajectory (the furthest
-    from the start at that score: with every score 0, the start cell would make a trivial
-    test), then the first found.
-
-    Raises:
-        ValueError: the archive holds no such cell.
-
-    Examples:
-        >>> from tensordict import TensorDict
-        >>> archive = PolicyArchive()
-        >>> flag = lambda x: torch.tensor([x]).unsqueeze(-1)
-        >>> archive.update_from_batch(TensorDict({"cell": torch.tensor([[0, 1, 2]]),
-        ...     "next": {"cell": torch.tensor([[1, 2, 3]]), "reward": flag([5.0, 0.0, 0.0]),
-        ...              "done": flag([False] * 3), "terminated": flag([False] * 3)}},
-        ...     [1, 3]))
-        >>> best_cell(archive)  # 1, 2 and 3 all scored 5: 3 is the furthest
-        3
-    """
-    cells = archive.cells
-    rows = np.flatnonzero(cells != DONE_CELL)
-    if len(rows) == 0:
-        raise ValueError("the archive holds no cell to return to")
-    # lexsort: the last key is the primary one; stable, so the first found wins what is left
-    order = np.lexsort((-archive.length[rows], -archive.score[rows]))
-    return int(cells[rows[order[0]]])
+__all__ = ["ExecutedAction", "ExplorationMode", "GoalSelector", "goal_trajectory"]
 
 
 def goal_trajectory(archive: PolicyArchive, goal: int, follow: bool = True) -> CellTrajectory:
@@ -116,7 +86,7 @@ class GoalSelector(Transform):
     Examples:
         >>> from torchrl.envs import Compose, GymWrapper, TransformedEnv
         >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
-        >>> from torchrl_goexplore.goals import FieldOneHot
+        >>> from torchrl_goexplore.policy_explore.goals import FieldOneHot
         >>> cells, archive = CorridorCells(), PolicyArchive()
         >>> goals = GoalRewardTransform(cells, FieldOneHot(cells, {"position": 5}))
         >>> env = TransformedEnv(
@@ -261,19 +231,19 @@ class ExplorationMode(Transform):
         goal_reward: reward of a reached exploration goal (default: ``goals.final_reward``).
         horizon: steps without reaching an exploration goal before a new one is drawn.
         unknown_prob, neighbour_prob: see
-            :func:`~torchrl_goexplore.goals.exploration.choose_exploration_goal`.
+            :func:`~torchrl_goexplore.policy_explore.goals.exploration.choose_exploration_goal`.
         seed: seed of the draws (one, ``seed + i`` for env ``i``, or one per env).
         random_key: the flag written.
 
     Attributes:
         modes: each env's mode: -1 returning, 0 policy exploration, 1 random exploration.
         explore_goals: each env's
-            :class:`~torchrl_goexplore.goals.exploration.ExplorationGoal`.
+            :class:`~torchrl_goexplore.policy_explore.goals.exploration.ExplorationGoal`.
 
     Examples:
         >>> from torchrl.envs import Compose, GymWrapper, TransformedEnv
         >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
-        >>> from torchrl_goexplore.goals import FieldOneHot
+        >>> from torchrl_goexplore.policy_explore.goals import FieldOneHot
         >>> cells, archive = CorridorCells(), PolicyArchive()
         >>> goals = GoalRewardTransform(cells, FieldOneHot(cells, {"position": 5}))
         >>> line = lambda k: np.stack([k - 1, k + 1, k * 0 - 1, k * 0 - 1], 1)

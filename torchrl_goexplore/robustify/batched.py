@@ -4,7 +4,7 @@ TorchRL's ``SerialEnv`` of ``TransformedEnv`` s builds and merges tensordicts pe
 per transform and per step; with simulators that step in 0.3 ms (ALE) to 0.8 ms (Fetch)
 that costs more than the simulation. :class:`RobustifyBatchedEnv` steps the gymnasium envs
 in one loop and does the work of
-:class:`~torchrl_goexplore.robustify.transforms.StochasticActions`,
+:class:`~torchrl_goexplore.envs.actions.StochasticActions`,
 :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform` and
 :class:`~torchrl_goexplore.robustify.transforms.NoopStart` on plain Python and numpy values,
 then builds one tensordict of batch size ``[B]`` per step. Each sub-env draws from its own
@@ -27,8 +27,10 @@ from torchrl.envs import EnvBase, TransformedEnv
 from torchrl_goexplore.data.demos import restore_demo
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
+from torchrl_goexplore.robustify.single_env import make_train_env
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import DEMO_KEYS
+from torchrl_goexplore.seeds import stream_seed
 
 __all__ = ["RobustifyBatchedEnv"]
 
@@ -59,9 +61,9 @@ class RobustifyBatchedEnv(EnvBase):
     """``len(roles)`` robustification envs (training envs, SIL actors) of batch size ``[B]``.
 
     The outputs, keys, specs and per-env random draws are those of ``SerialEnv`` of
-    :func:`~torchrl_goexplore.robustify.envs.make_train_env` (``pipeline=False``) envs with
+    :func:`~torchrl_goexplore.robustify.single_env.make_train_env` (``pipeline=False``) envs with
     the same roles and seeds; wrap it in
-    :func:`~torchrl_goexplore.robustify.envs.shared_transforms` like that stack.
+    :func:`~torchrl_goexplore.robustify.single_env.shared_transforms` like that stack.
 
     Args:
         task: the task (its deterministic gymnasium env).
@@ -121,8 +123,8 @@ class RobustifyBatchedEnv(EnvBase):
         self._read_demos(demos, config)
         self.envs = [task.gym_env() for _ in range(n)]
         self._action_rngs = [np.random.default_rng(s) for s in seeds]
-        self._start_rngs = [np.random.default_rng(s + 7919) for s in seeds]
-        self._noop_rngs = [np.random.default_rng(s + 104729) for s in seeds]
+        self._start_rngs = [np.random.default_rng(stream_seed(s, "choices")) for s in seeds]
+        self._noop_rngs = [np.random.default_rng(stream_seed(s, "noops")) for s in seeds]
         self._previous: list[np.ndarray | None] = [None] * n
         self._episodes = [_Episode() for _ in range(n)]
         self._obs = {
@@ -142,8 +144,6 @@ class RobustifyBatchedEnv(EnvBase):
         self, task: RobustifyTask, demos: list[TensorDictBase], config: RobustifyConfig, n: int
     ) -> None:
         """The specs of one env of the transform stack, expanded to ``[n]``."""
-        from torchrl_goexplore.robustify.envs import make_train_env
-
         proto: TransformedEnv = make_train_env(
             task, demos[:1], torch.zeros(1, dtype=torch.long), torch.zeros(1), config,
             pipeline=False,

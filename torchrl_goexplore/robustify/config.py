@@ -8,6 +8,7 @@ from typing import Any
 import torch
 
 from torchrl_goexplore.collectors.workers import BACKENDS
+from torchrl_goexplore.learning.config import PPOConfig
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 
 __all__ = ["RobustifyConfig"]
@@ -22,38 +23,29 @@ class RobustifyConfig:
     (the virtual demonstration) and there are no SIL actors. ``collect_threads`` is the
     torch thread count while collecting (``None``: whatever is set, which the optimisation
     uses): one thread is the fastest for the small per-step batches.
-    ``collect_workers`` > 0 collects in that many workers, each stepping a share of the
+    ``workers`` > 0 collects in that many workers, each stepping a share of the
     envs (the learner stays in the driver; the workers get its weights after every
-    update): with ``collect_backend="process"`` TorchRL's ``MultiSyncCollector`` on this
+    update): with ``backend="process"`` TorchRL's ``MultiSyncCollector`` on this
     machine, with ``"ray"`` a :class:`~torchrl_goexplore.collectors.RolloutCollector` of
     Ray actors (``ray_address``: the cluster to join, ``None`` a local Ray), which receive
     the curriculum's start points with every batch request.
     ``device`` is where the learner (networks, loss, optimiser) lives; the envs stay on the
     CPU and the collector moves each step's data to the policy and back.
-    ``bootstrap_truncated`` is :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option:
-    ``False`` (the published runs' choice) treats the curriculum's budget and lag cuts as
-    terminal, ``True`` bootstraps them from their last state.
+    ``ppo`` holds the PPO + SIL settings (:class:`~torchrl_goexplore.learning.PPOConfig`,
+    the paper's robustification values by default; ``ppo.gamma=None`` takes the task's);
+    its ``bootstrap_truncated=False`` (the published runs' choice) treats the curriculum's
+    budget and lag cuts as terminal, ``True`` bootstraps them from their last state.
+
+    Examples:
+        >>> config = RobustifyConfig(num_envs=4, ppo=PPOConfig(lr=5e-4))
+        >>> config.validate()
+        >>> RobustifyConfig.from_dict(config.to_dict()).ppo.lr
+        0.0005
     """
 
     num_envs: int = 8
     num_sil_envs: int = 1
-    rollout_len: int = 128
-    epochs: int = 4
-    minibatches: int = 1
-    gamma: float | None = None
-    lmbda: float = 0.95
-    bootstrap_truncated: bool = False
-    clip_epsilon: float = 0.1
-    clip_value: float = 0.1
-    lr: float = 1e-4
-    adam_eps: float = 1e-6
-    entropy_coeff: float = 1e-5
-    critic_coeff: float = 0.5
-    l2_coeff: float = 1e-7
-    max_grad_norm: float | None = 0.5
-    sil_coef: float = 0.1
-    sil_value_coef: float = 0.01
-    sil_entropy_coef: float = 1e-5
+    ppo: PPOConfig = field(default_factory=PPOConfig)
     sil_before: int = 10
     sil_after: int = 32
     warmup: int = 16
@@ -73,8 +65,8 @@ class RobustifyConfig:
     reward_multiplier: float | None = None
     success_score: float | None = None
     env_workers: int = 0
-    collect_workers: int = 0
-    collect_backend: str = "process"
+    workers: int = 0
+    backend: str = "process"
     ray_address: str | None = None
     collect_threads: int | None = 1
     device: str = "cpu"
@@ -87,41 +79,47 @@ class RobustifyConfig:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def resolved(self, task: RobustifyTask) -> RobustifyConfig:
-        """A copy with the task's defaults filled in."""
-        values = asdict(self)
+        """A copy with the task's defaults filled in (``ppo.gamma`` among them)."""
+        values = self.to_dict()
         for key, value in task.defaults().items():
-            if key in values and values[key] is None:
-                values[key] = value
-        return RobustifyConfig(**values)
+            for where in (values, values["ppo"]):
+                if key in where and where[key] is None:
+                    where[key] = value
+        return RobustifyConfig.from_dict(values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> RobustifyConfig:
+        """The config of :meth:`to_dict` (``ppo`` a dict of :class:`PPOConfig` settings)."""
+        values = dict(values)
+        ppo = values.pop("ppo", {})
+        return cls(ppo=ppo if isinstance(ppo, PPOConfig) else PPOConfig.from_dict(ppo), **values)
 
     def validate(self) -> None:
-        for name in ("num_envs", "rollout_len", "epochs", "minibatches"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        self.ppo.validate()
         if self.num_sil_envs < 0:
             raise ValueError(f"num_sil_envs must be >= 0, got {self.num_sil_envs}")
-        if self.minibatches > self.num_envs:
+        if self.ppo.minibatches > self.num_envs:
             raise ValueError(
-                f"minibatches ({self.minibatches}) must be <= num_envs ({self.num_envs}): "
+                f"minibatches ({self.ppo.minibatches}) must be <= num_envs ({self.num_envs}): "
                 "minibatches split the envs, keeping whole sequences"
             )
-        if self.collect_workers < 0:
-            raise ValueError(f"collect_workers must be >= 0, got {self.collect_workers}")
-        if self.collect_backend not in BACKENDS:
+        if self.workers < 0:
+            raise ValueError(f"workers must be >= 0, got {self.workers}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "ray" and self.workers < 1:
+            raise ValueError("backend='ray' needs workers >= 1 (the actors)")
+        if self.ray_address is not None and self.backend != "ray":
+            raise ValueError("ray_address needs backend='ray'")
+        if self.workers and self.env_workers:
             raise ValueError(
-                f"collect_backend must be one of {BACKENDS}, got {self.collect_backend!r}"
+                "workers and env_workers cannot both be set: collector workers step their own envs"
             )
-        if self.collect_backend == "ray" and self.collect_workers < 1:
-            raise ValueError("collect_backend='ray' needs collect_workers >= 1 (the actors)")
-        if self.ray_address is not None and self.collect_backend != "ray":
-            raise ValueError("ray_address needs collect_backend='ray'")
-        if self.collect_workers and self.env_workers:
-            raise ValueError(
-                "collect_workers and env_workers cannot both be set: collector workers "
-                "step their own envs"
-            )
-        if self.lr <= 0:
-            raise ValueError(f"lr must be > 0, got {self.lr}")
         try:
             torch.device(self.device)
         except (RuntimeError, TypeError):

@@ -1,14 +1,11 @@
-"""The envs of a robustification run: training envs and SIL actors, evaluation envs.
+"""The envs of a robustification run in one batched env: training envs and SIL actors.
 
 One batched env holds ``num_envs`` training envs and ``num_sil_envs`` SIL actors: a
 :class:`~torchrl_goexplore.robustify.batched.RobustifyBatchedEnv` in the driver's process
 (the fast path), or, in ``ParallelEnv`` workers or as the reference stack, a
-``TransformedEnv`` per env with
-:class:`~torchrl_goexplore.robustify.transforms.StochasticActions` (sticky actions / noise on
-policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
-(starts from the demonstrations, warm-up replay, budget, lag test),
-:class:`~torchrl_goexplore.robustify.transforms.NoopStart`, the task's observation
-transforms, an episode score, the reward scaling of SI 15.2 and the recurrent-state primers.
+``SerialEnv`` / ``ParallelEnv`` of the envs of
+:func:`~torchrl_goexplore.robustify.single_env.make_train_env`, in
+:func:`~torchrl_goexplore.robustify.single_env.shared_transforms`.
 """
 
 from __future__ import annotations
@@ -20,63 +17,23 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import (
     Compose,
-    GymWrapper,
-    InitTracker,
     ParallelEnv,
-    RewardScaling,
-    RewardSum,
     SerialEnv,
-    Transform,
     TransformedEnv,
 )
 
 from torchrl_goexplore.robustify.batched import RobustifyBatchedEnv
 from torchrl_goexplore.robustify.config import RobustifyConfig
-from torchrl_goexplore.robustify.tasks import RobustifyTask
-from torchrl_goexplore.robustify.transforms import (
-    BackwardStartTransform,
-    NoopStart,
-    StochasticActions,
-    worker_demos,
+from torchrl_goexplore.robustify.single_env import (
+    _EnvFactory,
+    num_sil_envs,
+    shared_transforms,
 )
+from torchrl_goexplore.robustify.tasks import RobustifyTask
+from torchrl_goexplore.robustify.transforms import worker_demos
+from torchrl_goexplore.seeds import worker_seed
 
-__all__ = [
-    "STACKS",
-    "make_eval_env",
-    "make_robustify_env",
-    "make_train_env",
-    "num_sil_envs",
-    "shared_transforms",
-    "worker_env_factories",
-]
-
-
-@dataclass(eq=False)  # hashed by identity: SerialEnv puts its factories in a set
-class _EnvFactory:
-    """Picklable builder of one training / SIL env (for ``ParallelEnv`` workers), without
-    the shared pipeline (:func:`shared_transforms`) that runs once on the batched env.
-    ``demos`` are the workers' copies (:func:`~torchrl_goexplore.robustify.transforms.
-    worker_demos`): a worker receives only the entries it reads."""
-
-    task: RobustifyTask
-    demos: list[Any]
-    start_points: torch.Tensor
-    virtual_prob: torch.Tensor
-    config: RobustifyConfig
-    role: str
-    seed: int
-
-    def __call__(self) -> TransformedEnv:
-        return make_train_env(
-            self.task,
-            self.demos,
-            self.start_points,
-            self.virtual_prob,
-            self.config,
-            role=self.role,
-            seed=self.seed,
-            pipeline=False,
-        )
+__all__ = ["STACKS", "make_robustify_env", "worker_env_factories"]
 
 
 @dataclass(eq=False)
@@ -106,102 +63,13 @@ class _BatchedEnvFactory:
         return TransformedEnv(env, Compose(*shared_transforms(self.task, self.config)))
 
 
-def shared_transforms(
-    task: RobustifyTask, config: RobustifyConfig | None = None, training: bool = True
-) -> list[Transform]:
-    """The transforms that act on every env alike: observation pipeline, ``is_init``,
-    the episode score, the training reward scale and the recurrent-state primers.
-
-    They hold no per-env state beyond what partial resets handle, so the trainer and the
-    evaluation run them once on the batched env rather than in each of its envs (fewer
-    transform calls per step).
-    """
-    _, _, primers = task.make_networks()
-    transforms: list[Transform] = [*task.obs_transforms(), InitTracker()]
-    if training:
-        transforms.append(RewardSum(in_keys=["reward"], out_keys=["episode_score"]))
-        multiplier = config.reward_multiplier if config is not None else None
-        if multiplier and multiplier != 1.0:
-            transforms.append(RewardScaling(loc=0.0, scale=multiplier))
-    return transforms + primers
-
-
-def make_train_env(
-    task: RobustifyTask,
-    demos: list[TensorDictBase],
-    start_points: torch.Tensor,
-    virtual_prob: torch.Tensor,
-    config: RobustifyConfig,
-    *,
-    role: str = "train",
-    seed: int = 0,
-    pipeline: bool = True,
-) -> TransformedEnv:
-    """One training (``role="train"``) or SIL (``role="sil"``) env of the trainer.
-
-    ``pipeline=False`` leaves out :func:`shared_transforms` (for envs that a batched env
-    wrapped in those transforms holds).
-    """
-    base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
-    transforms = [
-        StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
-        BackwardStartTransform(
-            demos,
-            start_points,
-            virtual_prob,
-            warmup=config.warmup,
-            lag_window=config.lag_window,
-            extra_coef=config.extra_coef,
-            spread=config.spread,
-            later_prob=config.later_prob,
-            role=role,
-            sil_before=config.sil_before,
-            sil_after=config.sil_after,
-            return_scale=config.reward_multiplier or 1.0,
-            seed=seed + 7919,
-        ),
-    ]
-    if config.noop_max:
-        transforms.append(NoopStart(config.noop_max, seed=seed + 104729))
-    if pipeline:
-        transforms += shared_transforms(task, config)
-    return TransformedEnv(base, Compose(*transforms))
-
-
-def make_eval_env(
-    task: RobustifyTask, config: RobustifyConfig, seed: int = 0, pipeline: bool = True
-) -> TransformedEnv:
-    """One evaluation env: true start, the task's stochasticity, raw (unscaled) rewards.
-
-    ``pipeline=False`` leaves out :func:`shared_transforms` (see :func:`make_train_env`).
-    """
-    base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
-    transforms: list[Any] = []
-    if task.kind != "atari":  # Atari evaluation uses ALE's own sticky actions
-        transforms.append(
-            StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed)
-        )
-    if config.noop_max:
-        transforms.append(NoopStart(config.noop_max, seed=seed + 1))
-    if pipeline:
-        transforms += shared_transforms(task, training=False)
-    env = TransformedEnv(base, Compose(*transforms))
-    env.set_seed(seed)
-    return env
-
-
-def num_sil_envs(config: RobustifyConfig) -> int:
-    """The SIL actors a run has: none without the SIL loss or in the plain-PPO control."""
-    return config.num_sil_envs if config.sil_coef > 0 and config.curriculum else 0
-
-
 #: The ways :func:`make_robustify_env` can hold the envs.
 STACKS = ("batched", "serial", "parallel")
 
 
 def _roles_and_seeds(config: RobustifyConfig) -> tuple[list[str], list[int]]:
     roles = ["train"] * config.num_envs + ["sil"] * num_sil_envs(config)
-    return roles, [config.seed * 1000 + i for i in range(len(roles))]
+    return roles, [worker_seed(config.seed, i) for i in range(len(roles))]
 
 
 def worker_env_factories(

@@ -17,7 +17,7 @@ recurrent mode.
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, curriculum,
 counters), written every ``checkpoint_every_s`` seconds and at the end; a run resumes from it.
 It holds only tensors and plain containers and is read with ``weights_only=True``
-(:mod:`~torchrl_goexplore.robustify.checkpoint`).
+(:mod:`~torchrl_goexplore.learning.checkpoint`).
 """
 
 from __future__ import annotations
@@ -45,33 +45,28 @@ from torchrl.envs import (
 
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.envs.threads import close_batched_env, keep_torch_threads
-from torchrl_goexplore.robustify.checkpoint import (
+from torchrl_goexplore.learning.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
     checkpoint_file,
     load_checkpoint,
     save_checkpoint,
 )
-from torchrl_goexplore.robustify.config import RobustifyConfig
-from torchrl_goexplore.robustify.curriculum import BackwardCurriculum
-from torchrl_goexplore.robustify.envs import (
-    make_eval_env,
-    make_robustify_env,
-    num_sil_envs,
-    shared_transforms,
-    worker_env_factories,
-)
-from torchrl_goexplore.robustify.evaluate import evaluate_policy, summarise_scores
-from torchrl_goexplore.robustify.learning import (
+from torchrl_goexplore.learning.config import merge_settings
+from torchrl_goexplore.learning.evaluation import evaluate_policy, summarise_scores
+from torchrl_goexplore.learning.update import (
     compute_advantages,
     load_learner_state,
     make_loss,
-    make_networks,
     next_batch,
     ppo_sil_update,
     stale_actor_keys,
 )
-from torchrl_goexplore.robustify.tasks import RobustifyTask
+from torchrl_goexplore.robustify.config import RobustifyConfig
+from torchrl_goexplore.robustify.curriculum import BackwardCurriculum
+from torchrl_goexplore.robustify.envs import make_robustify_env, worker_env_factories
+from torchrl_goexplore.robustify.single_env import make_eval_env, num_sil_envs, shared_transforms
+from torchrl_goexplore.robustify.tasks import RobustifyTask, make_networks
 
 __all__ = ["Robustifier", "checkpoint_task_and_config", "evaluate_actor"]
 
@@ -132,7 +127,7 @@ def checkpoint_task_and_config(
     """
     try:
         task = RobustifyTask(**state["task"])
-        config = RobustifyConfig(**state["config"])
+        config = RobustifyConfig.from_dict(state["config"])
     except (TypeError, ValueError) as err:
         message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
         raise CheckpointError(
@@ -162,7 +157,8 @@ class Robustifier:
         >>> env = task.gym_env()
         >>> traj = ArchiveTrajectory(env.code.copy(), np.array([0, 0, 0, 1.0]), 1.0)
         >>> demo = replay_demonstration(task.gym_env, traj, snapshot_every=1)
-        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1, rollout_len=16)
+        >>> from torchrl_goexplore.learning import PPOConfig
+        >>> config = RobustifyConfig(num_envs=2, num_sil_envs=1, ppo=PPOConfig(rollout_len=16))
         >>> trainer = Robustifier(task, [demo], config)
         >>> stats = trainer.train(frames=96)  # 2 batches of (2 + 1 SIL) envs x 16 steps
         >>> trainer.frames
@@ -204,12 +200,14 @@ class Robustifier:
         self.actor, self.critic, self.policy = make_networks(task)
         self.actor.to(self.device)
         self.critic.to(self.device)
-        self.loss = make_loss(self.actor, self.critic, cfg).to(self.device)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.loss = make_loss(self.actor, self.critic, cfg.ppo).to(self.device)
+        self.optimizer = torch.optim.Adam(
+            self.loss.parameters(), lr=cfg.ppo.lr, eps=cfg.ppo.adam_eps
+        )
         self.num_sil = num_sil_envs(cfg)
         self.env: TransformedEnv | None = None
         self._row_order: torch.Tensor | None = None
-        if cfg.collect_workers > 0:
+        if cfg.workers > 0:
             self.collector = self._worker_collector()
         else:
             self.env = make_robustify_env(task, demos, self.start_points, self.virtual_prob, cfg)
@@ -220,7 +218,7 @@ class Robustifier:
             self.collector = Collector(
                 self.env,
                 self.policy,
-                frames_per_batch=self.env.batch_size[0] * cfg.rollout_len,
+                frames_per_batch=self.env.batch_size[0] * cfg.ppo.rollout_len,
                 total_frames=-1,
                 **devices,
             )
@@ -245,27 +243,27 @@ class Robustifier:
     @property
     def frames_per_batch(self) -> int:
         """Env steps per collected batch: every env (training and SIL) times ``T``."""
-        return (self.config.num_envs + self.num_sil) * self.config.rollout_len
+        return (self.config.num_envs + self.num_sil) * self.config.ppo.rollout_len
 
     # -- setup ---------------------------------------------------------------------
     def _worker_collector(self) -> MultiSyncCollector | RolloutCollector:
-        """The collector of ``collect_workers`` workers, each with a share of the envs
+        """The collector of ``workers`` workers, each with a share of the envs
         (:func:`~torchrl_goexplore.robustify.envs.worker_env_factories`) and a CPU copy of
         the collection policy: TorchRL's ``MultiSyncCollector`` of processes, or a
         :class:`~torchrl_goexplore.collectors.RolloutCollector` of Ray actors that get the
         curriculum's tensors with every batch request."""
         cfg = self.config
         fns, self._row_order = worker_env_factories(
-            self.task, self.demos, self.start_points, self.virtual_prob, cfg, cfg.collect_workers
+            self.task, self.demos, self.start_points, self.virtual_prob, cfg, cfg.workers
         )
         policy = self.policy
         if self.device.type != "cpu":
             policy = copy.deepcopy(policy).cpu()
-        if cfg.collect_backend == "ray":
+        if cfg.backend == "ray":
             return RolloutCollector(
                 fns,
                 policy,
-                frames_per_batch=[len(f.roles) * cfg.rollout_len for f in fns],
+                frames_per_batch=[len(f.roles) * cfg.ppo.rollout_len for f in fns],
                 shared={"start_points": self.start_points, "virtual_prob": self.virtual_prob},
                 backend="ray",
                 ray_address=cfg.ray_address,
@@ -274,7 +272,7 @@ class Robustifier:
         return MultiSyncCollector(
             fns,
             policy,
-            frames_per_batch=[len(f.roles) * cfg.rollout_len for f in fns],
+            frames_per_batch=[len(f.roles) * cfg.ppo.rollout_len for f in fns],
             total_frames=-1,
             cat_results=0,
         )
@@ -288,7 +286,7 @@ class Robustifier:
         :class:`~torchrl_goexplore.collectors.RolloutCollector` updates with every batch.
         """
         cfg = self.config
-        if cfg.collect_backend == "ray" or (cfg.env_workers <= 0 and cfg.collect_workers <= 0):
+        if cfg.backend == "ray" or (cfg.env_workers <= 0 and cfg.workers <= 0):
             return tensor
         if self._shared_dir is None:
             self._shared_dir = tempfile.TemporaryDirectory(prefix="goexplore-curriculum-")
@@ -383,9 +381,9 @@ class Robustifier:
             self.optimizer,
             batch,
             cfg.num_envs,
-            epochs=cfg.epochs,
-            minibatches=cfg.minibatches,
-            max_grad_norm=cfg.max_grad_norm,
+            epochs=cfg.ppo.epochs,
+            minibatches=cfg.ppo.minibatches,
+            max_grad_norm=cfg.ppo.max_grad_norm,
         )
         self._send_weights()
         return stats
@@ -471,7 +469,7 @@ class Robustifier:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.lr)
+        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.ppo.lr)
         self.curriculum.load_state_dict(state["curriculum"])
         for key, value in state["counters"].items():
             setattr(self, key, value)
@@ -505,9 +503,13 @@ class Robustifier:
     ) -> Robustifier:
         """Rebuilds a trainer from ``checkpoint.pt`` (a file or its folder).
 
+        ``config_overrides`` replace settings of the stored config; a nested ``ppo`` dict
+        replaces only the PPO settings it names (``ppo={"lr": 1e-5}``).
+
         Raises:
             CheckpointError: the checkpoint cannot be read or does not fit ``demos``
-                (see :func:`~torchrl_goexplore.robustify.checkpoint.load_checkpoint`).
+                (see :func:`~torchrl_goexplore.learning.checkpoint.load_checkpoint`).
+            ValueError: an override that is not a setting.
         """
         names = {f.name for f in fields(RobustifyConfig)}
         unknown = set(config_overrides) - names
@@ -516,7 +518,7 @@ class Robustifier:
         state = load_checkpoint(path)
         file = checkpoint_file(path)
         task, config = checkpoint_task_and_config(state, file)
-        config = RobustifyConfig(**{**asdict(config), **config_overrides})
+        config = RobustifyConfig.from_dict(merge_settings(config.to_dict(), config_overrides))
         trainer = cls(task, demos, config, out=out if out is not None else file.parent)
         try:
             trainer.load_state_dict(state)

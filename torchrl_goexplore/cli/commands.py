@@ -1,0 +1,47 @@
+"""The ``goexplore`` command line: one module a system's commands.
+
+:mod:`~torchrl_goexplore.cli.explore` (``explore``, ``plot``),
+:mod:`~torchrl_goexplore.cli.demos` (``demos``), :mod:`~torchrl_goexplore.cli.robustify`
+(``robustify``, ``evaluate``), :mod:`~torchrl_goexplore.cli.policy_explore`
+(``policy-explore``) and :mod:`~torchrl_goexplore.cli.reporting` (``video``, ``report``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from torchrl_goexplore.archive import ArchiveError
+from torchrl_goexplore.cli import demos, explore, policy_explore, reporting, robustify
+from torchrl_goexplore.collectors.workers import WorkerError
+from torchrl_goexplore.extras import run_command
+from torchrl_goexplore.runs import CheckpointError, RunFolderError
+
+__all__ = ["main", "make_parser"]
+
+
+def make_parser() -> argparse.ArgumentParser:
+    """The parser of every ``goexplore`` command."""
+    parser = argparse.ArgumentParser(prog="goexplore", description="Go-Explore on TorchRL")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for commands in (explore, demos, robustify, policy_explore, reporting):
+        commands.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    if getattr(args, "frames", None) is not None and args.frames < 1:
+        raise SystemExit(f"--frames must be >= 1, got {args.frames}")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise SystemExit(f"--workers must be >= 1, got {args.workers}")
+    try:
+        run_command(args)
+    except (RunFolderError, CheckpointError, ArchiveError, WorkerError) as err:
+        # bad input (a folder in use, a damaged file): one line that names it, no traceback
+        raise SystemExit(f"goexplore {args.command}: {err}") from None
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,20 @@
+"""Exploration with simulator restore (Supplementary Algorithm 1).
+
+:class:`GoExploreCollector` (a TorchRL ``BaseCollector``) and the kernel it runs in its
+workers, the repeated-random exploration policies, and :mod:`~torchrl_goexplore.explore.run`,
+the run loop of ``goexplore explore`` (checkpoints, logs, summary).
+"""
+
+from torchrl_goexplore.explore.collector import GoExploreCollector
+from torchrl_goexplore.explore.kernel import ExplorationKernel
+from torchrl_goexplore.explore.policies import (
+    RepeatedRandomContinuousPolicy,
+    RepeatedRandomDiscretePolicy,
+)
+
+__all__ = [
+    "ExplorationKernel",
+    "GoExploreCollector",
+    "RepeatedRandomContinuousPolicy",
+    "RepeatedRandomDiscretePolicy",
+]

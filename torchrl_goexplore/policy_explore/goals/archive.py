@@ -1,0 +1,697 @@
+"""PolicyArchive: the archive of policy-based Go-Explore, updated from every step (Algorithm 3).
+
+Per cell it keeps the best score reached in it, the length (actions) of the trajectory that
+reached it with that score, that trajectory as a
+:class:`~torchrl_goexplore.policy_explore.goals.trajectory.CellTrajectory` (what
+:meth:`~torchrl_goexplore.policy_explore.goals.transforms.GoalRewardTransform.set_goal_trajectory`
+takes),
+the action count ``n`` (actions taken from states in the cell, outside SIL) and the frame it
+was first found at. With ``action_key`` it also keeps the actions of each cell's trajectory
+(:meth:`PolicyArchive.actions`), which a SIL actor replays toward the cell (read the
+action the emulator executed: after sticky actions, not the policy's).
+
+:meth:`PolicyArchive.update_from_batch` reads a collector batch ``[B, T]`` (or ``[T]``) and,
+along each row's episode, applies lines 43-46 of Algorithm 3 to every step that is not a SIL
+step: the cell arrived in is added when new, and its score and trajectory replaced when the
+episode's is BETTER (a higher score, or the same score in fewer actions:
+:func:`~torchrl_goexplore.archive.table.is_better`); the action taken counts in the cell it
+was taken from. Episodes span batches: the archive keeps, per row of the batch, the score and
+cell trajectory of the episode so far.
+
+* An episode starts at a row's first step, after a step with ``("next", "done")``, at a step
+  flagged ``is_init`` (TorchRL's :class:`~torchrl.envs.InitTracker`), and at the first
+  non-SIL step after SIL steps. Its start cell (the root ``cell`` entry) is offered with
+  score 0 and no action (line 3).
+* A terminated step arrives in the virtual end-of-episode cell
+  :data:`~torchrl_goexplore.cells.DONE_CELL` instead of the terminal state's cell (the
+  virtual cell of SI 16; the "done" cell of the published policy-based runs): a terminal
+  state cannot be continued from, so it is no goal. That row keeps the best finished score
+  and its trajectory and is never selected. A truncated step arrives in its state's own
+  cell, a state like any other.
+* Steps masked out by the collector (``("collector", "mask")`` False) are skipped; SIL
+  steps (``sil_mask`` True) are neither offered nor counted nor counted as frames (a SIL
+  actor replays a stored trajectory, it explores nothing).
+
+Selection (SELECTCELL, line 5) draws cells with weight ``1 / (1 + 0.5 n)``.
+:meth:`~PolicyArchive.save` writes one versioned ``.npz`` atomically;
+:meth:`~PolicyArchive.load` refuses, naming the file, anything else.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+
+from torchrl_goexplore.archive.best import best_cell
+from torchrl_goexplore.archive.io import ArchiveError, read_npz_file, write_archive_file
+from torchrl_goexplore.archive.selection import ActionCountWeights, SelectionRule
+from torchrl_goexplore.archive.table import is_better
+from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
+
+__all__ = ["POLICY_ARCHIVE_FORMAT_VERSION", "PolicyArchive"]
+
+POLICY_ARCHIVE_FORMAT_VERSION = 2
+"""Version of the :meth:`PolicyArchive.save` file layout; other versions are refused."""
+
+_KIND = "torchrl_goexplore.PolicyArchive"
+
+#: The state-dict arrays and their dtypes.
+_ARRAYS = {
+    "keys": np.int64,
+    "score": np.float64,
+    "length": np.int64,
+    "action_count": np.int64,
+    "found_at": np.int64,
+    "traj_offsets": np.int64,
+    "traj_cells": np.int64,
+    "traj_actions": np.int64,
+    "episode_rows": np.int64,
+    "episode_score": np.float64,
+    "episode_offsets": np.int64,
+    "episode_cells": np.int64,
+    "episode_states": np.int64,
+    "keeps_actions": np.int64,
+    "cell_action_offsets": np.int64,
+    "cell_actions": np.int64,
+    "episode_action_offsets": np.int64,
+    "episode_actions": np.int64,
+    "frames": np.int64,
+    "improvements": np.int64,
+}
+
+
+@dataclass
+class _Episode:
+    """The episode of one row so far: runs of equal consecutive cells, states in each."""
+
+    cells: list[int]
+    states: list[int]
+    score: float = 0.0
+    length: int = 0  # actions taken
+    actions: list[int] = field(default_factory=list)  # kept with an action key
+
+    @property
+    def cell(self) -> int:
+        return self.cells[-1]
+
+    def append(self, cell: int, score: float, action: int | None = None) -> None:
+        if action is not None:
+            self.actions.append(action)
+        if cell == self.cells[-1]:
+            self.states[-1] += 1
+        else:
+            self.cells.append(cell)
+            self.states.append(1)
+        self.score = score
+        self.length += 1
+
+    def trajectory(self) -> CellTrajectory:
+        # the last state has no action taken from it yet
+        actions = np.array(self.states, dtype=np.int64)
+        actions[-1] -= 1
+        return CellTrajectory(np.array(self.cells, dtype=np.int64), actions)
+
+
+@dataclass
+class _Columns:
+    """One entry per cell, as lists: the update touches them one scalar at a time."""
+
+    keys: list[int] = field(default_factory=list)
+    score: list[float] = field(default_factory=list)
+    length: list[int] = field(default_factory=list)
+    action_count: list[int] = field(default_factory=list)
+    found_at: list[int] = field(default_factory=list)
+    trajectory: list[CellTrajectory] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)  # empty without an action key
+
+
+class PolicyArchive:
+    """Cells -> (best score, its length and cell trajectory, action count, first frame).
+
+    Args:
+        weights: the selection rule (default
+            :class:`~torchrl_goexplore.archive.ActionCountWeights`: ``1 / (1 + 0.5 n)``).
+        frames_per_step: frames a step counts (4 for Atari with frame skip 4); SIL steps
+            count none.
+        cell_key: the cell of the state an action is taken from (read at episode starts).
+        next_cell_key: the cell of the state arrived in.
+        reward_key: the game reward, summed along the episode into its score; use the
+            env's own reward, not one a goal transform rewrote (read when ``score_key`` is
+            ``None``).
+        score_key: the episode's score after the step (e.g. a
+            :class:`~torchrl.envs.RewardSum` of the game reward); ``None``: sum
+            ``reward_key``.
+        done_key: the end of an episode.
+        terminated_key: the end of an episode in a terminal state (arrives in
+            :data:`~torchrl_goexplore.cells.DONE_CELL`); ``None``: no end is terminal.
+        is_init_key: flags the first step of an episode, used when in the batch.
+        sil_key: flags SIL steps, used when in the batch.
+        mask_key: the collector's mask of valid steps, used when in the batch.
+        action_key: the action of each step, kept along each cell's trajectory
+            (:meth:`actions`); ``None``: no actions are kept.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> archive = PolicyArchive()
+        >>> def batch(cells, next_cells, rewards, done):  # one env, T steps
+        ...     flag = lambda x: torch.tensor([x]).unsqueeze(-1)
+        ...     return TensorDict({
+        ...         "cell": torch.tensor([cells]),
+        ...         "next": {"cell": torch.tensor([next_cells]), "reward": flag(rewards).float(),
+        ...                  "done": flag(done), "terminated": flag(done)},
+        ...     }, batch_size=[1, len(cells)])
+        >>> archive.update_from_batch(batch([0, 0, 1], [0, 1, 2], [0, 0, 1], [0, 0, 0]))
+        >>> archive.cells.tolist(), archive.score.tolist(), archive.action_count.tolist()
+        ([0, 1, 2], [0.0, 0.0, 1.0], [2, 1, 0])
+        >>> archive.trajectory(2)
+        CellTrajectory(cells=array([0, 1, 2]), actions=array([2, 1, 0]))
+        >>> # the next batch goes on with the same episode, which terminates
+        >>> archive.update_from_batch(batch([2, 3], [3, 4], [0, 0], [0, 1]))
+        >>> archive.cells.tolist(), float(archive.score[-1])  # -1: the end of an episode
+        ([0, 1, 2, 3, -1], 1.0)
+        >>> archive.selection_weights().round(3).tolist()
+        [0.5, 0.667, 0.667, 0.667, 0.0]
+        >>> archive.sample(3, np.random.default_rng(0)).tolist()  # never -1
+        [2, 1, 0]
+    """
+
+    def __init__(
+        self,
+        weights: SelectionRule | None = None,
+        *,
+        frames_per_step: int = 1,
+        cell_key: NestedKey = "cell",
+        next_cell_key: NestedKey = ("next", "cell"),
+        reward_key: NestedKey = ("next", "reward"),
+        score_key: NestedKey | None = None,
+        done_key: NestedKey = ("next", "done"),
+        terminated_key: NestedKey | None = ("next", "terminated"),
+        is_init_key: NestedKey = "is_init",
+        sil_key: NestedKey = "sil_mask",
+        mask_key: NestedKey = ("collector", "mask"),
+        action_key: NestedKey | None = None,
+    ) -> None:
+        if frames_per_step < 1:
+            raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
+        self.weights = weights if weights is not None else ActionCountWeights()
+        self.frames_per_step = int(frames_per_step)
+        self.cell_key, self.next_cell_key = cell_key, next_cell_key
+        self.reward_key, self.score_key = reward_key, score_key
+        self.done_key, self.terminated_key = done_key, terminated_key
+        self.is_init_key, self.sil_key, self.mask_key = is_init_key, sil_key, mask_key
+        self.action_key = action_key
+        self._clear()
+
+    def _clear(self) -> None:
+        self._columns = _Columns()
+        self._index: dict[int, int] = {}
+        self._episodes: dict[int, _Episode] = {}
+        self.frames = 0
+        self.improvements = 0
+
+    # -- columns -------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self._columns.keys)
+
+    def __contains__(self, cell: object) -> bool:
+        return int(cell) in self._index  # type: ignore[call-overload]
+
+    def row(self, cell: int) -> int:
+        """The row of ``cell``.
+
+        Raises:
+            KeyError: ``cell`` is not in the archive.
+        """
+        try:
+            return self._index[int(cell)]
+        except KeyError:
+            raise KeyError(f"cell {int(cell)} is not in the archive") from None
+
+    @property
+    def cells(self) -> np.ndarray:
+        """The key of every row, ``int64 [N]``, in the order found."""
+        return np.array(self._columns.keys, dtype=np.int64)
+
+    @property
+    def score(self) -> np.ndarray:
+        """The best score reached in each cell, ``float64 [N]``."""
+        return np.array(self._columns.score, dtype=np.float64)
+
+    @property
+    def length(self) -> np.ndarray:
+        """The actions of the trajectory that reached each cell with its score, ``int64 [N]``."""
+        return np.array(self._columns.length, dtype=np.int64)
+
+    @property
+    def action_count(self) -> np.ndarray:
+        """``n``: the actions taken from states in each cell outside SIL, ``int64 [N]``."""
+        return np.array(self._columns.action_count, dtype=np.int64)
+
+    @property
+    def found_at(self) -> np.ndarray:
+        """The frame count when each cell was first found (the frames of the steps up to
+        the one that arrived in it, that one included; a start cell: the steps before),
+        ``int64 [N]``."""
+        return np.array(self._columns.found_at, dtype=np.int64)
+
+    def trajectory(self, cell: int) -> CellTrajectory:
+        """The stored cell trajectory to ``cell``: from the start cell of its episode to
+        ``cell``, with the actions spent in each entry.
+
+        Raises:
+            KeyError: ``cell`` is not in the archive.
+        """
+        return self._columns.trajectory[self.row(cell)]
+
+    def best_cell(self, include_done: bool = False) -> int:
+        """:func:`~torchrl_goexplore.archive.best.best_cell` of this archive (the test's
+        goal of ``evaluate --goal best``)."""
+        return best_cell(self, include_done)
+
+    def actions(self, cell: int) -> np.ndarray:
+        """The actions of the stored trajectory to ``cell``, ``int64 [length]``: replayed
+        from the start of its episode they lead to ``cell``.
+
+        Raises:
+            KeyError: ``cell`` is not in the archive.
+            RuntimeError: the archive keeps no actions (no ``action_key``).
+        """
+        if self.action_key is None:
+            raise RuntimeError("this archive keeps no actions: construct it with action_key=")
+        return self._columns.actions[self.row(cell)]
+
+    # -- selection -----------------------------------------------------------------
+    def selection_weights(self) -> np.ndarray:
+        """The rule's weight of every row (0 for the end-of-episode cell)."""
+        return self.weights(self)
+
+    def sample(self, k: int, rng: np.random.Generator) -> np.ndarray:
+        """Draws ``k`` cells with replacement, proportionally to :meth:`selection_weights`.
+
+        Returns:
+            The cell keys, ``int64 [k]``.
+
+        Raises:
+            ValueError: ``k < 1``.
+            TypeError: ``rng`` is not a numpy ``Generator``.
+            RuntimeError: no selectable cell (empty, or only the end-of-episode cell).
+        """
+        if k < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+        weights = self.selection_weights()
+        total = weights.sum()
+        if not total > 0:
+            raise RuntimeError("no selectable cell in the archive (empty or only DONE_CELL)")
+        return self.cells[rng.choice(len(weights), size=k, p=weights / total)]
+
+    # -- updates -------------------------------------------------------------------
+    def _offer(self, cell: int, episode: _Episode) -> None:
+        """Lines 43-45: adds ``cell`` when new, replaces its entry when BETTER."""
+        cols = self._columns
+        row = self._index.get(cell)
+        if row is None:
+            self._index[cell] = len(cols.keys)
+            cols.keys.append(cell)
+            cols.score.append(episode.score)
+            cols.length.append(episode.length)
+            cols.action_count.append(0)
+            cols.found_at.append(self.frames)
+            cols.trajectory.append(episode.trajectory())
+            cols.actions.append(self._episode_actions(episode))
+        elif is_better(episode.score, episode.length, cols.score[row], cols.length[row]):
+            cols.score[row] = episode.score
+            cols.length[row] = episode.length
+            cols.trajectory[row] = episode.trajectory()
+            cols.actions[row] = self._episode_actions(episode)
+            self.improvements += 1
+
+    def _episode_actions(self, episode: _Episode) -> np.ndarray:
+        values = np.array(episode.actions, dtype=np.int64)
+        values.flags.writeable = False
+        return values
+
+    def _read(self, batch: TensorDictBase, key: NestedKey, dtype: type) -> np.ndarray:
+        value = batch.get(key)
+        if isinstance(value, torch.Tensor):
+            value = value.detach().cpu().numpy()
+        value = np.asarray(value)
+        if value.shape == (*batch.shape, 1):
+            value = value[..., 0]
+        if value.shape != tuple(batch.shape):
+            raise ValueError(
+                f"{key!r} must have one value a step, shape {list(batch.shape)} (or with a "
+                f"trailing 1), got {list(value.shape)}"
+            )
+        if dtype is np.int64 and not np.issubdtype(value.dtype, np.integer):
+            raise ValueError(f"{key!r} must hold integer cell keys, got dtype {value.dtype}")
+        return value.astype(dtype)
+
+    def _optional(self, batch: TensorDictBase, key: NestedKey | None) -> np.ndarray | None:
+        if key is None or key not in batch.keys(include_nested=True):
+            return None
+        return self._read(batch, key, bool)
+
+    def update_from_batch(self, batch: TensorDictBase) -> None:
+        """Applies lines 43-46 of Algorithm 3 to every valid, non-SIL step of ``batch``.
+
+        Args:
+            batch: a collector batch ``[B, T]`` (``B`` envs, ``T`` consecutive steps each;
+                row ``b`` of every batch is the same env) or ``[T]`` (one env). Entries of
+                one value a step, optionally with a trailing dimension of 1.
+
+        Raises:
+            ValueError: a batch of another shape, or an entry not of one value a step.
+            KeyError: a required entry (cells, reward or score, done, terminated) missing.
+        """
+        if batch.batch_dims == 1:
+            batch = batch.unsqueeze(0)
+        if batch.batch_dims != 2:
+            raise ValueError(f"batch must be [B, T] or [T], got batch size {list(batch.shape)}")
+        keys = (self.cell_key, self.next_cell_key, self.done_key, self.terminated_key)
+        for key in (*keys, self.action_key):
+            if key is not None and key not in batch.keys(include_nested=True):
+                raise KeyError(f"the batch has no {key!r} entry")
+        score_source = self.reward_key if self.score_key is None else self.score_key
+        if score_source not in batch.keys(include_nested=True):
+            raise KeyError(f"the batch has no {score_source!r} entry")
+        cells = self._read(batch, self.cell_key, np.int64)
+        next_cells = self._read(batch, self.next_cell_key, np.int64)
+        scores = self._read(batch, score_source, np.float64)
+        done = self._read(batch, self.done_key, bool)
+        terminated = self._optional(batch, self.terminated_key)
+        if terminated is not None:
+            next_cells = np.where(terminated, DONE_CELL, next_cells)
+            done = done | terminated
+        is_init = self._optional(batch, self.is_init_key)
+        sil = self._optional(batch, self.sil_key)
+        valid = self._optional(batch, self.mask_key)
+        actions = None if self.action_key is None else self._read(batch, self.action_key, np.int64)
+        rows, steps = batch.shape
+        counts = self._columns.action_count
+        # time outer, envs inner: found_at and BETTER ties follow the order steps happened
+        for t in range(steps):
+            for b in range(rows):
+                if valid is not None and not valid[b, t]:
+                    continue
+                if sil is not None and sil[b, t]:
+                    self._episodes.pop(b, None)
+                    continue
+                episode = self._episodes.get(b)
+                if episode is None or (is_init is not None and is_init[b, t]):
+                    start = int(cells[b, t])
+                    episode = self._episodes[b] = _Episode([start], [1])
+                    self._offer(start, episode)
+                counts[self._index[episode.cell]] += 1
+                self.frames += self.frames_per_step
+                score = float(scores[b, t])
+                if self.score_key is None:
+                    score += episode.score
+                cell = int(next_cells[b, t])
+                episode.append(cell, score, None if actions is None else int(actions[b, t]))
+                self._offer(cell, episode)
+                if done[b, t]:
+                    del self._episodes[b]
+
+    # -- statistics ----------------------------------------------------------------
+    def stats(self) -> dict[str, Any]:
+        """Cells (the end-of-episode cell is not one), best scores, frames and counts.
+
+        Returns:
+            ``cells``; ``max_score`` (best score in a cell, ``None`` if none);
+            ``finished_score`` (best score at the end of an episode, ``None`` if none);
+            ``frames``; ``actions`` (the sum of ``n``); ``improvements`` (BETTER
+            replacements); ``open_episodes`` (rows with an episode in progress);
+            ``longest_trajectory`` (actions).
+        """
+        keys = self.cells
+        cell_rows = keys != DONE_CELL
+        score = self.score
+        done = self._index.get(DONE_CELL)
+        return {
+            "cells": int(cell_rows.sum()),
+            "max_score": float(score[cell_rows].max()) if cell_rows.any() else None,
+            "finished_score": None if done is None else float(score[done]),
+            "frames": self.frames,
+            "actions": int(self.action_count.sum()),
+            "improvements": self.improvements,
+            "open_episodes": len(self._episodes),
+            "longest_trajectory": int(self.length.max()) if len(self) else 0,
+        }
+
+    # -- persistence ---------------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The cells, their trajectories, the episodes in progress and the counters, as
+        numpy arrays (the settings are the constructor's, not part of the state).
+
+        Examples:
+            >>> a = PolicyArchive()
+            >>> b = PolicyArchive()
+            >>> b.load_state_dict(a.state_dict())
+            >>> sorted(a.state_dict()) == sorted(b.state_dict())
+            True
+        """
+        cols = self._columns
+        trajs = cols.trajectory
+        rows = sorted(self._episodes)
+        episodes = [self._episodes[b] for b in rows]
+        return {
+            "keys": self.cells,
+            "score": self.score,
+            "length": self.length,
+            "action_count": self.action_count,
+            "found_at": self.found_at,
+            "traj_offsets": _offsets([len(t) for t in trajs]),
+            "traj_cells": _concat([t.cells for t in trajs]),
+            "traj_actions": _concat([t.actions for t in trajs]),
+            "episode_rows": np.array(rows, dtype=np.int64),
+            "episode_score": np.array([e.score for e in episodes], dtype=np.float64),
+            "episode_offsets": _offsets([len(e.cells) for e in episodes]),
+            "episode_cells": _concat([np.array(e.cells, dtype=np.int64) for e in episodes]),
+            "episode_states": _concat([np.array(e.states, dtype=np.int64) for e in episodes]),
+            "keeps_actions": np.array(int(self.action_key is not None), dtype=np.int64),
+            "cell_action_offsets": _offsets([len(a) for a in cols.actions]),
+            "cell_actions": _concat(list(cols.actions)),
+            "episode_action_offsets": _offsets([len(e.actions) for e in episodes]),
+            "episode_actions": _concat([np.array(e.actions, dtype=np.int64) for e in episodes]),
+            "frames": np.array(self.frames, dtype=np.int64),
+            "improvements": np.array(self.improvements, dtype=np.int64),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Replaces the archive's state with ``state`` (of :meth:`state_dict`).
+
+        Raises:
+            ValueError: missing or inconsistent arrays (the archive is left as it was).
+        """
+        missing = sorted(set(_ARRAYS) - set(state))
+        if missing:
+            raise ValueError(f"state lacks the arrays {missing}")
+        arrays = {}
+        for name, dtype in _ARRAYS.items():
+            value = np.asarray(state[name])
+            kind = "f" if dtype is np.float64 else "iu"
+            if value.dtype.kind not in kind:
+                raise ValueError(f"state[{name!r}] must be {np.dtype(dtype)}, got {value.dtype}")
+            arrays[name] = value.astype(dtype)
+        keeps = self.action_key is not None
+        if arrays["keeps_actions"].shape != () or bool(arrays["keeps_actions"]) != keeps:
+            stored = "keeps" if bool(arrays["keeps_actions"].reshape(-1)[:1].sum()) else "keeps no"
+            raise ValueError(
+                f"the state {stored} actions and this archive "
+                f"{'keeps' if keeps else 'keeps no'} actions (action_key={self.action_key!r})"
+            )
+        columns = _columns_from(arrays)
+        episodes = _episodes_from(arrays)
+        _actions_from(arrays, columns, episodes, keeps)
+        for name in ("frames", "improvements"):
+            if arrays[name].shape != () or arrays[name] < 0:
+                raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
+        self._columns = columns
+        self._index = {cell: row for row, cell in enumerate(columns.keys)}
+        self._episodes = episodes
+        self.frames = int(arrays["frames"])
+        self.improvements = int(arrays["improvements"])
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Writes the archive's state to ``path`` (``.npz``) atomically: through a temporary
+        file and a rename, so a reader sees the old file or the new one."""
+        meta = {"format_version": POLICY_ARCHIVE_FORMAT_VERSION, "kind": _KIND}
+        write_archive_file(path, meta, self.state_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, **kwargs: Any) -> PolicyArchive:
+        """An archive of the settings ``kwargs`` (see the class) with the state :meth:`save`
+        wrote to ``path``; it goes on exactly where the saved one was.
+
+        Raises:
+            ArchiveError: no file at ``path``, or one that is empty, truncated, corrupt
+                (zip checksums), of another kind or format version, or inconsistent; the
+                message names the file.
+
+        Examples:
+            >>> import tempfile
+            >>> with tempfile.TemporaryDirectory() as tmp:
+            ...     PolicyArchive().save(f"{tmp}/policy_archive.npz")
+            ...     len(PolicyArchive.load(f"{tmp}/policy_archive.npz"))
+            0
+        """
+        arrays = _read_file(Path(path))
+        archive = cls(**kwargs)
+        try:
+            archive.load_state_dict(arrays)
+        except ValueError as err:
+            raise ArchiveError(f"{path}: inconsistent policy archive ({err})") from err
+        return archive
+
+
+def _offsets(lengths: list[int]) -> np.ndarray:
+    return np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64)
+
+
+def _concat(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
+
+
+def _check_offsets(name: str, offsets: np.ndarray, count: int, total: int) -> None:
+    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != total:
+        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {total}")
+    if (np.diff(offsets) < 1).any():
+        raise ValueError(f"state[{name!r}] must be increasing (no empty trajectory)")
+
+
+def _split(name: str, offsets: np.ndarray, values: np.ndarray, count: int) -> list[np.ndarray]:
+    """``values`` cut at ``offsets`` into ``count`` runs (empty runs allowed)."""
+    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != len(values):
+        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {len(values)}")
+    if (np.diff(offsets) < 0).any():
+        raise ValueError(f"state[{name!r}] must not decrease")
+    return [values[offsets[i] : offsets[i + 1]] for i in range(count)]
+
+
+def _actions_from(
+    arrays: dict[str, np.ndarray], columns: _Columns, episodes: dict[int, _Episode], keeps: bool
+) -> None:
+    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths)."""
+    for name in ("cell_actions", "episode_actions"):
+        if arrays[name].ndim != 1 or (arrays[name] < 0).any():
+            raise ValueError(f"state[{name!r}] must be actions >= 0, [M]")
+    n = len(columns.keys)
+    cell_runs = _split(
+        "cell_action_offsets", arrays["cell_action_offsets"], arrays["cell_actions"], n
+    )
+    rows = sorted(episodes)
+    runs = _split(
+        "episode_action_offsets",
+        arrays["episode_action_offsets"],
+        arrays["episode_actions"],
+        len(rows),
+    )
+    if not keeps:
+        if len(arrays["cell_actions"]) or len(arrays["episode_actions"]):
+            raise ValueError("the state holds actions but does not keep them")
+        columns.actions.extend(np.zeros(0, dtype=np.int64) for _ in range(n))
+        return
+    for row, run in enumerate(cell_runs):
+        if len(run) != columns.length[row]:
+            raise ValueError(
+                f"cell {columns.keys[row]} has {len(run)} actions for a length of "
+                f"{columns.length[row]}"
+            )
+        run = run.copy()
+        run.flags.writeable = False
+        columns.actions.append(run)
+    for b, run in zip(rows, runs):
+        if len(run) != episodes[b].length:
+            raise ValueError(f"the episode of row {b} has {len(run)} actions for its length")
+        episodes[b].actions = run.tolist()
+
+
+def _columns_from(arrays: dict[str, np.ndarray]) -> _Columns:
+    keys = arrays["keys"]
+    n = len(keys)
+    if keys.ndim != 1 or len(np.unique(keys)) != n:
+        raise ValueError("state['keys'] must be distinct cell keys [N]")
+    for name in ("score", "length", "action_count", "found_at"):
+        if arrays[name].shape != (n,):
+            raise ValueError(f"state[{name!r}] must have one value per cell ({n})")
+    for name in ("length", "action_count", "found_at"):
+        if (arrays[name] < 0).any():
+            raise ValueError(f"state[{name!r}] must be >= 0")
+    offsets, cells, actions = arrays["traj_offsets"], arrays["traj_cells"], arrays["traj_actions"]
+    if cells.ndim != 1 or actions.shape != cells.shape:
+        raise ValueError("state['traj_cells'] and state['traj_actions'] must be [M] alike")
+    _check_offsets("traj_offsets", offsets, n, len(cells))
+    trajectories = []
+    for row in range(n):
+        span = slice(offsets[row], offsets[row + 1])
+        traj = CellTrajectory(cells[span], actions[span])
+        if traj.final_cell != keys[row] or traj.total_actions != arrays["length"][row]:
+            raise ValueError(
+                f"the trajectory of cell {int(keys[row])} ends in {traj.final_cell} after "
+                f"{traj.total_actions} actions, its length is {int(arrays['length'][row])}"
+            )
+        trajectories.append(traj)
+    return _Columns(
+        keys=keys.tolist(),
+        score=arrays["score"].tolist(),
+        length=arrays["length"].tolist(),
+        action_count=arrays["action_count"].tolist(),
+        found_at=arrays["found_at"].tolist(),
+        trajectory=trajectories,
+    )
+
+
+def _episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, _Episode]:
+    rows, scores = arrays["episode_rows"], arrays["episode_score"]
+    offsets, cells, states = (
+        arrays["episode_offsets"],
+        arrays["episode_cells"],
+        arrays["episode_states"],
+    )
+    e = len(rows)
+    if rows.ndim != 1 or len(np.unique(rows)) != e or (rows < 0).any():
+        raise ValueError("state['episode_rows'] must be distinct rows >= 0")
+    if scores.shape != (e,):
+        raise ValueError(f"state['episode_score'] must have one value per episode ({e})")
+    if cells.ndim != 1 or states.shape != cells.shape or (states < 1).any():
+        raise ValueError("state['episode_cells'] and state['episode_states'] (>= 1) must be [M]")
+    _check_offsets("episode_offsets", offsets, e, len(cells))
+    known = set(arrays["keys"].tolist())
+    episodes = {}
+    for i in range(e):
+        span = slice(offsets[i], offsets[i + 1])
+        run_cells, run_states = cells[span].tolist(), states[span].tolist()
+        if run_cells[-1] not in known or run_cells[-1] == DONE_CELL:
+            raise ValueError(f"the episode of row {int(rows[i])} is in an unknown cell")
+        if any(a == b for a, b in zip(run_cells, run_cells[1:])):
+            raise ValueError(f"the episode of row {int(rows[i])} repeats a run of cells")
+        length = sum(run_states) - 1
+        episodes[int(rows[i])] = _Episode(run_cells, run_states, float(scores[i]), length)
+    return episodes
+
+
+def _read_file(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of a file :meth:`PolicyArchive.save` wrote, refusing anything else."""
+    meta, arrays = read_npz_file(path, "policy archive")
+    if meta.get("kind") != _KIND:
+        raise ArchiveError(
+            f"{path} is not a policy archive written by torchrl-goexplore "
+            f"(kind {meta.get('kind')!r})"
+        )
+    if meta.get("format_version") != POLICY_ARCHIVE_FORMAT_VERSION:
+        raise ArchiveError(
+            f"policy archive format version {meta.get('format_version')} at {path}; "
+            f"this library reads version {POLICY_ARCHIVE_FORMAT_VERSION}"
+        )
+    return arrays

@@ -1,0 +1,436 @@
+"""Videos of runs: an archive's trajectory, a demonstration, or a robustified policy.
+
+``goexplore video RUN_DIR --out best.mp4`` replays the best trajectory of an exploration
+run (``--cell ID`` another cell) from the archive's start snapshot and stored actions;
+``goexplore video DEMOS_DIR --demo K`` replays demonstration ``K`` of a ``goexplore demos``
+folder from its first snapshot; ``goexplore video --checkpoint ROB_DIR --episodes N`` plays
+``N`` episodes of the robustified policy in the evaluation env. The extension picks the
+format: ``.mp4`` (H.264), ``.webm`` (VP9) or ``.gif``. Atari frames are the emulator's
+screen; Fetch frames come from MuJoCo's offscreen renderer (EGL without a display, or the
+backend that ``MUJOCO_GL`` names). The score is drawn over every frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "FORMATS",
+    "FrameSource",
+    "overlay",
+    "replay_frames",
+    "start_snapshot",
+    "video_of_archive",
+    "video_of_checkpoint",
+    "video_of_demo",
+    "write_video",
+]
+
+# extension -> (ffmpeg codec, output pixel format); GIF is written by Pillow
+FORMATS = {".mp4": ("libx264", "yuv420p"), ".webm": ("libvpx-vp9", "yuv420p"), ".gif": None}
+
+# gymnasium-robotics' Fetch viewer: looking at the table from the front left
+_FETCH_CAMERA = {"distance": 1.9, "azimuth": 132.0, "elevation": -18.0}
+_FETCH_LOOKAT = (1.3, 0.75, 0.55)
+
+
+class FrameSource:
+    """RGB frames of a gymnasium env's current state, for Atari and MuJoCo envs.
+
+    Atari: the emulator's screen, pixels doubled (210x160 -> 420x320). MuJoCo: an offscreen
+    render of ``height`` x ``width`` on a GL context of its own, so that no display is
+    needed: EGL unless ``MUJOCO_GL`` names another backend (``osmesa``, ``glfw``).
+
+    Args:
+        env: the gymnasium env (wrappers allowed).
+        width: MuJoCo frame width.
+        height: MuJoCo frame height.
+    """
+
+    def __init__(self, env: Any, width: int = 480, height: int = 360) -> None:
+        self.env = env
+        u = env.unwrapped
+        self._ale = getattr(u, "ale", None)
+        self._gl = None
+        if self._ale is None:
+            if not (hasattr(u, "model") and hasattr(u, "data")):
+                raise ValueError(f"no frames for {type(u).__name__}: Atari or MuJoCo envs only")
+            self._open_mujoco(u, width, height)
+
+    def _open_mujoco(self, u: Any, width: int, height: int) -> None:
+        import importlib
+
+        import mujoco
+
+        backend = os.environ.get("MUJOCO_GL") or ("glfw" if os.environ.get("DISPLAY") else "egl")
+        if backend not in ("egl", "osmesa", "glfw"):
+            raise ValueError(f"MUJOCO_GL must be egl, osmesa or glfw for videos, got {backend!r}")
+        gl = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
+        gl.make_current()
+        self._gl, self._size = gl, (width, height)
+        model = u.model
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        self._scene = mujoco.MjvScene(model, maxgeom=10000)
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._camera = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(model, self._camera)
+        for key, value in _FETCH_CAMERA.items():
+            setattr(self._camera, key, value)
+        self._camera.lookat[:] = _FETCH_LOOKAT
+        self._option = mujoco.MjvOption()
+
+    def frame(self) -> np.ndarray:
+        """The current state as an ``[H, W, 3]`` uint8 image."""
+        if self._ale is not None:
+            screen = self._ale.getScreenRGB()
+            return np.repeat(np.repeat(screen, 2, axis=0), 2, axis=1)
+        import mujoco
+
+        u = self.env.unwrapped
+        if hasattr(u, "_render_callback"):
+            u._render_callback()  # moves the goal marker to the goal, as the env's own render
+        self._gl.make_current()
+        width, height = self._size
+        mujoco.mjv_updateScene(
+            u.model,
+            u.data,
+            self._option,
+            None,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
+        )
+        viewport = mujoco.MjrRect(0, 0, width, height)
+        mujoco.mjr_render(viewport, self._scene, self._context)
+        pixels = np.empty((height, width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(pixels, None, viewport, self._context)
+        return np.flipud(pixels).copy()
+
+    def close(self) -> None:
+        """Frees the GL context (MuJoCo only)."""
+        if self._gl is not None:
+            self._context.free()
+            self._gl.free()
+            self._gl = None
+
+
+def overlay(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` with a black band on top holding ``text`` in white.
+
+    Examples:
+        >>> out = overlay(np.zeros((40, 64, 3), dtype=np.uint8), "score 100")
+        >>> out.shape, bool(out[:20].max() == 255), bool(out[20:].max() == 0)
+        ((60, 64, 3), True, True)
+    """
+    from PIL import Image, ImageDraw, ImageFont
+
+    band = 20
+    h, w = frame.shape[:2]
+    image = Image.new("RGB", (w, h + band))
+    image.paste(Image.fromarray(np.ascontiguousarray(frame[..., :3])), (0, band))
+    draw = ImageDraw.Draw(image)
+    draw.text((4, 3), text, fill=(255, 255, 255), font=ImageFont.load_default(size=13))
+    return np.asarray(image)
+
+
+def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 30.0) -> int:
+    """Writes ``frames`` (``[H, W, 3]`` uint8, all of one size) to ``path``.
+
+    The extension picks the format (:data:`FORMATS`). Returns the number of frames.
+
+    Examples:
+        >>> import tempfile
+        >>> frames = [np.full((32, 48, 3), 40 * i, dtype=np.uint8) for i in range(5)]
+        >>> path = Path(tempfile.mkdtemp()) / "clip.gif"
+        >>> write_video(frames, path, fps=10), path.stat().st_size > 0
+        (5, True)
+    """
+    import imageio.v2 as iio
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"--out must end with one of {tuple(FORMATS)}, got {path.name!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".gif":
+        writer = iio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
+    else:
+        codec, pix_fmt = FORMATS[suffix]
+        params = ["-deadline", "realtime", "-cpu-used", "8", "-b:v", "0", "-crf", "34"]
+        writer = iio.get_writer(
+            path,
+            fps=fps,
+            codec=codec,
+            pixelformat=pix_fmt,
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+            ffmpeg_params=params if suffix == ".webm" else ["-crf", "23"],
+        )
+    count = 0
+    try:
+        for frame in frames:
+            writer.append_data(frame)
+            count += 1
+    finally:
+        writer.close()
+    if count == 0:
+        path.unlink(missing_ok=True)
+        raise ValueError("no frames to write")
+    return count
+
+
+def _step(env: Any, action: Any) -> tuple[float, bool]:
+    action = int(action) if np.ndim(action) == 0 else np.asarray(action)
+    _, reward, terminated, truncated, _ = env.step(action)
+    return float(reward), bool(terminated or truncated)
+
+
+def replay_frames(
+    env: Any, actions: np.ndarray, label: str = "", start: np.ndarray | bytes | None = None
+) -> Iterator[tuple[np.ndarray, float]]:
+    """Replays ``actions`` in ``env`` from ``start`` (a snapshot; the reset state if None)
+    and yields ``(frame with the score drawn, score)`` for the start and every step."""
+    from torchrl_goexplore.envs.snapshot import find_backend
+
+    env.reset(seed=0)
+    if start is not None and len(start) > 0:
+        find_backend(env).load(env, start)
+    source = FrameSource(env)
+    try:
+        score = 0.0
+        yield overlay(source.frame(), f"{label} step 0  score {score:g}"), score
+        for t, action in enumerate(actions, 1):
+            reward, _ = _step(env, action)
+            score += reward
+            yield overlay(source.frame(), f"{label} step {t}  score {score:g}"), score
+    finally:
+        source.close()
+
+
+def _fps(config: dict[str, Any]) -> float:
+    from torchrl_goexplore.explore.run import run_task
+
+    return run_task(config).video_fps
+
+
+def _env_of(config: dict[str, Any], obs_type: str | None = None) -> Any:
+    from torchrl_goexplore.explore.run import run_task
+
+    return run_task(config).video_env(config, obs_type)
+
+
+def start_snapshot(archive: Any) -> bytes | None:
+    """The snapshot of the run's start: the entry with an empty trajectory (the start cell,
+    not always row 0 once a representation change rebuilt the archive); None when no entry
+    has one any more (the replay then starts from the env's reset state, the same state for
+    these deterministic envs).
+
+    Examples:
+        >>> from torchrl_goexplore.archive import Archive
+        >>> a = Archive()
+        >>> _ = a.add_start(7, b"start")
+        >>> start_snapshot(a)
+        b'start'
+    """
+    rows = np.flatnonzero(archive.length == 0)
+    return bytes(archive.snapshots[rows[0]]) if len(rows) else None
+
+
+def best_trajectory(archive: Any) -> tuple[int, np.ndarray, float]:
+    """``(cell, actions, score)`` of the best trajectory: that of
+    ``archive.best_cell(include_done=True)``, or a finished episode that the archive kept
+    (``record_finished_min_score``, the successes on Fetch; the shortest of the best) when
+    it scores higher."""
+    from torchrl_goexplore.cells.base import DONE_CELL
+
+    key = archive.best_cell(include_done=True)
+    actions, _ = archive.actions_and_rewards(key)
+    score = float(archive.score[archive.row(key)])
+    fin = archive.finished
+    if len(fin["score"]) and fin["score"].max() > score:
+        best = np.flatnonzero(fin["score"] == fin["score"].max())
+        i = best[np.argmin(fin["length"][best])]
+        actions, _ = archive.log.trajectory(int(fin["entry"][i]))
+        key, score = DONE_CELL, float(fin["score"][i])
+    return key, actions, score
+
+
+def video_of_archive(
+    run: str | Path, out: str | Path, cell: str = "BEST", fps: float | None = None
+) -> dict[str, Any]:
+    """Replays the trajectory of ``cell`` (``"BEST"`` or a cell id) of an exploration run
+    into a video; returns what it wrote (``frames``, ``score``, the archive's ``expected``
+    score of the cell)."""
+    from torchrl_goexplore.archive import Archive
+    from torchrl_goexplore.cells.base import DONE_CELL
+
+    run = Path(run)
+    config = json.loads((run / "collector.json").read_text())["config"]
+    archive = Archive.load(run / "archive.npz")
+    if len(archive) == 0:
+        raise ValueError(f"{run}: the archive is empty")
+    if str(cell).upper() == "BEST":
+        key, actions, expected = best_trajectory(archive)
+    else:
+        try:
+            key = int(cell)
+        except ValueError:
+            key = None
+        if key not in archive:
+            raise ValueError(f"--cell {cell}: no such cell in {run}/archive.npz (BEST or an id)")
+        actions, _ = archive.actions_and_rewards(key)
+        expected = float(archive.score[archive.row(key)])
+    label = "best episode" if key == DONE_CELL else f"cell {key}"
+    env = _env_of(config)
+    count, score = _write_replay(
+        env, actions, label, start_snapshot(archive), out, fps or _fps(config)
+    )
+    return {
+        "out": str(out),
+        "frames": count,
+        "cell": key,
+        "score": score,
+        "expected": expected,
+        "steps": len(actions),
+    }
+
+
+def _write_replay(
+    env: Any,
+    actions: np.ndarray,
+    label: str,
+    start: np.ndarray | bytes | None,
+    out: str | Path,
+    fps: float,
+) -> tuple[int, float]:
+    """Writes the replay of ``actions`` from ``start``; returns the frames and final score.
+
+    The env is closed at the end.
+    """
+    scores: list[float] = []
+
+    def frames() -> Iterator[np.ndarray]:
+        for frame, score in replay_frames(env, actions, label, start):
+            scores.append(score)
+            yield frame
+
+    try:
+        count = write_video(frames(), out, fps)
+    finally:
+        env.close()
+    return count, scores[-1]
+
+
+def video_of_demo(
+    folder: str | Path, out: str | Path, demo: int = 0, fps: float | None = None
+) -> dict[str, Any]:
+    """Replays demonstration ``demo`` of a ``goexplore demos`` folder from its first
+    snapshot and its actions into a video."""
+    from torchrl_goexplore.data import DemoBuffer
+    from torchrl_goexplore.data.demos import _snapshot_at
+
+    folder = Path(folder)
+    report = json.loads((folder / "report.json").read_text())
+    buffer = DemoBuffer.load(folder / "buffer")
+    if not 0 <= demo < buffer.num_demos:
+        raise ValueError(f"--demo must be in 0..{buffer.num_demos - 1}, got {demo}")
+    td = buffer.demo(demo)
+    config = report["exploration"]
+    env = _env_of(config, report.get("obs_type"))
+    _, start = _snapshot_at(td, 0)
+    actions = td["action"].numpy()
+    count, score = _write_replay(env, actions, f"demo {demo}", start, out, fps or _fps(config))
+    return {
+        "out": str(out),
+        "frames": count,
+        "demo": demo,
+        "score": score,
+        "expected": float(td["score"][-1]),
+        "steps": len(actions),
+    }
+
+
+def video_of_checkpoint(
+    checkpoint: str | Path,
+    out: str | Path,
+    episodes: int = 1,
+    max_steps: int = 5000,
+    seed: int = 12345,
+    deterministic: bool = False,
+    fps: float | None = None,
+) -> dict[str, Any]:
+    """Plays ``episodes`` episodes of a robustified policy (``checkpoint.pt`` or its folder)
+    in the evaluation env (true start, the task's stochasticity) into one video."""
+    import torch
+    from torchrl.envs import ExplorationType, set_exploration_type
+    from torchrl.envs.utils import step_mdp
+
+    from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
+    from torchrl_goexplore.robustify.single_env import make_eval_env
+
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    path = Path(checkpoint)
+    file = path / "checkpoint.pt" if path.is_dir() else path
+    if not file.exists():
+        raise ValueError(f"--checkpoint {checkpoint}: no checkpoint.pt")
+    state = torch.load(file, weights_only=True)
+    task = RobustifyTask(**state["task"])
+    config = RobustifyConfig.from_dict(state["config"])
+    actor, _, _ = task.make_networks()
+    actor.load_state_dict(state["actor"])
+    env = make_eval_env(task, config, seed)
+    gym_env = env.base_env._env
+    source = FrameSource(gym_env)
+    scores: list[float] = []
+    mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+
+    def frames() -> Iterator[np.ndarray]:
+        for episode in range(episodes):
+            td = env.reset()
+            score = 0.0
+            label = f"episode {episode + 1}/{episodes}"
+            yield overlay(source.frame(), f"{label} step 0  score 0")
+            for t in range(1, max_steps + 1):
+                with set_exploration_type(mode), torch.no_grad():
+                    td = actor(td)
+                td = env.step(td)
+                score += float(td["next", "reward"].sum())
+                yield overlay(source.frame(), f"{label} step {t}  score {score:g}")
+                if bool(td["next", "done"].any()):
+                    break
+                td = step_mdp(td)
+            scores.append(score)
+
+    try:
+        count = write_video(frames(), out, fps or task.spec.video_fps)
+    finally:
+        source.close()
+        env.close()
+    return {"out": str(out), "frames": count, "scores": scores, "checkpoint": str(file)}
+
+
+def run_kind(folder: str | Path) -> str:
+    """``"exploration"``, ``"demos"`` or ``"robustify"``: what kind of run a folder holds.
+
+    Raises:
+        ValueError: none of them.
+    """
+    folder = Path(folder)
+    if (folder / "collector.json").exists():
+        return "exploration"
+    if (folder / "buffer").exists() and (folder / "report.json").exists():
+        return "demos"
+    if (folder / "checkpoint.pt").exists():
+        return "robustify"
+    raise ValueError(
+        f"{folder}: not a run folder (no collector.json, buffer/ + report.json or checkpoint.pt)"
+    )

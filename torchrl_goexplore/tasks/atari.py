@@ -1,0 +1,172 @@
+"""Atari games through ALE: the family every Atari task shares, and generic Atari games with
+downscaled-frame cells (SI 3.2).
+
+:class:`AtariTask` holds what does not depend on the game: ALE's deterministic env at frame
+skip 4 for exploration and demonstrations, the best finished trajectory as the
+demonstration, robustification's 4 stacked 105 x 80 frames and the paper's conv-GRU network,
+the evaluation with ALE's sticky actions (0.25) and up to 30 no-ops, and the presets.
+:class:`DownscaledAtariTask` (``--cells downscaled``) explores any game with the dynamic
+downscaled representation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import gymnasium as gym
+from torch import nn
+from torchrl.envs import CatFrames, Transform
+
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells import CellRepresentation, DownscaleCells, DynamicRepresentationConfig
+from torchrl_goexplore.data.extract import ArchiveTrajectory, extract_atari_demo
+from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
+from torchrl_goexplore.envs.frames import DownsampleFrames
+from torchrl_goexplore.tasks.base import Task, TaskError
+
+__all__ = ["RECOMPUTE_EVERY_STEPS", "AtariTask", "DownscaledAtariTask"]
+
+# The paper recomputes the downscaling every 10M steps of runs billions of frames long; in a
+# 12M-frame run that schedule never refines the first, ~24-cell representation (measured:
+# best score 0 on Montezuma's Revenge). Every 250k steps it reached 2,600 by 4.6M frames.
+RECOMPUTE_EVERY_STEPS = 250_000
+
+
+class AtariTask(Task):
+    """What every Atari task shares (a family: subclasses name the game and its cells)."""
+
+    frames_per_step: ClassVar[int] = 4
+    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify")
+    demo_gamma: ClassVar[float] = 0.999
+    snapshot_every: ClassVar[int] = 100
+    video_fps: ClassVar[float] = 15.0  # real time at frame skip 4
+    #: the observation exploration reads (``"ram"`` for domain cells, frames otherwise)
+    explore_obs_type: ClassVar[str] = "ram"
+
+    def check_env(self, env_id: str) -> None:
+        if not is_atari(env_id):
+            raise TaskError(f"--cells {self.name} needs an ALE env (ALE/...-v5), got {env_id}")
+
+    def explore_env(self, config: dict[str, Any]) -> Callable[[], gym.Env]:
+        return self.replay_env(config, self.explore_obs_type)
+
+    def replay_env(self, config: dict[str, Any], obs_type: str) -> Callable[[], gym.Env]:
+        return AtariExploreEnvFactory(
+            config["env"], obs_type=obs_type, end_on_life_loss=config["end_on_life_loss"]
+        )
+
+    def video_env(self, config: dict[str, Any], obs_type: str | None = None) -> gym.Env:
+        return self.replay_env(config, obs_type or self.explore_obs_type)()
+
+    def extract_demos(self, archive: Archive, count: int, source: str) -> list[ArchiveTrajectory]:
+        return [extract_atari_demo(archive, source=source)]
+
+    # -- robustification ---------------------------------------------------------------
+    def robustify_env(self, settings: Any, evaluation: bool = False) -> gym.Env:
+        return AtariExploreEnvFactory(
+            settings.env_id,
+            obs_type="rgb",
+            end_on_life_loss=False,  # no game over on life loss during training
+            repeat_action_probability=0.25 if evaluation else 0.0,
+        )()
+
+    def evaluation_sticky_in_env(self) -> bool:
+        return True  # ALE's own sticky actions
+
+    def obs_transforms(self, settings: Any) -> list[Transform]:
+        return [
+            DownsampleFrames("pixels", "pixels", grey=settings.grey),
+            CatFrames(N=settings.frame_stack, dim=-3, in_keys=["pixels"]),
+        ]
+
+    def robustify_defaults(self) -> dict[str, Any]:
+        return dict(
+            gamma=0.999, lag_window=12, extra_coef=7.0, spread=40, sticky_prob=0.25,
+            noise_std=0.0, noop_max=30, reward_c=10.0, success_score=None,
+        )  # fmt: skip
+
+    def robustify_preset(self, preset: str, report: dict[str, Any]) -> dict[str, Any]:
+        """``"measured"``: Montezuma's Revenge, the first key (70 of 100 episodes from the
+        true start in an hour), with the evaluation stopped at the demonstrations' best
+        score and after twice the longest demonstration (rounded up to 100 steps), as the
+        first-key run did. ``"paper"``: the published runs' network and 32 envs."""
+        if preset == "paper":
+            return {"hidden": 800, "widths": "64,128,128", "grey": False}
+        settings: dict[str, Any] = {
+            "hidden": 256,
+            "widths": "32,64,64",
+            "grey": True,
+            "conv_dtype": "bfloat16",
+            "lr": 2.5e-4,
+            "threshold": 0.2,
+            "eval_every": 100_000,
+            "eval_episodes": 10,
+        }
+        demos = report.get("demos") or []
+        if demos:
+            longest = max(int(d["length"]) for d in demos)
+            settings["eval_max_steps"] = 100 * math.ceil(2 * longest / 100)
+            settings["eval_stop_score"] = max(float(d["score"]) for d in demos)
+        return settings
+
+    def check_robustify_settings(self, settings: Any) -> None:
+        if settings.init_scale != 1.0:
+            raise ValueError(f"init_scale applies to fetch tasks only, got {self.name!r}")
+        if settings.obs_loc is not None or settings.obs_scale is not None:
+            raise ValueError(f"obs_loc / obs_scale apply to fetch tasks only, got {self.name!r}")
+
+    def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
+        from torchrl_goexplore.modules.policies import CONV_DTYPES, make_atari_actor_critic
+
+        env = self.robustify_env(settings)
+        try:
+            actions = int(env.action_space.n)
+        finally:
+            env.close()
+        actor, critic, gru = make_atari_actor_critic(
+            actions,
+            channels=(1 if settings.grey else 3) * settings.frame_stack,
+            hidden=settings.hidden or 800,
+            widths=tuple(settings.widths),
+            conv_dtype=CONV_DTYPES[settings.conv_dtype],
+        )
+        return actor, critic, [gru.make_tensordict_primer()]
+
+
+class DownscaledAtariTask(AtariTask):
+    """Any Atari game, cells from downscaled grey frames searched during the run (SI 3.2)."""
+
+    name: ClassVar[str] = "downscaled"
+    description: ClassVar[str] = "any ALE game, dynamic downscaled-frame cells (SI 3.2)"
+    explore_obs_type: ClassVar[str] = "grayscale"
+
+    def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument(
+            "--recompute-first", type=int, default=None, help="downscaled: steps before 1st search"
+        )
+        parser.add_argument(
+            "--recompute-every",
+            type=int,
+            default=None,
+            help=f"downscaled: steps between searches ({RECOMPUTE_EVERY_STEPS}; the paper: 10M)",
+        )
+        parser.add_argument(
+            "--recompute-cells", type=int, default=None, help="downscaled: search when cells exceed"
+        )
+
+    def explore_flags(self) -> dict[str, str]:
+        return {k: k for k in ("recompute_first", "recompute_every", "recompute_cells")}
+
+    def explore_cells(self, config: dict[str, Any]) -> CellRepresentation:
+        return DownscaleCells(1, 1, 2)
+
+    def dynamic_representation(self, config: dict[str, Any]) -> DynamicRepresentationConfig:
+        defaults = DynamicRepresentationConfig()
+        return DynamicRepresentationConfig(
+            first_recompute_steps=config.get("recompute_first") or defaults.first_recompute_steps,
+            recompute_interval_steps=config.get("recompute_every") or RECOMPUTE_EVERY_STEPS,
+            max_cells=config.get("recompute_cells") or defaults.max_cells,
+        )

@@ -1,0 +1,201 @@
+"""Task: everything the three systems need to know about one task, in one object.
+
+A task names the envs it fits and builds, for exploration with restore (Algorithm 1), the
+env factory, the cell representation and the selection rule; for demonstrations, the
+extraction rule and the replay env; for robustification (Algorithm 2), the training and
+evaluation envs, the observation transforms, the networks, the per-domain settings and the
+presets; for policy-based Go-Explore (Algorithm 3), the goal cells (their one-hot encoding
+and grid neighbours) and the env. The systems, the command line, the videos and the reports
+ask a task by name (:func:`~torchrl_goexplore.tasks.get_task`) and never branch on one.
+
+A new task is one module: a subclass with a ``name`` that fills in what it supports; it is
+known as soon as the class is defined (the docs' "Adding a task" page).
+A method a task does not support raises :class:`TaskError` naming the task and the system.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import gymnasium as gym
+
+if TYPE_CHECKING:
+    from torch import nn
+    from torchrl.envs import Transform
+
+    from torchrl_goexplore.archive import Archive, SelectionWeights
+    from torchrl_goexplore.cells import CellRepresentation
+    from torchrl_goexplore.cells.downscale import DynamicRepresentationConfig
+    from torchrl_goexplore.cells.packed import PackedCells
+    from torchrl_goexplore.data.extract import ArchiveTrajectory
+
+__all__ = ["Task", "TaskError"]
+
+
+class TaskError(ValueError):
+    """A task asked for something it does not have, or given an env it does not fit."""
+
+
+class Task:
+    """The description of one task; subclasses fill in the systems they support.
+
+    Attributes:
+        name: the registry name (the ``--cells`` value of ``goexplore explore``).
+        description: one line for ``--help`` and the docs.
+        systems: the systems the task supports, of ``"explore"`` (Algorithm 1),
+            ``"robustify"`` (Algorithm 2) and ``"policy_explore"`` (Algorithm 3).
+        archive_picture: the file :meth:`draw_archive` writes in an exploration run.
+        archive_title: the heading of that picture in a run's report.
+        frames_per_step: emulator frames an env step counts (4 on Atari: frame skip 4).
+        cells_per_iteration, steps: exploration's K and L defaults (SI 3.1).
+        record_finished_min_score: exploration keeps finished episodes scoring at least
+            this (``None``: only the end-of-episode cell), which demonstrations read.
+        demo_gamma, snapshot_every: the discount of the demonstrations' returns and the
+            steps between their snapshots (``goexplore demos``).
+        video_fps: frames a second of a real-time video.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    systems: ClassVar[tuple[str, ...]] = ()
+    archive_picture: ClassVar[str] = "archive.png"
+    archive_title: ClassVar[str] = "The archive"
+    frames_per_step: ClassVar[int] = 1
+    cells_per_iteration: ClassVar[int] = 100
+    steps: ClassVar[int] = 100
+    record_finished_min_score: ClassVar[float | None] = None
+    demo_gamma: ClassVar[float] = 0.999
+    snapshot_every: ClassVar[int] = 100
+    video_fps: ClassVar[float] = 15.0
+
+    def _unsupported(self, what: str) -> TaskError:
+        return TaskError(f"task {self.name!r} does not support {what}")
+
+    # -- envs -----------------------------------------------------------------------
+    def check_env(self, env_id: str) -> None:
+        """Raises :class:`TaskError` (naming what fits) when ``env_id`` is not this task's."""
+
+    # -- exploration (Algorithm 1) ----------------------------------------------------
+    def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
+        """Adds the task's own options of ``goexplore explore`` (default ``None``: not
+        given); :meth:`explore_options` reads them. Options of another task are refused."""
+
+    def explore_flags(self) -> dict[str, str]:
+        """The task's own options: argparse ``dest`` -> the configuration entry it sets
+        (``"a.b"``: entry ``b`` of the dict ``a``). A resume compares them with the run's."""
+        return {}
+
+    def explore_options(self, args: argparse.Namespace) -> dict[str, Any]:
+        """The entries of a new run's configuration that the task's options set.
+
+        Raises:
+            TaskError: an option out of range (naming it).
+        """
+        config: dict[str, Any] = {}
+        for dest, path in self.explore_flags().items():
+            value = getattr(args, dest, None)
+            if value is not None:
+                *parents, leaf = path.split(".")
+                where = config
+                for part in parents:
+                    where = where.setdefault(part, {})
+                where[leaf] = value
+        return config
+
+    def end_on_life_loss(self) -> bool:
+        """Whether exploration ends an episode on a lost life unless the command line says."""
+        return True
+
+    def explore_env(self, config: dict[str, Any]) -> Callable[[], gym.Env]:
+        """A picklable factory of the deterministic gymnasium env exploration restores."""
+        raise self._unsupported("exploration")
+
+    def explore_cells(self, config: dict[str, Any]) -> CellRepresentation:
+        """The cell representation of a run configuration."""
+        raise self._unsupported("exploration")
+
+    def selection(self, config: dict[str, Any]) -> SelectionWeights:
+        """The selection rule of a run configuration (count weights, SI 3.6)."""
+        from torchrl_goexplore.archive import SelectionWeights
+
+        return SelectionWeights()
+
+    def dynamic_representation(self, config: dict[str, Any]) -> DynamicRepresentationConfig | None:
+        """The schedule of the representation search, for tasks whose cells are learned."""
+        return None
+
+    def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
+        """Task-specific entries of an exploration run's ``summary.json``."""
+        return {}
+
+    def progress_postfix_success(self) -> bool:
+        """Whether the progress bar shows a success flag instead of rooms."""
+        return False
+
+    def draw_archive(self, archive: Archive, config: dict[str, Any], path: str | Path) -> bool:
+        """Draws the archive (rooms found, an archive map) to ``path``; ``False`` when the
+        task has no picture of its archive."""
+        return False
+
+    # -- demonstrations ---------------------------------------------------------------
+    def extract_demos(self, archive: Archive, count: int, source: str) -> list[ArchiveTrajectory]:
+        """The trajectories of an exploration archive that become demonstrations (SI 15.1)."""
+        raise self._unsupported("demonstrations")
+
+    def replay_env(self, config: dict[str, Any], obs_type: str) -> Callable[[], gym.Env]:
+        """The env factory demonstrations are replayed in (``obs_type`` for Atari)."""
+        return self.explore_env(config)
+
+    def video_env(self, config: dict[str, Any], obs_type: str | None = None) -> gym.Env:
+        """An env whose ``render()`` shows an exploration run's frames."""
+        return self.explore_env(config)()
+
+    # -- robustification (Algorithm 2) -----------------------------------------------
+    def robustify_env(self, settings: Any, evaluation: bool = False) -> gym.Env:
+        """The gymnasium env of robustification: the demonstrations' deterministic env, or
+        the evaluation's stochastic one. ``settings`` is the
+        :class:`~torchrl_goexplore.robustify.RobustifyTask`."""
+        raise self._unsupported("robustification")
+
+    def evaluation_sticky_in_env(self) -> bool:
+        """Whether the evaluation env applies its sticky actions itself (ALE does), so the
+        evaluation stack adds none."""
+        return False
+
+    def obs_transforms(self, settings: Any) -> list[Transform]:
+        """TorchRL transforms from the raw observations to the networks' inputs."""
+        return []
+
+    def robustify_defaults(self) -> dict[str, Any]:
+        """The per-domain settings of robustification (SI 13-15): discount, lag window,
+        extra steps, start spread, stochasticity, reward scaling, success score."""
+        raise self._unsupported("robustification")
+
+    def robustify_preset(self, preset: str, report: dict[str, Any]) -> dict[str, Any]:
+        """The ``goexplore robustify`` settings that ``preset`` (``"measured"``: what met the
+        task's targets; ``"paper"``: the published runs') gives this task, for demonstrations
+        whose ``report.json`` is ``report``."""
+        return {}
+
+    def check_robustify_settings(self, settings: Any) -> None:
+        """Refuses network or input settings the task does not use (``ValueError``)."""
+
+    def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
+        """``(actor, critic, primers)`` of robustification; primers add the recurrent state."""
+        raise self._unsupported("robustification")
+
+    # -- policy-based Go-Explore (Algorithm 3) -----------------------------------------
+    def goal_cells(self) -> PackedCells:
+        """The cells of policy-based Go-Explore: one-hot goal encoding and grid neighbours
+        (as :meth:`~torchrl_goexplore.tasks.montezuma.MontezumaCells.neighbours`)."""
+        raise self._unsupported("policy-based Go-Explore")
+
+    def end_on_death(self) -> bool:
+        """Whether a policy-based episode ends at the first lost life (SI 19)."""
+        return False
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
