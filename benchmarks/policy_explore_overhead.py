@@ -43,10 +43,10 @@ from torchrl_goexplore.policy_explore import (
     make_cells,
     make_goal_env,
 )
+from torchrl_goexplore.policy_explore.checkpoint import ACTION_KEY
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.goals import GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay
-from torchrl_goexplore.policy_explore.trainer import ACTION_KEY
 
 #: The goal bookkeeping: the transforms a goal env has beyond the bare game's.
 GOAL_TRANSFORMS = (
@@ -92,13 +92,13 @@ def time_goal_transforms(env: TransformedEnv, timer: Timer) -> int:
 def collection_share(config: PolicyExploreConfig, batches: int, fill: int) -> dict[str, Any]:
     explorer = PolicyExplorer(config)
     for _ in range(fill):  # fill the archive, so that goals have trajectories to follow
-        explorer._bookkeep(explorer._collect())
+        explorer._bookkeep(explorer.collect())
     timer = Timer()
     time_goal_transforms(explorer.env, timer)
     steps, seconds = 0, 0.0
     for _ in range(batches):
         start = time.perf_counter()
-        batch = explorer._collect()
+        batch = explorer.collect()
         seconds += time.perf_counter() - start
         steps += batch.numel()
         explorer._bookkeep(batch)

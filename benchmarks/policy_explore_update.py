@@ -2,7 +2,7 @@
 
 The trainer (:class:`~torchrl_goexplore.policy_explore.PolicyExplorer`) trains on the
 returning steps only; the exploration after each final goal is masked out of the loss.
-With packing (:func:`~torchrl_goexplore.policy_explore.trainer.pack_for_update`) the
+With packing (:func:`~torchrl_goexplore.policy_explore.learning.pack_for_update`) the
 update runs its network only over the steps it reads. This script trains ``--fill``
 batches as the trainer does, then, for each of ``--batches`` collected batches, runs the
 trainer's update (``--epochs`` epochs of PPO + SIL) on the whole batch and on the packed
@@ -78,7 +78,7 @@ def main() -> None:
         steps = exploring = lengths = 0
         worst = 0.0
         for i in range(args.batches):
-            batch = explorer._collect()
+            batch = explorer.collect()
             explorer._bookkeep(batch)
             explorer.mask_returns(batch)
             exploring += float(batch[: args.num_envs].get("exploring").float().mean())

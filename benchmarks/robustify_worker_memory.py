@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    task = RobustifyTask("atari", args.env, hidden=32, widths=(8, 8, 8))
+    task = RobustifyTask("downscaled", args.env, hidden=32, widths=(8, 8, 8))  # any ALE game
     actions = np.random.default_rng(args.seed).integers(0, 18, size=args.steps)
     probe = replay_demonstration(
         task.gym_env,
@@ -62,7 +62,7 @@ def main() -> None:
         ppo=PPOConfig(rollout_len=16),
     )
     trainer = Robustifier(task, [demo], config)
-    trainer._collect()  # the workers are running and have built their envs
+    trainer.collect()  # the workers are running and have built their envs
     batched = trainer.env.base_env
     factory = batched.create_env_fn[0]
     workers = [w.pid for w in batched._workers]

@@ -33,10 +33,10 @@ from torchrl_goexplore.policy_explore import (
     make_cells,
     make_goal_env,
 )
+from torchrl_goexplore.policy_explore.checkpoint import ACTION_KEY
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.goals import PolicyArchive
-from torchrl_goexplore.policy_explore.trainer import (
-    ACTION_KEY,
+from torchrl_goexplore.policy_explore.learning import (
     count_rooms,
     end_returns_at_goal,
     make_policy_networks,

@@ -55,7 +55,7 @@ if not (DEMOS / "demos.json").exists():
     raise SystemExit(f"no demonstrations at {DEMOS}: run examples/atari_explore.py first")
 buffer = DemoBuffer.load(DEMOS)
 demos = [buffer.demo(i).clone() for i in range(buffer.num_demos)]
-task = RobustifyTask("atari", ENV_ID, hidden=HIDDEN, widths=WIDTHS, grey=GREY)
+task = RobustifyTask("montezuma", ENV_ID, hidden=HIDDEN, widths=WIDTHS, grey=GREY)
 
 torch.manual_seed(SEED)
 config = RobustifyConfig(
@@ -75,14 +75,7 @@ config.validate()
 
 # the backward curriculum: one start point per demonstration, moved back as they succeed;
 # the envs read the start points (and the share of episodes from the true start) at reset
-curriculum = BackwardCurriculum(
-    [d.batch_size[0] for d in demos],
-    spread=config.spread,
-    threshold=config.threshold,
-    later_prob=config.later_prob,
-    half_life=config.half_life,
-    seed=SEED,
-)
+curriculum = BackwardCurriculum.from_config(demos, config)
 start_points = curriculum.start_points.clone()
 virtual_prob = torch.tensor([curriculum.virtual_prob()])
 

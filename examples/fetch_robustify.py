@@ -80,14 +80,7 @@ config.validate()
 
 # the backward curriculum: one start point per demonstration, moved back as they succeed;
 # the envs read the start points (and the share of episodes from the true start) at reset
-curriculum = BackwardCurriculum(
-    [d.batch_size[0] for d in demos],
-    spread=config.spread,
-    threshold=config.threshold,
-    later_prob=config.later_prob,
-    half_life=config.half_life,
-    seed=SEED,
-)
+curriculum = BackwardCurriculum.from_config(demos, config)
 start_points = curriculum.start_points.clone()
 virtual_prob = torch.tensor([curriculum.virtual_prob()])
 

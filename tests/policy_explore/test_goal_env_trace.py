@@ -17,8 +17,8 @@ import pytest
 import torch
 
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, make_cells, make_goal_env
+from torchrl_goexplore.policy_explore.checkpoint import ACTION_KEY
 from torchrl_goexplore.policy_explore.goals import PolicyArchive
-from torchrl_goexplore.policy_explore.trainer import ACTION_KEY
 
 TRACE = Path(__file__).parent / "data" / "goal_env_trace.npz"
 STEPS = 300

@@ -11,8 +11,8 @@ from torchrl.modules import set_recurrent_mode
 from torchrl_goexplore.learning.update import compute_advantages, stale_actor_keys
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
+from torchrl_goexplore.policy_explore.learning import end_returns_at_goal, pack_for_update
 from torchrl_goexplore.policy_explore.packing import needed_runs, pack_masked_steps
-from torchrl_goexplore.policy_explore.trainer import end_returns_at_goal, pack_for_update
 
 
 def test_needed_runs_reach_back_to_the_last_fresh_state():
@@ -60,7 +60,7 @@ def explorer_batch():
     )
     explorer = PolicyExplorer(config)
     explorer.train(frames=2 * 3 * 32 * 4)
-    batch = explorer._collect()
+    batch = explorer.collect()
     explorer._bookkeep(batch)
     end_returns_at_goal(batch)
     batch = batch.exclude(*stale_actor_keys(explorer.actor))

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from torchrl_goexplore.cli import main
-from torchrl_goexplore.policy_explore.trainer import PolicyExplorer, load_policy_checkpoint
+from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
+from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 from torchrl_goexplore.runs import CheckpointError
 
 TINY = ["--num-envs", "2", "--rollout-len", "16", "--hidden", "8", "--widths", "2,2,2"]

@@ -63,7 +63,7 @@ def test_worker_processes_draw_goals_from_the_trainers_archive():
         trainer.train(frames=3 * 128)  # 3 batches of 2 envs x 16 steps x 4 frames
         assert trainer.frames == 384 and len(trainer.archive) > 1
         known = set(trainer.archive.cells.tolist())
-        batches = [trainer._collect() for _ in range(2)]
+        batches = [trainer.collect() for _ in range(2)]
         for batch in batches:
             assert batch.shape == (3, 16)  # 2 exploring envs, then the SIL actor
             assert set(batch["final_goal"][:2].unique().tolist()) <= known
@@ -74,6 +74,6 @@ def test_worker_processes_draw_goals_from_the_trainers_archive():
             for p in trainer.critic.parameters():
                 p.zero_()
         trainer.collector.update_policy_weights_(trainer.policy)
-        assert (trainer._collect()["state_value"] == 0).all()
+        assert (trainer.collect()["state_value"] == 0).all()
     finally:
         trainer.close()

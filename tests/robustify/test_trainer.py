@@ -192,7 +192,7 @@ def test_shared_transforms_keep_per_env_episode_scores():
     names = [type(t).__name__ for t in trainer.env.transform]
     assert "RewardSum" in names and "InitTracker" in names
     threads = torch.get_num_threads()
-    batch = trainer._collect()
+    batch = trainer.collect()
     assert torch.get_num_threads() == threads  # the collection thread count was restored
     reward = batch["next", "reward"][..., 0]
     score = batch["next", "episode_score"][..., 0]
@@ -236,7 +236,7 @@ def _hand_advantages(trainer, batch):
 def test_torchrl_gae_reproduces_the_hand_computation_and_bootstraps_only_truncations():
     config = _config(num_envs=4, num_sil_envs=0, rollout_len=64, warmup=0)
     trainer = Robustifier(TASK, [_demo()], config)
-    batch = trainer._collect().exclude(*stale_actor_keys(trainer.actor))
+    batch = trainer.collect().exclude(*stale_actor_keys(trainer.actor))
     nxt = batch["next"]
     truncated = (nxt["truncated"] & ~nxt["terminated"]).squeeze(-1)
     assert truncated[:, :-1].any() and nxt["terminated"].any()  # both kinds of episode end
@@ -293,7 +293,7 @@ def test_collection_in_worker_processes():
         assert trainer.env is None and trainer.frames_per_batch == 4 * 16
         trainer.train(frames=2 * trainer.frames_per_batch)
         assert trainer.frames == 128 and trainer.iterations == 2
-        batch = trainer._collect()
+        batch = trainer.collect()
         assert batch.shape == (4, 16)
         # the one-process row order: 3 training envs, then the SIL actor
         assert not batch["sil_mask"][:3].any() and batch["sil_mask"][3].all()
@@ -303,7 +303,7 @@ def test_collection_in_worker_processes():
             for p in trainer.critic.parameters():
                 p.zero_()
         trainer._send_weights()
-        assert (trainer._collect()["state_value"] == 0).all()
+        assert (trainer.collect()["state_value"] == 0).all()
     finally:
         trainer.close()
 
@@ -325,7 +325,7 @@ def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
         # the actors start every later episode where the driver's curriculum says
         trainer.start_points.fill_(2)
         trainer.virtual_prob.fill_(0.0)
-        batch = trainer._collect()
+        batch = trainer.collect()
         assert batch.shape == (4, 16)
         assert not batch["sil_mask"][:3].any() and batch["sil_mask"][3].all()
         # a reset at the last step of the previous batch came before the change
@@ -335,7 +335,7 @@ def test_collection_on_ray_actors_reads_the_curriculum_of_the_driver():
             for p in trainer.critic.parameters():
                 p.zero_()
         trainer._send_weights()
-        assert (trainer._collect()["state_value"] == 0).all()
+        assert (trainer.collect()["state_value"] == 0).all()
     finally:
         trainer.close()
 

@@ -180,7 +180,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _is_policy_run(path: str) -> bool:
-    from torchrl_goexplore.policy_explore.trainer import load_policy_checkpoint
+    from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
     from torchrl_goexplore.runs import CheckpointError
 
     try:

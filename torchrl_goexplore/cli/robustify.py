@@ -166,7 +166,7 @@ def evaluate_checkpoint(
         checkpoint_file,
         load_checkpoint,
     )
-    from torchrl_goexplore.robustify.trainer import checkpoint_task_and_config, evaluate_actor
+    from torchrl_goexplore.robustify.evaluation import checkpoint_task_and_config, evaluate_actor
 
     file = checkpoint_file(checkpoint)
     try:

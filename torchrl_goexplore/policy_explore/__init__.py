@@ -6,9 +6,16 @@ from torchrl_goexplore.policy_explore.atari import (
     goal_task_names,
     make_cells,
 )
+from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
 from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_return
+from torchrl_goexplore.policy_explore.learning import (
+    count_rooms,
+    end_returns_at_goal,
+    make_policy_networks,
+    pack_for_update,
+)
 from torchrl_goexplore.policy_explore.packing import needed_runs, pack_masked_steps
 from torchrl_goexplore.policy_explore.sil import (
     TrajectoryReplay,
@@ -16,14 +23,7 @@ from torchrl_goexplore.policy_explore.sil import (
     sil_returns,
     step_cells,
 )
-from torchrl_goexplore.policy_explore.trainer import (
-    PolicyExplorer,
-    count_rooms,
-    end_returns_at_goal,
-    load_policy_checkpoint,
-    make_policy_networks,
-    pack_for_update,
-)
+from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 from torchrl_goexplore.policy_explore.transforms import (
     ExecutedAction,
     ExplorationMode,

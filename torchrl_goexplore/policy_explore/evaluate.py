@@ -22,15 +22,15 @@ from torchrl_goexplore.envs.threads import close_batched_env
 from torchrl_goexplore.learning.checkpoint import checkpoint_file
 from torchrl_goexplore.learning.evaluation import bootstrap_ci, reset_envs, summarise_scores
 from torchrl_goexplore.policy_explore.atari import make_cells
-from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
-from torchrl_goexplore.policy_explore.envs import make_goal_env
-from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
-from torchrl_goexplore.policy_explore.trainer import (
+from torchrl_goexplore.policy_explore.checkpoint import (
     ACTION_KEY,
     ARCHIVE_FILE,
     load_policy_checkpoint,
-    make_policy_networks,
 )
+from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.envs import make_goal_env
+from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
+from torchrl_goexplore.policy_explore.learning import make_policy_networks
 
 __all__ = ["GOALS", "evaluate_return"]
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import time
 from collections import deque
 from pathlib import Path
@@ -40,135 +39,41 @@ from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
     checkpoint_file,
-    load_checkpoint,
     save_checkpoint,
 )
 from torchrl_goexplore.learning.config import merge_settings
+from torchrl_goexplore.learning.trainer import LearningLoop
 from torchrl_goexplore.learning.update import (
     collection_policy,
     compute_advantages,
     load_learner_state,
     make_loss,
-    next_batch,
     ppo_sil_update,
     stale_actor_keys,
 )
-from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
-from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
+from torchrl_goexplore.policy_explore.atari import make_cells
+from torchrl_goexplore.policy_explore.checkpoint import (
+    ACTION_KEY,
+    ARCHIVE_FILE,
+    CHECKPOINT_KIND,
+    CHECKPOINT_VERSION,
+    NEXT_STEP,
+    load_policy_checkpoint,
+)
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
-from torchrl_goexplore.policy_explore.packing import pack_masked_steps
+from torchrl_goexplore.policy_explore.learning import (
+    count_rooms,
+    end_returns_at_goal,
+    make_policy_networks,
+    pack_for_update,
+)
 
-__all__ = [
-    "CHECKPOINT_KIND",
-    "PolicyExplorer",
-    "count_rooms",
-    "end_returns_at_goal",
-    "load_policy_checkpoint",
-    "make_policy_networks",
-    "pack_for_update",
-]
-
-CHECKPOINT_KIND = "torchrl_goexplore.policy_explore"
-_VERSION = 1
-_REQUIRED = ("version", "kind", "config", "actor", "critic", "optimizer", "counters", "history")
-_NEXT_STEP = "give the output folder of a `goexplore policy-explore` run (or its checkpoint.pt)"
-ARCHIVE_FILE = "policy_archive.npz"
-#: The archive keeps the executed actions (sticky ones included): what a SIL actor replays.
-ACTION_KEY = ("next", "executed_action")
+__all__ = ["PolicyExplorer"]
 
 
-def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring") -> None:
-    """Marks the steps that reach the final goal ``done`` and ``terminated`` (in place):
-    the return ends there, and the exploration that follows is no part of it.
-
-    Examples:
-        >>> from tensordict import TensorDict
-        >>> f = lambda v: torch.tensor([v])
-        >>> batch = TensorDict({"exploring": f([False, False, True]), "next": {
-        ...     "exploring": f([False, True, True]), "done": f([[False]] * 3),
-        ...     "terminated": f([[False]] * 3)}}, [1, 3])
-        >>> end_returns_at_goal(batch)
-        >>> batch["next", "done"].squeeze(-1).tolist()
-        [[False, True, False]]
-    """
-    reached = batch.get(("next", exploring_key)) & ~batch.get(exploring_key)
-    for key in ("done", "terminated"):
-        entry = batch.get(("next", key))
-        batch.set(("next", key), entry | reached.reshape(entry.shape))
-
-
-def pack_for_update(
-    batch: TensorDictBase, num_envs: int
-) -> tuple[TensorDictBase, TensorDictBase | None]:
-    """The steps the update reads (:func:`~torchrl_goexplore.policy_explore.packing.
-    pack_masked_steps`): the exploring envs' returning steps (``loss_mask``) and the SIL
-    actors' replayed steps (``sil_mask``, ``None`` without SIL actors), each group packed
-    in its own rows. The update's losses are those of the whole batch; exploration steps,
-    which carry no gradient, cost no forward or backward pass."""
-    ppo = pack_masked_steps(batch[:num_envs])
-    if batch.shape[0] == num_envs:
-        return ppo, None
-    return ppo, pack_masked_steps(batch[num_envs:], mask_key="sil_mask")
-
-
-def count_rooms(cells: Any, keys: np.ndarray) -> int:
-    """Distinct (level, room) pairs among cell keys (the end-of-episode cell left out).
-
-    Examples:
-        >>> from torchrl_goexplore.tasks.montezuma import MontezumaCells
-        >>> cells = MontezumaCells()
-        >>> keys = [cells.encode({"level": 0, "room": r, "keys": 0, "x": 1, "y": 1})
-        ...         for r in (1, 1, 0)]
-        >>> count_rooms(cells, np.array(keys + [-1]))
-        2
-    """
-    keys = np.asarray(keys, dtype=np.int64)
-    keys = keys[keys != DONE_CELL]
-    if len(keys) == 0:
-        return 0
-    fields = cells.decode(keys)
-    level = fields.get("level", np.zeros_like(keys))
-    return len(set(zip(level.tolist(), fields["room"].tolist())))
-
-
-def make_policy_networks(config: PolicyExploreConfig) -> tuple[Any, Any, Any]:
-    """``(actor, critic, gru)`` of a run: the paper's goal-conditioned network
-    (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_actor_critic`) for
-    the game's actions and the cells' goal encoding."""
-    game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())()
-    num_actions = int(game.action_space.n)
-    game.close()
-    return make_goal_conditioned_actor_critic(
-        num_actions,
-        make_cells(config.cells, config.env_id).one_hot_size,
-        widths=tuple(config.widths),
-        hidden=config.hidden,
-        frames=config.frame_stack,
-        grey=config.grey,
-    )
-
-
-def load_policy_checkpoint(path: str | Path) -> dict[str, Any]:
-    """A policy-explore ``checkpoint.pt`` (the file or its run folder), read with
-    ``weights_only=True``.
-
-    Raises:
-        CheckpointError: missing, damaged, foreign or of another version (named).
-    """
-    state = load_checkpoint(
-        path, required=_REQUIRED, versions=(_VERSION,), what="policy-explore", next_step=_NEXT_STEP
-    )
-    if state["kind"] != CHECKPOINT_KIND:
-        raise CheckpointError(
-            f"{checkpoint_file(path)}: not a policy-explore checkpoint (kind "
-            f"{state['kind']!r}); {_NEXT_STEP}"
-        )
-    return state
-
-
-class PolicyExplorer:
+class PolicyExplorer(LearningLoop):
     """Policy-based Go-Explore on an ALE game: goal envs, archive, PPO (+ SIL).
 
     Args:
@@ -187,6 +92,9 @@ class PolicyExplorer:
         (128, True)
         >>> explorer.close()
     """
+
+    frames_are_total = True  # train(frames=N): N emulator frames in all
+    progress_name = "policy-explore"
 
     def __init__(
         self, config: PolicyExploreConfig, out: str | Path | None = None, logger: Any = None
@@ -270,42 +178,13 @@ class PolicyExplorer:
         )
 
     # -- training ------------------------------------------------------------------
-    def train(
-        self, frames: int | None = None, minutes: float | None = None, progress: bool = False
-    ) -> dict[str, Any]:
-        """Trains until the run's emulator frames reach ``frames`` (a total, not more
-        frames) or ``minutes`` more minutes pass (whichever first)."""
-        if frames is None and minutes is None:
-            raise ValueError("give frames or minutes (or both)")
-        target = frames if frames is not None else math.inf
-        deadline = time.monotonic() + 60.0 * minutes if minutes is not None else math.inf
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=frames, initial=self.frames, unit="frame", desc="policy-explore")
-        stats: dict[str, Any] = {}
-        while self.frames < target and time.monotonic() < deadline:
-            stats = self.iteration()
-            if bar is not None:
-                bar.update(stats["new_frames"])
-                bar.set_postfix(
-                    cells=stats["cells"], rooms=stats["rooms"], score=stats["max_score"]
-                )
-            if self.out is not None and (
-                time.monotonic() - self._last_checkpoint >= self.config.checkpoint_every_s
-            ):
-                self.save()
-        if bar is not None:
-            bar.close()
-        if self.out is not None:
-            self.save()
-        return stats
+    def postfix(self, stats: dict[str, Any]) -> dict[str, Any]:
+        return {"cells": stats["cells"], "rooms": stats["rooms"], "score": stats["max_score"]}
 
     def iteration(self) -> dict[str, Any]:
         """One batch: collect, update the archive and the return statistics, optimise."""
         t0 = time.monotonic()
-        batch = self._collect()
+        batch = self.collect()
         t1 = time.monotonic()
         before = self.archive.frames
         self._bookkeep(batch)
@@ -328,16 +207,8 @@ class PolicyExplorer:
             exploring=float(batch[: self.config.num_envs].get("exploring").float().mean()),
         )
         self.history.append({k: v for k, v in stats.items() if not k.startswith("loss_")})
-        self._log(stats)
+        self.log(stats)
         return stats
-
-    def _collect(self) -> TensorDictBase:
-        if self._iterator is None:
-            self._iterator = iter(self.collector)
-        batch = next_batch(self._iterator, self.config.collect_threads)
-        if self._row_order is not None:  # the workers' rows in the one-process order
-            batch = batch[self._row_order]
-        return batch
 
     def _bookkeep(self, batch: TensorDictBase) -> None:
         """The archive update from every step, return outcomes, the best score."""
@@ -428,18 +299,11 @@ class PolicyExplorer:
             "return_attempts": self.return_attempts,
         }
 
-    def _log(self, stats: dict[str, Any]) -> None:
-        if self.logger is None:
-            return
-        for key, value in stats.items():
-            if isinstance(value, (int, float)) and key != "frames":
-                self.logger.log_scalar(key, float(value), step=self.frames)
-
     # -- checkpoints ---------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         """Everything but the archive (saved beside it, :meth:`save`)."""
         return {
-            "version": _VERSION,
+            "version": CHECKPOINT_VERSION,
             "kind": CHECKPOINT_KIND,
             "config": self.config.to_dict(),
             "actor": self.actor.state_dict(),
@@ -521,7 +385,7 @@ class PolicyExplorer:
             config.validate()
         except (TypeError, ValueError) as err:
             raise CheckpointError(
-                f"{file}: the stored config is not one of this package ({err}); {_NEXT_STEP}"
+                f"{file}: the stored config is not one of this package ({err}); {NEXT_STEP}"
             ) from None
         loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
         trainer = cls(config, out=out if out is not None else file.parent)
@@ -533,7 +397,7 @@ class PolicyExplorer:
             first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
             raise CheckpointError(
                 f"{file}: the checkpoint does not fit this package's networks "
-                f"({type(err).__name__}: {first}); {_NEXT_STEP}"
+                f"({type(err).__name__}: {first}); {NEXT_STEP}"
             ) from None
         return trainer
 

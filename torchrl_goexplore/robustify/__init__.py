@@ -4,6 +4,7 @@ from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, BackwardCurriculum, sample_start
 from torchrl_goexplore.robustify.demos import load_demos
 from torchrl_goexplore.robustify.envs import make_robustify_env
+from torchrl_goexplore.robustify.evaluation import evaluate_actor
 from torchrl_goexplore.robustify.single_env import (
     make_eval_env,
     make_train_env,
@@ -11,7 +12,7 @@ from torchrl_goexplore.robustify.single_env import (
     shared_transforms,
 )
 from torchrl_goexplore.robustify.tasks import RobustifyTask, make_networks
-from torchrl_goexplore.robustify.trainer import Robustifier, evaluate_actor
+from torchrl_goexplore.robustify.trainer import Robustifier
 from torchrl_goexplore.robustify.transforms import BackwardStartTransform, NoopStart
 
 __all__ = [

@@ -140,6 +140,22 @@ class BackwardCurriculum:
     def num_demos(self) -> int:
         return len(self.lengths)
 
+    @classmethod
+    def from_config(cls, demos: list[Any], config: Any) -> BackwardCurriculum:
+        """The curriculum over ``demos`` (``TensorDict[T]`` each) with the settings of a
+        resolved :class:`~torchrl_goexplore.robustify.RobustifyConfig` (spread, threshold,
+        share of later starts, check interval, half-life, virtual demo, seed)."""
+        return cls(
+            [d.batch_size[0] for d in demos],
+            spread=config.spread,
+            threshold=config.threshold,
+            later_prob=config.later_prob,
+            check_every=config.check_every,
+            half_life=config.half_life,
+            use_virtual=config.use_virtual,
+            seed=config.seed,
+        )
+
     def virtual_prob(self) -> float:
         """``p_v`` of Algorithm 2 (0 when the virtual demonstration is not used)."""
         if not self.use_virtual:

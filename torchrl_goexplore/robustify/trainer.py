@@ -23,9 +23,7 @@ It holds only tensors and plain containers and is read with ``weights_only=True`
 from __future__ import annotations
 
 import copy
-import functools
 import json
-import math
 import tempfile
 import time
 from dataclasses import asdict, fields
@@ -35,16 +33,13 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import MemoryMappedTensor, TensorDict, TensorDictBase
-from torch import nn
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import (
-    Compose,
-    SerialEnv,
     TransformedEnv,
 )
 
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
-from torchrl_goexplore.envs.threads import close_batched_env, keep_torch_threads
+from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.checkpoint import (
     CHECKPOINT_VERSION,
     CheckpointError,
@@ -53,92 +48,25 @@ from torchrl_goexplore.learning.checkpoint import (
     save_checkpoint,
 )
 from torchrl_goexplore.learning.config import merge_settings
-from torchrl_goexplore.learning.evaluation import evaluate_policy, summarise_scores
+from torchrl_goexplore.learning.trainer import LearningLoop
 from torchrl_goexplore.learning.update import (
     compute_advantages,
     load_learner_state,
     make_loss,
-    next_batch,
     ppo_sil_update,
     stale_actor_keys,
 )
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.curriculum import BackwardCurriculum
 from torchrl_goexplore.robustify.envs import make_robustify_env, worker_env_factories
-from torchrl_goexplore.robustify.single_env import make_eval_env, num_sil_envs, shared_transforms
+from torchrl_goexplore.robustify.evaluation import checkpoint_task_and_config, evaluate_actor
+from torchrl_goexplore.robustify.single_env import num_sil_envs
 from torchrl_goexplore.robustify.tasks import RobustifyTask, make_networks
 
-__all__ = ["Robustifier", "checkpoint_task_and_config", "evaluate_actor"]
+__all__ = ["Robustifier"]
 
 
-def evaluate_actor(
-    task: RobustifyTask,
-    config: RobustifyConfig,
-    actor: nn.Module,
-    episodes: int,
-    *,
-    num_envs: int = 10,
-    max_steps: int | None = None,
-    stop_score: float | None = None,
-    seed: int = 12345,
-    deterministic: bool = False,
-    progress: bool = False,
-) -> dict[str, Any]:
-    """Plays ``episodes`` episodes of ``actor`` from the true start in ``num_envs``
-    evaluation envs (:func:`make_eval_env`) and summarises the scores.
-
-    With ``deterministic`` the actor plays its distribution's mode; the env's actuator
-    noise (sticky actions, Gaussian noise, no-ops) applies either way.
-    """
-    if any(p.device.type != "cpu" for p in actor.parameters()):
-        actor = copy.deepcopy(actor).cpu()  # the evaluation envs run on the CPU
-    n = max(1, min(num_envs, episodes))
-    fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
-    env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
-    try:
-        scores, lengths = evaluate_policy(
-            env,
-            actor,
-            episodes,
-            max_steps=max_steps,
-            stop_score=stop_score,
-            deterministic=deterministic,
-            progress=bar,
-        )
-    finally:
-        close_batched_env(env)
-        if bar is not None:
-            bar.close()
-    return summarise_scores(scores, config.success_score, lengths)
-
-
-def checkpoint_task_and_config(
-    state: dict[str, Any], file: str | Path
-) -> tuple[RobustifyTask, RobustifyConfig]:
-    """The task and config stored in a loaded checkpoint.
-
-    Raises:
-        CheckpointError: they are not a task's and a config's entries (named with ``file``).
-    """
-    try:
-        task = RobustifyTask(**state["task"])
-        config = RobustifyConfig.from_dict(state["config"])
-    except (TypeError, ValueError) as err:
-        message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
-        raise CheckpointError(
-            f"{file}: the checkpoint's task or config is not one of this package "
-            f"({type(err).__name__}: {message}); give the output folder of a "
-            "`goexplore robustify` run"
-        ) from None
-    return task, config
-
-
-class Robustifier:
+class Robustifier(LearningLoop):
     """Trains a policy from demonstrations with the backward curriculum, PPO and SIL.
 
     Args:
@@ -166,6 +94,8 @@ class Robustifier:
         >>> trainer.close()
     """
 
+    progress_name = "robustify"  # train(frames=N): N more frames
+
     def __init__(
         self,
         task: RobustifyTask,
@@ -183,16 +113,7 @@ class Robustifier:
         cfg = self.config
         torch.manual_seed(cfg.seed)
         self.out = Path(out) if out is not None else None
-        self.curriculum = BackwardCurriculum(
-            [d.batch_size[0] for d in demos],
-            spread=cfg.spread,
-            threshold=cfg.threshold,
-            later_prob=cfg.later_prob,
-            check_every=cfg.check_every,
-            half_life=cfg.half_life,
-            use_virtual=cfg.use_virtual,
-            seed=cfg.seed,
-        )
+        self.curriculum = BackwardCurriculum.from_config(demos, cfg)
         self._shared_dir = None
         self.start_points = self._shared(self.curriculum.start_points.clone(), "start_points")
         self.virtual_prob = self._shared(torch.tensor([self._virtual_prob()]), "virtual_prob")
@@ -297,70 +218,39 @@ class Robustifier:
         return self.curriculum.virtual_prob() if self.config.curriculum else 1.0
 
     # -- training ------------------------------------------------------------------
-    def train(
-        self,
-        frames: int | None = None,
-        minutes: float | None = None,
-        progress: bool = False,
-    ) -> dict[str, Any]:
-        """Trains until ``frames`` more env steps or ``minutes`` more minutes (either)."""
-        if frames is None and minutes is None:
-            raise ValueError("give frames or minutes (or both)")
-        target = self.frames + frames if frames is not None else math.inf
-        deadline = time.monotonic() + 60.0 * minutes if minutes is not None else math.inf
-        bar = None
-        if progress:
-            from tqdm import tqdm
+    def iteration(self) -> dict[str, Any]:
+        """One batch: collect, report the episodes to the curriculum, optimise, evaluate
+        when due."""
+        t0 = time.monotonic()
+        batch = self.collect()
+        t1 = time.monotonic()
+        self._report_outcomes(batch)
+        stats = self._optimise(batch)
+        t2 = time.monotonic()
+        self.collect_seconds += t1 - t0
+        self.optim_seconds += t2 - t1
+        self.seconds += t2 - t0
+        n = batch.numel()
+        self.frames += n
+        self.policy_frames += int(batch.get("loss_mask").sum())
+        self.iterations += 1
+        stats.update(self._curriculum_stats())
+        stats.update(
+            frames=self.frames,
+            collect_fps=n / max(t1 - t0, 1e-9),
+            optim_fps=n / max(t2 - t1, 1e-9),
+        )
+        self.history.append(stats)
+        self.log(stats)
+        if self._eval_due(n):
+            self.evaluate(self.config.eval_episodes)
+        return {**stats, "new_frames": n}
 
-            bar = tqdm(total=None if frames is None else frames, unit="frame", desc="robustify")
-        stats: dict[str, Any] = {}
-        while self.frames < target and time.monotonic() < deadline:
-            t0 = time.monotonic()
-            batch = self._collect()
-            t1 = time.monotonic()
-            self._report_outcomes(batch)
-            stats = self._optimise(batch)
-            t2 = time.monotonic()
-            self.collect_seconds += t1 - t0
-            self.optim_seconds += t2 - t1
-            self.seconds += t2 - t0
-            n = batch.numel()
-            self.frames += n
-            self.policy_frames += int(batch.get("loss_mask").sum())
-            self.iterations += 1
-            stats.update(self._curriculum_stats())
-            stats.update(
-                frames=self.frames,
-                collect_fps=n / max(t1 - t0, 1e-9),
-                optim_fps=n / max(t2 - t1, 1e-9),
-            )
-            self.history.append(stats)
-            self._log(stats)
-            if bar is not None:
-                bar.update(n)
-                bar.set_postfix(
-                    start=",".join(str(int(s)) for s in self.curriculum.start_points[:4]),
-                    pv=f"{self.virtual_prob.item():.2f}",
-                )
-            if self._eval_due(n):
-                self.evaluate(self.config.eval_episodes)
-            if self.out is not None and (
-                time.monotonic() - self._last_checkpoint >= self.config.checkpoint_every_s
-            ):
-                self.save()
-        if bar is not None:
-            bar.close()
-        if self.out is not None:
-            self.save()
-        return stats
-
-    def _collect(self) -> TensorDictBase:
-        if self._iterator is None:
-            self._iterator = iter(self.collector)
-        batch = next_batch(self._iterator, self.config.collect_threads)
-        if self._row_order is not None:  # the workers' rows in the one-process order
-            batch = batch[self._row_order]
-        return batch
+    def postfix(self, stats: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "start": ",".join(str(int(s)) for s in self.curriculum.start_points[:4]),
+            "pv": f"{self.virtual_prob.item():.2f}",
+        }
 
     def _eval_due(self, n: int) -> bool:
         every = self.config.eval_every_frames
@@ -406,13 +296,6 @@ class Robustifier:
         if self.episode_scores:
             stats["virtual_score"] = float(np.mean(self.episode_scores[-20:]))
         return stats
-
-    def _log(self, stats: dict[str, Any]) -> None:
-        if self.logger is None:
-            return
-        for key, value in stats.items():
-            if isinstance(value, (int, float)) and key != "frames":
-                self.logger.log_scalar(key, float(value), step=self.frames)
 
     # -- evaluation ----------------------------------------------------------------
     def evaluate(

@@ -22,12 +22,13 @@ from torchrl.envs import CatFrames, Transform
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells import CellRepresentation, DownscaleCells, DynamicRepresentationConfig
+from torchrl_goexplore.cells.packed import PackedCells
 from torchrl_goexplore.data.extract import ArchiveTrajectory, extract_atari_demo
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
 from torchrl_goexplore.envs.frames import DownsampleFrames
 from torchrl_goexplore.tasks.base import Task, TaskError
 
-__all__ = ["RECOMPUTE_EVERY_STEPS", "AtariTask", "DownscaledAtariTask"]
+__all__ = ["RECOMPUTE_EVERY_STEPS", "AtariTask", "DownscaledAtariTask", "RamCellsTask"]
 
 # The paper recomputes the downscaling every 10M steps of runs billions of frames long; in a
 # 12M-frame run that schedule never refines the first, ~24-cell representation (measured:
@@ -112,12 +113,6 @@ class AtariTask(Task):
             settings["eval_stop_score"] = max(float(d["score"]) for d in demos)
         return settings
 
-    def check_robustify_settings(self, settings: Any) -> None:
-        if settings.init_scale != 1.0:
-            raise ValueError(f"init_scale applies to fetch tasks only, got {self.name!r}")
-        if settings.obs_loc is not None or settings.obs_scale is not None:
-            raise ValueError(f"obs_loc / obs_scale apply to fetch tasks only, got {self.name!r}")
-
     def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
         from torchrl_goexplore.modules.policies import CONV_DTYPES, make_atari_actor_critic
 
@@ -134,6 +129,59 @@ class AtariTask(Task):
             conv_dtype=CONV_DTYPES[settings.conv_dtype],
         )
         return actor, critic, [gru.make_tensordict_primer()]
+
+
+class RamCellsTask(AtariTask):
+    """An Atari game with domain cells read from the console RAM (a family: Montezuma's
+    Revenge and Pitfall subclass it), goal cells for policy-based Go-Explore and the
+    picture of the rooms found.
+
+    Attributes:
+        cells_class: the game's :class:`~torchrl_goexplore.cells.packed.PackedCells`.
+        pyramid: draw the rooms in Montezuma's pyramid (else on a grid).
+    """
+
+    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify", "policy_explore")
+    archive_picture: ClassVar[str] = "rooms.png"
+    archive_title: ClassVar[str] = "Rooms found"
+    cells_class: ClassVar[type[PackedCells]]
+    pyramid: ClassVar[bool] = False
+
+    @property
+    def config_entry(self) -> str:
+        """The entry of a run's configuration that holds the cells' settings."""
+        return f"{self.name}_cells"
+
+    def check_env(self, env_id: str) -> None:
+        super().check_env(env_id)
+        try:
+            self.cells_class.check_env(env_id)
+        except ValueError as err:
+            raise TaskError(f"--cells {self.name}: {err}") from None
+
+    def explore_cells(self, config: dict[str, Any]) -> PackedCells:
+        """The cells of a run configuration (its ``<name>_cells`` entry).
+
+        Raises:
+            TaskError: no such entry (a configuration of another release).
+        """
+        if self.config_entry not in config:
+            raise TaskError(
+                f"the run's configuration has no {self.config_entry!r} entry (written by every "
+                f"`goexplore explore --cells {self.name}` run): not a run of this release"
+            )
+        return self.cells_class(**config[self.config_entry])
+
+    def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
+        from torchrl_goexplore.plot import plot_rooms
+
+        if len(archive) == 0:
+            return False
+        plot_rooms(archive, config["env"], path, montezuma=self.pyramid)
+        return True
+
+    def goal_cells(self) -> PackedCells:
+        return self.cells_class(in_key="ram")
 
 
 class DownscaledAtariTask(AtariTask):

@@ -69,12 +69,6 @@ class CorridorTask(Task):
             noise_std=0.0, noop_max=0, reward_c=None, success_score=1.0,
         )  # fmt: skip
 
-    def check_robustify_settings(self, settings: Any) -> None:
-        if settings.init_scale != 1.0:
-            raise ValueError(f"init_scale applies to fetch tasks only, got {self.name!r}")
-        if settings.obs_loc is not None or settings.obs_scale is not None:
-            raise ValueError(f"obs_loc / obs_scale apply to fetch tasks only, got {self.name!r}")
-
     def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
         from torchrl_goexplore.modules.policies import make_mlp_actor_critic
 

@@ -213,6 +213,9 @@ class FetchTask(Task):
             [torch.cat([d["observation"], d["desired_goal"]], -1).double() for d in demos]
         )
 
+    def check_robustify_settings(self, settings: Any) -> None:
+        """Fetch uses every setting (its inputs may be standardised, its spread set)."""
+
     def robustify_defaults(self) -> dict[str, Any]:
         return dict(
             gamma=0.99, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,

@@ -20,7 +20,7 @@ import torch
 from torchrl_goexplore.archive.selection import SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram, ram_int64
-from torchrl_goexplore.tasks.atari import AtariTask
+from torchrl_goexplore.tasks.atari import RamCellsTask
 from torchrl_goexplore.tasks.base import TaskError
 
 __all__ = ["MontezumaCells", "MontezumaSelectionWeights", "MontezumaTask"]
@@ -327,7 +327,7 @@ def _ram(room: int, x: int) -> torch.Tensor:
     return ram
 
 
-class MontezumaTask(AtariTask):
+class MontezumaTask(RamCellsTask):
     """Montezuma's Revenge with domain knowledge: RAM cells, the domain selection rule of
     SI 3.6 (counter weights, the level factor, missing-neighbour bonus), the rooms picture.
 
@@ -339,16 +339,8 @@ class MontezumaTask(AtariTask):
 
     name: ClassVar[str] = "montezuma"
     description: ClassVar[str] = "Montezuma's Revenge, domain cells from the RAM (SI 3.3)"
-    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify", "policy_explore")
-    archive_picture: ClassVar[str] = "rooms.png"
-    archive_title: ClassVar[str] = "Rooms found"
-
-    def check_env(self, env_id: str) -> None:
-        super().check_env(env_id)
-        try:
-            MontezumaCells.check_env(env_id)
-        except ValueError as err:
-            raise TaskError(f"--cells {self.name}: {err}") from None
+    cells_class: ClassVar[type[PackedCells]] = MontezumaCells
+    pyramid: ClassVar[bool] = True
 
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
@@ -389,35 +381,9 @@ class MontezumaTask(AtariTask):
             "generic_weights": bool(args.generic_weights),
         }
 
-    def explore_cells(self, config: dict[str, Any]) -> MontezumaCells:
-        """The cells of a run configuration (its ``montezuma_cells`` entry).
-
-        Examples:
-            >>> task = MontezumaTask()
-            >>> task.explore_cells({"montezuma_cells": {"x_repeat": 2, "lives": True}}).fields
-            ('lives', 'level', 'room', 'keys', 'x', 'y')
-        """
-        if "montezuma_cells" not in config:
-            raise TaskError(
-                "the run's configuration has no 'montezuma_cells' entry (written by every "
-                "`goexplore explore --cells montezuma` run): not a run of this release"
-            )
-        return MontezumaCells(**config["montezuma_cells"])
-
     def selection(self, config: dict[str, Any]) -> SelectionWeights:
         rule = SelectionWeights if config.get("generic_weights") else MontezumaSelectionWeights
         return rule(reset_on_improve=True)
-
-    def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
-        from torchrl_goexplore.plot import plot_rooms
-
-        if len(archive) == 0:
-            return False
-        plot_rooms(archive, config["env"], path, montezuma=True)
-        return True
-
-    def goal_cells(self) -> MontezumaCells:
-        return MontezumaCells(in_key="ram")
 
     def end_on_death(self) -> bool:
         return True  # SI 19: Montezuma's Revenge ends at the first lost life

@@ -10,15 +10,14 @@ import argparse
 from typing import TYPE_CHECKING, Any, ClassVar
 
 if TYPE_CHECKING:
-    from torchrl_goexplore.archive.table import Archive
+    pass
 
 import numpy as np
 import torch
 
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram, ram_int64
-from torchrl_goexplore.tasks.atari import AtariTask
-from torchrl_goexplore.tasks.base import TaskError
+from torchrl_goexplore.tasks.atari import RamCellsTask
 
 __all__ = ["PITFALL_CELLS", "PitfallCells", "PitfallTask"]
 
@@ -179,7 +178,7 @@ class PitfallCells(PackedCells):
         return out
 
 
-class PitfallTask(AtariTask):
+class PitfallTask(RamCellsTask):
     """Pitfall with domain knowledge: RAM cells (room, x, y, spare lives), count weights,
     the rooms picture. Exploration keeps the lives, as the paper's (an episode ends at game
     over): a lost life respawns the player at the left edge of the same room, one of the
@@ -187,44 +186,10 @@ class PitfallTask(AtariTask):
 
     name: ClassVar[str] = "pitfall"
     description: ClassVar[str] = "Pitfall, domain cells from the RAM (SI 3.3)"
-    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify", "policy_explore")
-    archive_picture: ClassVar[str] = "rooms.png"
-    archive_title: ClassVar[str] = "Rooms found"
-
-    def check_env(self, env_id: str) -> None:
-        super().check_env(env_id)
-        try:
-            PitfallCells.check_env(env_id)
-        except ValueError as err:
-            raise TaskError(f"--cells {self.name}: {err}") from None
+    cells_class: ClassVar[type[PackedCells]] = PitfallCells
 
     def end_on_life_loss(self) -> bool:
         return False
 
     def explore_options(self, args: argparse.Namespace) -> dict[str, Any]:
         return {"pitfall_cells": dict(PITFALL_CELLS)}
-
-    def explore_cells(self, config: dict[str, Any]) -> PitfallCells:
-        """The cells of a run configuration (its ``pitfall_cells`` entry).
-
-        Examples:
-            >>> PitfallTask().explore_cells({"pitfall_cells": PITFALL_CELLS}).fields
-            ('lives', 'room', 'x', 'y')
-        """
-        if "pitfall_cells" not in config:
-            raise TaskError(
-                "the run's configuration has no 'pitfall_cells' entry (written by every "
-                "`goexplore explore --cells pitfall` run): not a run of this release"
-            )
-        return PitfallCells(**config["pitfall_cells"])
-
-    def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
-        from torchrl_goexplore.plot import plot_rooms
-
-        if len(archive) == 0:
-            return False
-        plot_rooms(archive, config["env"], path, montezuma=False)
-        return True
-
-    def goal_cells(self) -> PitfallCells:
-        return PitfallCells(in_key="ram")
