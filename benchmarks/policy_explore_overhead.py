@@ -32,9 +32,13 @@ from typing import Any
 import torch
 from torchrl.envs import CatFrames, Compose, InitTracker, TransformedEnv
 
-from torchrl_goexplore.envs import BatchedGymEnv, DownsampleFrames, StochasticActions
-from torchrl_goexplore.policy_explore import (
+from torchrl_goexplore.envs import (
+    BatchedGymEnv,
+    DownsampleFrames,
     ExecutedAction,
+    StochasticActions,
+)
+from torchrl_goexplore.policy_explore import (
     ExplorationMode,
     GoalSelector,
     PolicyExploreConfig,

@@ -17,7 +17,8 @@ from torchrl.envs.custom.pendulum import PendulumEnv
 from torchrl_goexplore.cells import DONE_CELL, CellRepresentation
 from torchrl_goexplore.envs import StateRestoreTransform
 from torchrl_goexplore.explore import GoExploreCollector
-from torchrl_goexplore.explore.kernel import ExplorationKernel, make_exploration_env
+from torchrl_goexplore.explore.env import make_exploration_env
+from torchrl_goexplore.explore.kernel import ExplorationKernel
 from torchrl_goexplore.tasks.montezuma import MontezumaCells
 
 MR = "ALE/MontezumaRevenge-v5"

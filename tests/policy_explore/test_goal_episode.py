@@ -13,14 +13,10 @@ from tensordict import TensorDict
 from torchrl.envs import Compose, GymWrapper, SerialEnv, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from torchrl_goexplore.envs import StochasticActions
+from torchrl_goexplore.envs import ExecutedAction, StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CorridorCells
-from torchrl_goexplore.policy_explore import (
-    ExecutedAction,
-    ExplorationMode,
-    GoalSelector,
-)
+from torchrl_goexplore.policy_explore import ExplorationMode, GoalSelector
 from torchrl_goexplore.policy_explore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 
 N = 16

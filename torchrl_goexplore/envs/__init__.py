@@ -2,7 +2,7 @@
 and the generic TorchRL transforms the systems share (actions: :class:`StochasticActions`;
 observations: :class:`DownsampleFrames`)."""
 
-from torchrl_goexplore.envs.actions import StochasticActions
+from torchrl_goexplore.envs.actions import ExecutedAction, StochasticActions
 from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari, make_atari
 from torchrl_goexplore.envs.backends import (
     BatchedGymBackend,
@@ -39,6 +39,7 @@ __all__ = [
     "BatchedGymEnv",
     "CodeCorridorEnv",
     "DownsampleFrames",
+    "ExecutedAction",
     "FetchExploreEnvFactory",
     "FetchSuccessWrapper",
     "GymEnvBackend",

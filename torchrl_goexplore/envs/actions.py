@@ -1,4 +1,6 @@
-"""Action transforms shared by the systems: sticky actions and actuator noise on policy steps.
+"""Action transforms shared by the systems: sticky actions and actuator noise on policy
+steps (:class:`StochasticActions`), and the record of the action executed
+(:class:`ExecutedAction`).
 
 TorchRL has no transform that repeats the previously executed action with a probability, or
 that leaves demonstration replays (``loss_mask=False``) deterministic: both are needed by
@@ -12,10 +14,12 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Bounded
+from torchrl.data import Bounded, Composite
 from torchrl.envs import Transform
 
 from torchrl_goexplore.envs.per_env import per_env, per_env_seeds, reset_rows
+
+__all__ = ["ExecutedAction", "StochasticActions"]
 
 
 class StochasticActions(Transform):
@@ -119,6 +123,55 @@ class StochasticActions(Transform):
         self._previous = executed.clone()
         self._has_previous[:] = True
         return tensordict
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return next_tensordict
+
+
+class ExecutedAction(Transform):
+    """Writes the action the env executed on the step that led to each state.
+
+    Put it first in a ``Compose`` (its inverse then runs last, on the action the base env
+    receives, after sticky actions and random exploration replaced the policy's). The entry
+    of a reset state is 0 (no action led there); ``("next", out_key)`` of a collected step
+    is the action executed from its root state, what a replay of the step repeats.
+
+    Examples:
+        >>> from torchrl.envs import GymWrapper, TransformedEnv
+        >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv
+        >>> env = TransformedEnv(
+        ...     GymWrapper(CodeCorridorEnv(length=3), categorical_action_encoding=True),
+        ...     ExecutedAction())
+        >>> td = env.reset()
+        >>> td["action"] = torch.tensor(2)
+        >>> int(env.step(td)["next", "executed_action"])
+        2
+    """
+
+    def __init__(self, action_key: str = "action", out_key: str = "executed_action") -> None:
+        super().__init__(in_keys=[], out_keys=[out_key])
+        self.action_key, self.out_key = action_key, out_key
+        self._executed: torch.Tensor | None = None
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        spec = self.parent.full_action_spec[self.action_key].clone()
+        observation_spec[self.out_key] = spec
+        return observation_spec
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        spec = self.parent.full_action_spec[self.action_key]
+        tensordict_reset.set(self.out_key, spec.zero())
+        return tensordict_reset
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        self._executed = tensordict.get(self.action_key).clone()
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        next_tensordict.set(self.out_key, self._executed)
+        return next_tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict

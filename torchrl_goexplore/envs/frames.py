@@ -15,6 +15,8 @@ from torchrl.envs import (
     Transform,
 )
 
+__all__ = ["DownsampleFrames"]
+
 
 class DownsampleFrames(Transform):
     """``[..., 210, 160, 3]`` uint8 RGB frames to ``[..., 3, 105, 80]`` (every other pixel),

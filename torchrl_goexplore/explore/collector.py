@@ -62,7 +62,8 @@ from torchrl_goexplore.collectors.workers import (
     policy_weights,
 )
 from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot
-from torchrl_goexplore.explore.kernel import EnvSource, ExplorationKernel
+from torchrl_goexplore.explore.env import EnvSource
+from torchrl_goexplore.explore.kernel import ExplorationKernel
 from torchrl_goexplore.runs import CheckpointError, read_json
 from torchrl_goexplore.seeds import worker_seed
 
@@ -82,7 +83,7 @@ class GoExploreCollector(BaseCollector):
             batches in a :class:`~torchrl_goexplore.envs.BatchedGymEnv` of its share of the
             cells. Workers other than the collector's own process need a factory (any
             callable: it is sent with ``cloudpickle``). See
-            :func:`~torchrl_goexplore.explore.kernel.make_exploration_env`.
+            :func:`~torchrl_goexplore.explore.env.make_exploration_env`.
         policy: the exploration policy, a ``TensorDictModuleBase`` writing ``"action"``
             (see :class:`~torchrl_goexplore.explore.kernel.ExplorationKernel`); ``None``
             for the repeated-random policy of SI 3.1. :meth:`update_policy_weights_` sends it

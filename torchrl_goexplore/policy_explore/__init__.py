@@ -25,7 +25,6 @@ from torchrl_goexplore.policy_explore.sil import (
 )
 from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 from torchrl_goexplore.policy_explore.transforms import (
-    ExecutedAction,
     ExplorationMode,
     GoalSelector,
     goal_trajectory,
@@ -34,7 +33,6 @@ from torchrl_goexplore.policy_explore.transforms import (
 __all__ = [
     "GOALS",
     "ROLES",
-    "ExecutedAction",
     "ExplorationMode",
     "GoalSelector",
     "PixelsAndRam",

@@ -5,7 +5,7 @@ The batch is one :class:`~torchrl_goexplore.envs.batched.BatchedGymEnv` of
 <torchrl_goexplore.policy_explore.atari.PolicyExploreGymFactory>`'s games, the exploring envs
 then the SIL actors, with these transforms, in order, each keeping a state per env:
 
-1. :class:`~torchrl_goexplore.policy_explore.transforms.ExecutedAction` (the action the
+1. :class:`~torchrl_goexplore.envs.actions.ExecutedAction` (the action the
    emulator executed);
 2. :class:`~torchrl_goexplore.envs.actions.StochasticActions` (sticky actions 0.25
    on every step);
@@ -48,7 +48,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
-from torchrl_goexplore.envs.actions import StochasticActions
+from torchrl_goexplore.envs.actions import ExecutedAction, StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.frames import DownsampleFrames
 from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
@@ -56,11 +56,7 @@ from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
-from torchrl_goexplore.policy_explore.transforms import (
-    ExecutedAction,
-    ExplorationMode,
-    GoalSelector,
-)
+from torchrl_goexplore.policy_explore.transforms import ExplorationMode, GoalSelector
 from torchrl_goexplore.seeds import stream_seed, worker_seed
 
 __all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]

@@ -41,7 +41,7 @@ from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransfor
 #: ``draw(archive, start, rng)``: an episode's final goal, or ``None`` (explore from the start).
 GoalDraw = Callable[[PolicyArchive, int, np.random.Generator], int | None]
 
-__all__ = ["ExecutedAction", "ExplorationMode", "GoalSelector", "goal_trajectory"]
+__all__ = ["ExplorationMode", "GoalSelector", "goal_trajectory"]
 
 
 def goal_trajectory(archive: PolicyArchive, goal: int, follow: bool = True) -> CellTrajectory:
@@ -406,55 +406,6 @@ class ExplorationMode(Transform):
         tensordict = tensordict.clone(False)
         tensordict.set(self.action_key, action)
         return tensordict
-
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        return next_tensordict
-
-
-class ExecutedAction(Transform):
-    """Writes the action the env executed on the step that led to each state.
-
-    Put it first in a ``Compose`` (its inverse then runs last, on the action the base env
-    receives, after sticky actions and random exploration replaced the policy's). The entry
-    of a reset state is 0 (no action led there); ``("next", out_key)`` of a collected step
-    is the action executed from its root state, what a replay of the step repeats.
-
-    Examples:
-        >>> from torchrl.envs import GymWrapper, TransformedEnv
-        >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv
-        >>> env = TransformedEnv(
-        ...     GymWrapper(CodeCorridorEnv(length=3), categorical_action_encoding=True),
-        ...     ExecutedAction())
-        >>> td = env.reset()
-        >>> td["action"] = torch.tensor(2)
-        >>> int(env.step(td)["next", "executed_action"])
-        2
-    """
-
-    def __init__(self, action_key: str = "action", out_key: str = "executed_action") -> None:
-        super().__init__(in_keys=[], out_keys=[out_key])
-        self.action_key, self.out_key = action_key, out_key
-        self._executed: torch.Tensor | None = None
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        spec = self.parent.full_action_spec[self.action_key].clone()
-        observation_spec[self.out_key] = spec
-        return observation_spec
-
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        spec = self.parent.full_action_spec[self.action_key]
-        tensordict_reset.set(self.out_key, spec.zero())
-        return tensordict_reset
-
-    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self._executed = tensordict.get(self.action_key).clone()
-        return tensordict
-
-    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        next_tensordict.set(self.out_key, self._executed)
-        return next_tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict

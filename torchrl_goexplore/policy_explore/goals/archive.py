@@ -40,7 +40,6 @@ Selection (SELECTCELL, line 5) draws cells with weight ``1 / (1 + 0.5 n)``.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +53,16 @@ from torchrl_goexplore.archive.io import ArchiveError, read_npz_file, write_arch
 from torchrl_goexplore.archive.selection import ActionCountWeights, SelectionRule
 from torchrl_goexplore.archive.table import is_better
 from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.policy_explore.goals.storage import (
+    ARRAYS,
+    Columns,
+    Episode,
+    actions_from,
+    columns_from,
+    concat,
+    episodes_from,
+    offsets,
+)
 from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
 
 __all__ = ["POLICY_ARCHIVE_FORMAT_VERSION", "PolicyArchive"]
@@ -62,75 +71,6 @@ POLICY_ARCHIVE_FORMAT_VERSION = 2
 """Version of the :meth:`PolicyArchive.save` file layout; other versions are refused."""
 
 _KIND = "torchrl_goexplore.PolicyArchive"
-
-#: The state-dict arrays and their dtypes.
-_ARRAYS = {
-    "keys": np.int64,
-    "score": np.float64,
-    "length": np.int64,
-    "action_count": np.int64,
-    "found_at": np.int64,
-    "traj_offsets": np.int64,
-    "traj_cells": np.int64,
-    "traj_actions": np.int64,
-    "episode_rows": np.int64,
-    "episode_score": np.float64,
-    "episode_offsets": np.int64,
-    "episode_cells": np.int64,
-    "episode_states": np.int64,
-    "keeps_actions": np.int64,
-    "cell_action_offsets": np.int64,
-    "cell_actions": np.int64,
-    "episode_action_offsets": np.int64,
-    "episode_actions": np.int64,
-    "frames": np.int64,
-    "improvements": np.int64,
-}
-
-
-@dataclass
-class _Episode:
-    """The episode of one row so far: runs of equal consecutive cells, states in each."""
-
-    cells: list[int]
-    states: list[int]
-    score: float = 0.0
-    length: int = 0  # actions taken
-    actions: list[int] = field(default_factory=list)  # kept with an action key
-
-    @property
-    def cell(self) -> int:
-        return self.cells[-1]
-
-    def append(self, cell: int, score: float, action: int | None = None) -> None:
-        if action is not None:
-            self.actions.append(action)
-        if cell == self.cells[-1]:
-            self.states[-1] += 1
-        else:
-            self.cells.append(cell)
-            self.states.append(1)
-        self.score = score
-        self.length += 1
-
-    def trajectory(self) -> CellTrajectory:
-        # the last state has no action taken from it yet
-        actions = np.array(self.states, dtype=np.int64)
-        actions[-1] -= 1
-        return CellTrajectory(np.array(self.cells, dtype=np.int64), actions)
-
-
-@dataclass
-class _Columns:
-    """One entry per cell, as lists: the update touches them one scalar at a time."""
-
-    keys: list[int] = field(default_factory=list)
-    score: list[float] = field(default_factory=list)
-    length: list[int] = field(default_factory=list)
-    action_count: list[int] = field(default_factory=list)
-    found_at: list[int] = field(default_factory=list)
-    trajectory: list[CellTrajectory] = field(default_factory=list)
-    actions: list[np.ndarray] = field(default_factory=list)  # empty without an action key
 
 
 class PolicyArchive:
@@ -212,9 +152,9 @@ class PolicyArchive:
         self._clear()
 
     def _clear(self) -> None:
-        self._columns = _Columns()
+        self._columns = Columns()
         self._index: dict[int, int] = {}
-        self._episodes: dict[int, _Episode] = {}
+        self._episodes: dict[int, Episode] = {}
         self.frames = 0
         self.improvements = 0
 
@@ -316,7 +256,7 @@ class PolicyArchive:
         return self.cells[rng.choice(len(weights), size=k, p=weights / total)]
 
     # -- updates -------------------------------------------------------------------
-    def _offer(self, cell: int, episode: _Episode) -> None:
+    def _offer(self, cell: int, episode: Episode) -> None:
         """Lines 43-45: adds ``cell`` when new, replaces its entry when BETTER."""
         cols = self._columns
         row = self._index.get(cell)
@@ -336,7 +276,7 @@ class PolicyArchive:
             cols.actions[row] = self._episode_actions(episode)
             self.improvements += 1
 
-    def _episode_actions(self, episode: _Episode) -> np.ndarray:
+    def _episode_actions(self, episode: Episode) -> np.ndarray:
         values = np.array(episode.actions, dtype=np.int64)
         values.flags.writeable = False
         return values
@@ -410,7 +350,7 @@ class PolicyArchive:
                 episode = self._episodes.get(b)
                 if episode is None or (is_init is not None and is_init[b, t]):
                     start = int(cells[b, t])
-                    episode = self._episodes[b] = _Episode([start], [1])
+                    episode = self._episodes[b] = Episode([start], [1])
                     self._offer(start, episode)
                 counts[self._index[episode.cell]] += 1
                 self.frames += self.frames_per_step
@@ -471,19 +411,19 @@ class PolicyArchive:
             "length": self.length,
             "action_count": self.action_count,
             "found_at": self.found_at,
-            "traj_offsets": _offsets([len(t) for t in trajs]),
-            "traj_cells": _concat([t.cells for t in trajs]),
-            "traj_actions": _concat([t.actions for t in trajs]),
+            "traj_offsets": offsets([len(t) for t in trajs]),
+            "traj_cells": concat([t.cells for t in trajs]),
+            "traj_actions": concat([t.actions for t in trajs]),
             "episode_rows": np.array(rows, dtype=np.int64),
             "episode_score": np.array([e.score for e in episodes], dtype=np.float64),
-            "episode_offsets": _offsets([len(e.cells) for e in episodes]),
-            "episode_cells": _concat([np.array(e.cells, dtype=np.int64) for e in episodes]),
-            "episode_states": _concat([np.array(e.states, dtype=np.int64) for e in episodes]),
+            "episode_offsets": offsets([len(e.cells) for e in episodes]),
+            "episode_cells": concat([np.array(e.cells, dtype=np.int64) for e in episodes]),
+            "episode_states": concat([np.array(e.states, dtype=np.int64) for e in episodes]),
             "keeps_actions": np.array(int(self.action_key is not None), dtype=np.int64),
-            "cell_action_offsets": _offsets([len(a) for a in cols.actions]),
-            "cell_actions": _concat(list(cols.actions)),
-            "episode_action_offsets": _offsets([len(e.actions) for e in episodes]),
-            "episode_actions": _concat([np.array(e.actions, dtype=np.int64) for e in episodes]),
+            "cell_action_offsets": offsets([len(a) for a in cols.actions]),
+            "cell_actions": concat(list(cols.actions)),
+            "episode_action_offsets": offsets([len(e.actions) for e in episodes]),
+            "episode_actions": concat([np.array(e.actions, dtype=np.int64) for e in episodes]),
             "frames": np.array(self.frames, dtype=np.int64),
             "improvements": np.array(self.improvements, dtype=np.int64),
         }
@@ -494,11 +434,11 @@ class PolicyArchive:
         Raises:
             ValueError: missing or inconsistent arrays (the archive is left as it was).
         """
-        missing = sorted(set(_ARRAYS) - set(state))
+        missing = sorted(set(ARRAYS) - set(state))
         if missing:
             raise ValueError(f"state lacks the arrays {missing}")
         arrays = {}
-        for name, dtype in _ARRAYS.items():
+        for name, dtype in ARRAYS.items():
             value = np.asarray(state[name])
             kind = "f" if dtype is np.float64 else "iu"
             if value.dtype.kind not in kind:
@@ -511,9 +451,9 @@ class PolicyArchive:
                 f"the state {stored} actions and this archive "
                 f"{'keeps' if keeps else 'keeps no'} actions (action_key={self.action_key!r})"
             )
-        columns = _columns_from(arrays)
-        episodes = _episodes_from(arrays)
-        _actions_from(arrays, columns, episodes, keeps)
+        columns = columns_from(arrays)
+        episodes = episodes_from(arrays)
+        actions_from(arrays, columns, episodes, keeps)
         for name in ("frames", "improvements"):
             if arrays[name].shape != () or arrays[name] < 0:
                 raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
@@ -553,132 +493,6 @@ class PolicyArchive:
         except ValueError as err:
             raise ArchiveError(f"{path}: inconsistent policy archive ({err})") from err
         return archive
-
-
-def _offsets(lengths: list[int]) -> np.ndarray:
-    return np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64)
-
-
-def _concat(parts: list[np.ndarray]) -> np.ndarray:
-    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
-
-
-def _check_offsets(name: str, offsets: np.ndarray, count: int, total: int) -> None:
-    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != total:
-        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {total}")
-    if (np.diff(offsets) < 1).any():
-        raise ValueError(f"state[{name!r}] must be increasing (no empty trajectory)")
-
-
-def _split(name: str, offsets: np.ndarray, values: np.ndarray, count: int) -> list[np.ndarray]:
-    """``values`` cut at ``offsets`` into ``count`` runs (empty runs allowed)."""
-    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != len(values):
-        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {len(values)}")
-    if (np.diff(offsets) < 0).any():
-        raise ValueError(f"state[{name!r}] must not decrease")
-    return [values[offsets[i] : offsets[i + 1]] for i in range(count)]
-
-
-def _actions_from(
-    arrays: dict[str, np.ndarray], columns: _Columns, episodes: dict[int, _Episode], keeps: bool
-) -> None:
-    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths)."""
-    for name in ("cell_actions", "episode_actions"):
-        if arrays[name].ndim != 1 or (arrays[name] < 0).any():
-            raise ValueError(f"state[{name!r}] must be actions >= 0, [M]")
-    n = len(columns.keys)
-    cell_runs = _split(
-        "cell_action_offsets", arrays["cell_action_offsets"], arrays["cell_actions"], n
-    )
-    rows = sorted(episodes)
-    runs = _split(
-        "episode_action_offsets",
-        arrays["episode_action_offsets"],
-        arrays["episode_actions"],
-        len(rows),
-    )
-    if not keeps:
-        if len(arrays["cell_actions"]) or len(arrays["episode_actions"]):
-            raise ValueError("the state holds actions but does not keep them")
-        columns.actions.extend(np.zeros(0, dtype=np.int64) for _ in range(n))
-        return
-    for row, run in enumerate(cell_runs):
-        if len(run) != columns.length[row]:
-            raise ValueError(
-                f"cell {columns.keys[row]} has {len(run)} actions for a length of "
-                f"{columns.length[row]}"
-            )
-        run = run.copy()
-        run.flags.writeable = False
-        columns.actions.append(run)
-    for b, run in zip(rows, runs):
-        if len(run) != episodes[b].length:
-            raise ValueError(f"the episode of row {b} has {len(run)} actions for its length")
-        episodes[b].actions = run.tolist()
-
-
-def _columns_from(arrays: dict[str, np.ndarray]) -> _Columns:
-    keys = arrays["keys"]
-    n = len(keys)
-    if keys.ndim != 1 or len(np.unique(keys)) != n:
-        raise ValueError("state['keys'] must be distinct cell keys [N]")
-    for name in ("score", "length", "action_count", "found_at"):
-        if arrays[name].shape != (n,):
-            raise ValueError(f"state[{name!r}] must have one value per cell ({n})")
-    for name in ("length", "action_count", "found_at"):
-        if (arrays[name] < 0).any():
-            raise ValueError(f"state[{name!r}] must be >= 0")
-    offsets, cells, actions = arrays["traj_offsets"], arrays["traj_cells"], arrays["traj_actions"]
-    if cells.ndim != 1 or actions.shape != cells.shape:
-        raise ValueError("state['traj_cells'] and state['traj_actions'] must be [M] alike")
-    _check_offsets("traj_offsets", offsets, n, len(cells))
-    trajectories = []
-    for row in range(n):
-        span = slice(offsets[row], offsets[row + 1])
-        traj = CellTrajectory(cells[span], actions[span])
-        if traj.final_cell != keys[row] or traj.total_actions != arrays["length"][row]:
-            raise ValueError(
-                f"the trajectory of cell {int(keys[row])} ends in {traj.final_cell} after "
-                f"{traj.total_actions} actions, its length is {int(arrays['length'][row])}"
-            )
-        trajectories.append(traj)
-    return _Columns(
-        keys=keys.tolist(),
-        score=arrays["score"].tolist(),
-        length=arrays["length"].tolist(),
-        action_count=arrays["action_count"].tolist(),
-        found_at=arrays["found_at"].tolist(),
-        trajectory=trajectories,
-    )
-
-
-def _episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, _Episode]:
-    rows, scores = arrays["episode_rows"], arrays["episode_score"]
-    offsets, cells, states = (
-        arrays["episode_offsets"],
-        arrays["episode_cells"],
-        arrays["episode_states"],
-    )
-    e = len(rows)
-    if rows.ndim != 1 or len(np.unique(rows)) != e or (rows < 0).any():
-        raise ValueError("state['episode_rows'] must be distinct rows >= 0")
-    if scores.shape != (e,):
-        raise ValueError(f"state['episode_score'] must have one value per episode ({e})")
-    if cells.ndim != 1 or states.shape != cells.shape or (states < 1).any():
-        raise ValueError("state['episode_cells'] and state['episode_states'] (>= 1) must be [M]")
-    _check_offsets("episode_offsets", offsets, e, len(cells))
-    known = set(arrays["keys"].tolist())
-    episodes = {}
-    for i in range(e):
-        span = slice(offsets[i], offsets[i + 1])
-        run_cells, run_states = cells[span].tolist(), states[span].tolist()
-        if run_cells[-1] not in known or run_cells[-1] == DONE_CELL:
-            raise ValueError(f"the episode of row {int(rows[i])} is in an unknown cell")
-        if any(a == b for a, b in zip(run_cells, run_cells[1:])):
-            raise ValueError(f"the episode of row {int(rows[i])} repeats a run of cells")
-        length = sum(run_states) - 1
-        episodes[int(rows[i])] = _Episode(run_cells, run_states, float(scores[i]), length)
-    return episodes
 
 
 def _read_file(path: Path) -> dict[str, np.ndarray]:

@@ -1,0 +1,224 @@
+"""How a :class:`~torchrl_goexplore.policy_explore.goals.PolicyArchive` holds its cells
+and open episodes, and how they become flat arrays and come back (its state dict and file).
+
+The arrays are ragged lists stored as ``values`` plus ``offsets`` (:func:`offsets`); a
+file whose offsets do not fit its values is refused naming the array.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
+
+__all__ = [
+    "ARRAYS",
+    "Columns",
+    "Episode",
+    "actions_from",
+    "check_offsets",
+    "columns_from",
+    "concat",
+    "episodes_from",
+    "offsets",
+    "split",
+]
+
+
+#: The state-dict arrays and their dtypes.
+ARRAYS = {
+    "keys": np.int64,
+    "score": np.float64,
+    "length": np.int64,
+    "action_count": np.int64,
+    "found_at": np.int64,
+    "traj_offsets": np.int64,
+    "traj_cells": np.int64,
+    "traj_actions": np.int64,
+    "episode_rows": np.int64,
+    "episode_score": np.float64,
+    "episode_offsets": np.int64,
+    "episode_cells": np.int64,
+    "episode_states": np.int64,
+    "keeps_actions": np.int64,
+    "cell_action_offsets": np.int64,
+    "cell_actions": np.int64,
+    "episode_action_offsets": np.int64,
+    "episode_actions": np.int64,
+    "frames": np.int64,
+    "improvements": np.int64,
+}
+
+
+@dataclass
+class Episode:
+    """The episode of one row so far: runs of equal consecutive cells, states in each."""
+
+    cells: list[int]
+    states: list[int]
+    score: float = 0.0
+    length: int = 0  # actions taken
+    actions: list[int] = field(default_factory=list)  # kept with an action key
+
+    @property
+    def cell(self) -> int:
+        return self.cells[-1]
+
+    def append(self, cell: int, score: float, action: int | None = None) -> None:
+        if action is not None:
+            self.actions.append(action)
+        if cell == self.cells[-1]:
+            self.states[-1] += 1
+        else:
+            self.cells.append(cell)
+            self.states.append(1)
+        self.score = score
+        self.length += 1
+
+    def trajectory(self) -> CellTrajectory:
+        # the last state has no action taken from it yet
+        actions = np.array(self.states, dtype=np.int64)
+        actions[-1] -= 1
+        return CellTrajectory(np.array(self.cells, dtype=np.int64), actions)
+
+
+@dataclass
+class Columns:
+    """One entry per cell, as lists: the update touches them one scalar at a time."""
+
+    keys: list[int] = field(default_factory=list)
+    score: list[float] = field(default_factory=list)
+    length: list[int] = field(default_factory=list)
+    action_count: list[int] = field(default_factory=list)
+    found_at: list[int] = field(default_factory=list)
+    trajectory: list[CellTrajectory] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)  # empty without an action key
+
+
+def offsets(lengths: list[int]) -> np.ndarray:
+    return np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64)
+
+
+def concat(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
+
+
+def check_offsets(name: str, offsets: np.ndarray, count: int, total: int) -> None:
+    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != total:
+        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {total}")
+    if (np.diff(offsets) < 1).any():
+        raise ValueError(f"state[{name!r}] must be increasing (no empty trajectory)")
+
+
+def split(name: str, offsets: np.ndarray, values: np.ndarray, count: int) -> list[np.ndarray]:
+    """``values`` cut at ``offsets`` into ``count`` runs (empty runs allowed)."""
+    if offsets.shape != (count + 1,) or offsets[0] != 0 or offsets[-1] != len(values):
+        raise ValueError(f"state[{name!r}] must be {count + 1} offsets from 0 to {len(values)}")
+    if (np.diff(offsets) < 0).any():
+        raise ValueError(f"state[{name!r}] must not decrease")
+    return [values[offsets[i] : offsets[i + 1]] for i in range(count)]
+
+
+def actions_from(
+    arrays: dict[str, np.ndarray], columns: Columns, episodes: dict[int, Episode], keeps: bool
+) -> None:
+    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths)."""
+    for name in ("cell_actions", "episode_actions"):
+        if arrays[name].ndim != 1 or (arrays[name] < 0).any():
+            raise ValueError(f"state[{name!r}] must be actions >= 0, [M]")
+    n = len(columns.keys)
+    cell_runs = split(
+        "cell_action_offsets", arrays["cell_action_offsets"], arrays["cell_actions"], n
+    )
+    rows = sorted(episodes)
+    runs = split(
+        "episode_action_offsets",
+        arrays["episode_action_offsets"],
+        arrays["episode_actions"],
+        len(rows),
+    )
+    if not keeps:
+        if len(arrays["cell_actions"]) or len(arrays["episode_actions"]):
+            raise ValueError("the state holds actions but does not keep them")
+        columns.actions.extend(np.zeros(0, dtype=np.int64) for _ in range(n))
+        return
+    for row, run in enumerate(cell_runs):
+        if len(run) != columns.length[row]:
+            raise ValueError(
+                f"cell {columns.keys[row]} has {len(run)} actions for a length of "
+                f"{columns.length[row]}"
+            )
+        run = run.copy()
+        run.flags.writeable = False
+        columns.actions.append(run)
+    for b, run in zip(rows, runs):
+        if len(run) != episodes[b].length:
+            raise ValueError(f"the episode of row {b} has {len(run)} actions for its length")
+        episodes[b].actions = run.tolist()
+
+
+def columns_from(arrays: dict[str, np.ndarray]) -> Columns:
+    keys = arrays["keys"]
+    n = len(keys)
+    if keys.ndim != 1 or len(np.unique(keys)) != n:
+        raise ValueError("state['keys'] must be distinct cell keys [N]")
+    for name in ("score", "length", "action_count", "found_at"):
+        if arrays[name].shape != (n,):
+            raise ValueError(f"state[{name!r}] must have one value per cell ({n})")
+    for name in ("length", "action_count", "found_at"):
+        if (arrays[name] < 0).any():
+            raise ValueError(f"state[{name!r}] must be >= 0")
+    offsets, cells, actions = arrays["traj_offsets"], arrays["traj_cells"], arrays["traj_actions"]
+    if cells.ndim != 1 or actions.shape != cells.shape:
+        raise ValueError("state['traj_cells'] and state['traj_actions'] must be [M] alike")
+    check_offsets("traj_offsets", offsets, n, len(cells))
+    trajectories = []
+    for row in range(n):
+        span = slice(offsets[row], offsets[row + 1])
+        traj = CellTrajectory(cells[span], actions[span])
+        if traj.final_cell != keys[row] or traj.total_actions != arrays["length"][row]:
+            raise ValueError(
+                f"the trajectory of cell {int(keys[row])} ends in {traj.final_cell} after "
+                f"{traj.total_actions} actions, its length is {int(arrays['length'][row])}"
+            )
+        trajectories.append(traj)
+    return Columns(
+        keys=keys.tolist(),
+        score=arrays["score"].tolist(),
+        length=arrays["length"].tolist(),
+        action_count=arrays["action_count"].tolist(),
+        found_at=arrays["found_at"].tolist(),
+        trajectory=trajectories,
+    )
+
+
+def episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, Episode]:
+    rows, scores = arrays["episode_rows"], arrays["episode_score"]
+    offsets, cells, states = (
+        arrays["episode_offsets"],
+        arrays["episode_cells"],
+        arrays["episode_states"],
+    )
+    e = len(rows)
+    if rows.ndim != 1 or len(np.unique(rows)) != e or (rows < 0).any():
+        raise ValueError("state['episode_rows'] must be distinct rows >= 0")
+    if scores.shape != (e,):
+        raise ValueError(f"state['episode_score'] must have one value per episode ({e})")
+    if cells.ndim != 1 or states.shape != cells.shape or (states < 1).any():
+        raise ValueError("state['episode_cells'] and state['episode_states'] (>= 1) must be [M]")
+    check_offsets("episode_offsets", offsets, e, len(cells))
+    known = set(arrays["keys"].tolist())
+    episodes = {}
+    for i in range(e):
+        span = slice(offsets[i], offsets[i + 1])
+        run_cells, run_states = cells[span].tolist(), states[span].tolist()
+        if run_cells[-1] not in known or run_cells[-1] == DONE_CELL:
+            raise ValueError(f"the episode of row {int(rows[i])} is in an unknown cell")
+        if any(a == b for a, b in zip(run_cells, run_cells[1:])):
+            raise ValueError(f"the episode of row {int(rows[i])} repeats a run of cells")
+        length = sum(run_states) - 1
+        episodes[int(rows[i])] = Episode(run_cells, run_states, float(scores[i]), length)
+    return episodes
