@@ -22,6 +22,7 @@ def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring")
     the return ends there, and the exploration that follows is no part of it.
 
     Examples:
+        >>> import torch
         >>> from tensordict import TensorDict
         >>> f = lambda v: torch.tensor([v])
         >>> batch = TensorDict({"exploring": f([False, False, True]), "next": {
