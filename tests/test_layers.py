@@ -9,6 +9,7 @@ nothing imports the command line. Every import counts, those inside functions in
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -41,8 +42,8 @@ LAYERS = (
 SYSTEMS = ("explore", "robustify", "policy_explore")
 
 
-def _module_name(path: Path) -> str:
-    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+def _module_name(path: Path, package: Path) -> str:
+    parts = path.relative_to(package.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -63,7 +64,13 @@ def _imports(path: Path, modules: set[str]) -> set[str]:
 
 
 def _graph() -> dict[str, set[str]]:
-    files = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    return _graph_of(PACKAGE)
+
+
+@functools.cache
+def _graph_of(package: Path) -> dict[str, set[str]]:
+    """Module -> the package modules it imports (read once per package folder)."""
+    files = {_module_name(p, package): p for p in package.rglob("*.py")}
     return {
         name: {m for m in _imports(path, set(files)) if m in files and m != name}
         for name, path in files.items()

@@ -23,7 +23,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_goexplore.data.extract import ArchiveTrajectory
-from torchrl_goexplore.envs.snapshot import find_backend
+from torchrl_goexplore.envs.snapshot_backends import find_backend
 
 __all__ = ["DemoReplayError", "discounted_returns", "replay_demonstration", "restore_demo"]
 

@@ -21,13 +21,15 @@ from torchrl_goexplore.envs.robotics import (
     is_robotics,
 )
 from torchrl_goexplore.envs.snapshot import (
-    ALEBackend,
-    MujocoBackend,
-    ProtocolBackend,
     SnapshotBackend,
     SnapshotError,
     decode_snapshot,
     encode_snapshot,
+)
+from torchrl_goexplore.envs.snapshot_backends import (
+    ALEBackend,
+    MujocoBackend,
+    ProtocolBackend,
     find_backend,
 )
 from torchrl_goexplore.envs.toy import CodeCorridorEnv

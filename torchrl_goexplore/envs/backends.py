@@ -36,8 +36,8 @@ from torchrl_goexplore.envs.snapshot import (
     SnapshotError,
     decode_snapshot,
     encode_snapshot,
-    find_backend,
 )
+from torchrl_goexplore.envs.snapshot_backends import find_backend
 
 __all__ = [
     "BatchedGymBackend",

@@ -37,7 +37,7 @@ class MujocoRefreshWrapper(gym.Wrapper):
     and their observation read again (``env.unwrapped._get_obs()``).
 
     Restores are exact with or without it
-    (:class:`~torchrl_goexplore.envs.snapshot.MujocoBackend` stores the stale quantities);
+    (:class:`~torchrl_goexplore.envs.snapshot_backends.MujocoBackend` stores the stale quantities);
     behind it a Fetch snapshot is smaller (about 0.7 kB instead of 9.7 kB for
     FetchPickAndPlace, compressed), since every derived quantity, the contact forces of
     ``mj_rnePostConstraint`` included, is then that of the current state. The refresh

@@ -8,9 +8,9 @@ pays 1 and ends the episode; ``max_steps`` truncates it. A random policy drifts 
 reward, while one demonstration (the code) and a backward curriculum solve it. A policy that
 plays the code still succeeds under sticky actions, since a wrong step can be made up.
 
-The env serialises its own state (:class:`~torchrl_goexplore.envs.snapshot.ProtocolBackend`),
-so it exercises the generic snapshot fallback. :class:`CorridorCells` is its cell
-representation (the position).
+The env serialises its own state
+(:class:`~torchrl_goexplore.envs.snapshot_backends.ProtocolBackend`), so it exercises the
+generic snapshot fallback. :class:`CorridorCells` is its cell representation (the position).
 """
 
 from __future__ import annotations

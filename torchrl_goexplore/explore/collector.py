@@ -61,7 +61,8 @@ from torchrl_goexplore.collectors.workers import (
     make_worker,
     policy_weights,
 )
-from torchrl_goexplore.envs.snapshot import ALEBackend, decode_snapshot
+from torchrl_goexplore.envs.snapshot import decode_snapshot
+from torchrl_goexplore.envs.snapshot_backends import ALEBackend
 from torchrl_goexplore.explore.env import EnvSource
 from torchrl_goexplore.explore.kernel import ExplorationKernel
 from torchrl_goexplore.runs import CheckpointError, read_json

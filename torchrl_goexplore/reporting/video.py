@@ -198,7 +198,7 @@ def replay_frames(
 ) -> Iterator[tuple[np.ndarray, float]]:
     """Replays ``actions`` in ``env`` from ``start`` (a snapshot; the reset state if None)
     and yields ``(frame with the score drawn, score)`` for the start and every step."""
-    from torchrl_goexplore.envs.snapshot import find_backend
+    from torchrl_goexplore.envs.snapshot_backends import find_backend
 
     env.reset(seed=0)
     if start is not None and len(start) > 0:
