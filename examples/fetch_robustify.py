@@ -12,29 +12,24 @@ an hour on one core: docs, robustification results). ``goexplore robustify`` run
 parts (``Robustifier``) with checkpoints, plots and periodic evaluations.
 """
 
-import json
 from pathlib import Path
 
 import torch
-from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger
 from tqdm import tqdm
+from utils_robustify import make_training, write_summary
 
 from torchrl_goexplore.data import DemoBuffer
 from torchrl_goexplore.learning import (
     PPOConfig,
     compute_advantages,
-    make_loss,
     ppo_sil_update,
     stale_actor_keys,
 )
 from torchrl_goexplore.robustify import (
-    BackwardCurriculum,
     RobustifyConfig,
     RobustifyTask,
     evaluate_actor,
-    make_networks,
-    make_robustify_env,
 )
 
 # ---- configuration -------------------------------------------------------------------
@@ -78,57 +73,35 @@ config = RobustifyConfig(
 ).resolved(task)  # fills in the task's settings (gamma, lag window, sticky actions, ...)
 config.validate()
 
-# the backward curriculum: one start point per demonstration, moved back as they succeed;
-# the envs read the start points (and the share of episodes from the true start) at reset
-curriculum = BackwardCurriculum.from_config(demos, config)
-start_points = curriculum.start_points.clone()
-virtual_prob = torch.tensor([curriculum.virtual_prob()])
-
-# NUM_ENVS training envs, then the SIL actors replaying the demonstrations
-env = make_robustify_env(task, demos, start_points, virtual_prob, config)
-actor, critic, policy = make_networks(task)
-loss = make_loss(actor, critic, config.ppo)  # clipped PPO + SIL, TorchRL's GAE inside
-optimizer = torch.optim.Adam(loss.parameters(), lr=config.ppo.lr, eps=config.ppo.adam_eps)
-collector = Collector(
-    env,
-    policy,
-    frames_per_batch=env.batch_size[0] * ROLLOUT,
-    total_frames=TOTAL_FRAMES,
-)
+# the backward curriculum (one start point per demonstration, moved back as they succeed;
+# the envs read the start points and the share of true starts at reset), NUM_ENVS training
+# envs then the SIL actors, the task's networks, clipped PPO + SIL with TorchRL's GAE
+# inside, and a TorchRL Collector (utils_robustify.py)
+parts = make_training(task, demos, config, TOTAL_FRAMES)
 logger = CSVLogger("robustify", log_dir=str(OUT))
 
 # ---- the loop -------------------------------------------------------------------------
 frames = 0
 virtual_scores: list[float] = []
 with tqdm(total=TOTAL_FRAMES, unit="frame") as bar:
-    for batch in collector:
-        # curriculum hook: finished training episodes move the start points
-        virtual_scores += curriculum.report_batch(batch, num_rows=NUM_ENVS)
-        start_points.copy_(curriculum.start_points)
-        virtual_prob.fill_(curriculum.virtual_prob())
-
-        batch = batch.exclude(*stale_actor_keys(actor))  # recomputed by the loss
-        compute_advantages(batch, loss, critic)
+    for batch in parts.collector:
+        virtual_scores += parts.hook(batch, NUM_ENVS)  # finished episodes move the starts
+        batch = batch.exclude(*stale_actor_keys(parts.actor))  # recomputed by the loss
+        compute_advantages(batch, parts.loss, parts.critic)
         losses = ppo_sil_update(
-            loss, optimizer, batch, NUM_ENVS, epochs=EPOCHS, minibatches=MINIBATCHES
+            parts.loss, parts.optimizer, batch, NUM_ENVS, epochs=EPOCHS, minibatches=MINIBATCHES
         )
-        collector.update_policy_weights_()
+        parts.collector.update_policy_weights_()
 
         frames += batch.numel()
         bar.update(batch.numel())
         for name, value in losses.items():
             logger.log_scalar(name, value, step=frames)
-        logger.log_scalar("start_mean", float(curriculum.start_points.float().mean()), frames)
-        bar.set_postfix(start=",".join(str(int(s)) for s in curriculum.start_points[:4]))
-collector.shutdown()
+        starts = parts.curriculum.start_points
+        logger.log_scalar("start_mean", float(starts.float().mean()), frames)
+        bar.set_postfix(start=",".join(str(int(s)) for s in starts[:4]))
+parts.collector.shutdown()
 
 # ---- evaluation from the true start ---------------------------------------------------
-result = evaluate_actor(task, config, actor, EVAL_EPISODES, num_envs=EVAL_ENVS)
-summary = {
-    "frames": frames,
-    "start_points": curriculum.start_points.tolist(),
-    **{k: v for k, v in result.items() if k != "scores"},
-}
-OUT.mkdir(parents=True, exist_ok=True)
-(OUT / "summary.json").write_text(json.dumps(summary, indent=1))
-print(json.dumps(summary))
+result = evaluate_actor(task, config, parts.actor, EVAL_EPISODES, num_envs=EVAL_ENVS)
+write_summary(OUT, parts, result, frames=frames)
