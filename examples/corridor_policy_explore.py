@@ -51,6 +51,7 @@ from torchrl_goexplore.policy_explore.goals import (
     GoalRewardTransform,
     PolicyArchive,
 )
+from torchrl_goexplore.policy_explore.learning import end_returns_at_goal
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -94,11 +95,6 @@ def goal_trajectory(archive: PolicyArchive, cell: int) -> CellTrajectory:
         cells[-1] = FAR_END
         trajectory = CellTrajectory(cells, trajectory.actions)
     return trajectory
-
-
-def best_cell(archive: PolicyArchive) -> int:
-    """The highest-scoring cell (the end-of-episode cell once the far end paid)."""
-    return int(archive.cells[int(np.argmax(archive.score))])
 
 
 class GoalSampler(Transform):
@@ -249,15 +245,6 @@ def ppo_update(loss: ClipPPOLoss, optimizer, batch: TensorDictBase) -> dict[str,
     return totals
 
 
-def end_returns_at_goal(batch: TensorDictBase) -> TensorDictBase:
-    """The return ends where the final goal is reached (the exploring that follows is no
-    part of it): mark those steps terminated for GAE."""
-    reached = batch["next", "exploring"] & ~batch["exploring"]
-    for key in ("done", "terminated"):
-        batch["next", key] = batch["next", key] | reached.unsqueeze(-1)
-    return batch
-
-
 def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
     env, archive, _ = make_env(NUM_ENVS, goal_conditioned)
     goal_size = env.observation_spec["goal"].shape[-1] if goal_conditioned else 0
@@ -283,7 +270,7 @@ def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
             batch["cell"] = CELLS.cells(batch["observation"])
             batch["next", "cell"] = CELLS.cells(batch["next", "observation"])
             archive.update_from_batch(batch)  # the game reward: the RewardSum score
-            batch = end_returns_at_goal(batch)
+            end_returns_at_goal(batch)  # the return ends where the final goal is reached
             logger.log_scalar(f"{name}/cells", len(archive), step=frames)
             logger.log_scalar(f"{name}/exploring", float(batch["exploring"].float().mean()), frames)
         for k, v in ppo_update(loss, optimizer, batch).items():
@@ -308,7 +295,7 @@ def _test(actor, archive: PolicyArchive | None) -> dict:
     env, _, sampler = make_env(TEST_EPISODES, archive is not None)
     if archive is not None:
         sampler.archive = archive
-        sampler.fixed_goal = best_cell(archive)
+        sampler.fixed_goal = archive.best_cell(include_done=True)
     td = add_one(env.reset())
     score = torch.zeros(TEST_EPISODES)
     for _ in range(MAX_STEPS):
@@ -328,7 +315,7 @@ goexplore = {
     "cells": stats["cells"],
     "far_end_found": bool((stats["finished_score"] or 0) > 0),
     "far_end_found_at_frame": first_found,
-    "test_goal": best_cell(archive),
+    "test_goal": archive.best_cell(include_done=True),
     **test(actor, archive, InteractionType.RANDOM),
     "greedy": test(actor, archive, InteractionType.MODE),
 }
