@@ -43,6 +43,19 @@ class PackedCells(CellRepresentation):
 
     fields: tuple[str, ...] = ()
 
+    def _set_grid(self, grid: int, x_repeat: int, lives: bool, in_key: str) -> None:
+        """The settings of a screen-position cell: ``x * x_repeat // grid``, ``y // grid``
+        (the Atari domain cells share them).
+
+        Raises:
+            ValueError: ``grid < 1`` or ``x_repeat`` outside ``1 .. grid``.
+        """
+        if grid < 1:
+            raise ValueError(f"grid must be >= 1 pixel, got {grid}")
+        if x_repeat < 1 or x_repeat > grid:
+            raise ValueError(f"x_repeat must be in 1..grid ({grid}), got {x_repeat}")
+        self.grid, self.x_repeat, self.lives, self.in_key = grid, x_repeat, lives, in_key
+
     def _pack(self, values: list[torch.Tensor]) -> torch.Tensor:
         key = torch.zeros_like(values[0], dtype=torch.int64)
         for v in values:

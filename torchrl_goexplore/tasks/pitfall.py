@@ -84,14 +84,7 @@ class PitfallCells(PackedCells):
     def __init__(
         self, grid: int = 16, x_repeat: int = 1, lives: bool = True, in_key: str = "observation"
     ) -> None:
-        if grid < 1:
-            raise ValueError(f"grid must be >= 1 pixel, got {grid}")
-        if x_repeat < 1 or x_repeat > grid:
-            raise ValueError(f"x_repeat must be in 1..grid ({grid}), got {x_repeat}")
-        self.grid = grid
-        self.x_repeat = x_repeat
-        self.lives = lives
-        self.in_key = in_key
+        self._set_grid(grid, x_repeat, lives, in_key)
         self.fields = ("lives", "room", "x", "y") if lives else ("room", "x", "y")
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
