@@ -14,6 +14,7 @@ import json
 
 import torch
 
+import torchrl_goexplore.tasks  # noqa: F401 - the tasks' selection rules, named in archive files
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.envs import AtariExploreEnvFactory, FetchExploreEnvFactory
 from torchrl_goexplore.explore import GoExploreCollector

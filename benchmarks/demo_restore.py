@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+import torchrl_goexplore.tasks  # noqa: F401 - the tasks' selection rules, named in archive files
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.data import (
     DemoBuffer,

@@ -29,6 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import torchrl_goexplore.tasks  # noqa: F401 - the tasks' selection rules, named in archive files
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.runs import CheckpointError, RunFolder, read_json
 

@@ -598,3 +598,14 @@ def test_rebuild_keeps_run_counters():
     b = a.rebuild(a.cells.copy())
     assert (b.refused_cells, b.improvements) == (1, 1)
     assert b.stats()["refused_cells"] == 1
+
+
+def test_load_names_an_unknown_rule_and_takes_the_callers(tmp_path, monkeypatch):
+    a = Archive()
+    a.add_start(5, b"s")
+    monkeypatch.setattr(a.weights, "to_dict", lambda: {"kind": "not-a-rule"})
+    a.save(tmp_path / "a.npz")
+    with pytest.raises(ArchiveError, match="not-a-rule.*import torchrl_goexplore.tasks"):
+        Archive.load(tmp_path / "a.npz")
+    b = Archive.load(tmp_path / "a.npz", weights=SelectionWeights(seen=2.0))
+    assert b.weights.seen == 2.0 and b.cells.tolist() == [5]

@@ -31,7 +31,7 @@ from torchrl_goexplore.archive.io import (
     write_archive_file,
 )
 from torchrl_goexplore.archive.log import TrajectoryLog, _Growable
-from torchrl_goexplore.archive.selection import SelectionWeights
+from torchrl_goexplore.archive.selection import SelectionRule, SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL
 
 __all__ = ["Archive", "is_better"]
@@ -435,8 +435,12 @@ class Archive:
         write_archive_file(path, self._meta(metadata), self.state())
 
     @classmethod
-    def load(cls, path: str | os.PathLike, fields_fn: Any = None) -> Archive:
-        """Reads an archive written by :meth:`save`.
+    def load(
+        cls, path: str | os.PathLike, fields_fn: Any = None, weights: SelectionRule | None = None
+    ) -> Archive:
+        """Reads an archive written by :meth:`save`, with ``weights`` as its selection rule
+        (default: the rule the file names, known once its module is imported; a task's rule
+        comes with :mod:`torchrl_goexplore.tasks`).
 
         Raises:
             ArchiveError: no file at ``path``, or one that is empty, truncated, corrupt
@@ -445,16 +449,20 @@ class Archive:
         """
         meta, arrays = read_archive_file(path)
         try:
-            return cls._from_arrays(arrays, meta, fields_fn)
+            return cls._from_arrays(arrays, meta, fields_fn, weights)
         except (ValueError, TypeError, IndexError, KeyError) as err:
             raise ArchiveError(f"{path}: inconsistent archive ({err})") from err
 
     @classmethod
     def _from_arrays(
-        cls, data: dict[str, np.ndarray], meta: dict[str, Any], fields_fn: Any
+        cls,
+        data: dict[str, np.ndarray],
+        meta: dict[str, Any],
+        fields_fn: Any,
+        weights: SelectionRule | None = None,
     ) -> Archive:
         archive = cls(
-            weights=SelectionWeights.from_dict(meta["weights"]),
+            weights=weights if weights is not None else SelectionRule.from_dict(meta["weights"]),
             max_cells=meta["max_cells"],
             max_snapshot_bytes=meta["max_snapshot_bytes"],
             action_shape=tuple(meta["action_shape"]),

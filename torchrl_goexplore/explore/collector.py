@@ -671,7 +671,9 @@ class GoExploreCollector(BaseCollector):
         out = Path(out_dir)
         state = read_json(out / "collector.json", required=("collector", "config"))
         try:
-            self.archive = Archive.load(out / "archive.npz", fields_fn=self.cell_repr.decode)
+            self.archive = Archive.load(
+                out / "archive.npz", fields_fn=self.cell_repr.decode, weights=self.archive.weights
+            )
         except ArchiveError as err:
             raise CheckpointError(str(err)) from err
         try:

@@ -271,10 +271,11 @@ def video_of_archive(
     score of the cell)."""
     from torchrl_goexplore.archive import Archive
     from torchrl_goexplore.cells.base import DONE_CELL
+    from torchrl_goexplore.explore.run import run_task
 
     run = Path(run)
     config = json.loads((run / "collector.json").read_text())["config"]
-    archive = Archive.load(run / "archive.npz")
+    archive = Archive.load(run / "archive.npz", weights=run_task(config).selection(config))
     if len(archive) == 0:
         raise ValueError(f"{run}: the archive is empty")
     if str(cell).upper() == "BEST":
