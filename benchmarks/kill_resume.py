@@ -163,49 +163,53 @@ def main(argv: list[str] | None = None) -> dict:
     attempted = succeeded = during_write = 0
     cells_lost = frames_lost = max_lost = 0
     fps: list[float] = []
-    for i in range(args.runs):
-        mode = MODES[i % len(MODES)]
-        started = time.monotonic()
-        if mode == "startup":
-            time.sleep(rng.uniform(0.05, 2.0))
-            ok = proc.poll() in (None, 0)  # killed during its start: it had not failed
-        else:
-            ok = _wait_for(lambda b=before: _current_number(run) > b, proc, args.timeout)
-            if mode == "random":
-                time.sleep(rng.uniform(0.0, args.max_wait))
-        if i > 0:
-            succeeded += int(ok)  # the resume started after the previous kill
-        keys_before = _committed(run)
-        if mode == "during_write":
-            caught = _wait_for(lambda: _writing(run), proc, args.timeout)
-            during_write += int(caught)
-        elapsed = time.monotonic() - started
-        _kill(proc)
-        # a process killed before it logged anything explored nothing: the rows in the log
-        # are the previous process's, already counted at the previous kill
-        stamp = _log_stamp(run)
-        reached = _logged_frames(run) if stamp != last_stamp else 0
-        last_stamp = stamp
-        chosen = run.load_checkpoint()
-        state = read_json(chosen / "collector.json", required=("collector", "config"))
-        restored_frames = int(state["collector"]["frames"])
-        restored = set(Archive.load(chosen / "archive.npz").cells.tolist())
-        cells_lost += len(keys_before - restored)
-        lost = max(0, reached - restored_frames)
-        frames_lost += lost
-        max_lost = max(max_lost, lost)
-        if state["collector"]["seconds"] > 0:
-            fps.append(state["collector"]["frames"] / state["collector"]["seconds"])
-        attempted += 1
-        print(
-            f"kill {i + 1}/{args.runs} ({mode}, after {elapsed:.2f} s): logged {reached} "
-            f"frames, checkpoint {chosen.name} holds {restored_frames}, lost {lost}",
-            file=sys.stderr,
-        )
-        final = i == args.runs - 1
-        target = restored_frames + 20_000 if final else frames_goal
-        proc = _start(_command(args, out, resume=True, frames=target), log)
-        before = _current_number(run)
+    try:
+        for i in range(args.runs):
+            mode = MODES[i % len(MODES)]
+            started = time.monotonic()
+            if mode == "startup":
+                time.sleep(rng.uniform(0.05, 2.0))
+                ok = proc.poll() in (None, 0)  # killed during its start: it had not failed
+            else:
+                ok = _wait_for(lambda b=before: _current_number(run) > b, proc, args.timeout)
+                if mode == "random":
+                    time.sleep(rng.uniform(0.0, args.max_wait))
+            if i > 0:
+                succeeded += int(ok)  # the resume started after the previous kill
+            keys_before = _committed(run)
+            if mode == "during_write":
+                caught = _wait_for(lambda: _writing(run), proc, args.timeout)
+                during_write += int(caught)
+            elapsed = time.monotonic() - started
+            _kill(proc)
+            # a process killed before it logged anything explored nothing: the rows in the log
+            # are the previous process's, already counted at the previous kill
+            stamp = _log_stamp(run)
+            reached = _logged_frames(run) if stamp != last_stamp else 0
+            last_stamp = stamp
+            chosen = run.load_checkpoint()
+            state = read_json(chosen / "collector.json", required=("collector", "config"))
+            restored_frames = int(state["collector"]["frames"])
+            restored = set(Archive.load(chosen / "archive.npz").cells.tolist())
+            cells_lost += len(keys_before - restored)
+            lost = max(0, reached - restored_frames)
+            frames_lost += lost
+            max_lost = max(max_lost, lost)
+            if state["collector"]["seconds"] > 0:
+                fps.append(state["collector"]["frames"] / state["collector"]["seconds"])
+            attempted += 1
+            print(
+                f"kill {i + 1}/{args.runs} ({mode}, after {elapsed:.2f} s): logged {reached} "
+                f"frames, checkpoint {chosen.name} holds {restored_frames}, lost {lost}",
+                file=sys.stderr,
+            )
+            final = i == args.runs - 1
+            target = restored_frames + 20_000 if final else frames_goal
+            proc = _start(_command(args, out, resume=True, frames=target), log)
+            before = _current_number(run)
+    except BaseException:
+        _kill(proc)  # an error here must not leave a run exploring for 10^9 frames
+        raise
     code = proc.wait(timeout=args.timeout * 5)
     summary = read_json(out / "summary.json")
     if code == 0 and summary.get("status") == "finished":
