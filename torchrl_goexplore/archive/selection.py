@@ -13,6 +13,7 @@ dict with its ``kind`` and loads back with :meth:`SelectionRule.from_dict`.
 
 from __future__ import annotations
 
+import abc
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar, Protocol
 
@@ -33,7 +34,7 @@ class CountedCells(Protocol):
     chosen_since_new: np.ndarray
 
 
-class SelectionRule:
+class SelectionRule(abc.ABC):
     """A selection rule: ``rule(archive)`` is the unnormalised weight of every row.
 
     Subclasses are dataclasses with a class attribute ``kind`` naming them in saved files.
@@ -41,8 +42,9 @@ class SelectionRule:
 
     kind: ClassVar[str] = ""
 
+    @abc.abstractmethod
     def __call__(self, archive: Any) -> np.ndarray:
-        raise NotImplementedError
+        """The weight of every row of ``archive`` (0 for the end-of-episode cell)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The rule as JSON-able data (its ``kind`` and fields)."""

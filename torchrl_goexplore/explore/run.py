@@ -197,10 +197,11 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 
 def _explore_loop(collector, config, run, logger, bar) -> None:
     last_checkpoint = time.monotonic()
+    show_success = run_task(config).progress_postfix_success()
     for _ in collector:
         bar.update(collector.frames - bar.n)
         stats = collector.stats()
-        bar.set_postfix(explore_postfix(stats, fetch=run_task(config).progress_postfix_success()))
+        bar.set_postfix(explore_postfix(stats, fetch=show_success))
         if collector.iterations % config["log_every"] == 0:
             _log(logger, collector, stats)
         due = collector.iterations % config["checkpoint_every"] == 0

@@ -11,6 +11,7 @@ seconds and at the end. Robustification
 
 from __future__ import annotations
 
+import abc
 import math
 import time
 from collections.abc import Iterator
@@ -24,7 +25,7 @@ from torchrl_goexplore.learning.update import next_batch
 __all__ = ["LearningLoop"]
 
 
-class LearningLoop:
+class LearningLoop(abc.ABC):
     """The train loop of a learner; subclasses set the attributes below and implement
     :meth:`iteration`, :meth:`save` and :meth:`postfix`.
 
@@ -51,13 +52,13 @@ class LearningLoop:
     _row_order: Any
     _last_checkpoint: float
 
+    @abc.abstractmethod
     def iteration(self) -> dict[str, Any]:
         """One batch; returns its statistics, with ``new_frames`` (the frames it added)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def save(self, path: str | Path | None = None) -> Path:
         """Commits a checkpoint to ``path`` (default: the run folder); returns its file."""
-        raise NotImplementedError
 
     def postfix(self, stats: dict[str, Any]) -> dict[str, Any]:
         """The progress bar's postfix after an iteration."""

@@ -7,10 +7,7 @@ The cells read the console RAM (``obs_type="ram"``): spare lives (tally of
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING, Any, ClassVar
-
-if TYPE_CHECKING:
-    pass
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
