@@ -19,7 +19,64 @@ from torchrl.envs import Transform
 
 from torchrl_goexplore.envs.per_env import per_env, per_env_seeds, reset_rows
 
-__all__ = ["ExecutedAction", "StochasticActions"]
+__all__ = ["ActionPerturbation", "ExecutedAction", "StochasticActions"]
+
+
+class ActionPerturbation:
+    """Sticky actions and actuator noise of one env, on numpy actions (SI 10 and 13).
+
+    On a policy step, with probability ``sticky_prob`` the action executed last is repeated;
+    otherwise a floating-point action gets ``N(0, noise_std^2)`` noise, clipped to
+    ``bounds``. Other steps (demonstration replays) execute the action as given. Either way
+    the executed action becomes the one a later sticky step repeats.
+    :class:`StochasticActions` runs one per env of its batch, and so does the batched
+    robustification env.
+
+    Args:
+        sticky_prob: probability of repeating the previous executed action.
+        noise_std: standard deviation of the Gaussian noise (floating-point actions).
+        seed: seed of the draws.
+        bounds: ``(low, high)`` arrays the noisy action is clipped to, or ``None``.
+
+    Examples:
+        >>> perturb = ActionPerturbation(sticky_prob=1.0)
+        >>> perturb(np.array(1), policy_step=True).item()  # nothing to repeat yet
+        1
+        >>> perturb(np.array(2), policy_step=True).item()
+        1
+    """
+
+    def __init__(
+        self,
+        sticky_prob: float = 0.25,
+        noise_std: float = 0.0,
+        seed: int = 0,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        if not 0.0 <= sticky_prob <= 1.0:
+            raise ValueError(f"sticky_prob must be in [0, 1], got {sticky_prob}")
+        if noise_std < 0.0:
+            raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        self.sticky_prob, self.noise_std, self.bounds = sticky_prob, noise_std, bounds
+        self.rng = np.random.default_rng(seed)
+        self.previous: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """A new episode: nothing to repeat."""
+        self.previous = None
+
+    def __call__(self, action: np.ndarray, policy_step: bool) -> np.ndarray:
+        """The action the env executes (a new array)."""
+        if policy_step:
+            if self.previous is not None and self.rng.random() < self.sticky_prob:
+                action = self.previous
+            elif self.noise_std > 0 and np.issubdtype(action.dtype, np.floating):
+                noise = self.rng.normal(0.0, self.noise_std, action.shape)
+                action = action + noise.astype(action.dtype)
+                if self.bounds is not None:
+                    action = np.clip(action, *self.bounds)
+        self.previous = np.array(action)
+        return self.previous
 
 
 class StochasticActions(Transform):
@@ -34,7 +91,7 @@ class StochasticActions(Transform):
     Put it *before* :class:`BackwardStartTransform` in a ``Compose``: inverse transforms
     run last-to-first, so it then sees the action the demonstration replay chose.
 
-    On an env of batch size ``[B]`` each env keeps its own previous action and generator
+    On an env of batch size ``[B]`` each env keeps its own :class:`ActionPerturbation`
     (env ``i`` seeded with ``seed[i]``, or ``seed + i`` from one seed), so env ``i`` of the
     batch draws what a lone env with that seed draws; ``sticky_prob`` may differ per env.
 
@@ -56,7 +113,7 @@ class StochasticActions(Transform):
         >>> _, td = env.step_and_maybe_reset(td)
         >>> td["action"] = torch.tensor(2)  # sticky_prob=1: action 1 is executed again
         >>> td = env.step(td)
-        >>> env.transform._previous.item()
+        >>> env.transform.perturbations[0].previous.item()
         1
     """
 
@@ -73,55 +130,52 @@ class StochasticActions(Transform):
         if noise_std < 0.0:
             raise ValueError(f"noise_std must be >= 0, got {noise_std}")
         self.sticky_prob, self.noise_std, self.seed = sticky_prob, noise_std, seed
-        self._probs: list[float] = []
-        self._rngs: list[np.random.Generator] = []
-        self._has_previous = np.zeros(0, dtype=bool)
-        self._previous: torch.Tensor | None = None
+        self.perturbations: list[ActionPerturbation] = []
 
     def _setup(self, n: int) -> None:
-        if len(self._rngs) == n:
+        if len(self.perturbations) == n:
             return
-        self._probs = [float(p) for p in per_env(self.sticky_prob, n, "sticky_prob")]
-        self._rngs = [np.random.default_rng(s) for s in per_env_seeds(self.seed, n)]
-        self._has_previous = np.zeros(n, dtype=bool)
+        probs = per_env(self.sticky_prob, n, "sticky_prob")
+        seeds = per_env_seeds(self.seed, n)
+        bounds = self._bounds(n) if self.noise_std > 0 else [None] * n
+        self.perturbations = [
+            ActionPerturbation(float(p), self.noise_std, s, b)
+            for p, s, b in zip(probs, seeds, bounds, strict=True)
+        ]
+
+    def _bounds(self, n: int) -> list[tuple[np.ndarray, np.ndarray] | None]:
+        """Per env, the bounds of a bounded action spec (``None`` for unbounded ones)."""
+        spec = self.parent.full_action_spec[self.parent.action_key]
+        if not isinstance(spec, Bounded):
+            return [None] * n
+        event_shape = spec.shape[len(self.parent.batch_size) :]
+        low = spec.space.low.expand(spec.shape).reshape(n, *event_shape).cpu().numpy()
+        high = spec.space.high.expand(spec.shape).reshape(n, *event_shape).cpu().numpy()
+        return [(low[i], high[i]) for i in range(n)]
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
         n = tensordict_reset.batch_size.numel()
         self._setup(n)
-        self._has_previous[reset_rows(tensordict, n)] = False
+        for i in reset_rows(tensordict, n):
+            self.perturbations[i].reset()
         return tensordict_reset
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
         n = tensordict.batch_size.numel()
-        if len(self._rngs) != n:
+        if len(self.perturbations) != n:
             raise RuntimeError("StochasticActions: reset the env before stepping it")
         mask = tensordict.get("loss_mask", None)
         acts = np.ones(n, dtype=bool) if mask is None else mask.reshape(n, -1).all(-1).cpu().numpy()
-        executed = action.clone().reshape(n, *action.shape[tensordict.batch_dims :])
-        noisy = self.noise_std > 0 and action.is_floating_point()
-        noised = []
-        for i in np.flatnonzero(acts):
-            rng = self._rngs[i]
-            if self._has_previous[i] and rng.random() < self._probs[i]:
-                executed[i] = self._previous.reshape(executed.shape)[i]
-            elif noisy:
-                noise = torch.from_numpy(rng.normal(0.0, self.noise_std, executed[i].shape))
-                executed[i] = executed[i] + noise.to(action.dtype)
-                noised.append(i)
-        spec = self.parent.full_action_spec[self.parent.action_key] if noised else None
-        if isinstance(spec, Bounded):
-            low = spec.space.low.expand(action.shape).reshape(executed.shape)
-            high = spec.space.high.expand(action.shape).reshape(executed.shape)
-            executed[noised] = executed[noised].clamp(low[noised], high[noised])
-        executed = executed.reshape(action.shape)
+        event_shape = action.shape[tensordict.batch_dims :]
+        rows = action.detach().reshape(n, *event_shape).cpu().numpy()
+        executed = [p(rows[i], bool(acts[i])) for i, p in enumerate(self.perturbations)]
         if acts.any():
             tensordict = tensordict.clone(False)
-            tensordict.set("action", executed)
-        self._previous = executed.clone()
-        self._has_previous[:] = True
+            out = torch.from_numpy(np.stack(executed)).reshape(action.shape)
+            tensordict.set("action", out.to(action.device))
         return tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:

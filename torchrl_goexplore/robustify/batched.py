@@ -3,18 +3,20 @@
 TorchRL's ``SerialEnv`` of ``TransformedEnv`` s builds and merges tensordicts per sub-env,
 per transform and per step; with simulators that step in 0.3 ms (ALE) to 0.8 ms (Fetch)
 that costs more than the simulation. :class:`RobustifyBatchedEnv` steps the gymnasium envs
-in one loop and does the work of
-:class:`~torchrl_goexplore.envs.actions.StochasticActions`,
-:class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform` and
-:class:`~torchrl_goexplore.robustify.transforms.NoopStart` on plain Python and numpy values,
-then builds one tensordict of batch size ``[B]`` per step. Each sub-env draws from its own
-generators, seeded and used in the same order as those transforms, so for the same actions
-the outputs equal those of the transform stack (``tests/robustify/test_batched_env.py``).
+in one loop and builds one tensordict of batch size ``[B]`` per step. It runs the step logic
+of the transform stack itself, not a copy: per sub-env the
+:class:`~torchrl_goexplore.envs.actions.ActionPerturbation` of
+:class:`~torchrl_goexplore.envs.actions.StochasticActions`, the
+:class:`~torchrl_goexplore.robustify.episodes.DemoStarts` of
+:class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform` and the
+:func:`~torchrl_goexplore.robustify.episodes.run_noops` of
+:class:`~torchrl_goexplore.robustify.transforms.NoopStart`, seeded as those transforms seed
+them, so for the same actions the outputs equal those of the transform stack
+(``tests/robustify/test_batched_env.py``).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,8 +27,9 @@ from torchrl.data import Bounded
 from torchrl.envs import EnvBase, TransformedEnv
 
 from torchrl_goexplore.data.demos import restore_demo
+from torchrl_goexplore.envs.actions import ActionPerturbation
 from torchrl_goexplore.robustify.config import RobustifyConfig
-from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
+from torchrl_goexplore.robustify.episodes import ROLES, DemoStarts, run_noops
 from torchrl_goexplore.robustify.single_env import make_train_env
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import DEMO_KEYS
@@ -44,17 +47,6 @@ _STATE_KEYS = (
     "demo_action",
     "demo_return",
 )
-
-
-class _Episode:
-    """The episode state of one sub-env (what ``BackwardStartTransform`` keeps)."""
-
-    __slots__ = ("budget", "demo", "i", "score", "start", "steps", "success")
-
-    def __init__(self) -> None:
-        self.demo, self.start, self.i, self.score = VIRTUAL_DEMO, 0, 0, 0.0
-        self.budget: float = math.inf
-        self.success, self.steps = False, 0
 
 
 class RobustifyBatchedEnv(EnvBase):
@@ -108,9 +100,9 @@ class RobustifyBatchedEnv(EnvBase):
             raise ValueError(f"start_points has {len(start_points)} entries for {len(demos)} demos")
         if not roles:
             raise ValueError("roles must name at least one env")
-        bad = sorted({r for r in roles if r not in ("train", "sil")})
+        bad = sorted({r for r in roles if r not in ROLES})
         if bad:
-            raise ValueError(f"roles must be 'train' or 'sil', got {bad}")
+            raise ValueError(f"roles must be one of {ROLES}, got {bad}")
         if len(seeds) != len(roles):
             raise ValueError(f"seeds has {len(seeds)} entries for {len(roles)} roles")
         n = len(roles)
@@ -120,13 +112,30 @@ class RobustifyBatchedEnv(EnvBase):
         self.start_points, self.virtual_prob = start_points, virtual_prob
         self.demos = [d.select(*DEMO_KEYS, strict=False) for d in demos]
         self._make_specs(task, demos, config, n)
-        self._read_demos(demos, config)
         self.envs = [task.gym_env() for _ in range(n)]
-        self._action_rngs = [np.random.default_rng(s) for s in seeds]
-        self._start_rngs = [np.random.default_rng(stream_seed(s, "choices")) for s in seeds]
+        self.starts = [
+            DemoStarts(
+                demos,
+                warmup=config.warmup,
+                lag_window=config.lag_window,
+                extra_coef=config.extra_coef,
+                spread=config.spread,
+                later_prob=config.later_prob,
+                role=role,
+                sil_before=config.sil_before,
+                sil_after=config.sil_after,
+                return_scale=config.reward_multiplier or 1.0,
+                seed=stream_seed(seed, "choices"),
+            )
+            for role, seed in zip(self.roles, seeds, strict=True)
+        ]
+        self.perturbations = [
+            ActionPerturbation(
+                config.sticky_prob or 0.0, config.noise_std or 0.0, seed, self._bounds
+            )
+            for seed in seeds
+        ]
         self._noop_rngs = [np.random.default_rng(stream_seed(s, "noops")) for s in seeds]
-        self._previous: list[np.ndarray | None] = [None] * n
-        self._episodes = [_Episode() for _ in range(n)]
         self._obs = {
             k: np.zeros(spec.shape, dtype=_np_dtype(spec.dtype))
             for k, spec in self.observation_spec.items()
@@ -163,49 +172,13 @@ class RobustifyBatchedEnv(EnvBase):
             proto.close()
         self._obs_keys = [k for k in self.observation_spec.keys() if k not in _STATE_KEYS]
 
-    def _read_demos(self, demos: list[TensorDictBase], config: RobustifyConfig) -> None:
-        """Per demonstration, numpy copies of what the steps read."""
-        self.lengths = [d.batch_size[0] for d in demos]
-        self.scores = [d["score"].reshape(-1).double().numpy() for d in demos]
-        self.best_final = max(float(s[-1]) for s in self.scores)
-        action_dtype = self.observation_spec["demo_action"].dtype
-        self._demo_actions = []  # the actions replayed (as the env executes them)
-        self._state_actions = []  # the ``demo_action`` entries (SIL targets)
-        for d in demos:
-            a = d["action"]
-            self._demo_actions.append(a.numpy())
-            state = a.to(action_dtype)
-            if state.is_floating_point():  # keep tanh-policy log-probs finite
-                state = state.clamp(-1.0 + 1e-6, 1.0 - 1e-6)
-            self._state_actions.append(state.numpy())
-        scale = config.reward_multiplier or 1.0
-        self._returns = [
-            (d["returns"].reshape(d.batch_size[0], -1)[:, 0].double().numpy() * scale).astype(
-                np.float32
-            )
-            for d in demos
-        ]
-
     # -- episode logic -------------------------------------------------------------
-    def _policy_acts(self, b: int) -> bool:
-        e = self._episodes[b]
-        if self.roles[b] == "sil":
-            return False
-        return e.demo == VIRTUAL_DEMO or e.i >= e.start
-
     def _write_state(self, b: int) -> None:
-        e, s = self._episodes[b], self._state
-        d, i = e.demo, e.i
-        in_demo = d != VIRTUAL_DEMO and i < self.lengths[d]
-        if in_demo:
-            s["demo_action"][b] = self._state_actions[d][i]
-            s["demo_return"][b] = self._returns[d][i]
-        else:
-            s["demo_action"][b] = 0
-            s["demo_return"][b] = 0.0
-        s["loss_mask"][b] = self._policy_acts(b)
-        s["sil_mask"][b] = self.roles[b] == "sil" and in_demo
-        s["demo_id"][b] = d
+        starts, s = self.starts[b], self._state
+        e = starts.episode
+        s["demo_action"][b], s["demo_return"][b], s["sil_mask"][b] = starts.targets()
+        s["loss_mask"][b] = starts.policy_acts()
+        s["demo_id"][b] = e.demo
         s["demo_start"][b] = e.start
         s["demo_success"][b] = e.success
         s["episode_steps"][b] = e.steps
@@ -221,76 +194,24 @@ class RobustifyBatchedEnv(EnvBase):
         env = self.envs[b]
         seed, self._reset_seeds[b] = self._reset_seeds[b], None
         obs, _ = env.reset() if seed is None else env.reset(seed=seed)
-        self._previous[b] = None
-        rng, cfg = self._start_rngs[b], self.config
-        sil = self.roles[b] == "sil"
-        virtual = 0.0 if sil else float(self.virtual_prob.reshape(-1)[0])
-        d, start = sample_start(
-            self.start_points, self.lengths, cfg.spread, cfg.later_prob, virtual, rng
-        )
-        e = self._episodes[b] = _Episode()
-        e.demo, e.start = d, start
-        if d != VIRTUAL_DEMO:
-            if sil:
-                i0 = max(0, start - cfg.sil_before)
-                budget = min(self.lengths[d], start + cfg.sil_after) - i0 - 1
-            else:
-                i0 = max(0, start - cfg.warmup)
-                budget = self.lengths[d] - i0 + math.floor(math.exp(cfg.extra_coef * rng.random()))
-            obs = restore_demo(env, self.demos[d], i0)
-            e.i, e.budget = i0, budget
-            e.score = float(self.scores[d][i0 - 1]) if i0 > 0 else 0.0
-        elif cfg.noop_max:
-            noop = 0  # the no-op of the task's action set
-            for _ in range(int(self._noop_rngs[b].integers(0, cfg.noop_max + 1))):
-                obs, _, terminated, truncated, _ = env.step(noop)
-                if terminated or truncated:
-                    obs, _ = env.reset()
+        self.perturbations[b].reset()
+        starts = self.starts[b]
+        i0 = starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
+        if i0 is not None:
+            obs = restore_demo(env, self.demos[starts.episode.demo], i0)
+        elif self.config.noop_max:
+            count = int(self._noop_rngs[b].integers(0, self.config.noop_max + 1))
+            obs = run_noops(env, count) if count else obs
         self._store_obs(b, obs)
         self._write_state(b)
 
     def _executed_action(self, b: int, action: np.ndarray, policy_step: bool) -> np.ndarray:
-        """The demonstration's action on replayed steps, else the policy's after sticky
-        actions and actuator noise (``StochasticActions``)."""
-        e = self._episodes[b]
-        if not self._policy_acts(b) and e.demo != VIRTUAL_DEMO:
-            action = self._demo_actions[e.demo][min(e.i, self.lengths[e.demo] - 1)]
-            action = action.astype(self._action_dtype, copy=False)
-        if policy_step:
-            rng, cfg = self._action_rngs[b], self.config
-            previous = self._previous[b]
-            if previous is not None and rng.random() < (cfg.sticky_prob or 0.0):
-                action = previous
-            elif cfg.noise_std and not self._discrete:
-                noise = rng.normal(0.0, cfg.noise_std, action.shape).astype(action.dtype)
-                action = action + noise
-                if self._bounds is not None:
-                    action = np.clip(action, *self._bounds)
-        self._previous[b] = action = np.array(action)
-        return action
-
-    def _after_step(self, b: int, reward: float, done: np.ndarray, truncated: np.ndarray) -> None:
-        e = self._episodes[b]
-        policy_step = self._policy_acts(b)
-        e.score += reward
-        e.i += 1
-        e.steps += 1
-        if e.demo == VIRTUAL_DEMO:
-            e.success = e.success or e.score >= self.best_final
-        else:
-            d, i = e.demo, e.i
-            e.budget -= 1
-            scores = self.scores[d]
-            last = self.lengths[d] - 1
-            # past the demo's end (extra steps) the window is clamped to its last steps
-            lo = min(max(0, i - 1 - self.config.lag_window), last)
-            hi = min(last, i - 1 + self.config.lag_window)
-            lagging = policy_step and e.score < float(scores[lo : hi + 1].min())
-            e.success = e.success or e.score >= float(scores[-1])
-            if e.budget < 0 or lagging:  # Algorithm 2, line 36
-                truncated[b] = True
-                done[b] = True
-        self._write_state(b)
+        """The demonstration's action on replayed steps, else the policy's; then sticky
+        actions and actuator noise on policy steps."""
+        replayed = self.starts[b].replay_action()
+        if replayed is not None:
+            action = replayed.astype(self._action_dtype, copy=False)
+        return self.perturbations[b](action, policy_step)
 
     # -- EnvBase -------------------------------------------------------------------
     def _output(self, extra: dict[str, torch.Tensor]) -> TensorDictBase:
@@ -326,7 +247,9 @@ class RobustifyBatchedEnv(EnvBase):
             terminated[b], truncated[b] = te, tr
         done = terminated | truncated
         for b in range(n):
-            self._after_step(b, float(reward[b, 0]), done, truncated)
+            if self.starts[b].advance(float(reward[b, 0])):
+                truncated[b] = done[b] = True
+            self._write_state(b)
         return self._output(
             {
                 "reward": torch.from_numpy(reward),

@@ -26,7 +26,6 @@ RGB frames on Atari, stay in the driver.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -36,7 +35,8 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
 from torchrl_goexplore.data.demos import restore_demo
-from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
+from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO
+from torchrl_goexplore.robustify.episodes import DemoStarts, run_noops
 
 __all__ = ["DEMO_KEYS", "BackwardStartTransform", "NoopStart", "worker_demos"]
 
@@ -84,7 +84,8 @@ class BackwardStartTransform(Transform):
     zeros outside a demo) and ``demo_return``; at every step ``demo_id``, ``demo_start``,
     ``demo_success`` (the demo's final score was matched in this episode) and
     ``episode_steps`` (steps since the reset, warm-up included: the frame counts of
-    Algorithm 2 lines 40 and 44), which the trainer reads at episode ends.
+    Algorithm 2 lines 40 and 44), which the trainer reads at episode ends. The episode
+    logic is :class:`~torchrl_goexplore.robustify.episodes.DemoStarts`.
     """
 
     def __init__(
@@ -105,35 +106,25 @@ class BackwardStartTransform(Transform):
         seed: int = 0,
     ) -> None:
         super().__init__(in_keys=[], out_keys=["demo_id", "demo_start", "loss_mask"])
-        if not demos:
-            raise ValueError("demos must hold at least one demonstration")
-        if len(start_points) != len(demos):
+        if demos and len(start_points) != len(demos):
             raise ValueError(f"start_points has {len(start_points)} entries for {len(demos)} demos")
-        if warmup < 0 or lag_window < 0:
-            raise ValueError(f"warmup and lag_window must be >= 0, got {warmup}, {lag_window}")
-        if role not in ("train", "sil"):
-            raise ValueError(f"role must be 'train' or 'sil', got {role!r}")
-        if sil_before < 0 or sil_after < 1:
-            raise ValueError(
-                f"sil_before must be >= 0 and sil_after >= 1, got {sil_before}, {sil_after}"
-            )
-        missing = [k for k in ("action", "score", "returns") if k not in demos[0].keys()]
-        if missing:
-            raise ValueError(f"the demonstrations have no {', '.join(missing)} entries")
+        self.starts = DemoStarts(
+            demos,
+            warmup=warmup,
+            lag_window=lag_window,
+            extra_coef=extra_coef,
+            spread=spread,
+            later_prob=later_prob,
+            role=role,
+            sil_before=sil_before,
+            sil_after=sil_after,
+            return_scale=return_scale,
+            seed=seed,
+        )
         self.demos = [d.select(*DEMO_KEYS, strict=False) for d in demos]
         self.start_points = start_points
         self.virtual_prob = virtual_prob
-        self.warmup, self.lag_window, self.extra_coef = warmup, lag_window, extra_coef
-        self.spread, self.later_prob = spread, later_prob
-        self.role, self.sil_before, self.sil_after = role, sil_before, sil_after
-        self.return_scale = return_scale
-        self.lengths = [d.batch_size[0] for d in demos]
-        self.scores = [d["score"].reshape(-1).double() for d in demos]
-        self.best_final = max(float(s[-1]) for s in self.scores)
-        self._action_shape = tuple(demos[0]["action"].shape[1:])
-        self._action_dtype = demos[0]["action"].dtype
-        self.rng = np.random.default_rng(seed)
-        self._episode: dict[str, Any] = {"demo": VIRTUAL_DEMO}
+        self.role = role
 
     # -- specs ---------------------------------------------------------------------
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -143,7 +134,7 @@ class BackwardStartTransform(Transform):
         for key in ("loss_mask", "sil_mask", "demo_success"):
             observation_spec[key] = Categorical(2, shape=shape, dtype=torch.bool)
         observation_spec["demo_action"] = Unbounded(
-            shape=(*shape, *self._action_shape), dtype=self._action_dtype
+            shape=(*shape, *self.starts.action_shape), dtype=self.starts.action_dtype
         )
         observation_spec["demo_return"] = Unbounded(shape=(*shape, 1), dtype=torch.float32)
         return observation_spec
@@ -155,112 +146,45 @@ class BackwardStartTransform(Transform):
             raise TypeError("BackwardStartTransform needs a torchrl GymEnv / GymWrapper")
         return base._env
 
-    def _draw(self) -> tuple[int, int]:
-        virtual = 0.0 if self.role == "sil" else float(self.virtual_prob.reshape(-1)[0])
-        return sample_start(
-            self.start_points, self.lengths, self.spread, self.later_prob, virtual, self.rng
-        )
-
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        d, start = self._draw()
-        episode = {
-            "demo": d,
-            "start": start,
-            "i": 0,
-            "score": 0.0,
-            "budget": math.inf,
-            "success": False,
-            "steps": 0,
-        }
-        if d != VIRTUAL_DEMO:
-            if self.role == "sil":
-                i0 = max(0, start - self.sil_before)
-                budget = min(self.lengths[d], start + self.sil_after) - i0 - 1
-            else:
-                i0 = max(0, start - self.warmup)
-                budget = (
-                    self.lengths[d] - i0 + math.floor(math.exp(self.extra_coef * self.rng.random()))
-                )
-            obs = restore_demo(self._gym_env(), self.demos[d], i0)
+        i0 = self.starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
+        e = self.starts.episode
+        if i0 is not None:
+            obs = restore_demo(self._gym_env(), self.demos[e.demo], i0)
             tensordict_reset.update(dict(self.parent.base_env.read_obs(obs).items()))
-            episode.update(
-                i=i0,
-                score=float(self.scores[d][i0 - 1]) if i0 > 0 else 0.0,
-                budget=budget,
-            )
-        self._episode = episode
-        tensordict_reset.set("demo_id", torch.tensor(d))
-        tensordict_reset.set("demo_start", torch.tensor(start))
-        tensordict_reset.set("demo_success", torch.tensor(False))
-        tensordict_reset.set("episode_steps", torch.tensor(0))
-        self._write_state_entries(tensordict_reset)
+        self._write_episode_entries(tensordict_reset)
         return tensordict_reset
 
-    def _policy_acts(self) -> bool:
-        e = self._episode
-        if self.role == "sil":
-            return False
-        return e["demo"] == VIRTUAL_DEMO or e["i"] >= e["start"]
-
-    def _write_state_entries(self, td: TensorDictBase) -> None:
-        """The entries that qualify the action taken from the current state."""
-        e = self._episode
-        d, i = e["demo"], e["i"]
-        in_demo = d != VIRTUAL_DEMO and i < self.lengths[d]
-        if in_demo:
-            action = self.demos[d]["action"][i].to(self._action_dtype)
-            if action.is_floating_point():  # keep tanh-policy log-probs finite
-                action = action.clamp(-1.0 + 1e-6, 1.0 - 1e-6)
-            ret = float(self.demos[d]["returns"][i].reshape(-1)[0]) * self.return_scale
-        else:
-            action = torch.zeros(self._action_shape, dtype=self._action_dtype)
-            ret = 0.0
-        td.set("loss_mask", torch.tensor(self._policy_acts()))
-        td.set("sil_mask", torch.tensor(self.role == "sil" and in_demo))
-        td.set("demo_action", action)
+    def _write_episode_entries(self, td: TensorDictBase) -> None:
+        """The episode's entries, and those that qualify the action from this state."""
+        e = self.starts.episode
+        td.set("demo_id", torch.tensor(e.demo))
+        td.set("demo_start", torch.tensor(e.start))
+        td.set("demo_success", torch.tensor(e.success))
+        td.set("episode_steps", torch.tensor(e.steps))
+        action, ret, sil = self.starts.targets()
+        td.set("loss_mask", torch.tensor(self.starts.policy_acts()))
+        td.set("sil_mask", torch.tensor(sil))
+        td.set("demo_action", torch.tensor(np.asarray(action)))
         td.set("demo_return", torch.tensor([ret], dtype=torch.float32))
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        e = self._episode
-        if not self._policy_acts() and e["demo"] != VIRTUAL_DEMO:
-            i = min(e["i"], self.lengths[e["demo"]] - 1)
-            demo_action = self.demos[e["demo"]]["action"][i]
+        demo_action = self.starts.replay_action()
+        if demo_action is not None:
             spec = self.parent.base_env.action_spec
             tensordict = tensordict.clone(False)
-            tensordict.set("action", spec.encode(demo_action.numpy()))
+            tensordict.set("action", spec.encode(demo_action))
         return tensordict
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        e = self._episode
-        policy_step = self._policy_acts()
-        reward = float(next_tensordict.get("reward").sum())
-        e["score"] += reward
-        e["i"] += 1
-        e["steps"] += 1
-        if e["demo"] == VIRTUAL_DEMO:
-            e["success"] = e["success"] or e["score"] >= self.best_final
-        else:
-            d, i = e["demo"], e["i"]
-            e["budget"] -= 1
-            scores = self.scores[d]
-            last = self.lengths[d] - 1
-            # past the demo's end (extra steps) the window is clamped to its last steps
-            lo = min(max(0, i - 1 - self.lag_window), last)
-            hi = min(last, i - 1 + self.lag_window)
-            lagging = policy_step and e["score"] < float(scores[lo : hi + 1].min())
-            e["success"] = e["success"] or e["score"] >= float(scores[-1])
-            if e["budget"] < 0 or lagging:  # Algorithm 2, line 36
-                next_tensordict.set("truncated", torch.ones_like(next_tensordict.get("done")))
-                next_tensordict.set("done", torch.ones_like(next_tensordict.get("done")))
-        next_tensordict.set("demo_id", torch.tensor(e["demo"]))
-        next_tensordict.set("demo_start", torch.tensor(e["start"]))
-        next_tensordict.set("demo_success", torch.tensor(e["success"]))
-        next_tensordict.set("episode_steps", torch.tensor(e["steps"]))
-        # these qualify the action taken from the next state: step_mdp moves them to the
-        # root together with that state
-        self._write_state_entries(next_tensordict)
+        if self.starts.advance(float(next_tensordict.get("reward").sum())):
+            next_tensordict.set("truncated", torch.ones_like(next_tensordict.get("done")))
+            next_tensordict.set("done", torch.ones_like(next_tensordict.get("done")))
+        # the entries that qualify the action from the next state: step_mdp moves them to
+        # the root together with that state
+        self._write_episode_entries(next_tensordict)
         return next_tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -295,12 +219,8 @@ class NoopStart(Transform):
         base = self.parent.base_env
         if not hasattr(base, "_env"):
             raise TypeError("NoopStart needs a torchrl GymEnv / GymWrapper")
-        gym_env = base._env
-        obs = None
-        for _ in range(int(self.rng.integers(0, self.noop_max + 1))):
-            obs, _, terminated, truncated, _ = gym_env.step(self.noop_action)
-            if terminated or truncated:
-                obs, _ = gym_env.reset()
+        count = int(self.rng.integers(0, self.noop_max + 1))
+        obs = run_noops(base._env, count, self.noop_action)
         if obs is not None:
             tensordict_reset.update(dict(base.read_obs(obs).items()))
         return tensordict_reset
