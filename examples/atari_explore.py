@@ -17,7 +17,7 @@ from torchrl_goexplore.data import (
     reward_multiplier,
 )
 from torchrl_goexplore.envs import AtariExploreEnvFactory
-from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore import GoExploreCollector, save_collector
 from torchrl_goexplore.plot import plot_progress, plot_rooms
 from torchrl_goexplore.tasks.montezuma import MontezumaCells, MontezumaSelectionWeights
 
@@ -58,7 +58,7 @@ with tqdm(total=TOTAL_FRAMES, unit="frame", unit_scale=True) as bar:
             {k: stats[k] for k in ("frames", "cells", "rooms", "max_score", "max_cell_score")}
         )
 
-collector.save(OUT)
+save_collector(collector, OUT)
 plot_progress(collector.history, OUT / "progress.png")
 plot_rooms(collector.archive, ENV_ID, OUT / "rooms.png", montezuma=True)
 print(json.dumps(collector.stats()))

@@ -13,7 +13,7 @@ from tqdm import tqdm
 from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.data import DemoBuffer, extract_robotics_demos, replay_demonstration
 from torchrl_goexplore.envs import FetchExploreEnvFactory
-from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore import GoExploreCollector, save_collector
 from torchrl_goexplore.tasks.fetch import FetchCells
 
 # ---- configuration -------------------------------------------------------------------
@@ -66,7 +66,7 @@ if success_found(archive):
 else:
     result.update(success=False)
 OUT.mkdir(parents=True, exist_ok=True)
-collector.save(OUT)
+save_collector(collector, OUT)
 collector.close()
 
 # ---- demonstrations: shortest success first, then the most different ones (SI 15.1) ----

@@ -21,7 +21,7 @@ import torch
 from tqdm import tqdm
 
 from torchrl_goexplore.cells import DONE_CELL, CellRepresentation
-from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore import GoExploreCollector, save_collector
 
 # ---- configuration -------------------------------------------------------------------
 ENV_ID = "Hopper-v5"
@@ -104,6 +104,6 @@ summary = {
 }
 collector.shutdown()
 OUT.mkdir(parents=True, exist_ok=True)
-collector.save(OUT)
+save_collector(collector, OUT)
 (OUT / "summary.json").write_text(json.dumps(summary, indent=1))
 print(json.dumps(summary))

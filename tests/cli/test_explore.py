@@ -196,7 +196,7 @@ def test_build_collector_kinds():
         c.close()
     c = build_collector(dict(base, env="FetchPickAndPlace-v4", cells="fetch"))
     try:
-        assert c.frames_per_step == 1 and c._workers[0].kernel.action_shape == (4,)
+        assert c.frames_per_step == 1 and c._workers.workers[0].kernel.action_shape == (4,)
         c.step()
         assert np.isfinite(c.archive.score).all()
     finally:

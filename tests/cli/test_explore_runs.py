@@ -17,6 +17,7 @@ from torchrl_goexplore.cli import main
 from torchrl_goexplore.cli.explore import _warn_resources
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore.checkpoint import save_collector
 from torchrl_goexplore.explore.run import RESUMABLE, exploration_checkpoint
 from torchrl_goexplore.tasks.montezuma import MontezumaCells
 from torchrl_goexplore.tasks.pitfall import PitfallCells
@@ -372,7 +373,7 @@ def test_a_folder_saved_by_the_collector_is_read_as_it_is(tmp_path):
     )
     try:
         c.step()
-        c.save(tmp_path / "saved", {"env": MR, "cells": "montezuma"})
+        save_collector(c, tmp_path / "saved", {"env": MR, "cells": "montezuma"})
     finally:
         c.shutdown()
     checkpoint, config = exploration_checkpoint(tmp_path / "saved")  # what demos and plot read

@@ -103,7 +103,7 @@ def test_serial_env_of_restoring_sub_envs_runs_cells_in_turns():
         serial, cell_repr=cells, frames_per_batch=75, steps=15, frames_per_step=1, seed=0
     )
     try:
-        assert c._workers[0].kernel.restore is None  # snapshots come from the steps
+        assert c._workers.workers[0].kernel.restore is None  # snapshots come from the steps
         for _ in range(6):
             batch = c.step()
         assert batch.shape == (5, 15)

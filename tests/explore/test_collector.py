@@ -18,6 +18,7 @@ from torchrl_goexplore.envs import (
     decode_snapshot,
 )
 from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore.checkpoint import restore_collector, save_collector
 from torchrl_goexplore.tasks.fetch import FetchCells
 from torchrl_goexplore.tasks.montezuma import MontezumaCells, MontezumaSelectionWeights
 
@@ -159,7 +160,7 @@ def test_save_restore_from(mr_collector, tmp_path):
     c = mr_collector
     for _ in range(3):
         c.step()
-    c.save(tmp_path, config={"run": "test"})
+    save_collector(c, tmp_path, config={"run": "test"})
     assert (tmp_path / "archive.npz").exists() and (tmp_path / "collector.json").exists()
     fresh = GoExploreCollector(
         AtariExploreEnvFactory(MR),
@@ -169,7 +170,7 @@ def test_save_restore_from(mr_collector, tmp_path):
         seed=0,
     )
     try:
-        fresh.restore_from(tmp_path)
+        restore_collector(fresh, tmp_path)
         for col in COLUMNS:
             np.testing.assert_array_equal(getattr(fresh.archive, col), getattr(c.archive, col))
         assert fresh.archive.snapshots == c.archive.snapshots
@@ -318,7 +319,7 @@ def test_two_workers():
         assert _replay_mismatches(AtariExploreEnvFactory(MR), _ram_cell(c.cell_repr), a) == []
     finally:
         c.close()
-    for k in c._workers:  # the worker processes exit on close
+    for k in c._workers.workers:  # the worker processes exit on close
         k.proc.join(timeout=10)
         assert k.proc.exitcode is not None
 
@@ -376,7 +377,7 @@ def test_dynamic_representation_recomputes():
         assert record["steps"] >= 200
         assert (record["w"], record["h"], record["d"]) == c.cell_repr.params
         assert 1 <= record["w"] <= 159 and 1 <= record["h"] <= 209 and 2 <= record["d"] <= 255
-        assert c.next_recompute == record["steps"] + dyn.recompute_interval_steps
+        assert c.dynamic_repr.next_recompute == record["steps"] + dyn.recompute_interval_steps
         assert c.stats()["representation"] == list(c.cell_repr.params)
         c.step()  # exploring goes on with the new representation
         _assert_keys_match_screens(c)
@@ -399,7 +400,7 @@ def test_recompute_representation_rekeys_archive():
     try:
         for _ in range(2):
             c.step()
-        assert c.representation_history == [] and c.pool.size > 2
+        assert c.representation_history == [] and c.dynamic_repr.pool.size > 2
         old = c.archive
         n_old = len(old)
         sums = (old.seen.sum(), old.chosen.sum(), old.chosen_since_new.sum())
@@ -410,7 +411,7 @@ def test_recompute_representation_rekeys_archive():
         assert new is not old and len(new) <= n_old
         assert (new.seen.sum(), new.chosen.sum(), new.chosen_since_new.sum()) == sums
         assert new.score.max() == best
-        assert c.pool.size == 0
+        assert c.dynamic_repr.pool.size == 0
         assert c.representation_history[0]["cells_after"] == len(new) - int(DONE_CELL in new)
         _assert_keys_match_screens(c)
         # every old row went to the new cell of its screen, whose entry is at least as good
@@ -438,16 +439,16 @@ def test_dynamic_state_saved_and_restored(tmp_path):
         c.step()
         c.recompute_representation()
         c.step()
-        c.save(tmp_path)
+        save_collector(c, tmp_path)
         assert (tmp_path / "pool.npz").exists()
         d = GoExploreCollector(_gray_factory(), cell_repr=DownscaleCells(),
                                frames_per_batch=40, steps=10, dynamic=dyn)  # fmt: skip
         try:
-            d.restore_from(tmp_path)
+            restore_collector(d, tmp_path)
             assert d.cell_repr.params == c.cell_repr.params
             assert d.representation_history == c.representation_history
-            assert d.pool.size == c.pool.size
-            np.testing.assert_array_equal(d.pool.data(), c.pool.data())
+            assert d.dynamic_repr.pool.size == c.dynamic_repr.pool.size
+            np.testing.assert_array_equal(d.dynamic_repr.pool.data(), c.dynamic_repr.pool.data())
             np.testing.assert_array_equal(d.archive.cells, c.archive.cells)
             d.step()
             _assert_keys_match_screens(d)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from torchrl_goexplore.collectors.workers import BACKENDS
+from torchrl_goexplore.explore.checkpoint import restore_collector
 from torchrl_goexplore.explore.run import (
     RESUMABLE,
     build_collector,
@@ -172,7 +173,7 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
         _warn_resources(config)
         collector = build_collector(config)
         if checkpoint is not None:
-            collector.restore_from(checkpoint)
+            restore_collector(collector, checkpoint)
             history_file = checkpoint / "history.json"
             collector.history = json.loads(history_file.read_text())
         trim_csv_logs(run.path / "logs", collector.frames)

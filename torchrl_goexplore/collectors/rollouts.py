@@ -28,9 +28,7 @@ from torchrl.envs import EnvBase
 
 from torchrl_goexplore.collectors.workers import (
     BACKENDS,
-    Worker,
-    init_ray,
-    make_worker,
+    WorkerGroup,
     policy_weights,
 )
 from torchrl_goexplore.seeds import worker_seed
@@ -191,23 +189,22 @@ class RolloutCollector(BaseCollector):
         self.frames_per_batch = self.requested_frames_per_batch = sum(frames_per_batch)
         self.frames = 0
         self.backend = backend
-        self._started_ray = backend == "ray" and init_ray(ray_address, len(create_env_fns))
-        self._workers: list[Worker] = [
-            make_worker(
-                backend,
-                RolloutKernel,
-                w,
+        self._workers = WorkerGroup(
+            backend,
+            RolloutKernel,
+            [
                 dict(
                     env_fn=fn,
                     policy=policy,
                     frames_per_batch=n,
                     shared=self.shared,
                     seed=worker_seed(seed, w),
-                ),
-                worker_timeout,
-            )
-            for w, (fn, n) in enumerate(zip(create_env_fns, frames_per_batch, strict=True))
-        ]
+                )
+                for w, (fn, n) in enumerate(zip(create_env_fns, frames_per_batch, strict=True))
+            ],
+            worker_timeout,
+            ray_address=ray_address,
+        )
         self._weights: TensorDictBase | None = None
 
     @property
@@ -223,9 +220,8 @@ class RolloutCollector(BaseCollector):
         """Collects one batch from every worker, with the latest weights and shared values."""
         values = {name: _current(value) for name, value in self.shared.items()}
         weights, self._weights = self._weights, None
-        for worker in self._workers:
-            worker.submit("next", weights, values)
-        batch = torch.cat([worker.result() for worker in self._workers], 0)
+        batches = self._workers.call("next", [(weights, values)] * len(self._workers))
+        batch = torch.cat(batches, 0)
         self.frames += batch.numel()
         return batch
 
@@ -244,10 +240,7 @@ class RolloutCollector(BaseCollector):
     def set_seed(self, seed: int, static_seed: bool = False) -> int:
         """Reseeds worker ``w`` with ``seed * 1000 + w`` (as at construction); returns
         ``seed``. The env's reset that follows comes with the next batch."""
-        for w, worker in enumerate(self._workers):
-            worker.submit("reseed", worker_seed(seed, w))
-        for worker in self._workers:
-            worker.result()
+        self._workers.reseed(seed)
         return seed
 
     def state_dict(self) -> dict[str, Any]:
@@ -260,14 +253,7 @@ class RolloutCollector(BaseCollector):
         self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True
     ) -> None:
         """Stops the workers (and the local Ray this collector started)."""
-        for worker in self._workers:
-            worker.close()
-        self._workers = []
-        if self._started_ray:
-            import ray
-
-            ray.shutdown()
-            self._started_ray = False
+        self._workers.close()
 
     def __del__(self) -> None:
         # at interpreter teardown the workers' pipes or Ray may already be gone

@@ -35,6 +35,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
+from torchrl_goexplore.seeds import worker_seed
+
 __all__ = [
     "BACKENDS",
     "InProcessWorker",
@@ -42,6 +44,7 @@ __all__ = [
     "RayWorker",
     "Worker",
     "WorkerError",
+    "WorkerGroup",
     "make_worker",
     "policy_weights",
 ]
@@ -340,3 +343,82 @@ def make_worker(
     if backend == "ray":
         return RayWorker(kernel, index, kwargs, timeout)
     return ProcessWorker(kernel, index, kwargs, timeout)
+
+
+class WorkerGroup:
+    """A collector's workers, one kernel each, and the local Ray instance they started.
+
+    Args:
+        backend: ``"process"`` or ``"ray"``.
+        kernel: the kernel class every worker builds.
+        kwargs: one dict of ``kernel`` arguments per worker.
+        timeout: seconds to wait for a worker's answer.
+        in_process: one worker, in the caller's process.
+        ray_address: the Ray cluster to join (``None``: a local instance, unless Ray is
+            initialised already).
+
+    Examples:
+        >>> class Echo:
+        ...     def __init__(self, name):
+        ...         self.name = name
+        ...     def hello(self, greeting):
+        ...         return f"{greeting}, {self.name}"
+        ...     def close(self):
+        ...         pass
+        >>> group = WorkerGroup("process", Echo, [{"name": "w0"}], 60.0, in_process=True)
+        >>> group.call("hello", [("hi",)])
+        ['hi, w0']
+        >>> group.close()
+    """
+
+    def __init__(
+        self,
+        backend: str,
+        kernel: Kernel,
+        kwargs: list[dict[str, Any]],
+        timeout: float,
+        *,
+        in_process: bool = False,
+        ray_address: str | None = None,
+    ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self._closed = False
+        self._started_ray = backend == "ray" and init_ray(ray_address, len(kwargs))
+        self.workers: list[Worker] = [
+            make_worker(backend, kernel, w, kw, timeout, in_process=in_process)
+            for w, kw in enumerate(kwargs)
+        ]
+
+    def __len__(self) -> int:
+        return len(self.workers)
+
+    def call(
+        self,
+        method: str,
+        args: list[tuple[Any, ...]] | None = None,
+        worker_ids: list[int] | None = None,
+    ) -> list[Any]:
+        """Calls ``method`` on the workers (all, or ``worker_ids``) at once, with one tuple
+        of arguments each (none by default); their results in worker order."""
+        ids = list(range(len(self.workers))) if worker_ids is None else worker_ids
+        args = [()] * len(ids) if args is None else args
+        for i, a in zip(ids, args, strict=True):
+            self.workers[i].submit(method, *a)
+        return [self.workers[i].result() for i in ids]
+
+    def reseed(self, seed: int) -> None:
+        """Reseeds worker ``w``'s kernel with :func:`~torchrl_goexplore.seeds.worker_seed`
+        ``(seed, w)``, as the collectors seed them at construction."""
+        self.call("reseed", [(worker_seed(seed, w),) for w in range(len(self.workers))])
+
+    def close(self) -> None:
+        """Stops the workers, then the Ray instance this group started (once)."""
+        if self._closed:
+            return
+        self._closed = True
+        for worker in self.workers:
+            worker.close()
+        if self._started_ray:
+            _ray().shutdown()
+            self._started_ray = False

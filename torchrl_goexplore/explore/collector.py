@@ -8,64 +8,43 @@ Each iteration:
 3. explores ``steps`` steps (or to the episode's end) with a repeated-random policy, maps
    every new state to its cell, and snapshots a state only where its cell is new or better
    (ISBETTER) than what is known;
-4. merges the candidates into the archive, extends the trajectory log with the steps that
-   lead to stored cells, updates the seen / chosen counters;
-5. yields a ``TensorDict[num_cells, steps]`` in TorchRL's layout: at the root
-   what the action was taken in (``action``, ``cell``, ``start_cell``); under ``"next"``
-   what followed (``reward``, ``done``, ``terminated``, ``truncated``, ``cell``, ``score``
-   the cumulative score); under ``"collector"`` ``mask`` (the steps taken) and
-   ``traj_ids``; the archive statistics in the non-tensor ``"stats"`` entry. A rollout
-   that the step budget cuts ends ``truncated``, one whose episode ended ``terminated``
-   (or ``truncated`` by the env's time limit), so TorchRL's value estimators bootstrap
-   where they should.
+4. merges the candidates into the archive
+   (:func:`~torchrl_goexplore.explore.updates.update_archive`);
+5. yields a ``TensorDict[num_cells, steps]`` in TorchRL's layout
+   (:func:`~torchrl_goexplore.explore.batches.exploration_batch`), the archive statistics in
+   its non-tensor ``"stats"`` entry.
 
 With ``num_workers > 1`` the batch is split across workers (processes or Ray actors, see
 :mod:`~torchrl_goexplore.collectors.workers`), each with its own
 batched env; the archive stays in the collector's process and workers receive the archive
 changes of the previous iteration, so they snapshot only what may be new or better.
 The dynamic downscaling representation (SI 3.2-3.5) is recomputed in the collector's
-process from a pool of frames that the workers sample.
+process (:class:`~torchrl_goexplore.explore.dynamic.DynamicRepresentation`); checkpoint files:
+:mod:`~torchrl_goexplore.explore.checkpoint`.
 """
 
 from __future__ import annotations
 
-import json
-import os
 import time
-import zipfile
 from collections.abc import Iterator
-from dataclasses import asdict
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import BaseCollector
 from torchrl.envs import EnvBase
 
-from torchrl_goexplore.archive import Archive, ArchiveError, SelectionWeights
-from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
-from torchrl_goexplore.cells.downscale import (
-    DownscaleCells,
-    DynamicDownscaleSearch,
-    DynamicRepresentationConfig,
-    FramePool,
-)
-from torchrl_goexplore.collectors.workers import (
-    BACKENDS,
-    Worker,
-    init_ray,
-    make_worker,
-    policy_weights,
-)
-from torchrl_goexplore.envs.snapshot import decode_snapshot
-from torchrl_goexplore.envs.snapshot_backends import ALEBackend
+from torchrl_goexplore.archive import Archive, SelectionWeights
+from torchrl_goexplore.cells.base import CellRepresentation
+from torchrl_goexplore.cells.downscale import DownscaleCells, DynamicRepresentationConfig
+from torchrl_goexplore.collectors.workers import BACKENDS, WorkerGroup, policy_weights
+from torchrl_goexplore.explore.batches import exploration_batch, merge_results
+from torchrl_goexplore.explore.dynamic import DynamicRepresentation
 from torchrl_goexplore.explore.env import EnvSource
 from torchrl_goexplore.explore.kernel import ExplorationKernel
-from torchrl_goexplore.runs import CheckpointError, read_json
+from torchrl_goexplore.explore.updates import update_archive
 from torchrl_goexplore.seeds import worker_seed
 
 __all__ = ["GoExploreCollector"]
@@ -195,8 +174,6 @@ class GoExploreCollector(BaseCollector):
             )
         if frames_per_step < 1:
             raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
-        if dynamic is not None and not isinstance(cell_repr, DownscaleCells):
-            raise ValueError("dynamic representations need cell_repr=DownscaleCells(...)")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         in_process = num_workers == 1 and backend == "process"
@@ -213,6 +190,7 @@ class GoExploreCollector(BaseCollector):
         self.frames_per_batch = self.requested_frames_per_batch = frames_per_batch
         self.frames_per_step = frames_per_step
         self.dynamic = dynamic
+        self.dynamic_repr = None if dynamic is None else DynamicRepresentation(dynamic, cell_repr)
         self.record_finished_min_score = record_finished_min_score
         self.seed = seed
         self.rng = np.random.default_rng(seed)
@@ -222,43 +200,26 @@ class GoExploreCollector(BaseCollector):
         self.seconds = 0.0
         self.history: list[dict[str, Any]] = []
         self.score_milestones: list[tuple[int, float]] = []
-        self.representation_history: list[dict[str, Any]] = []
         split = np.array_split(np.arange(num_cells), num_workers)
         self._splits = [(int(s[0]), int(s[-1]) + 1) for s in split]
         self.policy = policy
-        base_kwargs = dict(
-            env_fn=create_env_fn,
-            policy=policy,
-            keep_observations=keep_observations,
-            cell_repr=cell_repr,
-            repeat_prob=repeat_prob,
-            continuous_std=continuous_std,
-            snapshot_size=snapshot_size,
-        )
+        base_kwargs = dict(env_fn=create_env_fn, policy=policy, cell_repr=cell_repr,
+                           keep_observations=keep_observations, repeat_prob=repeat_prob,
+                           continuous_std=continuous_std, snapshot_size=snapshot_size)  # fmt: skip
         self.backend = backend
-        self._started_ray = backend == "ray" and init_ray(ray_address, num_workers)
-        self._workers: list[Worker] = [
-            make_worker(
-                backend,
-                ExplorationKernel,
-                w,
-                dict(base_kwargs, num_envs=b - a, seed=worker_seed(seed, w), env_seed=seed),
-                worker_timeout,
-                in_process=in_process,
-            )
-            for w, (a, b) in enumerate(self._splits)
-        ]
+        self._workers = WorkerGroup(
+            backend,
+            ExplorationKernel,
+            [
+                dict(base_kwargs, num_envs=b - a, seed=worker_seed(seed, w), env_seed=seed)
+                for w, (a, b) in enumerate(self._splits)
+            ],
+            worker_timeout,
+            in_process=in_process,
+            ray_address=ray_address,
+        )
         self.num_workers = num_workers
-        if dynamic is not None:
-            self.pool = FramePool(dynamic.pool_size, dynamic.sample_prob)
-            self.search = DynamicDownscaleSearch(
-                dynamic.proposals, dynamic.target_fraction, dynamic.min_means
-            )
-            self.next_recompute = dynamic.first_recompute_steps
-        for worker in self._workers:
-            worker.submit("start_cell")
-        starts = [worker.result() for worker in self._workers]
-        start_cell, start_snap, action_shape, action_dtype = starts[0]
+        start_cell, start_snap, action_shape, action_dtype = self._workers.call("start_cell")[0]
         self.start_snapshot = start_snap
         if archive is None:
             archive = Archive(
@@ -267,14 +228,11 @@ class GoExploreCollector(BaseCollector):
                 max_snapshot_bytes=max_snapshot_bytes,
                 action_shape=action_shape,
                 action_dtype=action_dtype,
-                fields_fn=cell_repr.decode,
             )
             archive.add_start(start_cell, start_snap)
-            self._pending_reset = True
-        else:
-            archive.fields_fn = cell_repr.decode
-            self._pending_reset = True
+        archive.fields_fn = cell_repr.decode
         self.archive = archive
+        self._pending_reset = True  # the workers get the whole archive view first
         self._pending_changes: list[tuple[int, float, int]] = []
         self._pending_params: dict[str, Any] | None = None
 
@@ -292,10 +250,7 @@ class GoExploreCollector(BaseCollector):
         """
         self.seed = seed
         self.rng = np.random.default_rng(seed)
-        for w, worker in enumerate(self._workers):
-            worker.submit("reseed", worker_seed(seed, w))
-        for worker in self._workers:
-            worker.result()
+        self._workers.reseed(seed)
         return seed
 
     def update_policy_weights_(
@@ -326,14 +281,9 @@ class GoExploreCollector(BaseCollector):
                 "weights; build it with policy=... to explore with a learned one"
             )
         source = policy_weights(policy_or_weights, weights, policy, self.policy)
-        if worker_ids is None:
-            ids = list(range(len(self._workers)))
-        else:
-            ids = [worker_ids] if isinstance(worker_ids, int) else list(worker_ids)
-        for i in ids:
-            self._workers[i].submit("load_policy_weights", source)
-        for i in ids:
-            self._workers[i].result()
+        ids = [worker_ids] if isinstance(worker_ids, int) else worker_ids
+        ids = list(range(len(self._workers))) if ids is None else list(ids)
+        self._workers.call("load_policy_weights", [(source,)] * len(ids), ids)
 
     def shutdown(
         self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True
@@ -350,9 +300,7 @@ class GoExploreCollector(BaseCollector):
         t0 = time.perf_counter()
         self._maybe_recompute()
         rows, requests = self.plan_iteration()
-        for worker, request in zip(self._workers, requests):
-            worker.submit("iterate", *request)
-        results = [worker.result() for worker in self._workers]
+        results = self._workers.call("iterate", requests)
         td = self.absorb_results(rows, results)
         self.seconds += time.perf_counter() - t0
         return td
@@ -378,7 +326,7 @@ class GoExploreCollector(BaseCollector):
 
     def absorb_results(self, rows: np.ndarray, results: list[dict[str, Any]]) -> TensorDictBase:
         """Merges the workers' results into the archive and counters; returns the batch."""
-        batch = self._merge(results)
+        batch = merge_results(results)
         batch["start_scores"] = self.archive.score[rows].astype(np.float64)
         self._pending_changes = self._update(rows, batch)
         steps = int(batch["valid"].sum())
@@ -386,7 +334,11 @@ class GoExploreCollector(BaseCollector):
         self.frames += steps * self.frames_per_step
         self._track_milestones()
         self.iterations += 1
-        return self._to_tensordict(batch, rows)
+        # the trajectories of this iteration: ids that continue those of earlier batches
+        first_id = (self.iterations - 1) * self.num_cells
+        td = exploration_batch(batch, self.archive.cells[rows], first_id)
+        td.set_non_tensor("stats", self.stats())
+        return td
 
     def _track_milestones(self) -> None:
         """Records the frame count at which the best finished score first reached a value."""
@@ -394,194 +346,35 @@ class GoExploreCollector(BaseCollector):
         if best is not None and (not self.score_milestones or best > self.score_milestones[-1][1]):
             self.score_milestones.append((self.frames, best))
 
-    @staticmethod
-    def _merge(results: list[dict[str, Any]]) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        offset = 0
-        for name in ("actions", "rewards", "cells", "valid", "done", "terminated"):
-            out[name] = np.concatenate([r[name] for r in results])
-        envs, snaps, pools = [], [], []
-        for r in results:
-            envs.append(r["cand_env"] + offset)
-            snaps.extend(r["cand_snapshots"])
-            offset += len(r["rewards"])
-            if r["pool"] is not None:
-                pools.append(r["pool"])
-        out["cand_env"] = np.concatenate(envs)
-        for name in ("cand_step", "cand_cell", "cand_score", "cand_length"):
-            out[name] = np.concatenate([r[name] for r in results])
-        out["cand_snapshots"] = snaps
-        out["pool"] = np.concatenate(pools) if pools else None
-        if results[0]["observations"] is not None:
-            firsts = [r["observations"][0] for r in results]
-            nexts = [r["observations"][1] for r in results]
-            out["observations"] = (
-                {k: np.concatenate([f[k] for f in firsts]) for k in firsts[0]},
-                {k: np.concatenate([n[k] for n in nexts]) for k in nexts[0]},
-            )
-        return out
-
     def _update(self, rows: np.ndarray, batch: dict[str, Any]) -> list[tuple[int, float, int]]:
-        archive = self.archive
-        log = archive.log
-        b = len(rows)
-        start_entry = archive.traj_entry[rows].copy()
-        start_score = archive.score[rows].copy()
-        start_length = archive.length[rows].copy()
-        last_entry = start_entry.copy()
-        appended = np.full(b, -1, dtype=np.int64)  # last rollout step already in the log
-        found_new = np.zeros(b, dtype=bool)
-        changes: list[tuple[int, float, int]] = []
-        actions, rewards = batch["actions"], batch["rewards"]
-
-        def extend_log(env: int, t: int) -> int:
-            """Appends rollout ``env``'s steps up to ``t`` (once); returns the entry of ``t``."""
-            if t > appended[env]:
-                lo = appended[env] + 1
-                last_entry[env] = log.append_chain(
-                    int(last_entry[env]), actions[env, lo : t + 1], rewards[env, lo : t + 1]
-                )
-                appended[env] = t
-            return int(last_entry[env])
-
-        order = np.lexsort((batch["cand_step"], batch["cand_env"]))
-        for j in order:
-            env, t = int(batch["cand_env"][j]), int(batch["cand_step"][j])
-            cell = int(batch["cand_cell"][j])
-            score, length = float(batch["cand_score"][j]), int(batch["cand_length"][j])
-            if not archive.would_accept(cell, score, length):
-                continue
-            entry = extend_log(env, t)
-            is_new = cell not in archive
-            stored = archive.offer(
-                cell, score, length, batch["cand_snapshots"][j], entry, self.frames
-            )
-            if stored:
-                changes.append((cell, score, length))
-                found_new[env] |= is_new
-        if self.record_finished_min_score is not None:
-            for env, t in zip(*np.nonzero(batch["done"])):
-                score = float(start_score[env] + rewards[env, : t + 1].sum(dtype=np.float64))
-                if score < self.record_finished_min_score:
-                    continue
-                entry = extend_log(int(env), int(t))
-                archive.add_finished(entry, score, int(start_length[env] + t + 1))
-        archive.mark_chosen(rows, found_new)
-        self._add_seen(batch["cells"], batch["valid"])
-        if archive.weights.reset_on_improve and changes:
-            # as the reference does: cells stored this iteration start again from zero
-            # counts, including the visits of the rollouts that stored them
-            archive.reset_counters(np.unique([c for c, _, _ in changes]))
-        if batch["pool"] is not None and self.dynamic is not None:
-            self.pool.add(batch["pool"])
-        return changes
-
-    def _add_seen(self, cells: np.ndarray, valid: np.ndarray) -> None:
-        sentinel = np.iinfo(np.int64).min
-        s = np.sort(np.where(valid, cells, sentinel), axis=1)
-        first = np.ones_like(s, dtype=bool)
-        first[:, 1:] = s[:, 1:] != s[:, :-1]
-        first &= s != sentinel
-        keys, counts = np.unique(s[first], return_counts=True)
-        present = np.fromiter((int(k) in self.archive for k in keys), dtype=bool, count=len(keys))
-        self.archive.add_seen(keys[present], counts[present])
-
-    def _to_tensordict(self, batch: dict[str, Any], rows: np.ndarray) -> TensorDictBase:
-        b, steps = batch["rewards"].shape
-        valid = batch["valid"]
-        start_cells = self.archive.cells[rows]
-        next_cells = batch["cells"]
-        cells = np.concatenate([start_cells[:, None], next_cells[:, :-1]], axis=1)
-        start_scores = batch["start_scores"][:, None]  # as selected, before this update
-        score = start_scores + np.cumsum(batch["rewards"], axis=1, dtype=np.float64)
-        done = batch["done"]
-        # a rollout the step budget cuts is abandoned by the collector: truncated, as a
-        # TorchRL collector marks the end of a trajectory it will not continue
-        last = valid.sum(1) - 1
-        cut = np.zeros_like(done)
-        ends = np.flatnonzero((last >= 0) & ~done[np.arange(b), np.maximum(last, 0)])
-        cut[ends, last[ends]] = True
-        terminated = batch["terminated"]
-        truncated = (done & ~terminated) | cut
-        traj_ids = self.iterations * self.num_cells - self.num_cells + np.arange(b)
-        td = TensorDict(
-            {
-                "action": torch.from_numpy(batch["actions"]),
-                "cell": torch.from_numpy(cells),
-                "start_cell": torch.from_numpy(start_cells).unsqueeze(-1).expand(b, steps),
-                "next": {
-                    "reward": torch.from_numpy(batch["rewards"]).unsqueeze(-1),
-                    "done": torch.from_numpy(done | cut).unsqueeze(-1),
-                    "terminated": torch.from_numpy(terminated).unsqueeze(-1),
-                    "truncated": torch.from_numpy(truncated).unsqueeze(-1),
-                    "cell": torch.from_numpy(next_cells),
-                    "score": torch.from_numpy(score),
-                },
-                "collector": {
-                    "mask": torch.from_numpy(valid),
-                    "traj_ids": torch.from_numpy(traj_ids).unsqueeze(-1).expand(b, steps),
-                },
-            },
-            batch_size=[b, steps],
+        changes = update_archive(
+            self.archive, rows, batch, self.frames, self.record_finished_min_score
         )
-        if "observations" in batch:
-            first, nxt = batch["observations"]
-            for key, values in nxt.items():
-                before = np.concatenate([first[key][:, None], values[:, :-1]], axis=1)
-                td.set(key, torch.from_numpy(before))
-                td.set(("next", key), torch.from_numpy(values))
-        td.set_non_tensor("stats", self.stats())
-        return td
+        if batch["pool"] is not None and self.dynamic_repr is not None:
+            self.dynamic_repr.pool.add(batch["pool"])
+        return changes
 
     # -- dynamic representation ------------------------------------------------------
     def _maybe_recompute(self) -> None:
-        dyn = self.dynamic
-        if dyn is None:
-            return
-        if not (self.env_steps >= self.next_recompute or len(self.archive) > dyn.max_cells):
-            return
-        if self.pool.size < 2:
-            self.next_recompute = self.env_steps + dyn.first_recompute_steps
-            return
-        self.recompute_representation()
+        dyn = self.dynamic_repr
+        if dyn is not None and dyn.due(self.env_steps, len(self.archive)):
+            self.recompute_representation()
 
     def recompute_representation(self) -> tuple[int, int, int]:
         """Searches new (w, h, d) on the pool, re-keys the archive, clears the pool."""
-        dyn = self.dynamic
-        old = self.cell_repr.params
-        params, info = self.search.search(self.pool.data(), old, self.rng)
-        self.cell_repr.set_params(*params)
-        keys = self._rekey_archive()
-        self.archive = self.archive.rebuild(keys)
-        self.pool.clear()
-        self.next_recompute = self.env_steps + dyn.recompute_interval_steps
+        if self.dynamic_repr is None:
+            raise RuntimeError("this collector has no dynamic representation (dynamic=None)")
+        self.archive, params = self.dynamic_repr.recompute(
+            self.archive, self.frames, self.env_steps, self.rng
+        )
         self._pending_reset = True
         self._pending_params = self.cell_repr.state_dict()
-        record = {
-            "frames": self.frames,
-            "steps": self.env_steps,
-            "w": params[0],
-            "h": params[1],
-            "d": params[2],
-            "cells_after": len(self.archive) - int((self.archive.cells == DONE_CELL).sum()),
-            **info,
-        }
-        self.representation_history.append(record)
         return params
 
-    def _rekey_archive(self) -> np.ndarray:
-        archive = self.archive
-        keys = archive.cells.copy()
-        rows = np.flatnonzero(keys != DONE_CELL)
-        shape = (210, 160)
-        for chunk in np.array_split(rows, max(1, len(rows) // 512)):
-            if len(chunk) == 0:
-                continue
-            frames = np.stack(
-                [ALEBackend.screen_of(decode_snapshot(archive.snapshots[r]), shape) for r in chunk]
-            )
-            keys[chunk] = self.cell_repr.cells(torch.from_numpy(frames)).numpy()
-        return keys
+    @property
+    def representation_history(self) -> list[dict[str, Any]]:
+        """One record per recomputation of the dynamic representation (none without it)."""
+        return [] if self.dynamic_repr is None else self.dynamic_repr.history
 
     # -- reporting / persistence -----------------------------------------------------
     def stats(self) -> dict[str, Any]:
@@ -609,7 +402,9 @@ class GoExploreCollector(BaseCollector):
             "cell_repr": self.cell_repr.state_dict(),
             "representation_history": self.representation_history,
             "score_milestones": self.score_milestones,
-            "next_recompute": getattr(self, "next_recompute", None),
+            "next_recompute": None
+            if self.dynamic_repr is None
+            else self.dynamic_repr.next_recompute,
         }
 
     def load_counters(self, state: dict[str, Any]) -> None:
@@ -622,10 +417,11 @@ class GoExploreCollector(BaseCollector):
         self.cell_repr.load_state_dict(state["cell_repr"])
         self._pending_params = self.cell_repr.state_dict()
         self._pending_reset = True
-        self.representation_history = state.get("representation_history", [])
         self.score_milestones = [tuple(m) for m in state.get("score_milestones", [])]
-        if state.get("next_recompute") is not None:
-            self.next_recompute = state["next_recompute"]
+        if self.dynamic_repr is not None:
+            self.dynamic_repr.history = list(state.get("representation_history", []))
+            if state.get("next_recompute") is not None:
+                self.dynamic_repr.next_recompute = state["next_recompute"]
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a resume needs: :meth:`counters`, the archive and the frame pool."""
@@ -633,80 +429,18 @@ class GoExploreCollector(BaseCollector):
             "counters": self.counters(),
             "archive": self.archive.state_dict(),
         }
-        if self.dynamic is not None:
-            state["pool"] = self.pool.data()
+        if self.dynamic_repr is not None:
+            state["pool"] = self.dynamic_repr.pool.data()
         return state
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         """Restores :meth:`state_dict` (the workers get the whole archive view next)."""
         self.archive = Archive.from_state_dict(state_dict["archive"], self.cell_repr.decode)
         self.load_counters(state_dict["counters"])
-        if self.dynamic is not None and state_dict.get("pool") is not None:
-            self.pool.clear()
-            self.pool.add(state_dict["pool"])
-
-    def save(self, out_dir: str | os.PathLike, config: dict[str, Any] | None = None) -> None:
-        """Writes ``archive.npz``, ``collector.json`` (and the frame pool) under ``out_dir``."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        if self.dynamic is not None:
-            tmp = out / "pool.npz.tmp"
-            with open(tmp, "wb") as fh:
-                np.savez(fh, frames=self.pool.data())
-            os.replace(tmp, out / "pool.npz")
-        self.archive.save(out / "archive.npz")
-        state = {"collector": self.counters(), "config": config or {}}
-        if self.dynamic is not None:
-            state["dynamic"] = asdict(self.dynamic)
-        tmp = out / "collector.json.tmp"
-        tmp.write_text(json.dumps(state, indent=1, default=_json_default))
-        os.replace(tmp, out / "collector.json")
-
-    def restore_from(self, out_dir: str | os.PathLike) -> None:
-        """Loads the archive and counters saved by :meth:`save` (resume).
-
-        Raises:
-            CheckpointError: a file missing, truncated or corrupt (named in the message).
-        """
-        out = Path(out_dir)
-        state = read_json(out / "collector.json", required=("collector", "config"))
-        try:
-            self.archive = Archive.load(
-                out / "archive.npz", fields_fn=self.cell_repr.decode, weights=self.archive.weights
-            )
-        except ArchiveError as err:
-            raise CheckpointError(str(err)) from err
-        try:
-            self.load_counters(state["collector"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise CheckpointError(
-                f"{out / 'collector.json'}: collector state unreadable ({err!r})"
-            ) from err
-        if self.dynamic is not None and (out / "pool.npz").exists():
-            try:
-                with np.load(out / "pool.npz", allow_pickle=False) as pool:
-                    frames = pool["frames"]
-            except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as err:
-                raise CheckpointError(f"{out / 'pool.npz'} is truncated or corrupt") from err
-            self.pool.clear()
-            self.pool.add(frames)
+        if self.dynamic_repr is not None and state_dict.get("pool") is not None:
+            self.dynamic_repr.pool.clear()
+            self.dynamic_repr.pool.add(state_dict["pool"])
 
     def close(self) -> None:
         """Stops the workers and closes the envs (and a Ray instance it started)."""
-        for worker in self._workers:
-            worker.close()
-        if self._started_ray:
-            import ray
-
-            ray.shutdown()
-            self._started_ray = False
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj)}")
+        self._workers.close()

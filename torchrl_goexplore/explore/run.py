@@ -18,6 +18,7 @@ from typing import Any
 from tqdm import tqdm
 
 from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore.checkpoint import save_collector
 from torchrl_goexplore.loggers import make_logger
 from torchrl_goexplore.progress import explore_postfix
 from torchrl_goexplore.runs import CheckpointError, RunFolder, read_json
@@ -153,7 +154,7 @@ def commit_checkpoint(
     summary["interrupted"] = status == "interrupted"
 
     def write(folder: Path) -> None:
-        collector.save(folder, config)
+        save_collector(collector, folder, config)
         (folder / "history.json").write_text(json.dumps(collector.history))
         (folder / "summary.json").write_text(json.dumps(summary, indent=1))
 
