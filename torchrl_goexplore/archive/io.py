@@ -13,13 +13,19 @@ import os
 import zipfile
 import zlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # the archive's module imports this one
+    from torchrl_goexplore.archive.table import Archive
 
 __all__ = [
     "FORMAT_VERSION",
     "ArchiveError",
+    "archive_arrays",
+    "archive_meta",
+    "fill_archive",
     "read_archive_file",
     "read_npz_file",
     "write_archive_file",
@@ -61,6 +67,56 @@ COLUMNS = {
 
 class ArchiveError(ValueError):
     """An archive file that cannot be read: missing, truncated, corrupt or of another format."""
+
+
+def archive_meta(archive: Archive, user: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON metadata of ``archive``'s file: settings, counters and ``user``'s entries."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "weights": archive.weights.to_dict(),
+        "max_cells": archive.max_cells,
+        "max_snapshot_bytes": archive.max_snapshot_bytes,
+        "refused_cells": archive.refused_cells,
+        "improvements": archive.improvements,
+        "action_shape": list(archive.log.action_shape),
+        "action_dtype": str(archive.log.action.data.dtype),
+        "user": user or {},
+    }
+
+
+def archive_arrays(archive: Archive) -> dict[str, np.ndarray]:
+    """The arrays of ``archive``'s file: its columns, trajectory log and finished episodes
+    (copies), and the snapshots as one byte blob with their lengths."""
+    arrays = {name: col.view().copy() for name, col in archive._growables().items()}
+    arrays["snapshot_lengths"] = np.array([len(s) for s in archive.snapshots], dtype=np.int64)
+    arrays["snapshot_blob"] = np.frombuffer(b"".join(archive.snapshots), dtype=np.uint8)
+    return arrays
+
+
+def fill_archive(archive: Archive, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Loads the arrays and counters of a file into the empty ``archive`` built with the
+    file's settings.
+
+    Raises:
+        ValueError: columns of different lengths, or snapshot lengths that do not match the
+            snapshot bytes.
+    """
+    archive.refused_cells = meta["refused_cells"]
+    archive.improvements = meta["improvements"]
+    for name, col in archive._growables().items():
+        col.extend(data[name])
+    rows = len(archive.cells)
+    lengths = data["snapshot_lengths"]
+    if any(len(col) != rows for col in (archive.score, archive.length)):
+        raise ValueError("columns of different lengths")
+    if len(lengths) != rows or int(lengths.sum()) != len(data["snapshot_blob"]):
+        raise ValueError("snapshot lengths do not match the snapshot bytes")
+    blob = data["snapshot_blob"].tobytes()
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
+    archive.snapshot_bytes = int(offsets[-1])
+    archive._index = {int(k): i for i, k in enumerate(archive.cells)}
+    archive.user_metadata = meta["user"]
 
 
 def write_archive_file(

@@ -25,16 +25,36 @@ import numpy as np
 
 from torchrl_goexplore.archive.best import best_cell
 from torchrl_goexplore.archive.io import (
-    FORMAT_VERSION,
     ArchiveError,
+    archive_arrays,
+    archive_meta,
+    fill_archive,
     read_archive_file,
     write_archive_file,
 )
 from torchrl_goexplore.archive.log import TrajectoryLog, _Growable
 from torchrl_goexplore.archive.selection import SelectionRule, SelectionWeights
+from torchrl_goexplore.archive.stats import archive_stats
 from torchrl_goexplore.cells.base import DONE_CELL
 
 __all__ = ["Archive", "is_better"]
+
+#: The per-cell columns, by their names in an archive file.
+_COLUMNS = (
+    "keys",
+    "score",
+    "length",
+    "seen",
+    "chosen",
+    "chosen_since_new",
+    "traj_entry",
+    "found_at",
+)
+
+
+def _column(name: str, doc: str) -> property:
+    """A read-only view of one of the archive's per-cell columns."""
+    return property(lambda self: self._columns[name].view(), doc=doc)
 
 
 def is_better(score: float, length: int, old_score: float, old_length: int) -> bool:
@@ -94,20 +114,23 @@ class Archive:
         self.fields_fn = fields_fn
         self.log = TrajectoryLog(action_shape, action_dtype)
         self._index: dict[int, int] = {}
-        self.keys = _Growable(np.int64)
-        self._score = _Growable(np.float64)
-        self._length = _Growable(np.int64)
-        self._seen = _Growable(np.int64)
-        self._chosen = _Growable(np.int64)
-        self._since_new = _Growable(np.int64)
-        self._traj = _Growable(np.int64)
-        self._found_at = _Growable(np.int64)
+        # one growable column per name of the archive file's per-cell arrays
+        self._columns = {
+            name: _Growable(np.float64 if name == "score" else np.int64) for name in _COLUMNS
+        }
+        self.keys = self._columns["keys"]
+        self._score, self._length = self._columns["score"], self._columns["length"]
+        self._seen, self._chosen = self._columns["seen"], self._columns["chosen"]
+        self._since_new = self._columns["chosen_since_new"]
+        self._traj, self._found_at = self._columns["traj_entry"], self._columns["found_at"]
         self.snapshots: list[bytes] = []
         self.snapshot_bytes = 0
         # finished episodes kept beside the end-of-episode cell: (log entry, score, length)
-        self._fin_entry = _Growable(np.int64)
-        self._fin_score = _Growable(np.float64)
-        self._fin_length = _Growable(np.int64)
+        self._finished = {
+            "entry": _Growable(np.int64),
+            "score": _Growable(np.float64),
+            "length": _Growable(np.int64),
+        }
         self.refused_cells = 0
         self.improvements = 0
         self._warned_cap = False
@@ -123,57 +146,26 @@ class Archive:
         """Row index of ``cell`` (KeyError if absent)."""
         return self._index[int(cell)]
 
-    @property
-    def score(self) -> np.ndarray:
-        """Best score reached in each cell."""
-        return self._score.view()
-
-    @property
-    def length(self) -> np.ndarray:
-        """Trajectory length (steps) of the best entry of each cell."""
-        return self._length.view()
-
-    @property
-    def seen(self) -> np.ndarray:
-        """Number of rollouts in which each cell was seen."""
-        return self._seen.view()
-
-    @property
-    def chosen(self) -> np.ndarray:
-        """Number of times each cell was selected."""
-        return self._chosen.view()
-
-    @property
-    def chosen_since_new(self) -> np.ndarray:
-        """Selections since the cell last led to a new cell."""
-        return self._since_new.view()
-
-    @property
-    def traj_entry(self) -> np.ndarray:
-        """Trajectory-log entry of the step that reached each cell (-1: start)."""
-        return self._traj.view()
-
-    @property
-    def found_at(self) -> np.ndarray:
-        """Frame count at which each cell was first found."""
-        return self._found_at.view()
-
-    @property
-    def cells(self) -> np.ndarray:
-        """Cell key of each row."""
-        return self.keys.view()
+    score = _column("score", "Best score reached in each cell.")
+    length = _column("length", "Trajectory length (steps) of the best entry of each cell.")
+    seen = _column("seen", "Number of rollouts in which each cell was seen.")
+    chosen = _column("chosen", "Number of times each cell was selected.")
+    chosen_since_new = _column(
+        "chosen_since_new", "Selections since the cell last led to a new cell."
+    )
+    traj_entry = _column(
+        "traj_entry", "Trajectory-log entry of the step that reached each cell (-1: start)."
+    )
+    found_at = _column("found_at", "Frame count at which each cell was first found.")
+    cells = _column("keys", "Cell key of each row.")
 
     # -- building --------------------------------------------------------------------
     def _append(self, cell: int, score: float, length: int, snapshot: bytes, traj: int, t: int):
         row = self.keys.size
         self._index[int(cell)] = row
-        self.keys.extend(np.array([cell], dtype=np.int64))
-        self._score.extend(np.array([score], dtype=np.float64))
-        self._length.extend(np.array([length], dtype=np.int64))
-        for col in (self._seen, self._chosen, self._since_new):
-            col.extend(np.zeros(1, dtype=np.int64))
-        self._traj.extend(np.array([traj], dtype=np.int64))
-        self._found_at.extend(np.array([t], dtype=np.int64))
+        values = {"keys": cell, "score": score, "length": length, "traj_entry": traj, "found_at": t}
+        for name, col in self._columns.items():
+            col.extend(np.array([values.get(name, 0)], dtype=col.data.dtype))
         self.snapshots.append(snapshot)
         self.snapshot_bytes += len(snapshot)
         return row
@@ -244,18 +236,14 @@ class Archive:
 
     def add_finished(self, traj_entry: int, score: float, length: int) -> None:
         """Keeps a finished episode (e.g. every success on robotics) for demonstrations."""
-        self._fin_entry.extend(np.array([traj_entry], dtype=np.int64))
-        self._fin_score.extend(np.array([score], dtype=np.float64))
-        self._fin_length.extend(np.array([length], dtype=np.int64))
+        for name, value in (("entry", traj_entry), ("score", score), ("length", length)):
+            col = self._finished[name]
+            col.extend(np.array([value], dtype=col.data.dtype))
 
     @property
     def finished(self) -> dict[str, np.ndarray]:
         """Finished episodes kept by :meth:`add_finished`: ``entry``, ``score``, ``length``."""
-        return {
-            "entry": self._fin_entry.view(),
-            "score": self._fin_score.view(),
-            "length": self._fin_length.view(),
-        }
+        return {name: col.view() for name, col in self._finished.items()}
 
     def add_seen(self, cells: np.ndarray, counts: np.ndarray | None = None) -> None:
         """Adds to the seen counters (``cells`` must be in the archive)."""
@@ -328,90 +316,24 @@ class Archive:
 
     def nbytes(self) -> int:
         """Approximate memory: snapshots, columns, index and trajectory log."""
-        columns = sum(
-            c.nbytes()
-            for c in (
-                self.keys,
-                self._score,
-                self._length,
-                self._seen,
-                self._chosen,
-                self._since_new,
-                self._traj,
-                self._found_at,
-            )
-        )
-        per_object = 33 + 8  # bytes object header + list slot
-        index = len(self._index) * 100  # dict entry with two ints
-        finished = self._fin_entry.nbytes() + self._fin_score.nbytes() + self._fin_length.nbytes()
+        growables = [*self._columns.values(), *self._finished.values()]
+        per_row = 33 + 8 + 100  # bytes object header + list slot, index entry with two ints
         return (
             self.snapshot_bytes
-            + per_object * len(self)
-            + columns
-            + index
+            + per_row * len(self)
             + self.log.nbytes()
-            + finished
+            + sum(c.nbytes() for c in growables)
         )
 
     def stats(self) -> dict[str, Any]:
-        """Cells, best scores, refused cells, and rooms / levels when the cells know them."""
-        keys = self.cells
-        valid = keys != DONE_CELL
-        done = ~valid
-        out: dict[str, Any] = {
-            "cells": int(valid.sum()),
-            "max_score": float(self.score[done].max()) if done.any() else None,
-            "max_cell_score": float(self.score[valid].max()) if valid.any() else None,
-            "refused_cells": self.refused_cells,
-            "archive_bytes": int(self.nbytes()),
-        }
-        f = self.fields()
-        if f:
-            if "room" in f:
-                rooms = f["room"][valid]
-                out["rooms"] = int(len(np.unique(rooms)))
-                if "level" in f:
-                    levels = f["level"][valid]
-                    out["levels"] = int(levels.max()) + 1 if len(levels) else 0
-                    out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
-        return out
+        """Cells, best scores, refused cells, memory, and rooms / levels when the cells know
+        them (:func:`~torchrl_goexplore.archive.stats.archive_stats`)."""
+        return archive_stats(self)
 
     # -- persistence -----------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         """All columns, the snapshots and the trajectory log as numpy arrays."""
-        lengths = np.array([len(s) for s in self.snapshots], dtype=np.int64)
-        blob = np.frombuffer(b"".join(self.snapshots), dtype=np.uint8)
-        return {
-            "keys": self.cells.copy(),
-            "score": self.score.copy(),
-            "length": self.length.copy(),
-            "seen": self.seen.copy(),
-            "chosen": self.chosen.copy(),
-            "chosen_since_new": self.chosen_since_new.copy(),
-            "traj_entry": self.traj_entry.copy(),
-            "found_at": self.found_at.copy(),
-            "snapshot_lengths": lengths,
-            "snapshot_blob": blob,
-            "log_parent": self.log.parent.view().copy(),
-            "log_action": self.log.action.view().copy(),
-            "log_reward": self.log.reward.view().copy(),
-            "finished_entry": self._fin_entry.view().copy(),
-            "finished_score": self._fin_score.view().copy(),
-            "finished_length": self._fin_length.view().copy(),
-        }
-
-    def _meta(self, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
-        return {
-            "format_version": FORMAT_VERSION,
-            "weights": self.weights.to_dict(),
-            "max_cells": self.max_cells,
-            "max_snapshot_bytes": self.max_snapshot_bytes,
-            "refused_cells": self.refused_cells,
-            "improvements": self.improvements,
-            "action_shape": list(self.log.action_shape),
-            "action_dtype": str(self.log.action.data.dtype),
-            "user": metadata or {},
-        }
+        return archive_arrays(self)
 
     def state_dict(self) -> dict[str, Any]:
         """The archive in memory: ``meta`` (a JSON-able dict) and ``arrays`` (numpy).
@@ -423,7 +345,8 @@ class Archive:
             >>> b.cells.tolist(), b.snapshots
             ([3], [b's'])
         """
-        return {"meta": self._meta(getattr(self, "user_metadata", None)), "arrays": self.state()}
+        meta = archive_meta(self, getattr(self, "user_metadata", None))
+        return {"meta": meta, "arrays": self.state()}
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], fields_fn: Any = None) -> Archive:
@@ -432,7 +355,7 @@ class Archive:
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
         """Writes the archive to ``path`` (``.npz``) atomically (see :mod:`.io`)."""
-        write_archive_file(path, self._meta(metadata), self.state())
+        write_archive_file(path, archive_meta(self, metadata), self.state())
 
     @classmethod
     def load(
@@ -469,38 +392,17 @@ class Archive:
             action_dtype=np.dtype(meta["action_dtype"]),
             fields_fn=fields_fn,
         )
-        archive.refused_cells = meta["refused_cells"]
-        archive.improvements = meta["improvements"]
-        for name, col in (
-            ("keys", archive.keys),
-            ("score", archive._score),
-            ("length", archive._length),
-            ("seen", archive._seen),
-            ("chosen", archive._chosen),
-            ("chosen_since_new", archive._since_new),
-            ("traj_entry", archive._traj),
-            ("found_at", archive._found_at),
-            ("log_parent", archive.log.parent),
-            ("log_action", archive.log.action),
-            ("log_reward", archive.log.reward),
-            ("finished_entry", archive._fin_entry),
-            ("finished_score", archive._fin_score),
-            ("finished_length", archive._fin_length),
-        ):
-            col.extend(data[name])
-        rows = len(archive.keys.view())
-        lengths = data["snapshot_lengths"]
-        if any(len(archive_col) != rows for archive_col in (archive.score, archive.length)):
-            raise ValueError("columns of different lengths")
-        if len(lengths) != rows or int(lengths.sum()) != len(data["snapshot_blob"]):
-            raise ValueError("snapshot lengths do not match the snapshot bytes")
-        blob = data["snapshot_blob"].tobytes()
-        offsets = np.concatenate([[0], np.cumsum(lengths)])
-        archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
-        archive.snapshot_bytes = int(offsets[-1])
-        archive._index = {int(k): i for i, k in enumerate(archive.cells)}
-        archive.user_metadata = meta["user"]
+        fill_archive(archive, data, meta)
         return archive
+
+    def _growables(self) -> dict[str, _Growable]:
+        """The archive's growable arrays by their names in an archive file."""
+        log, finished = self.log, self._finished
+        return {
+            **self._columns,
+            **{f"log_{name}": getattr(log, name) for name in ("parent", "action", "reward")},
+            **{f"finished_{name}": col for name, col in finished.items()},
+        }
 
     def rebuild(self, new_keys: np.ndarray) -> Archive:
         """A new archive where row ``i`` is re-keyed to ``new_keys[i]`` (the best entry wins
@@ -517,8 +419,7 @@ class Archive:
         )
         out.log = self.log
         out.refused_cells, out.improvements = self.refused_cells, self.improvements
-        out._fin_entry, out._fin_score = self._fin_entry, self._fin_score
-        out._fin_length = self._fin_length
+        out._finished = self._finished
         order = np.lexsort((self.length, -self.score))  # best first
         for i in order:
             key = int(new_keys[i])
