@@ -49,19 +49,16 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
 from torchrl_goexplore.archive.best import best_cell
-from torchrl_goexplore.archive.io import ArchiveError, read_npz_file, write_archive_file
+from torchrl_goexplore.archive.io import ArchiveError, write_archive_file
 from torchrl_goexplore.archive.selection import ActionCountWeights, SelectionRule
 from torchrl_goexplore.archive.table import is_better
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.policy_explore.goals.storage import (
-    ARRAYS,
     Columns,
     Episode,
-    actions_from,
-    columns_from,
-    concat,
-    episodes_from,
-    offsets,
+    read_policy_archive_file,
+    read_state,
+    state_arrays,
 )
 from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
 
@@ -401,32 +398,10 @@ class PolicyArchive:
             >>> sorted(a.state_dict()) == sorted(b.state_dict())
             True
         """
-        cols = self._columns
-        trajs = cols.trajectory
-        rows = sorted(self._episodes)
-        episodes = [self._episodes[b] for b in rows]
-        return {
-            "keys": self.cells,
-            "score": self.score,
-            "length": self.length,
-            "action_count": self.action_count,
-            "found_at": self.found_at,
-            "traj_offsets": offsets([len(t) for t in trajs]),
-            "traj_cells": concat([t.cells for t in trajs]),
-            "traj_actions": concat([t.actions for t in trajs]),
-            "episode_rows": np.array(rows, dtype=np.int64),
-            "episode_score": np.array([e.score for e in episodes], dtype=np.float64),
-            "episode_offsets": offsets([len(e.cells) for e in episodes]),
-            "episode_cells": concat([np.array(e.cells, dtype=np.int64) for e in episodes]),
-            "episode_states": concat([np.array(e.states, dtype=np.int64) for e in episodes]),
-            "keeps_actions": np.array(int(self.action_key is not None), dtype=np.int64),
-            "cell_action_offsets": offsets([len(a) for a in cols.actions]),
-            "cell_actions": concat(list(cols.actions)),
-            "episode_action_offsets": offsets([len(e.actions) for e in episodes]),
-            "episode_actions": concat([np.array(e.actions, dtype=np.int64) for e in episodes]),
-            "frames": np.array(self.frames, dtype=np.int64),
-            "improvements": np.array(self.improvements, dtype=np.int64),
-        }
+        return state_arrays(
+            self._columns, self._episodes, self.action_key is not None, self.frames,
+            self.improvements,
+        )  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Replaces the archive's state with ``state`` (of :meth:`state_dict`).
@@ -434,34 +409,13 @@ class PolicyArchive:
         Raises:
             ValueError: missing or inconsistent arrays (the archive is left as it was).
         """
-        missing = sorted(set(ARRAYS) - set(state))
-        if missing:
-            raise ValueError(f"state lacks the arrays {missing}")
-        arrays = {}
-        for name, dtype in ARRAYS.items():
-            value = np.asarray(state[name])
-            kind = "f" if dtype is np.float64 else "iu"
-            if value.dtype.kind not in kind:
-                raise ValueError(f"state[{name!r}] must be {np.dtype(dtype)}, got {value.dtype}")
-            arrays[name] = value.astype(dtype)
-        keeps = self.action_key is not None
-        if arrays["keeps_actions"].shape != () or bool(arrays["keeps_actions"]) != keeps:
-            stored = "keeps" if bool(arrays["keeps_actions"].reshape(-1)[:1].sum()) else "keeps no"
-            raise ValueError(
-                f"the state {stored} actions and this archive "
-                f"{'keeps' if keeps else 'keeps no'} actions (action_key={self.action_key!r})"
-            )
-        columns = columns_from(arrays)
-        episodes = episodes_from(arrays)
-        actions_from(arrays, columns, episodes, keeps)
-        for name in ("frames", "improvements"):
-            if arrays[name].shape != () or arrays[name] < 0:
-                raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
+        columns, episodes, frames, improvements = read_state(
+            state, self.action_key is not None, self.action_key
+        )
         self._columns = columns
         self._index = {cell: row for row, cell in enumerate(columns.keys)}
         self._episodes = episodes
-        self.frames = int(arrays["frames"])
-        self.improvements = int(arrays["improvements"])
+        self.frames, self.improvements = frames, improvements
 
     def save(self, path: str | os.PathLike) -> None:
         """Writes the archive's state to ``path`` (``.npz``) atomically: through a temporary
@@ -486,26 +440,10 @@ class PolicyArchive:
             ...     len(PolicyArchive.load(f"{tmp}/policy_archive.npz"))
             0
         """
-        arrays = _read_file(Path(path))
+        arrays = read_policy_archive_file(Path(path), _KIND, POLICY_ARCHIVE_FORMAT_VERSION)
         archive = cls(**kwargs)
         try:
             archive.load_state_dict(arrays)
         except ValueError as err:
             raise ArchiveError(f"{path}: inconsistent policy archive ({err})") from err
         return archive
-
-
-def _read_file(path: Path) -> dict[str, np.ndarray]:
-    """The arrays of a file :meth:`PolicyArchive.save` wrote, refusing anything else."""
-    meta, arrays = read_npz_file(path, "policy archive")
-    if meta.get("kind") != _KIND:
-        raise ArchiveError(
-            f"{path} is not a policy archive written by torchrl-goexplore "
-            f"(kind {meta.get('kind')!r})"
-        )
-    if meta.get("format_version") != POLICY_ARCHIVE_FORMAT_VERSION:
-        raise ArchiveError(
-            f"policy archive format version {meta.get('format_version')} at {path}; "
-            f"this library reads version {POLICY_ARCHIVE_FORMAT_VERSION}"
-        )
-    return arrays

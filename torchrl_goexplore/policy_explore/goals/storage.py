@@ -8,9 +8,12 @@ file whose offsets do not fit its values is refused naming the array.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from torchrl_goexplore.archive.io import ArchiveError, read_npz_file
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.policy_explore.goals.trajectory import CellTrajectory
 
@@ -24,7 +27,10 @@ __all__ = [
     "concat",
     "episodes_from",
     "offsets",
+    "read_policy_archive_file",
+    "read_state",
     "split",
+    "state_arrays",
 ]
 
 
@@ -222,3 +228,95 @@ def episodes_from(arrays: dict[str, np.ndarray]) -> dict[int, Episode]:
         length = sum(run_states) - 1
         episodes[int(rows[i])] = Episode(run_cells, run_states, float(scores[i]), length)
     return episodes
+
+
+def state_arrays(
+    columns: Columns,
+    episodes: dict[int, Episode],
+    keeps_actions: bool,
+    frames: int,
+    improvements: int,
+) -> dict[str, np.ndarray]:
+    """The arrays of :data:`ARRAYS`: the cells and their trajectories, the open episodes of
+    the batch rows in ``episodes``, and the counters."""
+    trajs = columns.trajectory
+    rows = sorted(episodes)
+    open_episodes = [episodes[b] for b in rows]
+    return {
+        "keys": np.array(columns.keys, dtype=np.int64),
+        "score": np.array(columns.score, dtype=np.float64),
+        "length": np.array(columns.length, dtype=np.int64),
+        "action_count": np.array(columns.action_count, dtype=np.int64),
+        "found_at": np.array(columns.found_at, dtype=np.int64),
+        "traj_offsets": offsets([len(t) for t in trajs]),
+        "traj_cells": concat([t.cells for t in trajs]),
+        "traj_actions": concat([t.actions for t in trajs]),
+        "episode_rows": np.array(rows, dtype=np.int64),
+        "episode_score": np.array([e.score for e in open_episodes], dtype=np.float64),
+        "episode_offsets": offsets([len(e.cells) for e in open_episodes]),
+        "episode_cells": concat([np.array(e.cells, dtype=np.int64) for e in open_episodes]),
+        "episode_states": concat([np.array(e.states, dtype=np.int64) for e in open_episodes]),
+        "keeps_actions": np.array(int(keeps_actions), dtype=np.int64),
+        "cell_action_offsets": offsets([len(a) for a in columns.actions]),
+        "cell_actions": concat(list(columns.actions)),
+        "episode_action_offsets": offsets([len(e.actions) for e in open_episodes]),
+        "episode_actions": concat([np.array(e.actions, dtype=np.int64) for e in open_episodes]),
+        "frames": np.array(frames, dtype=np.int64),
+        "improvements": np.array(improvements, dtype=np.int64),
+    }
+
+
+def read_state(
+    state: dict[str, Any], keeps_actions: bool, action_key: Any = None
+) -> tuple[Columns, dict[int, Episode], int, int]:
+    """The columns, open episodes, frames and improvements of :func:`state_arrays`.
+
+    Raises:
+        ValueError: an array missing, of the wrong dtype or inconsistent, or a state that
+            keeps actions where the archive keeps none (or the other way round; the message
+            names ``action_key``).
+    """
+    missing = sorted(set(ARRAYS) - set(state))
+    if missing:
+        raise ValueError(f"state lacks the arrays {missing}")
+    arrays = {}
+    for name, dtype in ARRAYS.items():
+        value = np.asarray(state[name])
+        kind = "f" if dtype is np.float64 else "iu"
+        if value.dtype.kind not in kind:
+            raise ValueError(f"state[{name!r}] must be {np.dtype(dtype)}, got {value.dtype}")
+        arrays[name] = value.astype(dtype)
+    if arrays["keeps_actions"].shape != () or bool(arrays["keeps_actions"]) != keeps_actions:
+        stored = "keeps" if bool(arrays["keeps_actions"].reshape(-1)[:1].sum()) else "keeps no"
+        raise ValueError(
+            f"the state {stored} actions and this archive "
+            f"{'keeps' if keeps_actions else 'keeps no'} actions (action_key={action_key!r})"
+        )
+    columns = columns_from(arrays)
+    episodes = episodes_from(arrays)
+    actions_from(arrays, columns, episodes, keeps_actions)
+    for name in ("frames", "improvements"):
+        if arrays[name].shape != () or arrays[name] < 0:
+            raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
+    return columns, episodes, int(arrays["frames"]), int(arrays["improvements"])
+
+
+def read_policy_archive_file(path: Path, kind: str, version: int) -> dict[str, np.ndarray]:
+    """The arrays of a policy archive file of ``kind`` and format ``version``.
+
+    Raises:
+        ArchiveError: a file that is not one (missing, truncated, corrupt, another kind or
+            format version), naming it.
+    """
+    meta, arrays = read_npz_file(path, "policy archive")
+    if meta.get("kind") != kind:
+        raise ArchiveError(
+            f"{path} is not a policy archive written by torchrl-goexplore "
+            f"(kind {meta.get('kind')!r})"
+        )
+    if meta.get("format_version") != version:
+        raise ArchiveError(
+            f"policy archive format version {meta.get('format_version')} at {path}; "
+            f"this library reads version {version}"
+        )
+    return arrays
