@@ -6,7 +6,9 @@ actions; a random policy drifts backwards and almost never gets there. Here noth
 restored: every episode starts at position 0, a goal-conditioned policy returns along the
 stored cell trajectory of a goal cell drawn from the :class:`PolicyArchive`
 (:class:`GoalRewardTransform` pays the sub-goal rewards), and once at the goal the episode
-explores (random actions held ``Geom(1/20)`` steps with p = 0.5, else the policy). PPO
+explores (random actions held ``Geom(1/20)`` steps with p = 0.5, else the policy toward
+exploration goals, the positions next to the last one reached). The library's
+:class:`GoalSelector` draws the goals, :class:`ExplorationMode` switches to exploration. PPO
 trains on the returning steps only; the archive grows from every step's game reward. At the
 end, 100 test episodes return to the archive's best cell (the far end once found), beside
 plain PPO (no goals, no archive) trained on the same number of frames.
@@ -30,13 +32,12 @@ from tensordict import TensorDictBase
 from tensordict.nn import (
     InteractionType,
     TensorDictModule,
-    TensorDictModuleBase,
     TensorDictSequential,
     set_interaction_type,
 )
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, InitTracker, RewardSum, Transform, TransformedEnv
+from torchrl.envs import Compose, InitTracker, RewardSum, TransformedEnv
 from torchrl.envs.utils import step_mdp
 from torchrl.modules import ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
@@ -45,13 +46,10 @@ from torchrl.record.loggers import CSVLogger
 from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
-from torchrl_goexplore.policy_explore.goals import (
-    CellTrajectory,
-    FieldOneHot,
-    GoalRewardTransform,
-    PolicyArchive,
-)
+from torchrl_goexplore.policy_explore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore.learning import end_returns_at_goal
+from torchrl_goexplore.policy_explore.transforms import ExplorationMode, GoalSelector
+from torchrl_goexplore.seeds import stream_seed
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -77,92 +75,21 @@ FAR_END = LENGTH  # the cell key of the far end (its position)
 
 torch.set_num_threads(1)
 torch.manual_seed(SEED)
-rng = np.random.default_rng(SEED)
 
 
 def corridor() -> CodeCorridorEnv:
     return CodeCorridorEnv(length=LENGTH, num_actions=NUM_ACTIONS, code_seed=SEED)
 
 
-def goal_trajectory(archive: PolicyArchive, cell: int) -> CellTrajectory:
-    """The stored trajectory to ``cell``; the end-of-episode cell's ends in the far end,
-    the cell the transform sees there (the archive files terminal states under DONE_CELL)."""
-    if len(archive) == 0:  # nothing known yet: explore from the start
-        return CellTrajectory.from_step_cells([0])
-    trajectory = archive.trajectory(cell)
-    if cell == DONE_CELL:
-        cells = trajectory.cells.copy()
-        cells[-1] = FAR_END
-        trajectory = CellTrajectory(cells, trajectory.actions)
-    return trajectory
-
-
-class GoalSampler(Transform):
-    """At every episode start, draws the env's goal cell and sets its trajectory.
-
-    Placed before the goal transform, whose reset then reads the trajectory set here.
-    """
-
-    def __init__(self, goals: GoalRewardTransform, archive: PolicyArchive) -> None:
-        super().__init__(in_keys=[], out_keys=[])
-        self.goals, self.archive, self.fixed_goal = goals, archive, None
-
-    def draw(self) -> int:
-        if self.fixed_goal is not None:
-            return self.fixed_goal
-        if len(self.archive) == 0:
-            return 0
-        found = DONE_CELL in self.archive and self.archive.score[self.archive.row(DONE_CELL)] > 0
-        if found and rng.random() < FAR_END_PROB:
-            return DONE_CELL
-        return int(self.archive.sample(1, rng)[0])
-
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
-        n = self.parent.batch_size.numel()
-        mask = tensordict.get("_reset", None) if tensordict is not None else None
-        mask = np.ones(n, bool) if mask is None else mask.reshape(-1).cpu().numpy()
-        for i in np.flatnonzero(mask):
-            self.goals.set_goal_trajectory(int(i), goal_trajectory(self.archive, self.draw()))
-        return tensordict_reset
-
-
-class ExploreSwitch(TensorDictModuleBase):
-    """RANDSELECT: once an episode is exploring, random actions (p) or the policy's, to its end.
-
-    Random actions are uniform and held ``Geom(1 / hold_mean)`` steps. Writes
-    ``random_action`` (True where the action was replaced); the env's ``exploring`` entry
-    marks every exploration step, which PPO leaves out.
-    """
-
-    in_keys = ["exploring", "is_init", "action"]
-    out_keys = ["action", "random_action"]
-
-    def __init__(self, num_envs: int, num_actions: int) -> None:
-        super().__init__()
-        self.num_actions = num_actions
-        self.mode = np.full(num_envs, -1)  # -1 not exploring yet, 0 policy, 1 random
-        self.held = np.zeros(num_envs, dtype=np.int64)
-        self.left = np.zeros(num_envs, dtype=np.int64)
-
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        exploring = td["exploring"].reshape(-1).cpu().numpy()
-        fresh = td["is_init"].reshape(-1).cpu().numpy() | ~exploring
-        self.mode[fresh] = -1
-        start = exploring & (self.mode == -1)
-        self.mode[start] = (rng.random(int(start.sum())) < RANDOM_EXPLORE_PROB).astype(int)
-        rand = self.mode == 1
-        renew = rand & (self.left <= 0)
-        self.held[renew] = rng.integers(self.num_actions, size=int(renew.sum()))
-        self.left[renew] = rng.geometric(1.0 / HOLD_MEAN, size=int(renew.sum()))
-        self.left[rand] -= 1
-        # the actor's log-prob stays that of its own action: harmless, as every replaced
-        # action is an exploration step, which PPO leaves out
-        action = td["action"].clone()
-        flat = action.reshape(-1)
-        flat[torch.from_numpy(rand)] = torch.from_numpy(self.held[rand])
-        td["action"] = action
-        td["random_action"] = torch.from_numpy(rand).reshape(td.batch_size)
-        return td
+def draw_goal(archive: PolicyArchive, start: int, rng: np.random.Generator) -> int | None:
+    """SELECTCELL, with the far end (the end-of-episode cell, which plain selection never
+    draws) drawn with probability ``FAR_END_PROB`` once it is found."""
+    if len(archive) == 0:
+        return None  # nothing known yet: explore from the start
+    found = DONE_CELL in archive and archive.score[archive.row(DONE_CELL)] > 0
+    if found and rng.random() < FAR_END_PROB:
+        return DONE_CELL
+    return int(archive.sample(1, rng)[0])
 
 
 class GoalMLP(nn.Module):
@@ -180,12 +107,20 @@ class GoalMLP(nn.Module):
         return self.net(torch.cat(features, -1)) / temperature
 
 
-def make_env(num_envs: int, goal_conditioned: bool):
-    """Corridors, the game score (RewardSum of the game reward), then the goal transforms."""
+def make_env(
+    num_envs: int,
+    goal_conditioned: bool,
+    archive: PolicyArchive | None = None,
+    fixed_goal: int | None = None,
+):
+    """Corridors, the game score (RewardSum of the game reward), then the goal transforms:
+    the final goal drawn at each reset (``fixed_goal``: always that one) from ``archive`` (a
+    new one if ``None``), the return along its trajectory, then RANDSELECT."""
     base = BatchedGymEnv(corridor, num_envs, seed=SEED)
     if not goal_conditioned:
-        return TransformedEnv(base, Compose(InitTracker(), RewardSum())), None, None
-    archive = PolicyArchive(score_key=("next", "episode_reward"))
+        return TransformedEnv(base, Compose(InitTracker(), RewardSum())), None
+    if archive is None:
+        archive = PolicyArchive(score_key=("next", "episode_reward"))
     goals = GoalRewardTransform(
         CELLS,
         FieldOneHot(CELLS, {"position": LENGTH + 1}),
@@ -193,9 +128,16 @@ def make_env(num_envs: int, goal_conditioned: bool):
         explore_patience=PATIENCE,
         known_cells=archive,
     )
-    sampler = GoalSampler(goals, archive)
-    env = TransformedEnv(base, Compose(InitTracker(), RewardSum(), sampler, goals))
-    return env, archive, sampler
+    selector = GoalSelector(
+        goals, archive, draw=draw_goal, fixed_goal=fixed_goal, terminal_goal=FAR_END,
+        seed=stream_seed(SEED, "choices"),
+    )  # fmt: skip
+    explore = ExplorationMode(
+        goals, CELLS.neighbours, archive, random_prob=RANDOM_EXPLORE_PROB, hold_mean=HOLD_MEAN,
+        seed=stream_seed(SEED, "noops"),
+    )  # fmt: skip
+    env = TransformedEnv(base, Compose(InitTracker(), RewardSum(), selector, goals, explore))
+    return env, archive
 
 
 def make_networks(goal_size: int):
@@ -246,13 +188,11 @@ def ppo_update(loss: ClipPPOLoss, optimizer, batch: TensorDictBase) -> dict[str,
 
 
 def train(goal_conditioned: bool, logger: CSVLogger) -> tuple:
-    env, archive, _ = make_env(NUM_ENVS, goal_conditioned)
+    env, archive = make_env(NUM_ENVS, goal_conditioned)
     goal_size = env.observation_spec["goal"].shape[-1] if goal_conditioned else 0
     actor, critic = make_networks(goal_size)
     one = TensorDictModule(lambda o: torch.ones(*o.shape[:-1], 1), ["observation"], ["one"])
     policy = TensorDictSequential(one, actor)
-    if goal_conditioned:
-        policy = TensorDictSequential(policy, ExploreSwitch(NUM_ENVS, NUM_ACTIONS))
     loss = ClipPPOLoss(actor, critic, clip_epsilon=CLIP, entropy_coeff=ENTROPY_COEF)
     loss.make_value_estimator(ValueEstimators.GAE, gamma=GAMMA, lmbda=LAMBDA)
     optimizer = torch.optim.Adam(loss.parameters(), lr=LR)
@@ -292,10 +232,8 @@ def test(actor, archive: PolicyArchive | None, mode: InteractionType) -> dict:
 
 
 def _test(actor, archive: PolicyArchive | None) -> dict:
-    env, _, sampler = make_env(TEST_EPISODES, archive is not None)
-    if archive is not None:
-        sampler.archive = archive
-        sampler.fixed_goal = archive.best_cell(include_done=True)
+    goal = None if archive is None else archive.best_cell(include_done=True)
+    env, _ = make_env(TEST_EPISODES, archive is not None, archive=archive, fixed_goal=goal)
     td = add_one(env.reset())
     score = torch.zeros(TEST_EPISODES)
     for _ in range(MAX_STEPS):

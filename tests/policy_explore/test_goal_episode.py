@@ -257,3 +257,31 @@ def test_a_batch_steps_as_lone_envs_with_the_same_seeds():
         resets += int(steps[0]["next", "done"].sum())
     assert resets >= 3  # partial resets happened
     serial.close()
+
+
+def test_the_end_of_episode_cell_is_a_goal_only_with_a_terminal_goal():
+    from torchrl_goexplore.cells import DONE_CELL
+    from torchrl_goexplore.policy_explore.transforms import goal_trajectory
+
+    archive = PolicyArchive()
+    flag = lambda x: torch.tensor([x]).unsqueeze(-1)  # noqa: E731
+    archive.update_from_batch(
+        TensorDict(
+            {
+                "cell": torch.tensor([[0, 1]]),
+                "next": {
+                    "cell": torch.tensor([[1, 2]]),
+                    "reward": flag([0.0, 1.0]),
+                    "done": flag([False, True]),
+                    "terminated": flag([False, True]),
+                },
+            },
+            batch_size=[1, 2],
+        )  # fmt: skip
+    )
+    assert DONE_CELL in archive
+    with pytest.raises(ValueError, match="terminal_goal"):
+        goal_trajectory(archive, DONE_CELL)
+    trajectory = goal_trajectory(archive, DONE_CELL, terminal_goal=2)
+    assert trajectory.cells.tolist() == [0, 1, 2]  # ends in the terminal state's cell
+    assert goal_trajectory(archive, DONE_CELL, False, 2).cells.tolist() == [2]

@@ -129,3 +129,16 @@ class CorridorCells(CellRepresentation):
 
     def decode(self, keys: np.ndarray) -> dict[str, np.ndarray]:
         return {"position": np.asarray(keys, dtype=np.int64)}
+
+    @staticmethod
+    def neighbours(keys: np.ndarray) -> np.ndarray:
+        """The positions one step back and one step on (the goals of policy exploration),
+        ``int64 [N, 4]``, negative where there is none.
+
+        Examples:
+            >>> CorridorCells.neighbours(np.array([0, 3])).tolist()
+            [[-1, 1, -1, -1], [2, 4, -1, -1]]
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        none = np.full_like(keys, -1)
+        return np.stack([np.where(keys > 0, keys - 1, -1), keys + 1, none, none], 1)

@@ -4,7 +4,10 @@
 system's bookkeeping, the PPO + SIL update) until a frame target or a time limit, shows a
 tqdm bar, logs every scalar of an iteration's statistics through the TorchRL logger and
 commits a checkpoint (:meth:`~LearningLoop.save`) every ``config.checkpoint_every_s``
-seconds and at the end. Robustification
+seconds and at the end. It also holds what both keep alike: the learner's part of a
+checkpoint (networks, optimiser, counters, history: :meth:`~LearningLoop.learner_state`), the
+rebuild of a trainer from one (:meth:`~LearningLoop.resume_from_state`), the throughput
+figures of a summary and the shutdown of collector and env. Robustification
 (:class:`~torchrl_goexplore.robustify.Robustifier`) and policy-based Go-Explore
 (:class:`~torchrl_goexplore.policy_explore.PolicyExplorer`) subclass it.
 """
@@ -14,40 +17,56 @@ from __future__ import annotations
 import abc
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, ClassVar
 
 from tensordict import TensorDictBase
 
-from torchrl_goexplore.learning.update import next_batch
+from torchrl_goexplore.envs.threads import keep_torch_threads
+from torchrl_goexplore.learning.update import load_learner_state, next_batch
+from torchrl_goexplore.runs import CheckpointError
 
 __all__ = ["LearningLoop"]
 
 
 class LearningLoop(abc.ABC):
     """The train loop of a learner; subclasses set the attributes below and implement
-    :meth:`iteration`, :meth:`save` and :meth:`postfix`.
+    :meth:`iteration`, :meth:`write_checkpoint` and :meth:`postfix`.
 
     Attributes:
-        config: the run's config (``checkpoint_every_s``, ``collect_threads``).
+        config: the run's config (``checkpoint_every_s``, ``collect_threads``, ``ppo.lr``).
         collector: a TorchRL collector (or a ``RolloutCollector``) of the training batches.
+        env: the training env of the driver's process, or ``None``.
+        actor, critic, optimizer: the learner.
         out: the run folder (``None``: nothing is written).
         logger: a TorchRL logger, or ``None``.
         frames: the frames trained on so far (what ``train(frames=...)`` counts).
+        seconds, collect_seconds, optim_seconds: time spent in all, collecting, optimising.
+        history: one record of statistics per iteration.
         frames_are_total: ``train(frames=N)`` runs to ``N`` frames in all (``True``) or
             ``N`` more (``False``).
         progress_name: the progress bar's label.
+        counter_names: the counters a checkpoint keeps (attributes of the trainer).
     """
 
     frames_are_total: ClassVar[bool] = False
     progress_name: ClassVar[str] = "train"
+    counter_names: ClassVar[tuple[str, ...]] = ()
 
     config: Any
     collector: Any
+    env: Any
+    actor: Any
+    critic: Any
+    optimizer: Any
     out: Path | None
     logger: Any
     frames: int
+    seconds: float
+    collect_seconds: float
+    optim_seconds: float
+    history: list[dict[str, Any]]
     _iterator: Iterator[TensorDictBase] | None
     _row_order: Any
     _last_checkpoint: float
@@ -57,8 +76,72 @@ class LearningLoop(abc.ABC):
         """One batch; returns its statistics, with ``new_frames`` (the frames it added)."""
 
     @abc.abstractmethod
+    def write_checkpoint(self, folder: Path) -> Path:
+        """Writes the system's checkpoint files into ``folder``; returns the checkpoint."""
+
     def save(self, path: str | Path | None = None) -> Path:
-        """Commits a checkpoint to ``path`` (default: the run folder); returns its file."""
+        """Commits a checkpoint to ``path`` (default: the run folder); returns its file.
+
+        Raises:
+            ValueError: no ``path`` and no run folder.
+        """
+        folder = Path(path) if path is not None else self.out
+        if folder is None:
+            raise ValueError("no output folder: give path or construct with out=")
+        folder.mkdir(parents=True, exist_ok=True)
+        file = self.write_checkpoint(folder)
+        self._last_checkpoint = time.monotonic()
+        return file
+
+    # -- checkpoints ---------------------------------------------------------------
+    def learner_state(self) -> dict[str, Any]:
+        """The learner's part of a checkpoint: networks, optimiser, counters, history."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "counters": {name: getattr(self, name) for name in self.counter_names},
+            "history": self.history,
+        }
+
+    def load_learner(self, state: dict[str, Any]) -> None:
+        """Loads :meth:`learner_state` (the optimiser at this run's learning rate)."""
+        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.ppo.lr)
+        for key, value in state["counters"].items():
+            setattr(self, key, value)
+        self.history = list(state["history"])
+
+    def resume_from_state(self, load: Callable[[], None], file: Path, what: str) -> None:
+        """Runs ``load`` (the checkpoint's state into this new trainer); a state that does
+        not fit closes the trainer and raises :class:`~torchrl_goexplore.runs.CheckpointError`
+        naming ``file`` and ``what`` it must fit, instead of a traceback from the networks.
+        """
+        try:
+            load()
+        except (KeyError, ValueError, TypeError, RuntimeError) as err:
+            self.close()
+            first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
+            raise CheckpointError(
+                f"{file}: the checkpoint does not fit {what} ({type(err).__name__}: {first})"
+            ) from None
+
+    def rates(self) -> dict[str, Any]:
+        """Frames and seconds so far, and frames per second overall, of collection and of
+        optimisation (the figures of a summary)."""
+        return {
+            "frames": self.frames,
+            "seconds": self.seconds,
+            "frames_per_second": self.frames / max(self.seconds, 1e-9),
+            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
+            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
+        }
+
+    def close(self) -> None:
+        """Stops the collector and closes the driver's env."""
+        with keep_torch_threads():  # TorchRL's env close raises torch's thread count
+            self.collector.shutdown()
+            if self.env is not None and not self.env.is_closed:
+                self.env.close()
 
     def postfix(self, stats: dict[str, Any]) -> dict[str, Any]:
         """The progress bar's postfix after an iteration."""

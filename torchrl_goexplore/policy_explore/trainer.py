@@ -35,7 +35,6 @@ from torchrl.collectors import Collector
 
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
-from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
     checkpoint_file,
@@ -46,7 +45,6 @@ from torchrl_goexplore.learning.trainer import LearningLoop
 from torchrl_goexplore.learning.update import (
     collection_policy,
     compute_advantages,
-    load_learner_state,
     make_loss,
     ppo_sil_update,
     stale_actor_keys,
@@ -95,6 +93,10 @@ class PolicyExplorer(LearningLoop):
 
     frames_are_total = True  # train(frames=N): N emulator frames in all
     progress_name = "policy-explore"
+    counter_names = (
+        "frames", "steps", "sil_steps", "ppo_steps", "seconds", "collect_seconds",
+        "archive_seconds", "optim_seconds", "iterations", "return_attempts", "max_score",
+    )  # fmt: skip
 
     def __init__(
         self, config: PolicyExploreConfig, out: str | Path | None = None, logger: Any = None
@@ -306,41 +308,18 @@ class PolicyExplorer(LearningLoop):
             "version": CHECKPOINT_VERSION,
             "kind": CHECKPOINT_KIND,
             "config": self.config.to_dict(),
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "counters": {
-                "frames": self.frames,
-                "steps": self.steps,
-                "sil_steps": self.sil_steps,
-                "ppo_steps": self.ppo_steps,
-                "seconds": self.seconds,
-                "collect_seconds": self.collect_seconds,
-                "archive_seconds": self.archive_seconds,
-                "optim_seconds": self.optim_seconds,
-                "iterations": self.iterations,
-                "return_attempts": self.return_attempts,
-                "max_score": self.max_score,
-            },
+            **self.learner_state(),
             "returns": list(self.returns),
-            "history": self.history,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.ppo.lr)
-        for key, value in state["counters"].items():
-            setattr(self, key, value)
+        self.load_learner(state)
         self.returns = deque((bool(r) for r in state.get("returns", [])), self.returns.maxlen)
-        self.history = list(state["history"])
 
-    def save(self, path: str | Path | None = None) -> Path:
+    def write_checkpoint(self, folder: Path) -> Path:
         """Writes ``policy_archive.npz``, ``checkpoint.pt`` (each atomically),
         ``summary.json``, ``progress.png`` and ``cells.png`` (the archive's position grids);
         returns the checkpoint's path."""
-        folder = Path(path) if path is not None else self.out
-        if folder is None:
-            raise ValueError("no output folder: give path or construct with out=")
-        folder.mkdir(parents=True, exist_ok=True)
         self.archive.save(folder / ARCHIVE_FILE)
         file = save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
@@ -349,7 +328,6 @@ class PolicyExplorer(LearningLoop):
 
             plot_policy_explore(self.history, folder / "progress.png")
         self._plot_cells(folder / "cells.png")
-        self._last_checkpoint = time.monotonic()
         return file
 
     def _plot_cells(self, path: Path) -> None:
@@ -389,27 +367,19 @@ class PolicyExplorer(LearningLoop):
             ) from None
         loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
         trainer = cls(config, out=out if out is not None else file.parent)
-        try:
+
+        def load() -> None:
             trainer.load_state_dict(state)
             trainer.archive.load_state_dict(loaded.state_dict())
-        except (KeyError, ValueError, TypeError, RuntimeError) as err:
-            trainer.close()
-            first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
-            raise CheckpointError(
-                f"{file}: the checkpoint does not fit this package's networks "
-                f"({type(err).__name__}: {first}); {NEXT_STEP}"
-            ) from None
+
+        trainer.resume_from_state(load, file, f"this package's networks; {NEXT_STEP}")
         return trainer
 
     def summary(self) -> dict[str, Any]:
         progress = self._progress()
         return {
             **progress,
-            "frames": self.frames,
-            "seconds": self.seconds,
-            "frames_per_second": self.frames / max(self.seconds, 1e-9),
-            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
-            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
+            **self.rates(),
             "archive_share_of_collection": self.archive_seconds
             / max(self.collect_seconds + self.archive_seconds, 1e-9),
             "steps": self.steps,
@@ -419,9 +389,3 @@ class PolicyExplorer(LearningLoop):
             "success_window": self.config.success_window,
             "config": self.config.to_dict(),
         }
-
-    def close(self) -> None:
-        with keep_torch_threads():  # TorchRL's env close raises torch's thread count
-            self.collector.shutdown()
-            if self.env is not None and not self.env.is_closed:
-                self.env.close()

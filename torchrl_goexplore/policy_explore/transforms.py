@@ -32,6 +32,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
+from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.envs.per_env import per_env, per_env_seeds, reset_rows
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.goals.exploration import ExplorationGoal, Neighbours
@@ -44,14 +45,29 @@ GoalDraw = Callable[[PolicyArchive, int, np.random.Generator], int | None]
 __all__ = ["ExplorationMode", "GoalSelector", "goal_trajectory"]
 
 
-def goal_trajectory(archive: PolicyArchive, goal: int, follow: bool = True) -> CellTrajectory:
+def goal_trajectory(
+    archive: PolicyArchive, goal: int, follow: bool = True, terminal_goal: int | None = None
+) -> CellTrajectory:
     """The trajectory an episode with final goal ``goal`` returns along: the archive's cell
     trajectory of ``goal`` or, with ``follow=False``, the final goal alone (no sub-goals).
 
+    The end-of-episode cell :data:`~torchrl_goexplore.cells.DONE_CELL` stands for the
+    terminal states: no state has it as its cell, so as a goal it needs ``terminal_goal``, the
+    cell of the terminal state to reach (a task whose episodes end in their success, like
+    the code corridor's far end), which ends its trajectory instead.
+
     Raises:
         KeyError: ``goal`` is not in the archive.
+        ValueError: ``goal`` is the end-of-episode cell and ``terminal_goal`` is ``None``.
     """
+    if goal == DONE_CELL and terminal_goal is None:
+        raise ValueError("the end-of-episode cell is a goal only with a terminal_goal cell")
     trajectory = archive.trajectory(goal)
+    if goal == DONE_CELL:
+        cells = trajectory.cells.copy()
+        cells[-1] = terminal_goal
+        trajectory = CellTrajectory(cells, trajectory.actions)
+        goal = int(terminal_goal)
     if follow:
         return trajectory
     return CellTrajectory(np.array([goal]), np.array([0]))
@@ -79,6 +95,8 @@ class GoalSelector(Transform):
             :func:`~torchrl_goexplore.policy_explore.sil.draw_sil_goal`. One for every env
             or one per env (``None`` where an env draws by selection weight).
         seed: seed of the draws (one, ``seed + i`` for env ``i``, or one per env).
+        terminal_goal: the cell of the terminal state that the end-of-episode cell stands
+            for as a goal (see :func:`goal_trajectory`); ``None``: that cell is no goal.
 
     Attributes:
         final_goals: the final goal of each env's current episode.
@@ -106,6 +124,7 @@ class GoalSelector(Transform):
         fixed_goal: int | None = None,
         draw: GoalDraw | None | Sequence[GoalDraw | None] = None,
         seed: int | Sequence[int] = 0,
+        terminal_goal: int | None = None,
         final_goal_key: str = "final_goal",
         attempt_key: str = "return_attempt",
     ) -> None:
@@ -117,6 +136,7 @@ class GoalSelector(Transform):
         self.follow_trajectory = bool(follow_trajectory)
         self.fixed_goal = None if fixed_goal is None else int(fixed_goal)
         self.draw, self.seed = draw, seed
+        self.terminal_goal = None if terminal_goal is None else int(terminal_goal)
         self.final_goal_key, self.attempt_key = final_goal_key, attempt_key
         self.final_goals: list[int] = []
         self._attempts: list[bool] = []
@@ -164,7 +184,9 @@ class GoalSelector(Transform):
             if goal == start and goal not in self.archive:
                 trajectory = CellTrajectory(np.array([start]), np.array([0]))
             else:
-                trajectory = goal_trajectory(self.archive, goal, self.follow_trajectory)
+                trajectory = goal_trajectory(
+                    self.archive, goal, self.follow_trajectory, self.terminal_goal
+                )
             self.goals.set_goal_trajectory(i, trajectory)
             self.final_goals[i], self._attempts[i] = goal, goal != start
         return self._write(tensordict_reset)

@@ -39,10 +39,8 @@ from torchrl.envs import (
 )
 
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
-from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.checkpoint import (
     CHECKPOINT_VERSION,
-    CheckpointError,
     checkpoint_file,
     load_checkpoint,
     save_checkpoint,
@@ -51,7 +49,6 @@ from torchrl_goexplore.learning.config import merge_settings
 from torchrl_goexplore.learning.trainer import LearningLoop
 from torchrl_goexplore.learning.update import (
     compute_advantages,
-    load_learner_state,
     make_loss,
     ppo_sil_update,
     stale_actor_keys,
@@ -95,6 +92,9 @@ class Robustifier(LearningLoop):
     """
 
     progress_name = "robustify"  # train(frames=N): N more frames
+    counter_names = (
+        "frames", "policy_frames", "seconds", "iterations", "collect_seconds", "optim_seconds",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -334,46 +334,27 @@ class Robustifier(LearningLoop):
             "version": CHECKPOINT_VERSION,
             "task": self.task.to_dict(),
             "config": asdict(self.config),
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
+            **self.learner_state(),
             "curriculum": self.curriculum.state_dict(),
-            "counters": {
-                "frames": self.frames,
-                "policy_frames": self.policy_frames,
-                "seconds": self.seconds,
-                "iterations": self.iterations,
-                "collect_seconds": self.collect_seconds,
-                "optim_seconds": self.optim_seconds,
-            },
-            "history": self.history,
             "evaluations": self.evaluations,
             "episode_scores": self.episode_scores,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        load_learner_state(state, self.actor, self.critic, self.optimizer, self.config.ppo.lr)
+        self.load_learner(state)
         self.curriculum.load_state_dict(state["curriculum"])
-        for key, value in state["counters"].items():
-            setattr(self, key, value)
-        self.history = list(state["history"])
         self.evaluations = list(state["evaluations"])
         self.episode_scores = list(state["episode_scores"])
         self.start_points.copy_(self.curriculum.start_points)
         self.virtual_prob.fill_(self._virtual_prob())
 
-    def save(self, path: str | Path | None = None) -> Path:
+    def write_checkpoint(self, folder: Path) -> Path:
         """Writes ``checkpoint.pt`` (atomically), ``summary.json`` and the plots."""
-        folder = Path(path) if path is not None else self.out
-        if folder is None:
-            raise ValueError("no output folder: give path or construct with out=")
-        folder.mkdir(parents=True, exist_ok=True)
         save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
         from torchrl_goexplore.plot import plot_robustify
 
         plot_robustify(self.history, self.evaluations, folder, self.curriculum.lengths.tolist())
-        self._last_checkpoint = time.monotonic()
         return folder / "checkpoint.pt"
 
     @classmethod
@@ -403,16 +384,8 @@ class Robustifier(LearningLoop):
         task, config = checkpoint_task_and_config(state, file)
         config = RobustifyConfig.from_dict(merge_settings(config.to_dict(), config_overrides))
         trainer = cls(task, demos, config, out=out if out is not None else file.parent)
-        try:
-            trainer.load_state_dict(state)
-        except (KeyError, ValueError, TypeError, RuntimeError) as err:
-            trainer.close()
-            message = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
-            raise CheckpointError(
-                f"{file}: the checkpoint does not fit this run or its demonstrations "
-                f"({type(err).__name__}: {message}); resume with the demonstrations it was "
-                "trained on"
-            ) from None
+        what = "this run or its demonstrations; resume with the demonstrations it was trained on"
+        trainer.resume_from_state(lambda: trainer.load_state_dict(state), file, what)
         return trainer
 
     def summary(self) -> dict[str, Any]:
@@ -420,12 +393,8 @@ class Robustifier(LearningLoop):
         return {
             "task": self.task.to_dict(),
             "config": asdict(self.config),
-            "frames": self.frames,
+            **self.rates(),
             "policy_frames": self.policy_frames,
-            "seconds": self.seconds,
-            "frames_per_second": self.frames / max(self.seconds, 1e-9),
-            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
-            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
             "iterations": self.iterations,
             "demo_lengths": cur.lengths.tolist(),
             "start_points": cur.start_points.tolist(),
@@ -438,9 +407,6 @@ class Robustifier(LearningLoop):
         }
 
     def close(self) -> None:
-        with keep_torch_threads():  # TorchRL's env close raises torch's thread count
-            self.collector.shutdown()
-            if self.env is not None and not self.env.is_closed:
-                self.env.close()
+        super().close()
         if self._shared_dir is not None:
             self._shared_dir.cleanup()
