@@ -13,16 +13,14 @@ import os
 import zipfile
 import zlib
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
-
-if TYPE_CHECKING:  # the archive's module imports this one
-    from torchrl_goexplore.archive.table import Archive
 
 __all__ = [
     "FORMAT_VERSION",
     "ArchiveError",
+    "ArchiveParts",
     "archive_arrays",
     "archive_meta",
     "fill_archive",
@@ -69,7 +67,25 @@ class ArchiveError(ValueError):
     """An archive file that cannot be read: missing, truncated, corrupt or of another format."""
 
 
-def archive_meta(archive: Archive, user: dict[str, Any] | None = None) -> dict[str, Any]:
+class ArchiveParts(Protocol):
+    """What an archive file holds of an :class:`~torchrl_goexplore.archive.Archive`: its
+    settings and counters, its snapshots and its growable columns by their file names."""
+
+    weights: Any
+    max_cells: int | None
+    max_snapshot_bytes: int | None
+    refused_cells: int
+    improvements: int
+    log: Any
+    snapshots: list[bytes]
+    snapshot_bytes: int
+    user_metadata: dict[str, Any]
+
+    def file_columns(self) -> dict[str, Any]:
+        """The growable columns, by their names in the file."""
+
+
+def archive_meta(archive: ArchiveParts, user: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON metadata of ``archive``'s file: settings, counters and ``user``'s entries."""
     return {
         "format_version": FORMAT_VERSION,
@@ -84,18 +100,18 @@ def archive_meta(archive: Archive, user: dict[str, Any] | None = None) -> dict[s
     }
 
 
-def archive_arrays(archive: Archive) -> dict[str, np.ndarray]:
+def archive_arrays(archive: ArchiveParts) -> dict[str, np.ndarray]:
     """The arrays of ``archive``'s file: its columns, trajectory log and finished episodes
     (copies), and the snapshots as one byte blob with their lengths."""
-    arrays = {name: col.view().copy() for name, col in archive._growables().items()}
+    arrays = {name: col.view().copy() for name, col in archive.file_columns().items()}
     arrays["snapshot_lengths"] = np.array([len(s) for s in archive.snapshots], dtype=np.int64)
     arrays["snapshot_blob"] = np.frombuffer(b"".join(archive.snapshots), dtype=np.uint8)
     return arrays
 
 
-def fill_archive(archive: Archive, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+def fill_archive(archive: ArchiveParts, data: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
     """Loads the arrays and counters of a file into the empty ``archive`` built with the
-    file's settings.
+    file's settings (the caller indexes its cells).
 
     Raises:
         ValueError: columns of different lengths, or snapshot lengths that do not match the
@@ -103,11 +119,12 @@ def fill_archive(archive: Archive, data: dict[str, np.ndarray], meta: dict[str, 
     """
     archive.refused_cells = meta["refused_cells"]
     archive.improvements = meta["improvements"]
-    for name, col in archive._growables().items():
+    columns = archive.file_columns()
+    for name, col in columns.items():
         col.extend(data[name])
-    rows = len(archive.cells)
+    rows = len(columns["keys"].view())
     lengths = data["snapshot_lengths"]
-    if any(len(col) != rows for col in (archive.score, archive.length)):
+    if any(len(columns[name].view()) != rows for name in ("score", "length")):
         raise ValueError("columns of different lengths")
     if len(lengths) != rows or int(lengths.sum()) != len(data["snapshot_blob"]):
         raise ValueError("snapshot lengths do not match the snapshot bytes")
@@ -115,7 +132,6 @@ def fill_archive(archive: Archive, data: dict[str, np.ndarray], meta: dict[str, 
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     archive.snapshots = [blob[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
     archive.snapshot_bytes = int(offsets[-1])
-    archive._index = {int(k): i for i, k in enumerate(archive.cells)}
     archive.user_metadata = meta["user"]
 
 

@@ -6,19 +6,30 @@ Rooms and levels are counted where the cell representation decodes its keys into
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from torchrl_goexplore.cells.base import DONE_CELL
 
-if TYPE_CHECKING:  # the archive's module imports this one
-    from torchrl_goexplore.archive.table import Archive
-
-__all__ = ["archive_stats"]
+__all__ = ["CountedArchive", "archive_stats"]
 
 
-def archive_stats(archive: Archive) -> dict[str, Any]:
+class CountedArchive(Protocol):
+    """What the statistics read of an :class:`~torchrl_goexplore.archive.Archive`."""
+
+    cells: np.ndarray
+    score: np.ndarray
+    refused_cells: int
+
+    def nbytes(self) -> int:
+        """Approximate memory (bytes)."""
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """The decoded fields of every row."""
+
+
+def archive_stats(archive: CountedArchive) -> dict[str, Any]:
     """``cells`` (the end-of-episode cell is not one), ``max_score`` (best finished
     episode, ``None`` if none), ``max_cell_score``, ``refused_cells``, ``archive_bytes``, and
     ``rooms``, ``levels``, ``level_rooms`` where the cells have those fields.

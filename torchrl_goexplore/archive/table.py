@@ -133,6 +133,7 @@ class Archive:
         }
         self.refused_cells = 0
         self.improvements = 0
+        self.user_metadata: dict[str, Any] = {}
         self._warned_cap = False
 
     # -- columns ---------------------------------------------------------------------
@@ -345,7 +346,7 @@ class Archive:
             >>> b.cells.tolist(), b.snapshots
             ([3], [b's'])
         """
-        meta = archive_meta(self, getattr(self, "user_metadata", None))
+        meta = archive_meta(self, self.user_metadata)
         return {"meta": meta, "arrays": self.state()}
 
     @classmethod
@@ -393,10 +394,12 @@ class Archive:
             fields_fn=fields_fn,
         )
         fill_archive(archive, data, meta)
+        archive._index = {int(k): i for i, k in enumerate(archive.cells)}
         return archive
 
-    def _growables(self) -> dict[str, _Growable]:
-        """The archive's growable arrays by their names in an archive file."""
+    def file_columns(self) -> dict[str, _Growable]:
+        """The growable arrays (per-cell columns, trajectory log, finished episodes) by
+        their names in an archive file (:mod:`~torchrl_goexplore.archive.io`)."""
         log, finished = self.log, self._finished
         return {
             **self._columns,
