@@ -69,7 +69,7 @@ RANDOM_EXPLORE_PROB, HOLD_MEAN = 0.5, 20  # RANDSELECT; random actions held Geom
 PATIENCE = 2 * LENGTH  # the no-progress limit: far below the paper's 1,000 for a short task
 FAR_END_PROB = 0.5
 TEST_EPISODES = 100
-CELLS = CorridorCells()
+CELLS = CorridorCells(length=LENGTH)
 FAR_END = LENGTH  # the cell key of the far end (its position)
 # ---------------------------------------------------------------------------------------
 

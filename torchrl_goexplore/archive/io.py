@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 __all__ = [
+    "CELL_COLUMNS",
     "FORMAT_VERSION",
     "ArchiveError",
     "ArchiveParts",
@@ -42,8 +43,8 @@ META_KEYS = {
     "improvements",
     "user",
 }
-COLUMNS = {
-    "meta",
+#: The per-cell columns of an archive file, in the archive's order.
+CELL_COLUMNS = (
     "keys",
     "score",
     "length",
@@ -52,6 +53,11 @@ COLUMNS = {
     "chosen_since_new",
     "traj_entry",
     "found_at",
+)
+#: Every array of an archive file.
+COLUMNS = {
+    "meta",
+    *CELL_COLUMNS,
     "snapshot_lengths",
     "snapshot_blob",
     "log_parent",

@@ -25,6 +25,7 @@ import numpy as np
 
 from torchrl_goexplore.archive.best import best_cell
 from torchrl_goexplore.archive.io import (
+    CELL_COLUMNS,
     ArchiveError,
     archive_arrays,
     archive_meta,
@@ -38,18 +39,6 @@ from torchrl_goexplore.archive.stats import archive_stats
 from torchrl_goexplore.cells.base import DONE_CELL
 
 __all__ = ["Archive", "is_better"]
-
-#: The per-cell columns, by their names in an archive file.
-_COLUMNS = (
-    "keys",
-    "score",
-    "length",
-    "seen",
-    "chosen",
-    "chosen_since_new",
-    "traj_entry",
-    "found_at",
-)
 
 
 def _column(name: str, doc: str) -> property:
@@ -116,7 +105,7 @@ class Archive:
         self._index: dict[int, int] = {}
         # one growable column per name of the archive file's per-cell arrays
         self._columns = {
-            name: _Growable(np.float64 if name == "score" else np.int64) for name in _COLUMNS
+            name: _Growable(np.float64 if name == "score" else np.int64) for name in CELL_COLUMNS
         }
         self.keys = self._columns["keys"]
         self._score, self._length = self._columns["score"], self._columns["length"]

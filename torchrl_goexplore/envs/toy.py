@@ -114,6 +114,11 @@ class CodeCorridorEnv(gym.Env):
 class CorridorCells(CellRepresentation):
     """The cell of :class:`CodeCorridorEnv`: the position (argmax of the one-hot observation).
 
+    Args:
+        in_key: the observation's key.
+        length: the corridor's length (its far end), which bounds :meth:`neighbours`;
+            ``None``: unbounded.
+
     Examples:
         >>> CorridorCells().cells(torch.eye(4)[[2, 0]]).tolist()
         [2, 0]
@@ -121,8 +126,8 @@ class CorridorCells(CellRepresentation):
 
     fields = ("position",)
 
-    def __init__(self, in_key: str = "observation") -> None:
-        self.in_key = in_key
+    def __init__(self, in_key: str = "observation", length: int | None = None) -> None:
+        self.in_key, self.length = in_key, length
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
         return obs.argmax(-1).to(torch.int64)
@@ -130,15 +135,15 @@ class CorridorCells(CellRepresentation):
     def decode(self, keys: np.ndarray) -> dict[str, np.ndarray]:
         return {"position": np.asarray(keys, dtype=np.int64)}
 
-    @staticmethod
-    def neighbours(keys: np.ndarray) -> np.ndarray:
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
         """The positions one step back and one step on (the goals of policy exploration),
-        ``int64 [N, 4]``, negative where there is none.
+        ``int64 [N, 4]``, negative where there is none (before 0, past ``length``).
 
         Examples:
-            >>> CorridorCells.neighbours(np.array([0, 3])).tolist()
-            [[-1, 1, -1, -1], [2, 4, -1, -1]]
+            >>> CorridorCells(length=3).neighbours(np.array([0, 3])).tolist()
+            [[-1, 1, -1, -1], [2, -1, -1, -1]]
         """
         keys = np.asarray(keys, dtype=np.int64).reshape(-1)
         none = np.full_like(keys, -1)
-        return np.stack([np.where(keys > 0, keys - 1, -1), keys + 1, none, none], 1)
+        on = keys + 1 if self.length is None else np.where(keys < self.length, keys + 1, -1)
+        return np.stack([np.where(keys > 0, keys - 1, -1), on, none, none], 1)

@@ -29,7 +29,7 @@ from torchrl.envs import EnvBase, TransformedEnv
 from torchrl_goexplore.data.demos import restore_demo
 from torchrl_goexplore.envs.actions import ActionPerturbation
 from torchrl_goexplore.robustify.config import RobustifyConfig
-from torchrl_goexplore.robustify.episodes import ROLES, DemoStarts, run_noops
+from torchrl_goexplore.robustify.episodes import ROLES, DemoStarts, run_noops, start_settings
 from torchrl_goexplore.robustify.single_env import make_train_env
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import DEMO_KEYS
@@ -115,17 +115,7 @@ class RobustifyBatchedEnv(EnvBase):
         self.envs = [task.gym_env() for _ in range(n)]
         self.starts = [
             DemoStarts(
-                demos,
-                warmup=config.warmup,
-                lag_window=config.lag_window,
-                extra_coef=config.extra_coef,
-                spread=config.spread,
-                later_prob=config.later_prob,
-                role=role,
-                sil_before=config.sil_before,
-                sil_after=config.sil_after,
-                return_scale=config.reward_multiplier or 1.0,
-                seed=stream_seed(seed, "choices"),
+                demos, role=role, seed=stream_seed(seed, "choices"), **start_settings(config)
             )
             for role, seed in zip(self.roles, seeds, strict=True)
         ]

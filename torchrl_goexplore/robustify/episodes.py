@@ -25,7 +25,7 @@ from tensordict import TensorDictBase
 
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
 
-__all__ = ["ROLES", "DemoEpisode", "DemoStarts", "run_noops"]
+__all__ = ["ROLES", "DemoEpisode", "DemoStarts", "run_noops", "start_settings"]
 
 #: What a robustification env does: train the policy, or replay segments as a SIL actor.
 ROLES = ("train", "sil")
@@ -179,6 +179,21 @@ class DemoStarts:
         if e.demo != VIRTUAL_DEMO and e.i < self.lengths[e.demo]:
             return self._targets[e.demo][e.i], float(self._returns[e.demo][e.i]), self.role == "sil"
         return self._no_action, 0.0, False
+
+
+def start_settings(config: Any) -> dict[str, Any]:
+    """The :class:`DemoStarts` (and ``BackwardStartTransform``) settings of a run's
+    :class:`~torchrl_goexplore.robustify.RobustifyConfig` (with the task's defaults)."""
+    return dict(
+        warmup=config.warmup,
+        lag_window=config.lag_window,
+        extra_coef=config.extra_coef,
+        spread=config.spread,
+        later_prob=config.later_prob,
+        sil_before=config.sil_before,
+        sil_after=config.sil_after,
+        return_scale=config.reward_multiplier or 1.0,
+    )
 
 
 def _sil_target(action: torch.Tensor) -> np.ndarray:

@@ -28,6 +28,7 @@ from torchrl.envs import (
 
 from torchrl_goexplore.envs.actions import StochasticActions
 from torchrl_goexplore.robustify.config import RobustifyConfig
+from torchrl_goexplore.robustify.episodes import start_settings
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 from torchrl_goexplore.robustify.transforms import BackwardStartTransform, NoopStart
 from torchrl_goexplore.seeds import stream_seed
@@ -104,16 +105,9 @@ def make_train_env(
             demos,
             start_points,
             virtual_prob,
-            warmup=config.warmup,
-            lag_window=config.lag_window,
-            extra_coef=config.extra_coef,
-            spread=config.spread,
-            later_prob=config.later_prob,
             role=role,
-            sil_before=config.sil_before,
-            sil_after=config.sil_after,
-            return_scale=config.reward_multiplier or 1.0,
             seed=stream_seed(seed, "choices"),
+            **start_settings(config),
         ),
     ]
     if config.noop_max:
