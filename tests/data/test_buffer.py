@@ -107,3 +107,29 @@ def test_minari_export(tmp_path, fetch_success_archive):
     first = episodes[0]
     assert first.observations["observation"].shape[0] == len(first.actions) + 1
     assert np.array_equal(first.actions, buf.demo(0)["action"].numpy())
+
+
+def test_slices_come_from_torchrls_slice_sampler_and_follow_new_demos():
+    from torchrl.data.replay_buffers.samplers import SliceSampler
+
+    buf = _buffer()
+    buf.sample_slices(2, slice_len=6)
+    assert isinstance(buf._slice_samplers[6], SliceSampler)
+    buf.add_demo(_demo(40, 4), "d")  # a new demonstration: the cached boundaries go
+    ids = buf.sample_slices(400, slice_len=31)["demo_id"].unique().tolist()
+    assert ids == [3]  # the only demonstration of 31 steps or more
+
+
+def test_a_buffer_saved_with_a_sampler_state_still_loads(tmp_path):
+    import json
+
+    buf = _buffer(tmp_path / "scratch", memmap=True)
+    buf.save(tmp_path / "saved")
+    old = tmp_path / "saved" / "sampler"  # what earlier releases wrote beside the storage
+    old.mkdir(exist_ok=True)
+    (old / "sampler.json").write_text(
+        json.dumps({"mode": "steps", "slice_len": 32, "demo_key": "demo_id"})
+    )
+    loaded = DemoBuffer.load(tmp_path / "saved")
+    assert loaded.lengths() == [12, 5, 30] and loaded.num_demos == 3
+    assert loaded.sample_slices(4, slice_len=6).shape == torch.Size([24])

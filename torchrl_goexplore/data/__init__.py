@@ -2,7 +2,7 @@
 
 from torchrl_goexplore.data.buffer import (
     DemoBuffer,
-    DemoSampler,
+    demo_ranges,
     reward_multiplier,
     reward_scaling_transform,
 )
@@ -22,7 +22,7 @@ from torchrl_goexplore.data.extract import (
 __all__ = [
     "ArchiveTrajectory",
     "DemoBuffer",
-    "DemoSampler",
+    "demo_ranges",
     "reward_multiplier",
     "reward_scaling_transform",
     "DemoReplayError",

@@ -1,17 +1,19 @@
 """The demonstration buffer: a TorchRL replay buffer of whole demonstrations.
 
 Demonstrations of different lengths are stored back to back in one TorchRL storage
-(memory-mapped by default), each step tagged with its ``demo_id``. One sampler,
-:class:`DemoSampler`, serves the three ways robustification reads them:
+(memory-mapped by default), each step tagged with its ``demo_id``. Robustification reads
+them three ways, each with TorchRL's parts:
 
-* ``"steps"``: single steps uniformly over all demonstrations;
-* ``"slices"``: contiguous segments of ``slice_len`` steps inside one demonstration (SIL
-  actors replaying segments);
-* ``"demos"``: one whole demonstration.
+* single steps uniformly over all demonstrations: the buffer's own sampler (TorchRL's
+  ``RandomSampler`` unless one is given), :meth:`DemoBuffer.sample_steps`;
+* contiguous segments of ``slice_len`` steps inside one demonstration (SIL actors replaying
+  segments): TorchRL's ``SliceSampler`` on ``demo_id``, :meth:`DemoBuffer.sample_slices`;
+* one whole demonstration, :meth:`DemoBuffer.sample_demo`.
 
-The demonstration boundaries are derived from the stored ``demo_id`` entries, so the storage
-is the only structure: saving the buffer (``dumps``) and loading it (``loads``) round-trips
-everything, and :func:`reward_multiplier` (SI 15.2) reads the stored returns.
+The buffer keeps the demonstrations' boundaries as they are added (and reads them from the
+stored ``demo_id`` entries once on load), so sampling never rescans the storage. Saving the
+buffer (``dumps``) and loading it (``loads``) round-trips everything, and
+:func:`reward_multiplier` (SI 15.2) reads the stored returns.
 """
 
 from __future__ import annotations
@@ -26,8 +28,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.replay_buffers.samplers import Sampler
-from torchrl.data.replay_buffers.storages import Storage
+from torchrl.data.replay_buffers.samplers import RandomSampler, Sampler, SliceSampler
 from torchrl.envs import RewardScaling
 
 from torchrl_goexplore.runs import read_json
@@ -36,102 +37,27 @@ __all__ = [
     "DemoBuffer",
     "DemoBufferError",
     "DemoBufferFileMissing",
-    "DemoSampler",
+    "demo_ranges",
     "reward_multiplier",
     "reward_scaling_transform",
 ]
 
-_MODES = ("steps", "slices", "demos")
 
+def demo_ranges(demo_ids: torch.Tensor) -> torch.Tensor:
+    """``[n_demos, 2]`` start (inclusive) and end (exclusive) index of each run of equal
+    ``demo_ids`` (the demonstrations stored back to back).
 
-class DemoSampler(Sampler):
-    """Samples steps, slices or whole demonstrations from a :class:`DemoBuffer` storage.
-
-    Args:
-        mode: ``"steps"``, ``"slices"`` or ``"demos"``.
-        slice_len: length of the slices (``"slices"`` mode); the batch size must be a
-            multiple of it.
-        demo_key: the key that tags each step with its demonstration.
-        generator: optional ``torch.Generator``.
+    Examples:
+        >>> demo_ranges(torch.tensor([0, 0, 0, 1, 2, 2])).tolist()
+        [[0, 3], [3, 4], [4, 6]]
     """
-
-    def __init__(
-        self,
-        mode: str = "steps",
-        slice_len: int = 32,
-        demo_key: str = "demo_id",
-        generator: torch.Generator | None = None,
-    ) -> None:
-        super().__init__()
-        self.set_mode(mode, slice_len)
-        self.demo_key = demo_key
-        self.generator = generator
-
-    def set_mode(self, mode: str, slice_len: int | None = None) -> None:
-        """Switches the sampling mode (and the slice length)."""
-        if mode not in _MODES:
-            raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
-        if slice_len is not None:
-            if slice_len < 1:
-                raise ValueError(f"slice_len must be >= 1, got {slice_len}")
-            self.slice_len = slice_len
-        self.mode = mode
-
-    @staticmethod
-    def ranges(storage: Storage, demo_key: str = "demo_id") -> torch.Tensor:
-        """``[n_demos, 2]`` start (inclusive) and end (exclusive) storage index of each demo."""
-        n = len(storage)
-        if n == 0:
-            return torch.zeros(0, 2, dtype=torch.int64)
-        ids = storage[:n].get(demo_key).reshape(-1)
-        change = torch.nonzero(ids[1:] != ids[:-1]).reshape(-1) + 1
-        starts = torch.cat([torch.zeros(1, dtype=torch.int64), change])
-        ends = torch.cat([change, torch.tensor([n])])
-        return torch.stack([starts, ends], 1)
-
-    def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
-        n = len(storage)
-        if n == 0:
-            raise RuntimeError("the demonstration buffer is empty")
-        g = self.generator
-        if self.mode == "steps":
-            return torch.randint(0, n, (batch_size,), generator=g), {}
-        ranges = self.ranges(storage, self.demo_key)
-        if self.mode == "demos":
-            d = int(torch.randint(0, len(ranges), (1,), generator=g))
-            return torch.arange(int(ranges[d, 0]), int(ranges[d, 1])), {}
-        if batch_size % self.slice_len:
-            raise ValueError(
-                f"batch_size {batch_size} must be a multiple of slice_len {self.slice_len}"
-            )
-        lengths = ranges[:, 1] - ranges[:, 0]
-        ok = torch.nonzero(lengths >= self.slice_len).reshape(-1)
-        if len(ok) == 0:
-            raise ValueError(f"no demonstration is at least slice_len={self.slice_len} long")
-        num = batch_size // self.slice_len
-        demos = ok[torch.randint(0, len(ok), (num,), generator=g)]
-        room = lengths[demos] - self.slice_len + 1
-        offsets = (torch.rand(num, generator=g) * room).long()
-        starts = ranges[demos, 0] + offsets
-        index = (starts.unsqueeze(1) + torch.arange(self.slice_len)).reshape(-1)
-        return index, {}
-
-    def _empty(self) -> None:
-        return None
-
-    def dumps(self, path: str | os.PathLike) -> None:
-        Path(path).mkdir(parents=True, exist_ok=True)
-        (Path(path) / "sampler.json").write_text(json.dumps(self.state_dict()))
-
-    def loads(self, path: str | os.PathLike) -> None:
-        self.load_state_dict(json.loads((Path(path) / "sampler.json").read_text()))
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"mode": self.mode, "slice_len": self.slice_len, "demo_key": self.demo_key}
-
-    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        self.set_mode(state_dict["mode"], state_dict["slice_len"])
-        self.demo_key = state_dict["demo_key"]
+    ids = demo_ids.reshape(-1)
+    if ids.numel() == 0:
+        return torch.zeros(0, 2, dtype=torch.int64)
+    change = torch.nonzero(ids[1:] != ids[:-1]).reshape(-1) + 1
+    starts = torch.cat([torch.zeros(1, dtype=torch.int64), change])
+    ends = torch.cat([change, torch.tensor([ids.numel()])])
+    return torch.stack([starts, ends], 1)
 
 
 class DemoBufferError(OSError):
@@ -181,7 +107,10 @@ class DemoBuffer(TensorDictReplayBuffer):
         max_steps: capacity in steps.
         scratch_dir: folder of the memory-mapped storage (a temporary one if None).
         memmap: memory-mapped storage (default) or an in-memory one.
-        sampler: a :class:`DemoSampler` (``"steps"`` mode by default).
+        sampler: the sampler of :meth:`sample` and :meth:`sample_steps` (TorchRL's
+            ``RandomSampler`` by default).
+        batch_size: the default batch size of :meth:`sample`.
+        demo_key: the entry that tags each step with its demonstration.
 
     Examples:
         >>> import torch
@@ -205,8 +134,9 @@ class DemoBuffer(TensorDictReplayBuffer):
         max_steps: int,
         scratch_dir: str | os.PathLike | None = None,
         memmap: bool = True,
-        sampler: DemoSampler | None = None,
+        sampler: Sampler | None = None,
         batch_size: int | None = None,
+        demo_key: str = "demo_id",
     ) -> None:
         if max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
@@ -215,13 +145,16 @@ class DemoBuffer(TensorDictReplayBuffer):
             if memmap
             else LazyTensorStorage(max_steps)
         )
-        super().__init__(storage=storage, sampler=sampler or DemoSampler(), batch_size=batch_size)
+        super().__init__(storage=storage, sampler=sampler or RandomSampler(), batch_size=batch_size)
+        self.demo_key = demo_key
         self.sources: list[str] = []
+        self._ranges = torch.zeros(0, 2, dtype=torch.int64)
+        self._slice_samplers: dict[int, SliceSampler] = {}
 
     @property
     def num_demos(self) -> int:
         """Number of demonstrations held."""
-        return len(DemoSampler.ranges(self._storage, self._sampler.demo_key))
+        return len(self._ranges)
 
     def add_demo(self, demo: TensorDictBase, source: str = "") -> int:
         """Appends one demonstration (a ``TensorDict[T]``); returns its id."""
@@ -232,40 +165,73 @@ class DemoBuffer(TensorDictReplayBuffer):
                 f"the buffer holds {self._storage.max_size} steps: {len(self)} used, "
                 f"{demo.batch_size[0]} more requested"
             )
-        demo_id = len(self.sources)
+        demo_id, start = len(self.sources), len(self)
         demo = demo.clone(False)
-        demo.set("demo_id", torch.full((demo.batch_size[0],), demo_id, dtype=torch.int64))
+        demo.set(self.demo_key, torch.full((demo.batch_size[0],), demo_id, dtype=torch.int64))
         self.extend(demo)
         self.sources.append(source)
+        span = torch.tensor([[start, start + demo.batch_size[0]]], dtype=torch.int64)
+        self._ranges = torch.cat([self._ranges, span])
+        self._slice_samplers.clear()  # their cached trajectory boundaries are stale
         return demo_id
+
+    def _read_ranges(self) -> None:
+        """The demonstrations' boundaries from the stored ``demo_key`` entries."""
+        n = len(self._storage)
+        ids = self._storage[:n].get(self.demo_key) if n else torch.zeros(0)
+        self._ranges = demo_ranges(ids)
+        self._slice_samplers.clear()
 
     def demo(self, demo_id: int) -> TensorDictBase:
         """The whole demonstration ``demo_id``."""
-        ranges = DemoSampler.ranges(self._storage, self._sampler.demo_key)
-        if not 0 <= demo_id < len(ranges):
-            raise IndexError(f"demo_id {demo_id} outside 0..{len(ranges) - 1}")
-        a, b = (int(x) for x in ranges[demo_id])
+        if not 0 <= demo_id < self.num_demos:
+            raise IndexError(f"demo_id {demo_id} outside 0..{self.num_demos - 1}")
+        a, b = (int(x) for x in self._ranges[demo_id])
         return self._storage[a:b]
 
     def sample_steps(self, n: int) -> TensorDictBase:
-        """``n`` single steps, uniformly over all demonstrations."""
-        self._sampler.set_mode("steps")
+        """``n`` single steps, uniformly over all demonstrations (the buffer's sampler)."""
         return self.sample(n)
 
     def sample_slices(self, num: int, slice_len: int) -> TensorDictBase:
-        """``num`` segments of ``slice_len`` consecutive steps (flattened, demo by demo)."""
-        self._sampler.set_mode("slices", slice_len)
-        return self.sample(num * slice_len)
+        """``num`` segments of ``slice_len`` consecutive steps inside one demonstration each
+        (flattened, slice by slice), drawn by TorchRL's ``SliceSampler``: a demonstration
+        uniformly among those at least ``slice_len`` long, then a start uniformly in it.
+
+        Raises:
+            ValueError: ``num`` or ``slice_len`` below 1, or no demonstration that long.
+        """
+        if num < 1 or slice_len < 1:
+            raise ValueError(f"num and slice_len must be >= 1, got {num}, {slice_len}")
+        if self.num_demos == 0:
+            raise RuntimeError("the demonstration buffer is empty")
+        lengths = self._ranges[:, 1] - self._ranges[:, 0]
+        if not bool((lengths >= slice_len).any()):
+            raise ValueError(
+                f"no demonstration is at least slice_len={slice_len} long "
+                f"(the longest has {int(lengths.max())} steps)"
+            )
+        sampler = self._slice_samplers.get(slice_len)
+        if sampler is None:
+            sampler = self._slice_samplers[slice_len] = SliceSampler(
+                slice_len=slice_len,
+                traj_key=self.demo_key,
+                cache_values=True,
+                strict_length=True,
+                truncated_key=None,
+            )
+        index, _ = sampler.sample(self._storage, num * slice_len)
+        return self._storage[index]
 
     def sample_demo(self) -> TensorDictBase:
         """One whole demonstration, chosen uniformly."""
-        self._sampler.set_mode("demos")
-        return self.sample(1)
+        if self.num_demos == 0:
+            raise RuntimeError("the demonstration buffer is empty")
+        return self.demo(int(torch.randint(0, self.num_demos, ())))
 
     def lengths(self) -> list[int]:
         """Length of each demonstration."""
-        ranges = DemoSampler.ranges(self._storage, self._sampler.demo_key)
-        return (ranges[:, 1] - ranges[:, 0]).tolist()
+        return (self._ranges[:, 1] - self._ranges[:, 0]).tolist()
 
     def save(self, path: str | os.PathLike) -> None:
         """Writes the storage (memory-mapped tensors) and the sources under ``path``."""
@@ -284,6 +250,7 @@ class DemoBuffer(TensorDictReplayBuffer):
         self._storage.loads(path / "storage")
         self._sampler.loads(path / "sampler")
         self._writer.loads(path / "writer")
+        self._read_ranges()
 
     @classmethod
     def load(cls, path: str | os.PathLike, memmap: bool = True) -> DemoBuffer:
@@ -295,7 +262,6 @@ class DemoBuffer(TensorDictReplayBuffer):
         """
         path = Path(path)
         meta = _read_json(path / "demos.json", ("sources", "max_steps"))
-        _read_json(path / "sampler" / "sampler.json", ("mode", "slice_len", "demo_key"))
         _read_json(path / "storage" / "storage_metadata.json")
         _check_memmap_folder(path / "storage")
         if not isinstance(meta["max_steps"], int) or meta["max_steps"] < 1:
