@@ -121,7 +121,7 @@ def test_batched_damaged_entry_outside_the_reset_mask_is_ignored(pong3):
 @pytest.fixture(scope="module")
 def pong_gym():
     env = TransformedEnv(
-        GymEnv("ALE/Pong-v5", obs_type="ram", frameskip=4, repeat_action_probability=0.0),
+        GymEnv("ALE/Pong-v5", obs_type="ram", frame_skip=4, repeat_action_probability=0.0),
         StateRestoreTransform(),
     )
     yield env

@@ -188,7 +188,7 @@ def test_restore_wrong_game_raises():
 # -- ALE: torchrl GymEnv -----------------------------------------------------------------
 def _pong_gymenv(obs_type):
     return TransformedEnv(
-        GymEnv("ALE/Pong-v5", obs_type=obs_type, frameskip=4, repeat_action_probability=0.0),
+        GymEnv("ALE/Pong-v5", obs_type=obs_type, frame_skip=4, repeat_action_probability=0.0),
         StateRestoreTransform(),
     )
 

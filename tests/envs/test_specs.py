@@ -35,7 +35,7 @@ class _Factory:
     def __call__(self) -> TransformedEnv:
         kwargs = {}
         if self.env_id.startswith("ALE/"):
-            kwargs = dict(obs_type="ram", frameskip=4, repeat_action_probability=0.0)
+            kwargs = dict(obs_type="ram", frame_skip=4, repeat_action_probability=0.0)
         if self.env_id.startswith("Fetch"):
             import gymnasium_robotics
 

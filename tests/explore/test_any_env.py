@@ -134,7 +134,7 @@ def test_parallel_env_explores():
 
 def test_gymenv_atari_with_one_hot_actions():
     def mr():
-        return GymEnv(MR, obs_type="ram", frameskip=4, repeat_action_probability=0.0)
+        return GymEnv(MR, obs_type="ram", frame_skip=4, repeat_action_probability=0.0)
 
     c = GoExploreCollector(mr, cell_repr=MontezumaCells(), frames_per_batch=40, steps=20, seed=0)
     try:
@@ -221,3 +221,37 @@ def test_kernel_results_of_turns_keep_the_order_of_snapshots():
         assert len({out["actions"][i, 0].tobytes() for i in range(4)}) == 4
     finally:
         kernel.close()
+
+
+def test_a_transformed_env_gets_its_restore_transform_next_to_the_base_env():
+    from torchrl.envs import GymWrapper, StepCounter
+
+    from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
+
+    def corridor():
+        env = GymWrapper(CodeCorridorEnv(length=5), categorical_action_encoding=True)
+        return TransformedEnv(env, StepCounter())
+
+    explored = make_exploration_env(corridor)
+    transforms = list(explored.env.transform)
+    assert isinstance(transforms[0], StateRestoreTransform) and explored.restore is transforms[0]
+    c = GoExploreCollector(corridor, cell_repr=CorridorCells(), frames_per_batch=20, steps=10,
+                           frames_per_step=1, total_frames=60)  # fmt: skip
+    try:
+        for _ in c:
+            pass
+        assert len(c.archive) > 1  # restored and explored through the user's transforms
+    finally:
+        c.close()
+
+
+def test_a_sticky_action_env_is_warned_about():
+    from torchrl_goexplore.envs.atari import make_atari
+
+    def sticky():
+        return GymEnv(MR, obs_type="ram", frame_skip=4)  # the v5 default: 0.25
+
+    with pytest.warns(UserWarning, match="sticky actions"):
+        make_exploration_env(sticky)
+    with pytest.warns(UserWarning, match="repeat_action_probability=0.0"):
+        make_exploration_env(lambda: make_atari(MR, repeat_action_probability=0.25))

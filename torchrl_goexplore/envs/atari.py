@@ -8,10 +8,17 @@ sticky actions 0.25, which make restored replays diverge).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 
-__all__ = ["AtariExploreEnvFactory", "EndOnLifeLoss", "is_atari", "make_atari"]
+__all__ = [
+    "AtariExploreEnvFactory",
+    "EndOnLifeLoss",
+    "is_atari",
+    "make_atari",
+    "sticky_action_prob",
+]
 
 _OBS_TYPES = ("ram", "rgb", "grayscale")
 
@@ -106,3 +113,19 @@ class AtariExploreEnvFactory:
             max_num_frames_per_episode=self.max_num_frames_per_episode,
         )
         return EndOnLifeLoss(env) if self.end_on_life_loss else env
+
+
+def sticky_action_prob(env: Any) -> float:
+    """The probability that the gymnasium ``env``'s emulator repeats the previous action
+    (ALE's ``repeat_action_probability``); 0 for an env that is not an ALE game.
+
+    Examples:
+        >>> sticky_action_prob(make_atari("ALE/Pong-v5"))
+        0.0
+        >>> sticky_action_prob(make_atari("ALE/Pong-v5", repeat_action_probability=0.25))
+        0.25
+    """
+    ale = getattr(getattr(env, "unwrapped", None), "ale", None)
+    if ale is None:
+        return 0.0
+    return float(ale.getFloat("repeat_action_probability"))

@@ -72,7 +72,7 @@ class StateRestoreTransform(Transform):
         >>> from torchrl.envs import GymEnv, TransformedEnv
         >>> from torchrl.envs.utils import check_env_specs
         >>> env = TransformedEnv(
-        ...     GymEnv("ALE/Pong-v5", obs_type="ram", frameskip=4,
+        ...     GymEnv("ALE/Pong-v5", obs_type="ram", frame_skip=4,
         ...            repeat_action_probability=0.0),
         ...     StateRestoreTransform(),
         ... )

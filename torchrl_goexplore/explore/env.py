@@ -8,6 +8,7 @@ backend, or sub-envs that snapshot every step) and returns an :class:`Exploratio
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -16,11 +17,12 @@ import gymnasium as gym
 from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.batched_envs import BatchedEnvBase
 
+from torchrl_goexplore.envs.atari import sticky_action_prob
 from torchrl_goexplore.envs.backends import TensorStateBackend
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.restore import StateRestoreTransform
 
-__all__ = ["EnvSource", "ExplorationEnv", "make_exploration_env"]
+__all__ = ["EnvSource", "ExplorationEnv", "make_exploration_env", "warn_if_sticky"]
 
 
 EnvSource = EnvBase | Callable[[], Any]
@@ -105,6 +107,7 @@ def make_exploration_env(
             made.close()
             env = BatchedGymEnv(create_env_fn, num_envs, seed=env_seed)
             env = TransformedEnv(env, StateRestoreTransform(snapshot_size=snapshot_size))
+            warn_if_sticky(env.transform)
             return ExplorationEnv(
                 env, env.transform, "sim_state", env.transform.snapshot_size, num_envs
             )
@@ -137,7 +140,29 @@ def make_exploration_env(
             )
         return ExplorationEnv(env, None, "sim_state", int(spec.shape[-1]), entries)
     if restore is None:
-        env = TransformedEnv(env, StateRestoreTransform(snapshot_size=snapshot_size))
-        restore = env.transform
+        restore = StateRestoreTransform(snapshot_size=snapshot_size)
+        if isinstance(env, TransformedEnv):
+            # next to the base env: every transform of the user's then sees the restored
+            # observations, as it sees those of an ordinary reset
+            env.insert_transform(0, restore)
+        else:
+            env = TransformedEnv(env, restore)
     restore.backend  # noqa: B018 - raises here, naming the env, if it has no backend
+    warn_if_sticky(restore)
     return ExplorationEnv(env, restore, restore.snapshot_key, restore.snapshot_size, entries)
+
+
+def warn_if_sticky(restore: StateRestoreTransform) -> None:
+    """Warns when the simulators behind ``restore`` repeat actions at random (ALE's sticky
+    actions): a restored state then no longer leads where the archive's trajectory says."""
+    for sim in getattr(restore.backend, "sims", []):
+        prob = sticky_action_prob(sim)
+        if prob > 0:
+            warnings.warn(
+                f"the env repeats actions with probability {prob:g} (ALE's sticky actions, "
+                "the v5 default): exploration replays restored states as the archive "
+                "recorded them, which sticky actions break; make the env with "
+                "repeat_action_probability=0.0 (as AtariExploreEnvFactory does)",
+                stacklevel=3,
+            )
+            return
