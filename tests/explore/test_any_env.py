@@ -255,3 +255,11 @@ def test_a_sticky_action_env_is_warned_about():
         make_exploration_env(sticky)
     with pytest.warns(UserWarning, match="repeat_action_probability=0.0"):
         make_exploration_env(lambda: make_atari(MR, repeat_action_probability=0.25))
+
+
+def test_domain_cells_on_an_env_without_ram_say_what_they_read():
+    def pixels():
+        return GymEnv(MR, frame_skip=4, repeat_action_probability=0.0)
+
+    with pytest.raises(KeyError, match="console RAM .* obs_type='ram'.*'pixels'"):
+        GoExploreCollector(pixels, cell_repr=MontezumaCells(), frames_per_batch=20, steps=10)

@@ -36,6 +36,8 @@ class CellRepresentation(abc.ABC):
     fields: tuple[str, ...] = ()
     games: tuple[str, ...] = ()
     """Envs whose id contains one of these names (domain cells); empty: any env."""
+    reads: str = "the observation"
+    """What the :attr:`in_key` entry must hold, in the error for an env without it."""
 
     @classmethod
     def check_env(cls, env_id: str | None) -> None:
@@ -55,9 +57,21 @@ class CellRepresentation(abc.ABC):
             )
 
     def __call__(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The cells of a tensordict's states (its ``"next"`` states when it has them).
+
+        Raises:
+            KeyError: the tensordict has no :attr:`in_key` entry (the message says what the
+                representation reads and which entries there are).
+        """
         obs = tensordict.get(("next", self.in_key), None)
         if obs is None:
-            obs = tensordict.get(self.in_key)
+            obs = tensordict.get(self.in_key, None)
+        if obs is None:
+            present = sorted(str(k) for k in tensordict.keys() if k != "next")
+            raise KeyError(
+                f"{type(self).__name__} reads {self.reads} from the {self.in_key!r} entry, "
+                f"which the env does not write (its entries: {present})"
+            )
         return self.cells(obs)
 
     @abc.abstractmethod

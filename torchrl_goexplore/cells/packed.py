@@ -15,7 +15,12 @@ import torch
 
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
 
-__all__ = ["NO_NEIGHBOUR", "PackedCells"]
+__all__ = ["NO_NEIGHBOUR", "PackedCells", "RAM_OBSERVATION"]
+
+#: What the Atari domain cells read (their ``reads``).
+RAM_OBSERVATION = (
+    "the console RAM (an ALE env made with obs_type='ram', as AtariExploreEnvFactory makes it)"
+)
 
 NO_NEIGHBOUR = -2
 """Marks a missing grid neighbour in the ``neighbours`` of the domain cells

@@ -19,7 +19,13 @@ import torch
 
 from torchrl_goexplore.archive.selection import SelectionWeights
 from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram, ram_int64
+from torchrl_goexplore.cells.packed import (
+    NO_NEIGHBOUR,
+    RAM_OBSERVATION,
+    PackedCells,
+    pack_ram,
+    ram_int64,
+)
 from torchrl_goexplore.tasks.atari import RamCellsTask
 from torchrl_goexplore.tasks.base import TaskError
 
@@ -128,6 +134,7 @@ class MontezumaCells(PackedCells):
     """
 
     games = ("MontezumaRevenge",)
+    reads = RAM_OBSERVATION
 
     def __init__(
         self, grid: int = 16, x_repeat: int = 2, lives: bool = False, in_key: str = "observation"

@@ -13,7 +13,13 @@ import numpy as np
 import torch
 
 from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram, ram_int64
+from torchrl_goexplore.cells.packed import (
+    NO_NEIGHBOUR,
+    RAM_OBSERVATION,
+    PackedCells,
+    pack_ram,
+    ram_int64,
+)
 from torchrl_goexplore.tasks.atari import RamCellsTask
 
 __all__ = ["PITFALL_CELLS", "PitfallCells", "PitfallTask"]
@@ -77,6 +83,7 @@ class PitfallCells(PackedCells):
     """
 
     games = ("Pitfall",)
+    reads = RAM_OBSERVATION
 
     def __init__(
         self, grid: int = 16, x_repeat: int = 1, lives: bool = True, in_key: str = "observation"
