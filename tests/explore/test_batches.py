@@ -24,6 +24,7 @@ def _result(b, steps, cand_env, first_reward=0.0):
         "cand_snapshots": [b"s"] * len(cand_env),
         "pool": None,
         "observations": None,
+        "policy_outputs": {"logits": np.ones((b, steps, 2), np.float32)},
     }
 
 
@@ -48,3 +49,5 @@ def test_batch_layout_ends_and_scores():
     assert td["next", "truncated"][:, :, 0].tolist() == [[False, False, True], [False] * 3]
     assert td["next", "done"][:, :, 0].tolist() == [[False, False, True], [False, True, False]]
     assert td["collector", "traj_ids"][:, 0].tolist() == [10, 11]
+    assert td["logits"].shape == (2, 3, 2)  # what the policy wrote stays in the batch
+    assert not td["done"].any() and td["truncated"].shape == (2, 3, 1)

@@ -196,3 +196,38 @@ def test_observations_kept_on_request(workers):
         assert "observation" not in default.step().keys()
     finally:
         default.shutdown()
+
+
+def test_a_learned_policys_batches_go_into_torchrls_ppo_loss_unchanged():
+    from torch.distributions import Categorical
+    from torchrl.modules import ProbabilisticActor, ValueOperator
+    from torchrl.objectives import ClipPPOLoss
+
+    class Scaled(torch.nn.Module):
+        def __init__(self, out_features):
+            super().__init__()
+            self.linear = torch.nn.Linear(128, out_features)
+
+        def forward(self, ram):
+            return self.linear(ram.float() / 255.0)
+
+    actor = ProbabilisticActor(
+        TensorDictModule(Scaled(18), ["observation"], ["logits"]),
+        in_keys=["logits"], distribution_class=Categorical, return_log_prob=True,
+    )  # fmt: skip
+    critic = ValueOperator(Scaled(1), in_keys=["observation"])
+    c = _collector(policy=actor)  # no keep_observations: the actor reads them, so they come
+    try:
+        batch = c.step().exclude("stats")
+    finally:
+        c.shutdown()
+    assert {"observation", "logits", "action_log_prob", "done"} <= set(batch.keys())
+    assert ("next", "observation") in batch.keys(True)
+    loss = ClipPPOLoss(actor, critic)
+    with torch.no_grad():
+        GAE(gamma=0.99, lmbda=0.95, value_network=critic)(batch)
+    mask = batch["collector", "mask"]
+    out = loss(batch[mask])
+    total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+    assert torch.isfinite(total)
+    total.backward()

@@ -3,8 +3,8 @@
 A worker returns numpy arrays of its share of the cells (:class:`~torchrl_goexplore.explore.
 kernel.ExplorationKernel`); :func:`merge_results` joins them in worker order and
 :func:`exploration_batch` lays the rollouts out as a TorchRL collector's batch: at the root
-what each action was taken in, under ``"next"`` what followed, under ``"collector"`` the mask
-of the steps taken and the trajectory ids.
+what each action was taken in (and what a learned policy wrote there), under ``"next"``
+what followed, under ``"collector"`` the mask of the steps taken and the trajectory ids.
 """
 
 from __future__ import annotations
@@ -40,6 +40,11 @@ def merge_results(results: list[dict[str, Any]]) -> dict[str, Any]:
         out[name] = np.concatenate([r[name] for r in results])
     out["cand_snapshots"] = snaps
     out["pool"] = np.concatenate(pools) if pools else None
+    out["policy_outputs"] = {
+        k: np.concatenate([r["policy_outputs"][k] for r in results])
+        for k in results[0]["policy_outputs"]
+    }
+    out["observations"] = None
     if results[0]["observations"] is not None:
         firsts = [r["observations"][0] for r in results]
         nexts = [r["observations"][1] for r in results]
@@ -79,9 +84,14 @@ def exploration_batch(
     terminated = batch["terminated"]
     truncated = (done & ~terminated) | cut
     traj_ids = first_traj_id + np.arange(b)
+    # the states actions are taken from are never done (TorchRL's layout)
+    not_done = torch.zeros(b, steps, 1, dtype=torch.bool)
     td = TensorDict(
         {
             "action": torch.from_numpy(batch["actions"]),
+            "done": not_done,
+            "terminated": not_done.clone(),
+            "truncated": not_done.clone(),
             "cell": torch.from_numpy(cells),
             "start_cell": torch.from_numpy(start_cells).unsqueeze(-1).expand(b, steps),
             "next": {
@@ -99,7 +109,9 @@ def exploration_batch(
         },
         batch_size=[b, steps],
     )
-    if "observations" in batch:
+    for key, values in batch["policy_outputs"].items():
+        td.set(key, torch.from_numpy(values))
+    if batch.get("observations") is not None:
         first, nxt = batch["observations"]
         for key, values in nxt.items():
             before = np.concatenate([first[key][:, None], values[:, :-1]], axis=1)

@@ -110,7 +110,9 @@ class ExplorationKernel:
             rollout's start) and writes ``"action"``; ``None`` for the repeated-random
             policy of SI 3.1. Its weights change with :meth:`load_policy_weights`.
         keep_observations: also return every step's observations (all observation keys
-            but the snapshot), for learners that train on the batches.
+            but the snapshot), for learners that train on the batches; a learned
+            ``policy``'s batches always hold the observations it reads and the entries it
+            writes.
     """
 
     def __init__(
@@ -148,11 +150,13 @@ class ExplorationKernel:
         # actions); for other policies it is the action taken
         self._policy_writes_prev = "prev_action" in getattr(self.policy, "out_keys", ())
         key = self.explored.snapshot_key
-        self.obs_keys = (
-            [k for k in self.env.observation_spec.keys(True, True) if k != key]
-            if keep_observations
-            else []
-        )
+        observed = [k for k in self.env.observation_spec.keys(True, True) if k != key]
+        # a learned policy's batches hold what it read and what it wrote (log-probs,
+        # logits), so that a TorchRL loss takes them as they are
+        reads = set(getattr(policy, "in_keys", ())) if policy is not None else set()
+        self.obs_keys = [k for k in observed if keep_observations or k in reads]
+        writes = getattr(policy, "out_keys", ()) if policy is not None else ()
+        self.policy_keys = [k for k in writes if k not in ("action", "prev_action")]
         self.rng = np.random.default_rng(stream_seed(seed, "choices"))
         self.view: dict[int, tuple[float, int]] = {}
 
@@ -241,6 +245,7 @@ class ExplorationKernel:
             td = td.exclude(key)
 
         actions = np.zeros((n, steps, *self.action_shape), dtype=self.action_dtype)
+        written: dict[Any, np.ndarray] = {}
         rewards = np.zeros((n, steps), dtype=np.float32)
         cells = np.full((n, steps), DONE_CELL, dtype=np.int64)
         valid = np.zeros((n, steps), dtype=bool)
@@ -274,6 +279,11 @@ class ExplorationKernel:
 
             idx = np.flatnonzero(active)
             actions[idx, t] = act[idx]
+            for k in self.policy_keys:
+                value = td.get(k).detach().cpu().numpy()
+                if k not in written:
+                    written[k] = np.zeros((n, steps, *value.shape[1:]), dtype=value.dtype)
+                written[k][idx, t] = value[idx]
             rewards[idx, t] = r[idx]
             cells[idx, t] = keys[idx]
             valid[idx, t] = True
@@ -330,6 +340,7 @@ class ExplorationKernel:
             "done": done_steps,
             "terminated": terminated_steps,
             "observations": (first_obs, next_obs) if self.obs_keys else None,
+            "policy_outputs": written,
             "cand_env": cand_env,
             "cand_step": cand_step,
             "cand_cell": cand_cell,
@@ -405,6 +416,10 @@ def _concat_turns(turns: list[dict[str, Any]], starts: list[int]) -> dict[str, A
             for k in turns[0]["observations"][1]
         }
         out["observations"] = (first, nxt)
+    out["policy_outputs"] = {
+        k: np.concatenate([t["policy_outputs"][k] for t in turns])
+        for k in turns[0]["policy_outputs"]
+    }
     out["cand_env"] = np.concatenate([t["cand_env"] + a for t, a in zip(turns, starts)])
     for key in ("cand_step", "cand_cell", "cand_score", "cand_length"):
         out[key] = np.concatenate([t[key] for t in turns])
