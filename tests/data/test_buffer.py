@@ -107,6 +107,21 @@ def test_minari_export(tmp_path, fetch_success_archive):
     first = episodes[0]
     assert first.observations["observation"].shape[0] == len(first.actions) + 1
     assert np.array_equal(first.actions, buf.demo(0)["action"].numpy())
+    env = dataset.recover_environment()  # the dataset records the env it was made in
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == set(first.observations) and env.spec.id == "FetchPickAndPlace-v4"
+    env.close()
+    from torchrl.data.datasets import MinariExperienceReplay
+
+    replay = MinariExperienceReplay(
+        "goexplore/test-v0", batch_size=8, root=tmp_path / "torchrl", load_from_local_minari=True
+    )
+    # TorchRL reads the dataset's episodes and layout; torchrl 0.14.1 then writes its
+    # storage with memmap_like (minari_data.py, _download_and_preproc), which keeps the
+    # structure and drops the values, so only lengths and keys can be compared here
+    assert len(replay) == sum(buf.lengths())
+    keys = set(replay[:].keys(True, True))
+    assert {"action", ("observation", "observation"), ("next", "reward")} <= keys
 
 
 def test_slices_come_from_torchrls_slice_sampler_and_follow_new_demos():

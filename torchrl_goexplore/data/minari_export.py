@@ -86,7 +86,8 @@ def export_minari(
     dataset = minari.create_dataset_from_buffers(
         dataset_id,
         episodes,
-        env=None,
+        # the env's spec, wrappers included: Minari's recover_environment() rebuilds it
+        env=getattr(env, "spec", None),
         action_space=env.action_space,
         observation_space=env.observation_space,
         algorithm_name=algorithm_name,

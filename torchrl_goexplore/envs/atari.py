@@ -73,7 +73,7 @@ def make_atari(
     return env.unwrapped
 
 
-class EndOnLifeLoss(gym.Wrapper):
+class EndOnLifeLoss(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Ends the episode (``terminated=True``) when a life is lost.
 
     During exploration a state that is about to die is a poor cell to return to; ending the
@@ -81,7 +81,8 @@ class EndOnLifeLoss(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
         self._ale = env.unwrapped.ale
 
     def step(self, action):

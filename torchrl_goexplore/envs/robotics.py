@@ -22,7 +22,7 @@ def is_robotics(env_id: str) -> bool:
     return env_id.startswith("Fetch")
 
 
-class MujocoRefreshWrapper(gym.Wrapper):
+class MujocoRefreshWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Recomputes MuJoCo's derived quantities (``mj_forward``) after every step.
 
     ``mj_step`` leaves position-dependent quantities (body and site positions, velocities of
@@ -54,7 +54,8 @@ class MujocoRefreshWrapper(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
         u = env.unwrapped
         callback = getattr(u, "_step_callback", None)
         self._in_callback = callable(callback)
@@ -168,7 +169,7 @@ class IndexedMujocoUtils:
         return model.jnt_qposadr[ids].copy(), model.jnt_dofadr[ids].copy()
 
 
-class FetchSuccessWrapper(gym.Wrapper):
+class FetchSuccessWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Reward 1 and ``terminated=True`` when the object reaches the goal, else reward 0.
 
     Every reset uses the same ``seed``, so every env of a run shares one object start and
@@ -179,7 +180,8 @@ class FetchSuccessWrapper(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, seed: int) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, seed=seed)
+        gym.Wrapper.__init__(self, env)
         self.fixed_seed = seed
 
     def reset(self, *, seed=None, options=None):

@@ -24,7 +24,7 @@ from torchrl_goexplore.tasks import get_task, task_names
 __all__ = ["PixelsAndRam", "PolicyExploreGymFactory", "goal_task_names", "make_cells"]
 
 
-class PixelsAndRam(gym.ObservationWrapper):
+class PixelsAndRam(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Observations ``{"pixels": RGB frame, "ram": console RAM}`` of an RGB ALE env.
 
     Examples:
@@ -35,7 +35,8 @@ class PixelsAndRam(gym.ObservationWrapper):
     """
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ObservationWrapper.__init__(self, env)
         if getattr(env.unwrapped, "_obs_type", "rgb") != "rgb":
             raise ValueError("PixelsAndRam wraps an ALE env with obs_type='rgb'")
         self._ale = env.unwrapped.ale
