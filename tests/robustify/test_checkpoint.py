@@ -161,7 +161,6 @@ def _break_demos(case, folder):
         "demos_json_truncated": buffer / "demos.json",
         "demos_json_garbage": buffer / "demos.json",
         "demos_json_missing_keys": buffer / "demos.json",
-        "sampler_garbage": buffer / "sampler" / "sampler.json",
         "storage_meta_truncated": buffer / "storage" / "meta.json",
         "memmap_missing": buffer / "storage" / "returns.memmap",
         "memmap_truncated": buffer / "storage" / "sim_chunk.memmap",
@@ -195,7 +194,6 @@ DEMO_CASES = [
     "demos_json_truncated",
     "demos_json_garbage",
     "demos_json_missing_keys",
-    "sampler_garbage",
     "storage_meta_truncated",
     "memmap_missing",
     "memmap_truncated",
@@ -212,6 +210,16 @@ def test_broken_demonstration_folders_are_refused_in_one_line(case, demos_dir, t
     with pytest.raises(SystemExit) as err:
         load_demos(folder)
     _one_line_naming(err, file)
+
+
+def test_a_sampler_file_of_an_earlier_release_is_not_read(demos_dir, tmp_path):
+    # the buffer samples with TorchRL's samplers, which keep no state on disk
+    folder = tmp_path / "demos"
+    shutil.copytree(demos_dir, folder)
+    (folder / "buffer" / "sampler").mkdir(exist_ok=True)
+    (folder / "buffer" / "sampler" / "sampler.json").write_bytes(b"\x00\xff not json \x13")
+    demos, _ = load_demos(folder)
+    assert len(demos) == 1
 
 
 def test_demonstrations_without_the_entries_robustification_reads(tmp_path):
