@@ -9,6 +9,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from torchrl_goexplore.cli.args import count
 from torchrl_goexplore.explore.run import exploration_checkpoint, run_task
 from torchrl_goexplore.loggers import LOGGERS, log_demos_report, make_logger
 
@@ -90,7 +91,7 @@ def add_commands(sub: Any) -> None:
         "--gamma", type=float, default=None, help="discount of returns (0.999 Atari, 0.99 Fetch)"
     )
     de.add_argument(
-        "--snapshot-every", type=int, default=None, help="steps between snapshots (100 / 10)"
+        "--snapshot-every", type=count, default=None, help="steps between snapshots (100 / 10)"
     )
     de.add_argument(
         "--obs-type", choices=("rgb", "grayscale", "ram"), default="rgb", help="Atari obs"

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.cli.args import count, positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.explore.checkpoint import restore_collector
 from torchrl_goexplore.explore.run import (
@@ -238,9 +239,9 @@ def add_commands(sub: Any) -> None:
         "only " + ", ".join("--" + k.replace("_", "-") for k in RESUMABLE) + " may change",
     )
     ex.add_argument(
-        "--cells-per-iteration", type=int, default=None, help="K (100 Atari, 16 robotics)"
+        "--cells-per-iteration", type=count, default=None, help="K (100 Atari, 16 robotics)"
     )
-    ex.add_argument("--steps", type=int, default=None, help="L (100 Atari, 30 robotics)")
+    ex.add_argument("--steps", type=count, default=None, help="L (100 Atari, 30 robotics)")
     lives = ex.add_mutually_exclusive_group()
     lives.add_argument(
         "--keep-lives",
@@ -266,13 +267,16 @@ def add_commands(sub: Any) -> None:
         default=None,
         help="stop once an episode ends with this score (1 = first success on Fetch)",
     )
-    ex.add_argument("--log-every", type=int, default=None, help="iterations between logs (5)")
+    ex.add_argument("--log-every", type=count, default=None, help="iterations between logs (5)")
     ex.add_argument(
-        "--checkpoint-every", type=int, default=None, help="iterations between checkpoints (100)"
+        "--checkpoint-every",
+        type=count,
+        default=None,
+        help="iterations between checkpoints (100)",
     )
     ex.add_argument(
         "--checkpoint-seconds",
-        type=float,
+        type=positive,
         default=None,
         help="seconds between checkpoints (60): a kill loses at most this much",
     )

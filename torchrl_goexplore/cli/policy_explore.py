@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.cli.args import positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import add_ppo_arguments, ppo_overrides
 from torchrl_goexplore.policy_explore.atari import goal_task_names
@@ -256,7 +257,7 @@ def add_commands(sub: Any) -> None:
     pe.add_argument(
         "--frames", type=int, default=None, help="emulator frames in total (4 per env step)"
     )
-    pe.add_argument("--minutes", type=float, default=None, help="stop after this many minutes")
+    pe.add_argument("--minutes", type=positive, default=None, help="stop after this many minutes")
     pe.add_argument("--seed", type=int, default=0)
     pe.add_argument("--out", default=None, help="output folder (checkpoint, archive, logs)")
     pe.add_argument("--resume", default=None, help="continue the run saved in this folder")
@@ -278,7 +279,10 @@ def add_commands(sub: Any) -> None:
     pe.add_argument("--hidden", type=int, default=None, help="FC and GRU width (800)")
     pe.add_argument("--widths", default=None, help="conv filters (64,128,128)")
     pe.add_argument(
-        "--checkpoint-seconds", type=float, default=None, help="seconds between checkpoints (300)"
+        "--checkpoint-seconds",
+        type=positive,
+        default=None,
+        help="seconds between checkpoints (300)",
     )
     pe.add_argument(
         "--workers",

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.cli.args import positive
 from torchrl_goexplore.reporting.report import write_report
 from torchrl_goexplore.reporting.video import (
     run_kind,
@@ -58,7 +59,7 @@ def _add_video(sub: Any) -> None:
     vi.add_argument("--max-steps", type=int, default=5000, help="policy: steps per episode")
     vi.add_argument("--deterministic", action="store_true", help="policy: act with its mode")
     vi.add_argument("--seed", type=int, default=12345, help="policy: env seed")
-    vi.add_argument("--fps", type=float, default=None, help="frames a second (real time)")
+    vi.add_argument("--fps", type=positive, default=None, help="frames a second (real time)")
     vi.add_argument("--out", required=True, help="FILE.mp4, FILE.webm or FILE.gif")
     vi.set_defaults(func=video)
 

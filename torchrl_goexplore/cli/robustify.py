@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.cli.args import positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import PPOConfig, add_ppo_arguments, ppo_overrides
 from torchrl_goexplore.robustify.demos import load_demos, read_run_json
@@ -245,7 +246,7 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--out", help="output folder (checkpoint, logs, plots, summary.json)")
     ro.add_argument("--resume", help="continue the run saved in this folder")
     ro.add_argument("--env", default=None, help="override the demonstrations' env id")
-    ro.add_argument("--minutes", type=float, default=None, help="training time")
+    ro.add_argument("--minutes", type=positive, default=None, help="training time")
     ro.add_argument("--frames", type=int, default=None, help="training env steps")
     ro.add_argument(
         "--preset",
