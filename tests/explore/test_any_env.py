@@ -238,8 +238,8 @@ def test_a_transformed_env_gets_its_restore_transform_next_to_the_base_env():
     c = GoExploreCollector(corridor, cell_repr=CorridorCells(), frames_per_batch=20, steps=10,
                            frames_per_step=1, total_frames=60)  # fmt: skip
     try:
-        for _ in c:
-            pass
+        batches = list(c)
+        assert len(batches) >= 1 and c.frames >= 60
         assert len(c.archive) > 1  # restored and explored through the user's transforms
     finally:
         c.close()
