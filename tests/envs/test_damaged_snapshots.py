@@ -16,8 +16,15 @@ from torchrl_goexplore.envs import (
     BatchedGymEnv,
     SnapshotError,
     StateRestoreTransform,
+    find_restore_transform,
 )
 from torchrl_goexplore.envs.snapshot import HEADER_SIZE
+
+
+def _reset_to(env, snapshots, **kwargs):
+    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
+    find_restore_transform(env).restore_at_reset(snapshots)
+    return env.reset(**kwargs)
 
 
 def _set_length(a: np.ndarray) -> None:
@@ -77,7 +84,7 @@ def test_batched_damaged_entry_raises_naming_env_and_restores_nothing(pong3, cas
     bad = snap.clone()
     damage(bad[1].numpy())
     with pytest.raises(SnapshotError, match=f"env 1: .*{reason}"):
-        env.reset(TensorDict({"sim_state": bad}, [3]))
+        _reset_to(env, bad)
     np.testing.assert_array_equal(_rams(env), before)  # env 0 and 2 not restored either
 
 
@@ -85,14 +92,14 @@ def test_batched_float_sim_state_raises(pong3):
     pong3.reset()
     snap = pong3.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype torch.float32.*uint8"):
-        pong3.reset(TensorDict({"sim_state": snap.float()}, [3]))
+        _reset_to(pong3, snap.float())
 
 
 def test_batched_shorter_sim_state_raises(pong3):
     pong3.reset()
     snap = pong3.transform.snapshot()[:, :100]
     with pytest.raises(SnapshotError, match=r"shape \(3, 100\).*\(3, 16384\)"):
-        pong3.reset(TensorDict({"sim_state": snap}, [3]))
+        _reset_to(pong3, snap)
 
 
 def test_batched_all_zero_entry_is_an_ordinary_reset(pong3):
@@ -101,11 +108,10 @@ def test_batched_all_zero_entry_is_an_ordinary_reset(pong3):
     snap = pong3.transform.snapshot()
     moved = _rams(pong3)
     snap[0] = 0
-    out = pong3.reset(TensorDict({"sim_state": snap}, [3]))
+    out = _reset_to(pong3, snap)
     assert torch.equal(out["observation"][0], start[0])
     np.testing.assert_array_equal(out["observation"][1:].numpy(), moved[1:])
-    # the reset output says where each entry came from
-    assert not out["sim_state"][0].any() and torch.equal(out["sim_state"][1:], snap[1:])
+    assert "sim_state" not in out.keys()  # the default mode writes no snapshots
 
 
 def test_batched_damaged_entry_outside_the_reset_mask_is_ignored(pong3):
@@ -114,7 +120,8 @@ def test_batched_damaged_entry_outside_the_reset_mask_is_ignored(pong3):
     bad = snap.clone()
     bad[2] = 255
     mask = torch.tensor([[True], [True], [False]])
-    pong3.reset(TensorDict({"sim_state": bad, "_reset": mask}, [3]))
+    pong3.transform.restore_at_reset(bad)
+    pong3.reset(TensorDict({"_reset": mask}, [3]))
 
 
 # -- torchrl GymEnv ----------------------------------------------------------------------
@@ -135,16 +142,16 @@ def test_gymenv_damaged_snapshot_raises(pong_gym, case):
     snap = pong_gym.transform.snapshot().clone()
     damage(snap.numpy())
     with pytest.raises(SnapshotError, match=f"env 0: .*{reason}"):
-        pong_gym.reset(TensorDict({"sim_state": snap}, []))
+        _reset_to(pong_gym, snap)
 
 
 def test_gymenv_float_and_short_sim_state_raise(pong_gym):
     pong_gym.reset()
     snap = pong_gym.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype torch.float64"):
-        pong_gym.reset(TensorDict({"sim_state": snap.double()}, []))
+        _reset_to(pong_gym, snap.double())
     with pytest.raises(SnapshotError, match="shape"):
-        pong_gym.reset(TensorDict({"sim_state": snap[:-1]}, []))
+        _reset_to(pong_gym, snap[:-1])
 
 
 # -- TorchRL env with set_state ----------------------------------------------------------
@@ -160,14 +167,14 @@ def test_tensor_state_damaged_snapshot_raises(pendulum, case):
     snap = pendulum.transform.snapshot().clone()
     damage(snap.numpy())
     with pytest.raises(SnapshotError, match=f"env 0: .*{reason}"):
-        pendulum.reset(TensorDict({"sim_state": snap}, []), set_state=True)
+        _reset_to(pendulum, snap, set_state=True)
 
 
 def test_tensor_state_float_sim_state_raises(pendulum):
     pendulum.reset()
     snap = pendulum.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype"):
-        pendulum.reset(TensorDict({"sim_state": snap.float()}, []), set_state=True)
+        _reset_to(pendulum, snap.float(), set_state=True)
 
 
 def test_tensor_state_reset_that_ignores_the_state_raises(pendulum):
@@ -175,4 +182,4 @@ def test_tensor_state_reset_that_ignores_the_state_raises(pendulum):
     snap = pendulum.transform.snapshot()
     pendulum.rollout(4)
     with pytest.raises(SnapshotError, match="set_state=True"):
-        pendulum.reset(TensorDict({"sim_state": snap}, []), set_state=False)
+        _reset_to(pendulum, snap, set_state=False)

@@ -18,8 +18,15 @@ from torchrl_goexplore.envs import (
     SnapshotError,
     StateRestoreTransform,
     decode_snapshot,
+    find_restore_transform,
 )
 from torchrl_goexplore.envs.snapshot import MAGIC
+
+
+def _reset_to(env, snapshots, **kwargs):
+    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
+    find_restore_transform(env).restore_at_reset(snapshots)
+    return env.reset(**kwargs)
 
 
 def _rollout(env, td, actions, keys=("observation",)):
@@ -59,7 +66,9 @@ def test_batched_ale_snapshot_shape(montezuma4):
     assert montezuma4.transform.snapshot([1, 3]).shape == (2, 16384)
     assert montezuma4.transform.snapshot(2).shape == (16384,)
     assert torch.equal(montezuma4.transform.snapshot(2), snap[2])
-    assert montezuma4.state_spec["sim_state"].shape == (4, 16384)
+    # the default mode declares nothing: rollouts carry no snapshots
+    assert "sim_state" not in montezuma4.state_spec.keys()
+    assert "sim_state" not in montezuma4.observation_spec.keys()
 
 
 def test_batched_ale_restore_replay_is_deterministic(montezuma4):
@@ -80,7 +89,7 @@ def test_batched_ale_restore_replay_is_deterministic(montezuma4):
 
     replays = []
     for _ in range(2):
-        restored = env.reset(TensorDict({"sim_state": snap}, [4]))
+        restored = _reset_to(env, snap)
         assert torch.equal(restored["observation"], obs_at_snapshot)
         assert not restored["done"].any()
         replays.append(_rollout(env, restored, actions))
@@ -106,7 +115,7 @@ def test_batched_ale_partial_restore(montezuma4):
         td = td.clone()
         td["action"] = torch.randint(0, 8, (4,), generator=gen)
         td = env.step(td)["next"].exclude("reward")
-    out = env.reset(TensorDict({"sim_state": snap}, [4]))
+    out = _reset_to(env, snap)
     for i in (0, 2, 3):
         assert torch.equal(out["observation"][i], moved[i])
     assert torch.equal(out["observation"][1], start[1])
@@ -126,7 +135,8 @@ def test_batched_ale_restore_respects_reset_mask(montezuma4):
     assert not np.array_equal(ram_now, start["observation"].numpy())
     mask = torch.tensor([[True], [False], [False], [True]])
     # TorchRL's partial-reset convention: entries not reset come from the input tensordict
-    inp = td.clone().update({"sim_state": snap, "_reset": mask})
+    inp = td.clone().update({"_reset": mask})
+    env.transform.restore_at_reset(snap)
     out = env.reset(inp)
     now = env.transform.snapshot()
     for i in range(4):
@@ -182,7 +192,7 @@ def test_restore_wrong_game_raises():
     mr.reset()
     snap = pong.transform.snapshot()
     with pytest.raises(SnapshotError, match="another environment"):
-        mr.reset(TensorDict({"sim_state": snap}, [1]))
+        _reset_to(mr, snap)
 
 
 # -- ALE: torchrl GymEnv -----------------------------------------------------------------
@@ -212,7 +222,7 @@ def test_gymenv_pong_restore_replay_is_deterministic(obs_type):
     ref_obs, ref_rew, _ = _rollout(env, td, actions)
     assert not torch.equal(ref_obs[-1]["observation"], obs_at_snapshot)
     for _ in range(2):
-        restored = env.reset(TensorDict({"sim_state": snap}, []))
+        restored = _reset_to(env, snap)
         assert torch.equal(restored["observation"], obs_at_snapshot)
         obs, rew, _ = _rollout(env, restored, actions)
         _assert_td_equal(obs, ref_obs)
@@ -229,7 +239,7 @@ def test_gymenv_pong_grayscale_restore_returns_stored_screen():
     assert torch.equal(td["observation"], torch.from_numpy(stored.copy()))
     _, _, later = _rollout(env, td, _onehots(30, 6, seed=4))
     assert not torch.equal(later["observation"], td["observation"])
-    restored = env.reset(TensorDict({"sim_state": snap}, []))
+    restored = _reset_to(env, snap)
     assert restored["observation"].shape == (210, 160)
     assert torch.equal(restored["observation"], torch.from_numpy(stored.copy()))
     env.close()
@@ -240,7 +250,7 @@ def test_gymenv_reset_without_snapshot_is_plain_reset():
     first = env.reset()["observation"].clone()
     _rollout(env, env.reset(), _onehots(10, 6, seed=5))
     empty = torch.zeros(env.transform.snapshot_size, dtype=torch.uint8)
-    again = env.reset(TensorDict({"sim_state": empty}, []))
+    again = _reset_to(env, empty)
     assert torch.equal(again["observation"], first)
     env.close()
 
@@ -273,7 +283,7 @@ def test_fetch_restore_replay_is_bitwise_deterministic(fetch2):
     actions = _fetch_actions(20, seed=1)
     replays = []
     for _ in range(3):
-        restored = env.reset(TensorDict({"sim_state": snap}, [2]))
+        restored = _reset_to(env, snap)
         replays.append(_rollout(env, restored, actions, FETCH_KEYS))
     for obs, rew, _ in replays[1:]:
         _assert_td_equal(obs, replays[0][0])
@@ -290,7 +300,7 @@ def test_fetch_restore_restores_goal(fetch2):
     for sub in env.base_env.envs:
         sub.unwrapped.goal = sub.unwrapped.goal + 0.05
     assert not np.allclose(env.base_env.envs[0].unwrapped.goal, goal[0].numpy())
-    restored = env.reset(TensorDict({"sim_state": snap}, [2]))
+    restored = _reset_to(env, snap)
     assert torch.equal(restored["desired_goal"], goal)
     for i, sub in enumerate(env.base_env.envs):
         np.testing.assert_array_equal(sub.unwrapped.goal, goal[i].numpy())
@@ -303,7 +313,7 @@ def test_fetch_restore_restores_time_limit(fetch2):
     snap = env.transform.snapshot()
     _rollout(env, td, _fetch_actions(9, seed=3), FETCH_KEYS)
     assert [_elapsed(e) for e in env.base_env.envs] == [15, 15]
-    env.reset(TensorDict({"sim_state": snap}, [2]))
+    _reset_to(env, snap)
     assert [_elapsed(e) for e in env.base_env.envs] == [6, 6]
 
 
@@ -323,7 +333,7 @@ def test_fetch_restore_reproduces_original_continuation(fetch2):
     snap = env.transform.snapshot()
     actions = _fetch_actions(20, seed=1)
     ref_obs, ref_rew, _ = _rollout(env, td, actions, FETCH_KEYS)
-    restored = env.reset(TensorDict({"sim_state": snap}, [2]))
+    restored = _reset_to(env, snap)
     obs, rew, _ = _rollout(env, restored, actions, FETCH_KEYS)
     _assert_td_equal(restored.select(*FETCH_KEYS), at_snapshot)
     _assert_td_equal(obs, ref_obs)

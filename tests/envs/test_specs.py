@@ -51,10 +51,14 @@ ON_STEP = [False, True]
 
 
 # -- the example: default GymEnv settings ----------------------------------------
-def test_gymenv_montezuma_default_settings():
-    env = TransformedEnv(GymEnv("ALE/MontezumaRevenge-v5"), StateRestoreTransform())
+@pytest.mark.parametrize("snapshot_on_step", ON_STEP)
+def test_gymenv_montezuma_default_settings(snapshot_on_step):
+    env = TransformedEnv(
+        GymEnv("ALE/MontezumaRevenge-v5"), StateRestoreTransform(snapshot_on_step=snapshot_on_step)
+    )
     check_env_specs(env)
-    assert "sim_state" in env.state_spec.keys() and "sim_state" in env.observation_spec.keys()
+    declared = "sim_state" in env.state_spec.keys() and "sim_state" in env.observation_spec.keys()
+    assert declared == snapshot_on_step
     env.close()
 
 
@@ -195,15 +199,25 @@ def test_robustify_env_stacks_on_the_corridor():
     check_env_specs(make_eval_env(task, cfg))
 
 
-# -- the default mode writes nothing per step when the input holds no snapshot -----------
-def test_step_without_sim_state_in_input_writes_none():
-    env = TransformedEnv(LIBRARY_ENVS["corridor"](), StateRestoreTransform())
-    td = env.reset().exclude("sim_state")
-    out = env.step(td.set("action", torch.zeros(3, dtype=torch.int64)))
-    assert "sim_state" not in out["next"].keys()
-    # a rollout carries the snapshot its episode started from
-    env.reset()
+# -- the default mode writes and declares nothing: rollouts carry no snapshots -----------
+def test_default_mode_rollouts_carry_no_snapshot():
+    env = TransformedEnv(GymEnv("Hopper-v5"), StateRestoreTransform())
+    check_env_specs(env)
+    env.set_seed(0)
+    data = env.rollout(4)
+    assert "sim_state" not in data.keys(True, True)
+    assert "sim_state" not in data["next"].keys()
     snap = env.transform.snapshot()
-    restored = env.reset(TensorDict({"sim_state": snap}, [3]))
-    out = env.step(restored.set("action", torch.zeros(3, dtype=torch.int64)))
-    assert torch.equal(out["next", "sim_state"], snap)
+    env.rollout(3)
+    env.transform.restore_at_reset(snap)
+    restored = env.reset()
+    assert torch.equal(restored["observation"], data[-1]["next", "observation"])
+    assert "sim_state" not in restored.keys()
+
+
+def test_snapshots_given_twice_are_refused():
+    env = TransformedEnv(LIBRARY_ENVS["corridor"](), StateRestoreTransform(snapshot_on_step=True))
+    snap = env.reset()["sim_state"]
+    env.transform.restore_at_reset(snap)
+    with pytest.raises(ValueError, match="snapshots twice"):
+        env.reset(TensorDict({"sim_state": snap}, [3]))

@@ -46,19 +46,31 @@ def _batch(n=16, mask=None):
     return td
 
 
+def _with_sil(ppo, sil):
+    """One ``[rows, time]`` batch: the PPO rows, then the SIL rows, each group given the
+    other's entries as zeros (as a batched env of training envs and SIL actors has)."""
+    ppo, sil = ppo.clone(), sil.clone()
+    for a, b in ((ppo, sil), (sil, ppo)):
+        for key in b.keys(True, True):
+            if key not in a.keys(True, True):
+                value = b.get(key)
+                a.set(key, torch.zeros((*a.shape, *value.shape[b.ndim :]), dtype=value.dtype))
+    return torch.cat([ppo, sil])
+
+
 def test_sum_of_parts_matches_equation_1():
     actor, critic = _nets()
     loss = PPOSILLoss(actor, critic, l2_coeff=1e-3, gamma=0.99, lmbda=0.95, loss_mask_key=None)
-    batch = _batch()
+    batch = _batch().reshape(2, 8)
     sil_batch = TensorDict(
         {
-            "observation": torch.randn(5, 3),
-            "action": torch.randint(4, (5,)),
-            "returns": torch.ones(5, 1),
+            "observation": torch.randn(1, 8, 3),
+            "action": torch.randint(4, (1, 8)),
+            "returns": torch.ones(1, 8, 1),
         },
-        [5],
+        [1, 8],
     )
-    out = loss(batch, sil_batch)
+    out = loss(_with_sil(batch, sil_batch.set("sil_mask", torch.ones(1, 8, dtype=torch.bool))))
     ppo = ClipPPOLoss(
         actor,
         critic,
@@ -80,7 +92,7 @@ def test_sum_of_parts_matches_equation_1():
         assert out[key].item() == pytest.approx(ref[key].item(), rel=1e-5)
     l2 = sum(p.pow(2).sum() for p in list(actor.parameters()) + list(critic.parameters()))
     assert out["loss_l2"].item() == pytest.approx(1e-3 * l2.item(), rel=1e-5)
-    sil = SILLoss(actor, critic)(sil_batch)
+    sil = SILLoss(actor, critic)(sil_batch.exclude("sil_mask"))
     for key in sil.keys():
         assert out[key].item() == pytest.approx(sil[key].item(), rel=1e-5)
 
@@ -111,7 +123,8 @@ def test_gradients_reach_both_networks():
     assert all(p.grad is not None for p in critic.parameters())
 
 
-def _sil_batch(n=5, action="action", returns="returns", mask="sil_mask"):
+def _sil_batch(n=8, action="action", returns="returns", mask="sil_mask"):
+    """One SIL actor's row ``[1, n]``, every other step replayed."""
     g = torch.Generator().manual_seed(2)
     return TensorDict(
         {
@@ -121,7 +134,7 @@ def _sil_batch(n=5, action="action", returns="returns", mask="sil_mask"):
             mask: torch.arange(n) % 2 == 0,
         },
         [n],
-    )
+    ).reshape(1, n)
 
 
 RENAMED = {
@@ -146,6 +159,13 @@ def _renamed(batch, names):
         out.rename_key_(old, names[key])
     for key in ("reward", "done", "terminated"):
         out.rename_key_(("next", key), ("next", names[key]))
+    for key, old in (
+        ("sil_action", "sil_action"),
+        ("returns", "returns"),
+        ("sil_mask", "sil_mask"),
+    ):
+        if old in out.keys():
+            out.rename_key_(old, names[key])
     return out
 
 
@@ -157,16 +177,19 @@ def test_set_keys_round_trip_reads_the_renamed_entries():
     batch["next", "done"][5] = True
     batch["next", "terminated"][5] = True
     batch["next", "done"][9] = True  # a truncation
+    joined = _with_sil(batch.reshape(2, 8), _sil_batch(action="sil_action"))
     reference = PPOSILLoss(actor, critic, gamma=0.9)
-    ref = reference(batch, _sil_batch())
+    reference.set_keys(sil_action="sil_action")
+    ref = reference(joined)
     loss = PPOSILLoss(actor, renamed_critic, gamma=0.9)
     loss.set_keys(**RENAMED)
-    sil = _sil_batch(action="demo_act2", returns="demo_ret2", mask="sil_mask2")
-    out = loss(_renamed(batch, RENAMED), sil)
-    assert set(out.keys()) == set(ref.keys())
+    assert {"demo_act2", "demo_ret2", "sil_mask2", "act2", "lp2"} <= set(loss.in_keys)
+    out = loss(_renamed(joined, RENAMED))
+    assert set(out.keys()) == set(ref.keys()) == set(loss.out_keys)
     for key in ref.keys():
         if key.startswith("loss_"):
             assert out[key].item() == pytest.approx(ref[key].item(), rel=1e-6), key
+    assert out["loss_sil_policy"].item() != 0.0
     # the estimator wrote the renamed entries, which the loss then read
     data = _renamed(batch, RENAMED)
     loss.value_estimator(data)
@@ -175,15 +198,37 @@ def test_set_keys_round_trip_reads_the_renamed_entries():
     data["adv2"] = -data["adv2"]
     data["advantage"] = torch.zeros(16, 1)
     flipped = loss(data)
-    assert flipped["loss_objective"].item() != pytest.approx(out["loss_objective"].item())
-    # the SIL term reads its renamed mask: without it every step counts
-    unmasked = loss(_renamed(batch, RENAMED), sil.exclude("sil_mask2"))
-    assert unmasked["loss_sil_policy"].item() != pytest.approx(out["loss_sil_policy"].item())
+    plain = loss(_renamed(batch, RENAMED))
+    assert flipped["loss_objective"].item() != pytest.approx(plain["loss_objective"].item())
+    # the SIL term reads its renamed mask: other replayed steps give another term
+    remasked = _renamed(joined, RENAMED)
+    remasked["sil_mask2"][2] = ~remasked["sil_mask2"][2]
+    moved = loss(remasked)
+    assert moved["loss_sil_policy"].item() != pytest.approx(out["loss_sil_policy"].item())
     loss.set_keys(advantage="adv3")  # the issue's case: one key renamed on its own
     assert loss.value_estimator.tensor_keys.advantage == "adv3"
     assert torch.isfinite(loss(_renamed(batch, RENAMED))["loss_objective"])
     with pytest.raises(ValueError, match="accepted"):
         loss.set_keys(colour="red")
+
+
+def test_sil_rows_anywhere_in_the_batch_give_the_same_loss():
+    actor, critic = _nets()
+    loss = PPOSILLoss(actor, critic, gamma=0.9)
+    joined = _with_sil(_batch(mask=torch.ones(16, dtype=torch.bool)).reshape(2, 8), _sil_batch())
+    loss.value_estimator(joined)  # advantages per row, before the rows move
+    last = loss(joined)
+    first = loss(joined[torch.tensor([2, 0, 1])])
+    for key in last.keys():
+        if key.startswith("loss_"):
+            assert first[key].item() == pytest.approx(last[key].item(), rel=1e-5), key
+    ppo, sil = loss.split_rows(joined)
+    assert ppo.shape == (2, 8) and sil.shape == (1, 7)  # the SIL row's last used step: 6
+    # without SIL rows the SIL terms are there, zero
+    alone = loss(joined[:2])
+    assert alone["loss_sil_policy"].item() == 0.0 and set(alone.keys()) == set(last.keys())
+    with pytest.raises(ValueError, match="PPO rows"):
+        loss(joined[2:])
 
 
 def test_bootstrap_truncated_selects_the_estimators_terminal_entry():

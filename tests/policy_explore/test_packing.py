@@ -8,7 +8,11 @@ import torch
 from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
 
-from torchrl_goexplore.learning.update import compute_advantages, stale_actor_keys
+from torchrl_goexplore.learning.update import (
+    compute_advantages,
+    join_row_groups,
+    stale_actor_keys,
+)
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.learning import end_returns_at_goal, pack_for_update
@@ -72,7 +76,7 @@ def explorer_batch():
 def _loss_and_grads(loss, ppo_rows, sil_rows):
     loss.zero_grad()
     with set_recurrent_mode(True):
-        out = loss(ppo_rows, sil_rows)
+        out = loss(join_row_groups(ppo_rows, sil_rows, ("loss_mask", "sil_mask")))
     total = sum(v for k, v in out.items() if k.startswith("loss_"))
     total.backward()
     grads = [p.grad.clone() for p in loss.parameters() if p.grad is not None]
@@ -89,6 +93,7 @@ def test_the_loss_on_packed_steps_is_the_loss_on_the_batch(explorer_batch, seed)
     ppo.set("loss_mask", torch.as_tensor(rng.random(ppo.shape) < 0.3))
     ppo.set("is_init", torch.as_tensor(rng.random(ppo.shape) < 0.1).unsqueeze(-1))
     sil.set("sil_mask", torch.as_tensor(rng.random(sil.shape) < 0.5))
+    sil.set("loss_mask", torch.zeros(sil.shape, dtype=torch.bool))  # as mask_returns sets it
     full, full_grads = _loss_and_grads(explorer.loss, ppo, sil)
     packed_ppo = pack_masked_steps(ppo)
     packed_sil = pack_masked_steps(sil, mask_key="sil_mask")

@@ -6,7 +6,7 @@ import torch
 from torchrl.envs import Compose, GymWrapper, TransformedEnv
 
 from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
-from torchrl_goexplore.envs import StochasticActions
+from torchrl_goexplore.envs import StateRestoreTransform, StochasticActions
 from torchrl_goexplore.envs.toy import CodeCorridorEnv
 from torchrl_goexplore.robustify import VIRTUAL_DEMO, BackwardStartTransform, NoopStart
 
@@ -29,7 +29,7 @@ def demo():
 
 def _env(transforms):
     base = GymWrapper(_corridor(), categorical_action_encoding=True)
-    return TransformedEnv(base, Compose(*transforms))
+    return TransformedEnv(base, Compose(StateRestoreTransform(), *transforms))
 
 
 def _start(demo, start, virtual=0.0, **kwargs):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 import torch
-from torchrl.envs import GymWrapper, TransformedEnv
+from torchrl.envs import Compose, GymWrapper, TransformedEnv
 
 from torchrl_goexplore.data import ArchiveTrajectory, replay_demonstration
-from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.envs import AtariExploreEnvFactory, StateRestoreTransform
 from torchrl_goexplore.robustify import VIRTUAL_DEMO, BackwardStartTransform
 
 MR = "ALE/MontezumaRevenge-v5"
@@ -31,7 +31,7 @@ def _env(demos, start, virtual=0.0, **kwargs):
         later_prob=0.0,
         **kwargs,
     )
-    return TransformedEnv(GymWrapper(FACTORY()), transform)
+    return TransformedEnv(GymWrapper(FACTORY()), Compose(StateRestoreTransform(), transform))
 
 
 def _policy_step(env, td, action=0):
@@ -105,3 +105,27 @@ def test_bad_arguments(demo):
         BackwardStartTransform([], torch.zeros(0), torch.zeros(1))
     with pytest.raises(ValueError, match="entries"):
         BackwardStartTransform([demo], torch.zeros(2), torch.zeros(1))
+
+
+def test_starts_are_restored_through_the_restore_transform(demo):
+    # the snapshot of step 20 restored, then steps 20..23 replayed below the transforms
+    env = _env([demo], start=23, warmup=0, extra_coef=0.0)
+    restore = env.transform[0]
+    calls = []
+    replay = restore.replay
+    restore.replay = lambda td, actions, index=0: (
+        calls.append(len(actions)) or replay(td, actions, index)
+    )
+    td = env.reset()
+    assert calls == [3]
+    assert torch.equal(td["observation"], demo["observation"][23])
+    # neither the reset output nor a rollout carries the snapshot
+    data = env.rollout(5, auto_reset=False, tensordict=td)
+    assert "sim_state" not in data.keys(True, True)
+
+
+def test_a_stack_without_a_restore_transform_is_refused(demo):
+    transform = BackwardStartTransform([demo], torch.tensor([30]), torch.tensor([0.0]))
+    env = TransformedEnv(GymWrapper(FACTORY()), transform)
+    with pytest.raises(TypeError, match="StateRestoreTransform before it"):
+        env.reset()

@@ -25,7 +25,13 @@ from tensordict import TensorDict
 from torchrl_goexplore.data.extract import ArchiveTrajectory
 from torchrl_goexplore.envs.snapshot_backends import find_backend
 
-__all__ = ["DemoReplayError", "discounted_returns", "replay_demonstration", "restore_demo"]
+__all__ = [
+    "DemoReplayError",
+    "demo_snapshot",
+    "discounted_returns",
+    "replay_demonstration",
+    "restore_demo",
+]
 
 
 class DemoReplayError(RuntimeError):
@@ -152,8 +158,18 @@ def _chunk_snapshots(snaps: list, n: int, every: int, size: int) -> np.ndarray:
     return out
 
 
-def _snapshot_at(demo: TensorDict, i: int) -> tuple[int, np.ndarray]:
-    """The stored snapshot nearest at or before step ``i``: (its step, its bytes)."""
+def demo_snapshot(demo: TensorDict, i: int) -> tuple[int, np.ndarray]:
+    """The demonstration's stored snapshot nearest at or before step ``i``.
+
+    Returns:
+        ``(j, snapshot)``: its step and its bytes (a snapshot array, zero-padded).
+
+    Raises:
+        IndexError: ``i`` outside the demonstration.
+    """
+    n = demo.batch_size[0]
+    if not 0 <= i < n:
+        raise IndexError(f"step {i} outside the demonstration (0..{n - 1})")
     chunks = demo["sim_chunk"]
     n = chunks.shape[0]
     every = int(demo["snapshot_every"][0])
@@ -177,11 +193,8 @@ def restore_demo(env: Any, demo: TensorDict, i: int) -> Any:
     Raises:
         IndexError: ``i`` outside the demonstration.
     """
-    n = demo.batch_size[0]
-    if not 0 <= i < n:
-        raise IndexError(f"step {i} outside the demonstration (0..{n - 1})")
     backend = find_backend(env)
-    j, snap = _snapshot_at(demo, i)
+    j, snap = demo_snapshot(demo, i)
     obs = backend.load(env, snap)
     actions = demo["action"]
     for t in range(j, i):

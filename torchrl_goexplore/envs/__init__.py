@@ -13,7 +13,7 @@ from torchrl_goexplore.envs.backends import (
 )
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.frames import DownsampleFrames
-from torchrl_goexplore.envs.restore import StateRestoreTransform
+from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform
 from torchrl_goexplore.envs.robotics import (
     FetchExploreEnvFactory,
     FetchSuccessWrapper,
@@ -57,6 +57,7 @@ __all__ = [
     "decode_snapshot",
     "encode_snapshot",
     "find_backend",
+    "find_restore_transform",
     "is_atari",
     "is_robotics",
     "make_atari",

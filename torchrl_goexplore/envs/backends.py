@@ -96,6 +96,20 @@ class RestoreBackend(abc.ABC):
         """
         return tensordict_reset
 
+    def replay(
+        self, tensordict_reset: TensorDictBase, index: int, actions: np.ndarray
+    ) -> TensorDictBase:
+        """Steps entry ``index``'s simulator with ``actions`` (resetting where an episode
+        ends) and writes the observation it ends in into ``tensordict_reset``.
+
+        Raises:
+            TypeError: the default: this backend cannot step its simulators.
+        """
+        raise TypeError(
+            f"{type(self).__name__} cannot step its env's simulators below the transforms: "
+            "replays need a torchrl GymEnv / GymWrapper"
+        )
+
     @property
     def observes_steps(self) -> bool:
         """Whether :meth:`observe` must see every reset and step."""
@@ -128,6 +142,16 @@ class _GymSimBackend(RestoreBackend):
 
     def decode(self, index: int, snapshot: np.ndarray) -> bytes:
         return self.sim_backend.decode(self.sims[index], snapshot)
+
+    def _replayed(self, index: int, actions: np.ndarray) -> Any:
+        """The observation after stepping sim ``index`` with ``actions``."""
+        sim, obs = self.sims[index], None
+        discrete = actions.ndim == 1 and not np.issubdtype(actions.dtype, np.floating)
+        for action in actions:
+            obs, _, terminated, truncated, _ = sim.step(int(action) if discrete else action)
+            if terminated or truncated:
+                obs, _ = sim.reset()
+        return obs
 
 
 class BatchedGymBackend(_GymSimBackend):
@@ -212,6 +236,12 @@ class GymEnvBackend(_GymSimBackend):
             tensordict_reset.update(dict(self.env.read_obs(obs).items()))
         return tensordict_reset
 
+    def replay(
+        self, tensordict_reset: TensorDictBase, index: int, actions: np.ndarray
+    ) -> TensorDictBase:
+        obs = self._replayed(index, actions)
+        return tensordict_reset.update(dict(self.env.read_obs(obs).items()))
+
 
 class TensorStateBackend(RestoreBackend):
     """The restore backend of a TorchRL env that implements ``set_state``.
@@ -226,14 +256,15 @@ class TensorStateBackend(RestoreBackend):
         exclude: a state-spec key that is not part of the state (the snapshot key).
 
     Examples:
-        >>> from tensordict import TensorDict
         >>> from torchrl.envs import TransformedEnv
         >>> from torchrl.envs.custom.pendulum import PendulumEnv
         >>> from torchrl_goexplore.envs import StateRestoreTransform
         >>> env = TransformedEnv(PendulumEnv(), StateRestoreTransform())
-        >>> td = env.rollout(3)
-        >>> snap = env.transform.snapshot()
-        >>> td = env.reset(TensorDict({"sim_state": snap}, []), set_state=True)
+        >>> data = env.rollout(3)
+        >>> env.transform.restore_at_reset(env.transform.snapshot())
+        >>> td = env.reset(set_state=True)
+        >>> torch.equal(td["th"], data[-1]["next", "th"])
+        True
         >>> isinstance(env.transform.backend, TensorStateBackend)
         True
     """

@@ -8,49 +8,58 @@ Usage with any TorchRL env that has a restore backend
     td = env.reset()
     snap = env.transform.snapshot()                  # uint8 tensor [*batch, snapshot_size]
     ...
-    td = env.reset(TensorDict({"sim_state": snap, "_reset": mask}, env.batch_size))
+    env.transform.restore_at_reset(snap)
+    td = env.reset()                                 # the restored state's observation
 
-Entries of ``sim_state`` that are all zeros (no snapshot) get an ordinary reset; the others
-must be valid snapshots of this env (else :class:`~torchrl_goexplore.envs.SnapshotError`
-names the entry and the reason, and nothing is restored). ``reset`` returns the observation
-of the restored state.
+Entries that are all zeros (no snapshot) get an ordinary reset; the others must be valid
+snapshots of this env (else :class:`~torchrl_goexplore.envs.SnapshotError` names the entry
+and the reason, and nothing is restored).
 
 The snapshot is taken on request (:meth:`StateRestoreTransform.snapshot`) rather than at
-every step, since Go-Explore needs one only where a cell is new or improved. Set
-``snapshot_on_step=True`` to write it into every step's output instead (e.g. behind a
-``ParallelEnv``, where only tensors cross the process boundary).
+every step, since Go-Explore needs one only where a cell is new or improved, and a plain
+rollout carries none (a snapshot is 16 kB a step on Atari). With ``snapshot_on_step=True``
+every reset and step output holds the snapshot of its state, TorchRL's model of an env's
+state (like ``PendulumEnv``'s ``th``): it is declared in the specs and restored from the
+reset's input, ``env.reset(TensorDict({"sim_state": snap}, batch))``. A ``SerialEnv`` /
+``ParallelEnv`` of restoring envs needs that, since only declared entries reach its
+sub-envs.
+
+:meth:`StateRestoreTransform.replay` steps a restored simulator with raw actions below every
+transform: RESTOREDEMO's replay from a demonstration's stored snapshot to the state wanted,
+and the no-ops after a reset.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Composite, Unbounded
-from torchrl.envs import Transform
+from torchrl.envs import EnvBase, Transform, TransformedEnv
 
 from torchrl_goexplore.envs.backends import RestoreBackend, restore_backend_for
 from torchrl_goexplore.envs.snapshot import SnapshotError
 
-__all__ = ["StateRestoreTransform"]
+__all__ = ["StateRestoreTransform", "find_restore_transform"]
 
 
 class StateRestoreTransform(Transform):
     """Snapshots and restores the simulators of a TorchRL env.
 
-    What it writes, and so declares, in the state spec (an input of ``reset``) and in the
-    observation spec (an output of ``reset`` and ``step``), like TorchRL's
-    ``TensorDictPrimer``: ``sim_state``, ``uint8 [*batch, snapshot_size]``.
+    Snapshots are ``uint8 [*batch, snapshot_size]`` tensors (all-zero entries: no snapshot,
+    an ordinary reset).
 
-    * As an input of ``reset``: the snapshots to restore (all-zero entries: an ordinary
-      reset).
-    * By default, the reset output holds the snapshot each entry was restored from (zeros
-      for an ordinary reset), and a step passes the ``sim_state`` of its input on to its
-      output unchanged, so a rollout carries the snapshot its episode started from. A step
-      whose input has no ``sim_state`` writes none, which keeps the exploration loop free
-      of per-step work.
-    * With ``snapshot_on_step=True``, every reset and step output holds the snapshot of
-      the state it reached.
+    * By default the transform writes nothing and declares nothing: :meth:`snapshot`
+      clones the simulators on request, :meth:`restore_at_reset` restores at the next
+      reset, and rollouts, specs and batches are those of the env without the transform.
+      A transform later in the stack may also hand the reset a ``sim_state`` entry in its
+      ``_reset_env_preprocess`` (as :class:`~torchrl_goexplore.robustify.
+      BackwardStartTransform` does).
+    * With ``snapshot_on_step=True``, every reset and step output holds ``sim_state``, the
+      snapshot of the state it reached, and a ``sim_state`` in the reset's input is
+      restored; the specs declare it, like TorchRL's ``TensorDictPrimer``: in the state
+      spec (an input of ``reset``; TorchRL passes only declared entries on to a reset) and
+      in the observation spec (an output of ``reset`` and ``step``).
 
     Args:
         snapshot_key: where the snapshot lives in the tensordict.
@@ -60,7 +69,8 @@ class StateRestoreTransform(Transform):
         backend: a :class:`~torchrl_goexplore.envs.backends.RestoreBackend` of the base env;
             :func:`~torchrl_goexplore.envs.backends.restore_backend_for` picks one when
             ``None``.
-        snapshot_on_step: also write a snapshot into the output of every step.
+        snapshot_on_step: write a snapshot into the output of every reset and step (and
+            declare it in the specs).
 
     Raises:
         SnapshotError: on reset, an entry of ``sim_state`` to restore that is neither all
@@ -78,13 +88,17 @@ class StateRestoreTransform(Transform):
         ... )
         >>> check_env_specs(env)
         >>> rollout = env.rollout(5)
+        >>> "sim_state" in rollout.keys()                # plain rollouts carry no snapshot
+        False
         >>> snap = env.transform.snapshot()              # the state after the 5th step
         >>> _ = env.rollout(5)
-        >>> td = env.reset(TensorDict({"sim_state": snap}, []))
+        >>> env.transform.restore_at_reset(snap)
+        >>> td = env.reset()
         >>> torch.equal(td["observation"], rollout[-1]["next", "observation"])
         True
         >>> try:
-        ...     env.reset(TensorDict({"sim_state": torch.ones_like(snap)}, []))
+        ...     env.transform.restore_at_reset(torch.ones_like(snap))
+        ...     env.reset()
         ... except SnapshotError as err:
         ...     print(err)
         env 0: not a snapshot (bad magic bytes): was it written by this library?
@@ -97,14 +111,15 @@ class StateRestoreTransform(Transform):
         backend: RestoreBackend | None = None,
         snapshot_on_step: bool = False,
     ) -> None:
-        super().__init__(in_keys=[], out_keys=[snapshot_key])
+        super().__init__(in_keys=[], out_keys=[snapshot_key] if snapshot_on_step else [])
         if snapshot_size is not None and snapshot_size < 1:
             raise ValueError(f"snapshot_size must be >= 1 or None, got {snapshot_size}")
         self.snapshot_key = snapshot_key
         self._snapshot_size = snapshot_size
         self._backend = backend
         self.snapshot_on_step = snapshot_on_step
-        self._pending: tuple[torch.Tensor, dict[int, bytes]] | None = None
+        self._pending: dict[int, bytes] | None = None
+        self._requested: torch.Tensor | None = None
         self._observes: bool | None = None
 
     @property
@@ -139,12 +154,67 @@ class StateRestoreTransform(Transform):
             return torch.from_numpy(backend.snapshot([int(index)], size)[0])
         return torch.from_numpy(backend.snapshot([int(i) for i in index], size))
 
+    def restore_at_reset(self, snapshots: torch.Tensor) -> None:
+        """Restores ``snapshots`` (``uint8 [*batch, snapshot_size]``) at the env's next reset.
+
+        All-zero entries get an ordinary reset, and so do the entries that the reset's
+        ``_reset`` mask leaves alone. The snapshots are checked at that reset (a
+        :class:`~torchrl_goexplore.envs.SnapshotError` then names the entry and the
+        reason, and nothing is restored).
+        """
+        if not isinstance(snapshots, torch.Tensor):
+            raise TypeError(
+                f"snapshots must be a torch.uint8 tensor, got {type(snapshots).__name__}"
+            )
+        self._requested = snapshots
+
+    def replay(
+        self, tensordict_reset: TensorDictBase, actions: np.ndarray, index: int = 0
+    ) -> TensorDictBase:
+        """Steps entry ``index``'s simulator with ``actions`` below every transform.
+
+        Call it from a later transform's ``_reset``: the steps are the simulator's own
+        (no TorchRL step, no transform sees them, no reward is counted), for RESTOREDEMO's
+        replay from a stored snapshot to the state wanted and for no-ops after a reset.
+        Where an episode ends during the replay the simulator is reset and the replay goes
+        on. The observation it ends in is written into ``tensordict_reset``.
+
+        Args:
+            tensordict_reset: the reset output to update.
+            actions: ``[T, *action_shape]`` in the simulator's own encoding (indices for
+                discrete actions).
+            index: the entry (flat index in the env's batch).
+
+        Returns:
+            ``tensordict_reset``, updated.
+
+        Raises:
+            TypeError: the env's backend cannot step its simulators (only gymnasium
+                backends can).
+        """
+        if len(actions) == 0:
+            return tensordict_reset
+        return self.backend.replay(tensordict_reset, index, actions)
+
     # -- reading the reset input ---------------------------------------------------------
-    def _to_restore(self, tensordict: TensorDictBase | None) -> tuple[torch.Tensor, dict] | None:
-        """The validated payloads of the entries to restore, with the restore mask."""
-        if tensordict is None or self.snapshot_key not in tensordict.keys():
+    def _snapshots_to_restore(self, tensordict: TensorDictBase | None) -> torch.Tensor | None:
+        """The snapshots asked for: by :meth:`restore_at_reset` or in the reset's input."""
+        requested, self._requested = self._requested, None
+        given = None
+        if tensordict is not None and self.snapshot_key in tensordict.keys():
+            given = tensordict.get(self.snapshot_key)
+        if requested is not None and given is not None:
+            raise ValueError(
+                f"the reset got snapshots twice: restore_at_reset() and a {self.snapshot_key!r}"
+                " entry in its input; give them one way"
+            )
+        return requested if requested is not None else given
+
+    def _to_restore(self, tensordict: TensorDictBase | None) -> dict[int, bytes] | None:
+        """The validated payloads of the entries to restore (entry -> payload)."""
+        snaps = self._snapshots_to_restore(tensordict)
+        if snaps is None:
             return None
-        snaps = tensordict.get(self.snapshot_key)
         key, size = self.snapshot_key, self.snapshot_size
         batch = tuple(self.backend.batch_size)
         if snaps.dtype != torch.uint8:
@@ -159,7 +229,7 @@ class StateRestoreTransform(Transform):
             )
         arr = snaps.detach().cpu().numpy().reshape(-1, size)
         mask = arr.any(axis=1)
-        reset = tensordict.get("_reset", None)
+        reset = tensordict.get("_reset", None) if tensordict is not None else None
         if reset is not None:
             mask &= reset.detach().cpu().numpy().reshape(-1).astype(bool)
         payloads = {}
@@ -169,13 +239,12 @@ class StateRestoreTransform(Transform):
             except SnapshotError as err:
                 where = i if len(batch) <= 1 else tuple(int(j) for j in np.unravel_index(i, batch))
                 raise SnapshotError(f"env {where}: {err}") from None
-        if not mask.all():
-            snaps = snaps.clone()
-            snaps.view(-1, size)[torch.from_numpy(~mask).to(snaps.device)] = 0
-        return snaps, payloads
+        return payloads
 
     # -- Transform API -----------------------------------------------------------------
     def transform_state_spec(self, state_spec: Composite) -> Composite:
+        if not self.snapshot_on_step:
+            return state_spec
         batch = self.parent.base_env.batch_size if self.parent is not None else state_spec.shape
         state_spec[self.snapshot_key] = Unbounded(
             shape=(*batch, self.snapshot_size), dtype=torch.uint8
@@ -183,6 +252,8 @@ class StateRestoreTransform(Transform):
         return state_spec
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        if not self.snapshot_on_step:
+            return observation_spec
         observation_spec[self.snapshot_key] = Unbounded(
             shape=(*observation_spec.shape, self.snapshot_size), dtype=torch.uint8
         )
@@ -192,7 +263,9 @@ class StateRestoreTransform(Transform):
         self._pending = self._to_restore(tensordict)
         if self._pending is None:
             return tensordict
-        return self.backend.restore_before_reset(tensordict, self._pending[1])
+        if tensordict is None:
+            tensordict = TensorDict(batch_size=self.backend.batch_size)
+        return self.backend.restore_before_reset(tensordict, self._pending)
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
@@ -200,17 +273,13 @@ class StateRestoreTransform(Transform):
         pending, self._pending = self._pending, None
         backend = self.backend
         if pending is not None:
-            tensordict_reset = backend.restore_after_reset(tensordict_reset, pending[1])
+            tensordict_reset = backend.restore_after_reset(tensordict_reset, pending)
         if backend.observes_steps:
             backend.observe(tensordict_reset)
         if self.snapshot_on_step:
             snap = self.snapshot()
-        elif pending is not None:
-            snap = pending[0]
-        else:
-            snap = torch.zeros((*backend.batch_size, self.snapshot_size), dtype=torch.uint8)
-        device = tensordict_reset.device
-        tensordict_reset.set(self.snapshot_key, snap if device is None else snap.to(device))
+            device = tensordict_reset.device
+            tensordict_reset.set(self.snapshot_key, snap if device is None else snap.to(device))
         return tensordict_reset
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -222,11 +291,29 @@ class StateRestoreTransform(Transform):
             snap = self.snapshot()
             device = next_tensordict.device
             next_tensordict.set(self.snapshot_key, snap if device is None else snap.to(device))
-        else:
-            carried = tensordict.get(self.snapshot_key, None)
-            if carried is not None:
-                next_tensordict.set(self.snapshot_key, carried)
         return next_tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict
+
+
+def find_restore_transform(env: EnvBase | None) -> StateRestoreTransform | None:
+    """The :class:`StateRestoreTransform` of a transformed env's stack (``None`` if none).
+
+    ``env`` may be a transform's ``parent`` (the stack below that transform).
+
+    Examples:
+        >>> from torchrl.envs import GymEnv, StepCounter, TransformedEnv
+        >>> env = TransformedEnv(GymEnv("Hopper-v5"), StateRestoreTransform())
+        >>> env.append_transform(StepCounter())
+        TransformedEnv(...)
+        >>> find_restore_transform(env) is env.transform[0]
+        True
+    """
+    if not isinstance(env, TransformedEnv):
+        return None
+    transform = env.transform
+    for t in getattr(transform, "transforms", [transform]):
+        if isinstance(t, StateRestoreTransform):
+            return t
+    return None

@@ -20,7 +20,7 @@ from torchrl.envs.batched_envs import BatchedEnvBase
 from torchrl_goexplore.envs.atari import sticky_action_prob
 from torchrl_goexplore.envs.backends import TensorStateBackend
 from torchrl_goexplore.envs.batched import BatchedGymEnv
-from torchrl_goexplore.envs.restore import StateRestoreTransform
+from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform
 
 __all__ = ["EnvSource", "ExplorationEnv", "make_exploration_env", "warn_if_sticky"]
 
@@ -59,16 +59,6 @@ class ExplorationEnv:
             self.restore.backend, TensorStateBackend
         )
         return {"set_state": True} if restores_tensors else {}
-
-
-def _find_restore(env: EnvBase) -> StateRestoreTransform | None:
-    if not isinstance(env, TransformedEnv):
-        return None
-    transform = env.transform
-    for t in getattr(transform, "transforms", [transform]):
-        if isinstance(t, StateRestoreTransform):
-            return t
-    return None
 
 
 def make_exploration_env(
@@ -129,7 +119,7 @@ def make_exploration_env(
     entries = int(env.batch_size[0]) if len(env.batch_size) else 1
     if env_seed is not None:
         env.set_seed(env_seed)
-    restore = _find_restore(env)
+    restore = find_restore_transform(env)
     if restore is None and isinstance(env, BatchedEnvBase):
         spec = env.observation_spec.get("sim_state", None)
         if spec is None:

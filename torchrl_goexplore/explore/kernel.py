@@ -354,12 +354,13 @@ class ExplorationKernel:
     def _reset_to(self, padded: np.ndarray) -> TensorDictBase:
         """Resets every entry, to its snapshot where it has one (all zeros: the start)."""
         b = self.entries
-        key = self.explored.snapshot_key
-        if self.explored.unbatched:
-            request = TensorDict({key: torch.from_numpy(padded[0])}, batch_size=[])
-        else:
+        snaps = torch.from_numpy(padded[0] if self.explored.unbatched else padded)
+        if self.restore is not None:
+            self.restore.restore_at_reset(snaps)
+            request = None
+        else:  # sub-envs that declare their snapshots take them from the reset's input
             reset = torch.ones(b, 1, dtype=torch.bool)
-            request = TensorDict({key: torch.from_numpy(padded), "_reset": reset}, batch_size=[b])
+            request = TensorDict({self.explored.snapshot_key: snaps, "_reset": reset}, [b])
         return self._batched(self.env.reset(request, **self.explored.reset_kwargs))
 
     def close(self) -> None:

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
+from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.modules import set_recurrent_mode
 from torchrl.objectives import ValueEstimators
@@ -26,6 +27,7 @@ from torchrl_goexplore.objectives.ppo_sil import PPOSILLoss
 __all__ = [
     "collection_policy",
     "compute_advantages",
+    "join_row_groups",
     "load_learner_state",
     "make_loss",
     "next_batch",
@@ -197,6 +199,40 @@ def compute_advantages(batch: TensorDictBase, loss: PPOSILLoss, critic: nn.Modul
     loss.value_estimator(batch)
 
 
+def join_row_groups(
+    first: TensorDictBase, second: TensorDictBase, mask_keys: tuple[NestedKey, ...]
+) -> TensorDictBase:
+    """Two ``[rows, time]`` batches of different lengths as one: the shorter padded by
+    repeating its last step with ``mask_keys`` False, then the rows of ``second`` after
+    those of ``first``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> a = TensorDict({"t": torch.arange(4).reshape(1, 4),
+        ...     "loss_mask": torch.ones(1, 4, dtype=torch.bool)}, [1, 4])
+        >>> b = TensorDict({"t": torch.arange(2).reshape(1, 2),
+        ...     "loss_mask": torch.ones(1, 2, dtype=torch.bool)}, [1, 2])
+        >>> joined = join_row_groups(a, b, ("loss_mask",))
+        >>> joined["t"].tolist(), joined["loss_mask"][1].tolist()
+        ([[0, 1, 2, 3], [0, 1, 1, 1]], [True, True, False, False])
+    """
+    length = max(first.shape[1], second.shape[1])
+    return torch.cat([_padded(first, length, mask_keys), _padded(second, length, mask_keys)])
+
+
+def _padded(group: TensorDictBase, length: int, mask_keys: tuple[NestedKey, ...]) -> TensorDictBase:
+    steps = group.shape[1]
+    if steps == length:
+        return group
+    index = torch.arange(length, device=group.device).clamp_max(steps - 1)
+    padded = group[:, index]
+    for key in mask_keys:
+        mask = padded.get(key, None)
+        if mask is not None:
+            mask[:, steps:] = False
+    return padded
+
+
 def ppo_sil_update(
     loss: PPOSILLoss,
     optimizer: torch.optim.Optimizer,
@@ -207,25 +243,31 @@ def ppo_sil_update(
     max_grad_norm: float | None = 0.5,
     sil_rows: TensorDictBase | None = None,
 ) -> dict[str, float]:
-    """PPO on the batch's first ``num_envs`` rows (the training envs, split into
-    ``minibatches`` groups of whole rows, which keeps the GRU sequences), SIL on the rest
-    (the SIL actors), ``epochs`` times; returns the mean of each loss term.
+    """``epochs`` passes of the loss over a batch whose first ``num_envs`` rows are the
+    training envs' (split into ``minibatches`` groups of whole rows, which keeps the GRU
+    sequences) and whose other rows are the SIL actors', which join every minibatch (the
+    loss tells them apart by their ``sil_mask``); returns the mean of each loss term.
 
     The batch must hold the advantages (:func:`compute_advantages`). ``sil_rows``, when
     given, are the SIL actors' rows apart from ``batch`` (which then holds the training
-    envs' rows only), as when the two are packed to different lengths.
+    envs' rows only), as when the two are packed to different lengths: they are joined
+    here (:func:`join_row_groups`), and the loss cuts the padding again.
     """
-    ppo_rows = batch[:num_envs]
-    if sil_rows is None and batch.shape[0] > num_envs:
-        sil_rows = batch[num_envs:]
+    if sil_rows is not None:
+        masks = tuple(k for k in (loss.loss_mask_key, loss.tensor_keys.sil_mask) if k)
+        batch = join_row_groups(batch[:num_envs], sil_rows, masks)
+    sil_index = torch.arange(num_envs, batch.shape[0])
     totals: dict[str, float] = {}
     splits = np.array_split(np.arange(num_envs), minibatches)
     count = 0
     with set_recurrent_mode(True):
         for _ in range(epochs):
             for rows in splits:
-                rows_td = ppo_rows if len(splits) == 1 else ppo_rows[torch.as_tensor(rows)]
-                losses = loss(rows_td, sil_rows)
+                if len(splits) == 1:
+                    rows_td = batch
+                else:
+                    rows_td = batch[torch.cat([torch.as_tensor(rows), sil_index])]
+                losses = loss(rows_td)
                 total = sum(v for k, v in losses.items() if k.startswith("loss_"))
                 optimizer.zero_grad()
                 total.backward()

@@ -9,8 +9,8 @@
   (equation 7); equation 6 of the SI writes the second term with ``A`` in place of ``R``,
   which we read as a typo: with ``A`` the two terms would not estimate the same quantity.
 * ``L^L2``: ``sum(theta^2)`` over the actor's and critic's parameters.
-* ``L^SIL``: :class:`~torchrl_goexplore.objectives.sil.SILLoss` on a separate batch of
-  replayed demonstration steps.
+* ``L^SIL``: :class:`~torchrl_goexplore.objectives.sil.SILLoss` on the batch's rows of
+  replayed demonstration steps (the rows with ``sil_mask`` steps: a SIL actor's).
 
 Transitions whose ``loss_mask`` is ``False`` (demonstration warm-up steps of
 :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`) are excluded from
@@ -53,9 +53,10 @@ def masked_standardize(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tens
 class PPOSILLoss(ClipPPOLoss):
     """Clipped PPO + SIL + L2 (equation 1), with the paper's robustification defaults.
 
-    A TorchRL :class:`~torchrl.objectives.ClipPPOLoss` whose forward also takes the SIL
-    batch, adds ``loss_l2`` and the three ``loss_sil_*`` terms, and standardises the
-    advantages over the usable transitions only.
+    A TorchRL :class:`~torchrl.objectives.ClipPPOLoss` that takes one batch holding the
+    training envs' rows and the SIL actors' rows (those with ``sil_mask`` steps, see
+    :meth:`split_rows`), adds ``loss_l2`` and the three ``loss_sil_*`` terms, and
+    standardises the advantages over the usable transitions only.
 
     Args:
         actor_network: probabilistic actor.
@@ -92,9 +93,9 @@ class PPOSILLoss(ClipPPOLoss):
     estimator.
 
     A batch that already holds the advantage is used as is; otherwise the value
-    estimator computes it. Call the loss with the PPO batch and, optionally, a SIL batch;
-    it returns every weighted term (``loss_*``), whose sum is the loss to minimise, and
-    TorchRL's PPO diagnostics (``clip_fraction``, ``kl_approx``, ``entropy``, ...).
+    estimator computes it. The loss returns every weighted term (``loss_*``, its
+    :attr:`out_keys` with TorchRL's PPO diagnostics ``clip_fraction``, ``kl_approx``,
+    ``entropy``, ...), whose sum is the loss to minimise.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -108,14 +109,15 @@ class PPOSILLoss(ClipPPOLoss):
         >>> loss = PPOSILLoss(actor, critic, gamma=0.99)
         >>> batch = TensorDict({"observation": torch.randn(6, 3),
         ...     "action": torch.randint(4, (6,)), "action_log_prob": torch.full((6,), -1.4),
-        ...     "loss_mask": torch.ones(6, dtype=torch.bool),
         ...     "next": {"observation": torch.randn(6, 3), "reward": torch.ones(6, 1),
         ...              "done": torch.zeros(6, 1, dtype=torch.bool),
         ...              "terminated": torch.zeros(6, 1, dtype=torch.bool)}}, [6])
-        >>> sil = TensorDict({"observation": torch.randn(2, 3),
-        ...     "demo_action": torch.tensor([0, 1]), "demo_return": torch.ones(2, 1)}, [2])
+        >>> batch["demo_action"] = torch.tensor([0, 0, 0, 0, 0, 1])
+        >>> batch["demo_return"] = torch.ones(6, 1)
+        >>> batch["sil_mask"] = torch.arange(6) >= 4      # the last two: replayed SIL steps
+        >>> batch["loss_mask"] = torch.arange(6) < 4
         >>> loss.set_keys(sil_action="demo_action", returns="demo_return")
-        >>> out = loss(batch, sil)
+        >>> out = loss(batch)
         >>> sorted(k for k in out.keys() if k.startswith("loss_"))  # doctest: +NORMALIZE_WHITESPACE
         ['loss_critic', 'loss_entropy', 'loss_l2', 'loss_objective',
          'loss_sil_entropy', 'loss_sil_policy', 'loss_sil_value']
@@ -240,11 +242,88 @@ class PPOSILLoss(ClipPPOLoss):
             total = total + p.pow(2).sum()
         return total
 
-    def forward(
-        self, tensordict: TensorDictBase, sil_batch: TensorDictBase | None = None
-    ) -> TensorDictBase:
-        out = super().forward(tensordict)
+    def _set_in_keys(self) -> None:
+        super()._set_in_keys()
+        keys = set(self._in_keys)
+        keys.update((self.tensor_keys.sil_action, self.tensor_keys.returns))
+        keys.update(k for k in (self.tensor_keys.sil_mask, self.loss_mask_key) if k is not None)
+        self._in_keys = list(keys)
+
+    @property
+    def out_keys(self) -> list[NestedKey]:
+        if self._out_keys is None:
+            keys = list(super().out_keys)
+            if self.loss_critic and self.log_explained_variance:  # TorchRL's list omits it
+                keys.append("explained_variance")
+            self._out_keys = [*keys, "loss_l2", *self.sil.out_keys]
+        return self._out_keys
+
+    @out_keys.setter
+    def out_keys(self, values: list[NestedKey]) -> None:
+        self._out_keys = values
+
+    def split_rows(
+        self, tensordict: TensorDictBase
+    ) -> tuple[TensorDictBase, TensorDictBase | None]:
+        """The PPO rows and the SIL rows (``None`` if none) of a batch.
+
+        A row (an entry of the first batch dimension: a sequence of a ``[rows, time]``
+        batch, a step of a flat one) is a SIL row when any of its steps has ``sil_mask``.
+        The rows come out as views when the SIL rows are the last ones (the layout of the
+        library's collectors). Of a ``[rows, time]`` batch that holds its advantages, the
+        steps after a group's last used step (``loss_mask`` for PPO, ``sil_mask`` for SIL:
+        padding, exploration steps) are cut, since they reach no loss term.
+
+        Raises:
+            ValueError: a batch without a PPO row.
+        """
+        mask = tensordict.get(self.tensor_keys.sil_mask, None)
+        if mask is None or tensordict.batch_dims == 0:
+            return self._trimmed(tensordict, self.loss_mask_key), None
+        rows = mask.reshape(tensordict.shape[0], -1).any(dim=1)
+        count = int(rows.sum())
+        if count == 0:
+            return self._trimmed(tensordict, self.loss_mask_key), None
+        first = tensordict.shape[0] - count
+        if first == 0:
+            raise ValueError(
+                f"every row of the batch has {self.tensor_keys.sil_mask!r} steps: the loss "
+                "needs PPO rows too (rows without SIL steps)"
+            )
+        if bool(rows[first:].all()):
+            ppo, sil = tensordict[:first], tensordict[first:]
+        else:
+            ppo, sil = tensordict[~rows], tensordict[rows]
+        return (
+            self._trimmed(ppo, self.loss_mask_key),
+            self._trimmed(sil, self.tensor_keys.sil_mask),
+        )
+
+    def _trimmed(self, group: TensorDictBase, mask_key: NestedKey | None) -> TensorDictBase:
+        """``group`` without its trailing time steps that ``mask_key`` leaves out."""
+        if group.batch_dims != 2 or mask_key is None or self.tensor_keys.advantage not in group:
+            return group
+        mask = group.get(mask_key, None)
+        if mask is None:
+            return group
+        used = mask.reshape(*group.shape, -1).any(dim=-1).any(dim=0).nonzero()
+        end = int(used[-1]) + 1 if len(used) else 1
+        return group if end == group.shape[1] else group[:, :end]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """The weighted loss terms of one batch: PPO on its PPO rows, SIL on its SIL rows
+        (:meth:`split_rows`), L2 on the parameters.
+
+        Returns:
+            a tensordict of batch size ``[]`` with every ``loss_*`` term (their sum is the
+            loss to minimise) and TorchRL's PPO diagnostics.
+        """
+        ppo, sil = self.split_rows(tensordict)
+        out = super().forward(ppo)
         out.set("loss_l2", self.l2_coeff * self.l2())
-        if sil_batch is not None and sil_batch.numel() > 0:
-            out.update(self.sil(sil_batch))
+        if sil is not None:
+            out.update(self.sil(sil))
+        else:  # the same terms in every batch, so that their logs line up
+            zero = torch.zeros((), device=out.get("loss_l2").device)
+            out.update({key: zero for key in self.sil.out_keys})
         return out

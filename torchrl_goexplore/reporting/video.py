@@ -336,7 +336,7 @@ def video_of_demo(
     """Replays demonstration ``demo`` of a ``goexplore demos`` folder from its first
     snapshot and its actions into a video."""
     from torchrl_goexplore.data import DemoBuffer
-    from torchrl_goexplore.data.demos import _snapshot_at
+    from torchrl_goexplore.data.demos import demo_snapshot
 
     folder = Path(folder)
     report = json.loads((folder / "report.json").read_text())
@@ -346,7 +346,7 @@ def video_of_demo(
     td = buffer.demo(demo)
     config = report["exploration"]
     env = _env_of(config, report.get("obs_type"))
-    _, start = _snapshot_at(td, 0)
+    _, start = demo_snapshot(td, 0)
     actions = td["action"].numpy()
     count, score = _write_replay(env, actions, f"demo {demo}", start, out, fps or _fps(config))
     return {

@@ -1,6 +1,8 @@
 """One env of a robustification run as a TransformedEnv: training, SIL actor or evaluation.
 
 A training or SIL env (:func:`make_train_env`) is the task's gymnasium env with
+:class:`~torchrl_goexplore.envs.StateRestoreTransform` (restores the demonstrations'
+snapshots and replays below the other transforms),
 :class:`~torchrl_goexplore.envs.actions.StochasticActions` (sticky actions / noise on
 policy steps), :class:`~torchrl_goexplore.robustify.transforms.BackwardStartTransform`
 (starts from the demonstrations, warm-up replay, budget, lag test),
@@ -27,6 +29,7 @@ from torchrl.envs import (
 )
 
 from torchrl_goexplore.envs.actions import StochasticActions
+from torchrl_goexplore.envs.restore import StateRestoreTransform
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.episodes import start_settings
 from torchrl_goexplore.robustify.tasks import RobustifyTask
@@ -100,6 +103,7 @@ def make_train_env(
     """
     base = GymWrapper(task.gym_env(), categorical_action_encoding=True)
     transforms = [
+        StateRestoreTransform(),
         StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed),
         BackwardStartTransform(
             demos,
@@ -125,7 +129,7 @@ def make_eval_env(
     ``pipeline=False`` leaves out :func:`shared_transforms` (see :func:`make_train_env`).
     """
     base = GymWrapper(task.gym_env(evaluation=True), categorical_action_encoding=True)
-    transforms: list[Any] = []
+    transforms: list[Any] = [StateRestoreTransform()] if config.noop_max else []
     if not task.spec.evaluation_sticky_in_env():  # ALE applies its own sticky actions
         transforms.append(
             StochasticActions(config.sticky_prob or 0.0, config.noise_std or 0.0, seed=seed)

@@ -2,7 +2,10 @@
 
 On reset the transform picks a demonstration and a start point ``S`` around the
 curriculum's current point (or the virtual demonstration: an ordinary reset), restores the
-demonstration at ``S - K`` (``RESTOREDEMO``), and for the ``K`` warm-up steps replaces the
+demonstration at ``S - K`` (``RESTOREDEMO``: the demonstration's stored snapshot at or before
+``S - K`` goes to the :class:`~torchrl_goexplore.envs.StateRestoreTransform` below it as the
+reset's ``sim_state``, and :meth:`~torchrl_goexplore.envs.StateRestoreTransform.replay`
+replays the demonstration's actions from there), and for the ``K`` warm-up steps replaces the
 policy's action with the demonstration's (so a recurrent policy's state is initialised), with
 ``loss_mask=False`` on those transitions (the mask sits at the root of a transition, beside
 its action). From ``S`` on the policy acts. The episode ends
@@ -26,22 +29,22 @@ RGB frames on Atari, stay in the driver.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Transform
 
-from torchrl_goexplore.data.demos import restore_demo
+from torchrl_goexplore.data.demos import demo_snapshot
+from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform
+from torchrl_goexplore.envs.snapshot import snapshot_length
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO
-from torchrl_goexplore.robustify.episodes import DemoStarts, run_noops
+from torchrl_goexplore.robustify.episodes import DemoStarts
 
 __all__ = ["DEMO_KEYS", "BackwardStartTransform", "NoopStart", "worker_demos"]
 
 #: The demonstration entries :class:`BackwardStartTransform` reads: the actions, scores
-#: and returns, and the snapshot chunks that ``restore_demo`` restores states from.
+#: and returns, and the snapshot chunks that states are restored from.
 DEMO_KEYS = ("action", "score", "returns", "sim_chunk", "snapshot_every")
 
 
@@ -79,7 +82,9 @@ class BackwardStartTransform(Transform):
         seed: seed of the draws.
 
     Works on a TorchRL ``GymEnv`` / ``GymWrapper`` (batch size ``[]``) around the same
-    deterministic env the demonstrations were replayed in. Besides ``loss_mask`` it writes,
+    deterministic env the demonstrations were replayed in, with a
+    :class:`~torchrl_goexplore.envs.StateRestoreTransform` before this transform in the
+    stack (it restores the demonstrations' snapshots). Besides ``loss_mask`` it writes,
     per state, ``sil_mask``, ``demo_action`` (the demonstration's action from that state,
     zeros outside a demo) and ``demo_return``; at every step ``demo_id``, ``demo_start``,
     ``demo_success`` (the demo's final score was matched in this episode) and
@@ -125,6 +130,7 @@ class BackwardStartTransform(Transform):
         self.start_points = start_points
         self.virtual_prob = virtual_prob
         self.role = role
+        self._catch_up: np.ndarray | None = None
 
     # -- specs ---------------------------------------------------------------------
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -140,20 +146,32 @@ class BackwardStartTransform(Transform):
         return observation_spec
 
     # -- episode logic -------------------------------------------------------------
-    def _gym_env(self) -> Any:
-        base = self.parent.base_env
-        if not hasattr(base, "_env"):
-            raise TypeError("BackwardStartTransform needs a torchrl GymEnv / GymWrapper")
-        return base._env
+    def _restore(self) -> StateRestoreTransform:
+        return _restore_below(self, "BackwardStartTransform")
+
+    def _reset_env_preprocess(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
+        i0 = self.starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
+        self._catch_up = None
+        if i0 is None:
+            return tensordict
+        restore = self._restore()
+        demo = self.demos[self.starts.episode.demo]
+        j, snap = demo_snapshot(demo, i0)
+        state = torch.zeros(restore.snapshot_size, dtype=torch.uint8)
+        used = snapshot_length(snap)
+        state[:used] = torch.from_numpy(snap[:used])
+        # a shallow copy: the caller's tensordict does not get the snapshot
+        request = TensorDict() if tensordict is None else tensordict.clone(False)
+        request.set(restore.snapshot_key, state)
+        self._catch_up = demo["action"][j:i0].numpy()
+        return request
 
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
-        i0 = self.starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
-        e = self.starts.episode
-        if i0 is not None:
-            obs = restore_demo(self._gym_env(), self.demos[e.demo], i0)
-            tensordict_reset.update(dict(self.parent.base_env.read_obs(obs).items()))
+        actions, self._catch_up = self._catch_up, None
+        if actions is not None:
+            tensordict_reset = self._restore().replay(tensordict_reset, actions)
         self._write_episode_entries(tensordict_reset)
         return tensordict_reset
 
@@ -195,7 +213,10 @@ class NoopStart(Transform):
     """Up to ``noop_max`` no-op actions after an ordinary reset (SI 13).
 
     Episodes that :class:`BackwardStartTransform` started from a demonstration are left
-    alone (their ``demo_id`` is not the virtual demo); put this transform after it.
+    alone (their ``demo_id`` is not the virtual demo); put this transform after it. The
+    no-ops are the simulator's own steps, replayed through the
+    :class:`~torchrl_goexplore.envs.StateRestoreTransform` below it (TorchRL's
+    ``NoopResetEnv`` cannot skip the episodes that start from a demonstration).
 
     Args:
         noop_max: the number of no-ops is uniform in ``0 .. noop_max``.
@@ -216,14 +237,21 @@ class NoopStart(Transform):
         demo = tensordict_reset.get("demo_id", None)
         if demo is not None and int(demo) != VIRTUAL_DEMO:
             return tensordict_reset
-        base = self.parent.base_env
-        if not hasattr(base, "_env"):
-            raise TypeError("NoopStart needs a torchrl GymEnv / GymWrapper")
+        restore = _restore_below(self, "NoopStart")
         count = int(self.rng.integers(0, self.noop_max + 1))
-        obs = run_noops(base._env, count, self.noop_action)
-        if obs is not None:
-            tensordict_reset.update(dict(base.read_obs(obs).items()))
-        return tensordict_reset
+        return restore.replay(tensordict_reset, np.full(count, self.noop_action, dtype=np.int64))
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         return next_tensordict
+
+
+def _restore_below(transform: Transform, name: str) -> StateRestoreTransform:
+    """The :class:`~torchrl_goexplore.envs.StateRestoreTransform` before ``transform``."""
+    restore = find_restore_transform(transform.parent)
+    if restore is None:
+        raise TypeError(
+            f"{name} restores and replays the simulator through a StateRestoreTransform "
+            "before it in the stack: TransformedEnv(GymWrapper(env), Compose("
+            f"StateRestoreTransform(), ..., {name}(...)))"
+        )
+    return restore
