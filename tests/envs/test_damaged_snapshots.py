@@ -16,15 +16,9 @@ from torchrl_goexplore.envs import (
     BatchedGymEnv,
     SnapshotError,
     StateRestoreTransform,
-    find_restore_transform,
+    reset_to,
 )
 from torchrl_goexplore.envs.snapshot import HEADER_SIZE
-
-
-def _reset_to(env, snapshots, **kwargs):
-    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
-    find_restore_transform(env).restore_at_reset(snapshots)
-    return env.reset(**kwargs)
 
 
 def _set_length(a: np.ndarray) -> None:
@@ -84,7 +78,7 @@ def test_batched_damaged_entry_raises_naming_env_and_restores_nothing(pong3, cas
     bad = snap.clone()
     damage(bad[1].numpy())
     with pytest.raises(SnapshotError, match=f"env 1: .*{reason}"):
-        _reset_to(env, bad)
+        reset_to(env, bad)
     np.testing.assert_array_equal(_rams(env), before)  # env 0 and 2 not restored either
 
 
@@ -92,14 +86,14 @@ def test_batched_float_sim_state_raises(pong3):
     pong3.reset()
     snap = pong3.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype torch.float32.*uint8"):
-        _reset_to(pong3, snap.float())
+        reset_to(pong3, snap.float())
 
 
 def test_batched_shorter_sim_state_raises(pong3):
     pong3.reset()
     snap = pong3.transform.snapshot()[:, :100]
     with pytest.raises(SnapshotError, match=r"shape \(3, 100\).*\(3, 16384\)"):
-        _reset_to(pong3, snap)
+        reset_to(pong3, snap)
 
 
 def test_batched_all_zero_entry_is_an_ordinary_reset(pong3):
@@ -108,7 +102,7 @@ def test_batched_all_zero_entry_is_an_ordinary_reset(pong3):
     snap = pong3.transform.snapshot()
     moved = _rams(pong3)
     snap[0] = 0
-    out = _reset_to(pong3, snap)
+    out = reset_to(pong3, snap)
     assert torch.equal(out["observation"][0], start[0])
     np.testing.assert_array_equal(out["observation"][1:].numpy(), moved[1:])
     assert "sim_state" not in out.keys()  # the default mode writes no snapshots
@@ -142,16 +136,16 @@ def test_gymenv_damaged_snapshot_raises(pong_gym, case):
     snap = pong_gym.transform.snapshot().clone()
     damage(snap.numpy())
     with pytest.raises(SnapshotError, match=f"env 0: .*{reason}"):
-        _reset_to(pong_gym, snap)
+        reset_to(pong_gym, snap)
 
 
 def test_gymenv_float_and_short_sim_state_raise(pong_gym):
     pong_gym.reset()
     snap = pong_gym.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype torch.float64"):
-        _reset_to(pong_gym, snap.double())
+        reset_to(pong_gym, snap.double())
     with pytest.raises(SnapshotError, match="shape"):
-        _reset_to(pong_gym, snap[:-1])
+        reset_to(pong_gym, snap[:-1])
 
 
 # -- TorchRL env with set_state ----------------------------------------------------------
@@ -167,14 +161,14 @@ def test_tensor_state_damaged_snapshot_raises(pendulum, case):
     snap = pendulum.transform.snapshot().clone()
     damage(snap.numpy())
     with pytest.raises(SnapshotError, match=f"env 0: .*{reason}"):
-        _reset_to(pendulum, snap, set_state=True)
+        reset_to(pendulum, snap, set_state=True)
 
 
 def test_tensor_state_float_sim_state_raises(pendulum):
     pendulum.reset()
     snap = pendulum.transform.snapshot()
     with pytest.raises(SnapshotError, match="dtype"):
-        _reset_to(pendulum, snap.float(), set_state=True)
+        reset_to(pendulum, snap.float(), set_state=True)
 
 
 def test_tensor_state_reset_that_ignores_the_state_raises(pendulum):
@@ -182,4 +176,4 @@ def test_tensor_state_reset_that_ignores_the_state_raises(pendulum):
     snap = pendulum.transform.snapshot()
     pendulum.rollout(4)
     with pytest.raises(SnapshotError, match="set_state=True"):
-        _reset_to(pendulum, snap, set_state=False)
+        reset_to(pendulum, snap, set_state=False)

@@ -13,15 +13,8 @@ from torchrl_goexplore.envs import (
     BatchedGymEnv,
     FetchExploreEnvFactory,
     StateRestoreTransform,
-    find_restore_transform,
+    reset_to,
 )
-
-
-def _reset_to(env, snapshots, **kwargs):
-    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
-    find_restore_transform(env).restore_at_reset(snapshots)
-    return env.reset(**kwargs)
-
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -88,7 +81,7 @@ def test_gymenv_restore_and_replay_is_bit_exact(env_id):
 
     other.rollout(7, break_when_any_done=False)  # the target has a history of its own
     for target in (other, env):
-        restored = _reset_to(target, snap)
+        restored = reset_to(target, snap)
         for key in at_snapshot.keys():
             assert torch.equal(restored[key], at_snapshot[key]), key
         _assert_same(_replay(target, restored, actions), original)
@@ -123,7 +116,7 @@ def test_batched_restore_and_replay_is_bit_exact(make):
     actions = _batched_actions(env, STEPS_AFTER, seed=1)
     actions[:, 1] = actions[:, 0]
     original = _replay(env, td, actions)
-    restored = _reset_to(env, snap)
+    restored = reset_to(env, snap)
     obs, rewards = _replay(env, restored, actions)
     _assert_same((obs[:, 0], rewards[:, 0]), (original[0][:, 0], original[1][:, 0]))
     _assert_same((obs[:, 1], rewards[:, 1]), (original[0][:, 0], original[1][:, 0]))

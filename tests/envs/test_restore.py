@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import Composite, Unbounded
-from torchrl.envs import EnvBase, GymEnv, TransformedEnv
+from torchrl.envs import Compose, EnvBase, GrayScale, GymEnv, ToTensorImage, TransformedEnv
 
 from torchrl_goexplore.envs import (
     ALEBackend,
@@ -18,15 +18,9 @@ from torchrl_goexplore.envs import (
     SnapshotError,
     StateRestoreTransform,
     decode_snapshot,
-    find_restore_transform,
+    reset_to,
 )
 from torchrl_goexplore.envs.snapshot import MAGIC
-
-
-def _reset_to(env, snapshots, **kwargs):
-    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
-    find_restore_transform(env).restore_at_reset(snapshots)
-    return env.reset(**kwargs)
 
 
 def _rollout(env, td, actions, keys=("observation",)):
@@ -89,7 +83,7 @@ def test_batched_ale_restore_replay_is_deterministic(montezuma4):
 
     replays = []
     for _ in range(2):
-        restored = _reset_to(env, snap)
+        restored = reset_to(env, snap)
         assert torch.equal(restored["observation"], obs_at_snapshot)
         assert not restored["done"].any()
         replays.append(_rollout(env, restored, actions))
@@ -115,7 +109,7 @@ def test_batched_ale_partial_restore(montezuma4):
         td = td.clone()
         td["action"] = torch.randint(0, 8, (4,), generator=gen)
         td = env.step(td)["next"].exclude("reward")
-    out = _reset_to(env, snap)
+    out = reset_to(env, snap)
     for i in (0, 2, 3):
         assert torch.equal(out["observation"][i], moved[i])
     assert torch.equal(out["observation"][1], start[1])
@@ -192,7 +186,7 @@ def test_restore_wrong_game_raises():
     mr.reset()
     snap = pong.transform.snapshot()
     with pytest.raises(SnapshotError, match="another environment"):
-        _reset_to(mr, snap)
+        reset_to(mr, snap)
 
 
 # -- ALE: torchrl GymEnv -----------------------------------------------------------------
@@ -222,7 +216,7 @@ def test_gymenv_pong_restore_replay_is_deterministic(obs_type):
     ref_obs, ref_rew, _ = _rollout(env, td, actions)
     assert not torch.equal(ref_obs[-1]["observation"], obs_at_snapshot)
     for _ in range(2):
-        restored = _reset_to(env, snap)
+        restored = reset_to(env, snap)
         assert torch.equal(restored["observation"], obs_at_snapshot)
         obs, rew, _ = _rollout(env, restored, actions)
         _assert_td_equal(obs, ref_obs)
@@ -239,7 +233,7 @@ def test_gymenv_pong_grayscale_restore_returns_stored_screen():
     assert torch.equal(td["observation"], torch.from_numpy(stored.copy()))
     _, _, later = _rollout(env, td, _onehots(30, 6, seed=4))
     assert not torch.equal(later["observation"], td["observation"])
-    restored = _reset_to(env, snap)
+    restored = reset_to(env, snap)
     assert restored["observation"].shape == (210, 160)
     assert torch.equal(restored["observation"], torch.from_numpy(stored.copy()))
     env.close()
@@ -250,7 +244,7 @@ def test_gymenv_reset_without_snapshot_is_plain_reset():
     first = env.reset()["observation"].clone()
     _rollout(env, env.reset(), _onehots(10, 6, seed=5))
     empty = torch.zeros(env.transform.snapshot_size, dtype=torch.uint8)
-    again = _reset_to(env, empty)
+    again = reset_to(env, empty)
     assert torch.equal(again["observation"], first)
     env.close()
 
@@ -283,7 +277,7 @@ def test_fetch_restore_replay_is_bitwise_deterministic(fetch2):
     actions = _fetch_actions(20, seed=1)
     replays = []
     for _ in range(3):
-        restored = _reset_to(env, snap)
+        restored = reset_to(env, snap)
         replays.append(_rollout(env, restored, actions, FETCH_KEYS))
     for obs, rew, _ in replays[1:]:
         _assert_td_equal(obs, replays[0][0])
@@ -300,7 +294,7 @@ def test_fetch_restore_restores_goal(fetch2):
     for sub in env.base_env.envs:
         sub.unwrapped.goal = sub.unwrapped.goal + 0.05
     assert not np.allclose(env.base_env.envs[0].unwrapped.goal, goal[0].numpy())
-    restored = _reset_to(env, snap)
+    restored = reset_to(env, snap)
     assert torch.equal(restored["desired_goal"], goal)
     for i, sub in enumerate(env.base_env.envs):
         np.testing.assert_array_equal(sub.unwrapped.goal, goal[i].numpy())
@@ -313,7 +307,7 @@ def test_fetch_restore_restores_time_limit(fetch2):
     snap = env.transform.snapshot()
     _rollout(env, td, _fetch_actions(9, seed=3), FETCH_KEYS)
     assert [_elapsed(e) for e in env.base_env.envs] == [15, 15]
-    _reset_to(env, snap)
+    reset_to(env, snap)
     assert [_elapsed(e) for e in env.base_env.envs] == [6, 6]
 
 
@@ -333,7 +327,7 @@ def test_fetch_restore_reproduces_original_continuation(fetch2):
     snap = env.transform.snapshot()
     actions = _fetch_actions(20, seed=1)
     ref_obs, ref_rew, _ = _rollout(env, td, actions, FETCH_KEYS)
-    restored = _reset_to(env, snap)
+    restored = reset_to(env, snap)
     obs, rew, _ = _rollout(env, restored, actions, FETCH_KEYS)
     _assert_td_equal(restored.select(*FETCH_KEYS), at_snapshot)
     _assert_td_equal(obs, ref_obs)
@@ -387,3 +381,29 @@ def test_non_gym_env_raises_type_error():
     with pytest.raises(TypeError, match="needs an env with a restore backend"):
         env.reset()
         env.transform.snapshot()
+
+
+# -- the place in the stack: after observation transforms a restore is refused ------------
+def _pong():
+    return GymEnv("ALE/Pong-v5", frame_skip=4, repeat_action_probability=0.0)
+
+
+def test_restore_after_observation_transforms_is_refused():
+    env = TransformedEnv(_pong(), Compose(ToTensorImage(), GrayScale(), StateRestoreTransform()))
+    env.reset()
+    snap = env.transform[2].snapshot()
+    with pytest.raises(TypeError, match="comes after ToTensorImage, GrayScale.*insert_transform"):
+        reset_to(env, snap)
+    env.close()
+
+
+def test_restore_first_in_the_stack_gives_the_transformed_observation():
+    env = TransformedEnv(_pong(), Compose(StateRestoreTransform(), ToTensorImage(), GrayScale()))
+    env.set_seed(0)
+    data = env.rollout(6)
+    snap = env.transform[0].snapshot()
+    env.rollout(4)
+    restored = reset_to(env, snap)
+    assert restored["pixels"].shape == (1, 210, 160) and restored["pixels"].dtype == torch.float32
+    assert torch.equal(restored["pixels"], data[-1]["next", "pixels"])
+    env.close()

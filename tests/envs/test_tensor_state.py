@@ -5,13 +5,7 @@ import torch
 from torchrl.envs import TransformedEnv
 from torchrl.envs.custom.pendulum import PendulumEnv
 
-from torchrl_goexplore.envs import SnapshotError, StateRestoreTransform, find_restore_transform
-
-
-def _reset_to(env, snapshots, **kwargs):
-    """Resets ``env`` to ``snapshots`` through its StateRestoreTransform."""
-    find_restore_transform(env).restore_at_reset(snapshots)
-    return env.reset(**kwargs)
+from torchrl_goexplore.envs import SnapshotError, StateRestoreTransform, reset_to
 
 
 def _env():
@@ -27,7 +21,7 @@ def test_restore_returns_state_at_snapshot_and_replays_exactly():
     actions = torch.linspace(-2, 2, 12).unsqueeze(-1)
 
     def replay():
-        td = _reset_to(env, snap, set_state=True)
+        td = reset_to(env, snap, set_state=True)
         assert torch.equal(td["th"], last["th"])
         assert torch.equal(td["thdot"], last["thdot"])
         out = []
@@ -56,4 +50,4 @@ def test_corrupt_tensor_state_snapshot_is_refused():
     snap = env.transform.snapshot().clone()
     snap[30] ^= 0xFF
     with pytest.raises(SnapshotError, match="corrupt"):
-        _reset_to(env, snap, set_state=True)
+        reset_to(env, snap, set_state=True)

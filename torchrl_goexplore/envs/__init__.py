@@ -13,7 +13,7 @@ from torchrl_goexplore.envs.backends import (
 )
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.frames import DownsampleFrames
-from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform
+from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform, reset_to
 from torchrl_goexplore.envs.robotics import (
     FetchExploreEnvFactory,
     FetchSuccessWrapper,
@@ -61,5 +61,6 @@ __all__ = [
     "is_atari",
     "is_robotics",
     "make_atari",
+    "reset_to",
     "restore_backend_for",
 ]

@@ -115,6 +115,12 @@ class RestoreBackend(abc.ABC):
         """Whether :meth:`observe` must see every reset and step."""
         return False
 
+    @property
+    def restores_after_reset(self) -> bool:
+        """Whether :meth:`restore_after_reset` writes the restored observation into the
+        reset output (then no transform may come between the env and the restore)."""
+        return False
+
     def observe(
         self, tensordict: TensorDictBase, next_tensordict: TensorDictBase | None = None
     ) -> None:
@@ -235,6 +241,10 @@ class GymEnvBackend(_GymSimBackend):
             obs = self.sim_backend.restore(self.sims[0], payloads[0])
             tensordict_reset.update(dict(self.env.read_obs(obs).items()))
         return tensordict_reset
+
+    @property
+    def restores_after_reset(self) -> bool:
+        return True
 
     def replay(
         self, tensordict_reset: TensorDictBase, index: int, actions: np.ndarray

@@ -31,6 +31,8 @@ and the no-ops after a reset.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -40,7 +42,7 @@ from torchrl.envs import EnvBase, Transform, TransformedEnv
 from torchrl_goexplore.envs.backends import RestoreBackend, restore_backend_for
 from torchrl_goexplore.envs.snapshot import SnapshotError
 
-__all__ = ["StateRestoreTransform", "find_restore_transform"]
+__all__ = ["StateRestoreTransform", "find_restore_transform", "reset_to"]
 
 
 class StateRestoreTransform(Transform):
@@ -72,7 +74,13 @@ class StateRestoreTransform(Transform):
         snapshot_on_step: write a snapshot into the output of every reset and step (and
             declare it in the specs).
 
+    Put it first in a ``TransformedEnv``'s stack, next to the base env, so that every other
+    transform processes restored observations as it processes those of an ordinary reset
+    (the exploration collector inserts it there). A ``GymEnv`` restores after the env's
+    reset, so there a restore through a transform placed above others is refused.
+
     Raises:
+        TypeError: on a restore of a ``GymEnv``, the transform placed after others.
         SnapshotError: on reset, an entry of ``sim_state`` to restore that is neither all
             zeros nor a valid snapshot of this env (marker, version, backend, fingerprint,
             length, checksum), or a ``sim_state`` of the wrong dtype or shape.
@@ -273,6 +281,8 @@ class StateRestoreTransform(Transform):
         pending, self._pending = self._pending, None
         backend = self.backend
         if pending is not None:
+            if backend.restores_after_reset:
+                self._check_next_to_the_env()
             tensordict_reset = backend.restore_after_reset(tensordict_reset, pending)
         if backend.observes_steps:
             backend.observe(tensordict_reset)
@@ -281,6 +291,19 @@ class StateRestoreTransform(Transform):
             device = tensordict_reset.device
             tensordict_reset.set(self.snapshot_key, snap if device is None else snap.to(device))
         return tensordict_reset
+
+    def _check_next_to_the_env(self) -> None:
+        """Refuses a place above other transforms where the backend writes the restored
+        observation: the transforms below would not have processed it."""
+        below = self.parent.transform if self.parent is not None else None
+        below = list(getattr(below, "transforms", [below] if below is not None else []))
+        if below:
+            names = ", ".join(type(t).__name__ for t in below)
+            raise TypeError(
+                f"StateRestoreTransform comes after {names} in the stack: a restore would "
+                "hand them the raw restored observation unprocessed. Put it first, next to "
+                "the base env: env.insert_transform(0, StateRestoreTransform())"
+            )
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         if self._observes is None:
@@ -317,3 +340,38 @@ def find_restore_transform(env: EnvBase | None) -> StateRestoreTransform | None:
         if isinstance(t, StateRestoreTransform):
             return t
     return None
+
+
+def reset_to(
+    env: EnvBase,
+    snapshots: torch.Tensor,
+    tensordict: TensorDictBase | None = None,
+    **kwargs: Any,
+) -> TensorDictBase:
+    """Resets ``env`` to ``snapshots`` through the :class:`StateRestoreTransform` of its
+    stack (:meth:`StateRestoreTransform.restore_at_reset`, then ``env.reset``).
+
+    Args:
+        env: a transformed env with a :class:`StateRestoreTransform`.
+        snapshots: ``uint8 [*batch, snapshot_size]`` (all-zero entries: ordinary resets).
+        tensordict: the reset's input (e.g. a ``_reset`` mask), if any.
+        **kwargs: passed on to ``env.reset`` (e.g. ``set_state=True``).
+
+    Raises:
+        TypeError: ``env`` has no :class:`StateRestoreTransform`.
+
+    Examples:
+        >>> from torchrl.envs import GymEnv, TransformedEnv
+        >>> env = TransformedEnv(GymEnv("Hopper-v5"), StateRestoreTransform())
+        >>> data = env.rollout(3)
+        >>> td = reset_to(env, env.transform.snapshot())
+        >>> torch.equal(td["observation"], data[-1]["next", "observation"])
+        True
+    """
+    restore = find_restore_transform(env)
+    if restore is None:
+        raise TypeError(
+            f"env must be a TransformedEnv with a StateRestoreTransform, got {type(env).__name__}"
+        )
+    restore.restore_at_reset(snapshots)
+    return env.reset(tensordict, **kwargs)
