@@ -41,6 +41,21 @@ def _frames_axis(ax: Any) -> None:
     ax.xaxis.set_major_formatter(EngFormatter(sep=""))
 
 
+def _history_panels(
+    history: list[dict[str, Any]], frames: np.ndarray, panels: list[tuple[str, str]]
+) -> tuple[Any, np.ndarray]:
+    """One panel per ``(key, title)`` of the history against frames (``None``: gaps)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
+    axes = np.atleast_1d(axes)
+    for ax, (key, label) in zip(axes, panels):
+        values = [np.nan if h.get(key) is None else h[key] for h in history]
+        ax.plot(frames, values)
+        _frames_axis(ax)
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+    return fig, axes
+
+
 def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
     """Cells, rooms (when known) and best score against frames, one panel each."""
     frames = np.array([h["frames"] for h in history], dtype=np.float64)
@@ -49,13 +64,7 @@ def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
         panels.insert(1, ("rooms", "rooms"))
     if history and history[-1].get("max_score") is not None:
         panels.append(("max_score", "best end-of-episode score"))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
-    for ax, (key, label) in zip(np.atleast_1d(axes), panels):
-        values = [np.nan if h.get(key) is None else h[key] for h in history]
-        ax.plot(frames, values)
-        _frames_axis(ax)
-        ax.set_title(label)
-        ax.grid(alpha=0.3)
+    fig, _ = _history_panels(history, frames, panels)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -184,15 +193,8 @@ def plot_policy_explore(history: list[dict[str, Any]], path: str | Path) -> None
         ("max_score", "best score from the start"),
         ("return_success", "return success (last attempts)"),
     ]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2))
-    for ax, (key, label) in zip(np.atleast_1d(axes), panels):
-        values = [np.nan if h.get(key) is None else h[key] for h in history]
-        ax.plot(frames, values)
-        _frames_axis(ax)
-        ax.set_title(label)
-        ax.grid(alpha=0.3)
-        if key == "return_success":
-            ax.set_ylim(0, 1.05)
+    fig, axes = _history_panels(history, frames, panels)
+    axes[-1].set_ylim(0, 1.05)  # the return success, a fraction
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

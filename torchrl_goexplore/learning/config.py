@@ -14,7 +14,17 @@ import argparse
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-__all__ = ["PPOConfig", "add_ppo_arguments", "merge_settings", "ppo_overrides"]
+import torch
+
+from torchrl_goexplore.collectors.workers import BACKENDS
+
+__all__ = [
+    "PPOConfig",
+    "add_ppo_arguments",
+    "check_placement",
+    "merge_settings",
+    "ppo_overrides",
+]
 
 
 @dataclass
@@ -98,6 +108,34 @@ class PPOConfig:
                 f"unknown PPO settings {sorted(unknown)}; the settings are {sorted(known)}"
             )
         return cls(**values)
+
+
+def check_placement(backend: str, workers: int, ray_address: str | None, device: str) -> None:
+    """Checks where a learning system runs: its workers' backend, the Ray address and the
+    learner's device (both systems' configs call it).
+
+    Raises:
+        ValueError: an unknown backend, ``"ray"`` without workers, a Ray address without
+            ``"ray"``, or a string that names no torch device.
+
+    Examples:
+        >>> check_placement("ray", 0, None, "cpu")
+        Traceback (most recent call last):
+        ...
+        ValueError: backend 'ray' needs workers >= 1 (the actors)
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "ray" and workers < 1:
+        raise ValueError("backend 'ray' needs workers >= 1 (the actors)")
+    if ray_address is not None and backend != "ray":
+        raise ValueError("ray_address needs backend 'ray'")
+    try:
+        torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(
+            f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got {device!r}"
+        ) from None
 
 
 def merge_settings(stored: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:

@@ -18,12 +18,16 @@ and is reset where ``is_init`` is set (add :class:`~torchrl.envs.InitTracker` an
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictModule
 from torch import nn
-from torch.distributions import Categorical
 from torchrl.modules import GRUModule, ProbabilisticActor
 
-from torchrl_goexplore.modules.policies import CONV_DTYPES, AtariTorso, SharedTorsoCritic
+from torchrl_goexplore.modules.policies import (
+    CONV_DTYPES,
+    AtariTorso,
+    SharedTorsoCritic,
+    recurrent_actor_critic,
+)
 
 __all__ = ["JointHead", "TemperedLogits", "make_goal_conditioned_actor_critic"]
 
@@ -155,11 +159,4 @@ def make_goal_conditioned_actor_critic(
         TemperedLogits(hidden, num_actions), ["features", "embed", temperature_key], ["logits"]
     )
     value_head = TensorDictModule(JointHead(hidden, 1), ["features", "embed"], ["state_value"])
-    actor = ProbabilisticActor(
-        TensorDictSequential(torso, gru, policy_head),
-        in_keys=["logits"],
-        distribution_class=Categorical,
-        return_log_prob=True,
-    )
-    critic = SharedTorsoCritic(TensorDictSequential(torso, gru), value_head)
-    return actor, critic, gru
+    return recurrent_actor_critic(torso, gru, policy_head, value_head)

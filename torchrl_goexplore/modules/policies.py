@@ -29,6 +29,7 @@ __all__ = [
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
     "make_mlp_actor_critic",
+    "recurrent_actor_critic",
 ]
 
 
@@ -209,6 +210,18 @@ def make_atari_actor_critic(
     gru = GRUModule(input_size=hidden, hidden_size=hidden, in_key="embed", out_key="features")
     policy_head = TensorDictModule(nn.Linear(hidden, num_actions), ["features"], ["logits"])
     value_head = TensorDictModule(nn.Linear(hidden, 1), ["features"], ["state_value"])
+    return recurrent_actor_critic(torso, gru, policy_head, value_head)
+
+
+def recurrent_actor_critic(
+    torso: TensorDictModule,
+    gru: GRUModule,
+    policy_head: TensorDictModule,
+    value_head: TensorDictModule,
+) -> tuple[ProbabilisticActor, SharedTorsoCritic, GRUModule]:
+    """``(actor, critic, gru)`` of a discrete recurrent policy: the actor samples from the
+    categorical of ``policy_head``'s ``"logits"`` (with its log-probability), and the
+    critic's ``value_head`` shares the torso and the GRU."""
     actor = ProbabilisticActor(
         TensorDictSequential(torso, gru, policy_head),
         in_keys=["logits"],

@@ -5,11 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import torch
-
-from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.envs.atari import is_atari
-from torchrl_goexplore.learning.config import PPOConfig
+from torchrl_goexplore.learning.config import PPOConfig, check_placement
 from torchrl_goexplore.policy_explore.atari import goal_task_names, make_cells
 from torchrl_goexplore.tasks import get_task
 
@@ -143,19 +140,7 @@ class PolicyExploreConfig:
             raise ValueError(
                 f"workers must be <= {envs} (the envs and SIL actors), got {self.workers}"
             )
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.backend == "ray" and self.workers < 1:
-            raise ValueError("backend 'ray' needs workers >= 1 (the actors)")
-        if self.ray_address is not None and self.backend != "ray":
-            raise ValueError("ray_address needs backend 'ray'")
-        try:
-            torch.device(self.device)
-        except (RuntimeError, TypeError):
-            raise ValueError(
-                f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got "
-                f"{self.device!r}"
-            ) from None
+        check_placement(self.backend, self.workers, self.ray_address, self.device)
         if self.ppo.minibatches > self.num_envs:
             raise ValueError(
                 f"minibatches ({self.ppo.minibatches}) must be <= num_envs ({self.num_envs}): "

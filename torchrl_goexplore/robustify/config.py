@@ -5,10 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import torch
-
-from torchrl_goexplore.collectors.workers import BACKENDS
-from torchrl_goexplore.learning.config import PPOConfig
+from torchrl_goexplore.learning.config import PPOConfig, check_placement
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 
 __all__ = ["RobustifyConfig"]
@@ -110,20 +107,8 @@ class RobustifyConfig:
             )
         if self.workers < 0:
             raise ValueError(f"workers must be >= 0, got {self.workers}")
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.backend == "ray" and self.workers < 1:
-            raise ValueError("backend='ray' needs workers >= 1 (the actors)")
-        if self.ray_address is not None and self.backend != "ray":
-            raise ValueError("ray_address needs backend='ray'")
         if self.workers and self.env_workers:
             raise ValueError(
                 "workers and env_workers cannot both be set: collector workers step their own envs"
             )
-        try:
-            torch.device(self.device)
-        except (RuntimeError, TypeError):
-            raise ValueError(
-                f"device must name a torch device ('cpu', 'cuda', 'cuda:1', ...), got "
-                f"{self.device!r}"
-            ) from None
+        check_placement(self.backend, self.workers, self.ray_address, self.device)
