@@ -41,6 +41,13 @@ class PendulumCells(CellRepresentation):
         return torch.floor(obs.reshape(obs.shape[0], -1)[:, 0].double() / 0.3).long() + 100
 
 
+class _PongRamCells(CellRepresentation):
+    """Pong: one RAM byte (the ball's x) as the cell."""
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs.reshape(obs.shape[0], -1)[:, 49].long()
+
+
 def hopper() -> GymEnv:
     return GymEnv("Hopper-v5")
 
@@ -213,7 +220,8 @@ def test_kernel_results_of_turns_keep_the_order_of_snapshots():
     """Four rollouts on a 1-entry env: results come back in the order they were sent."""
     kernel = ExplorationKernel(hopper, TorsoCells(), num_envs=4, seed=0, env_seed=0)
     try:
-        cell, snap, _, _ = kernel.start_cell()
+        cell, snap, _, _, frames = kernel.start_cell()
+        assert frames == 1  # a MuJoCo step is one frame
         out = kernel.run([snap] * 4, np.zeros(4), np.zeros(4, dtype=np.int64), 5)
         assert out["actions"].shape == (4, 5, 3) and out["valid"][:, 0].all()
         assert set(out["cand_env"].tolist()) <= {0, 1, 2, 3}
@@ -263,3 +271,51 @@ def test_domain_cells_on_an_env_without_ram_say_what_they_read():
 
     with pytest.raises(KeyError, match="console RAM .* obs_type='ram'.*'pixels'"):
         GoExploreCollector(pixels, cell_repr=MontezumaCells(), frames_per_batch=20, steps=10)
+
+
+# -- the frames a step counts come from the env ---------------------------------------------
+@pytest.mark.parametrize(
+    ("make_env", "frames"),
+    [
+        (lambda: GymEnv("ALE/Pong-v5", frame_skip=4, repeat_action_probability=0.0), 4),
+        (lambda: GymEnv("ALE/Pong-v5", frame_skip=2, repeat_action_probability=0.0), 2),
+        (lambda: GymEnv("Hopper-v5"), 1),
+        (lambda: GymEnv("Hopper-v5", frame_skip=3), 3),
+    ],
+)
+def test_frames_per_step_is_read_from_the_env(make_env, frames):
+    explored = make_exploration_env(make_env)
+    try:
+        assert explored.frames_per_step == frames
+    finally:
+        explored.env.close()
+
+
+def test_the_collector_counts_the_envs_frames():
+    from torchrl_goexplore.envs import AtariExploreEnvFactory
+
+    collector = GoExploreCollector(
+        AtariExploreEnvFactory("ALE/Pong-v5", obs_type="ram"),
+        cell_repr=_PongRamCells(),
+        frames_per_batch=20,
+        steps=10,
+        total_frames=80,
+        seed=0,
+    )
+    try:
+        assert collector.frames_per_step == 4
+        batch = next(iter(collector))
+        assert collector.frames == 4 * int(batch["collector", "mask"].sum())
+    finally:
+        collector.shutdown()
+
+
+def test_len_is_refused_with_the_reason():
+    collector = GoExploreCollector(
+        hopper, cell_repr=TorsoCells(), frames_per_batch=20, steps=10, total_frames=40, seed=0
+    )
+    try:
+        with pytest.raises(TypeError, match="depend on how often episodes end"):
+            len(collector)
+    finally:
+        collector.shutdown()

@@ -16,6 +16,7 @@ __all__ = [
     "AtariExploreEnvFactory",
     "EndOnLifeLoss",
     "is_atari",
+    "frames_per_step",
     "make_atari",
     "sticky_action_prob",
 ]
@@ -130,3 +131,28 @@ def sticky_action_prob(env: Any) -> float:
     if ale is None:
         return 0.0
     return float(ale.getFloat("repeat_action_probability"))
+
+
+def frames_per_step(env: Any) -> int:
+    """The emulator frames one step of the gymnasium ``env`` advances: ALE's frame skip
+    (the frames the paper counts), 1 for an env that is not an ALE game.
+
+    Raises:
+        ValueError: an ALE env with a random frame skip (a range), whose frames per step
+            vary.
+
+    Examples:
+        >>> frames_per_step(make_atari("ALE/Pong-v5"))
+        4
+        >>> frames_per_step(make_atari("ALE/Pong-v5", frameskip=1))
+        1
+    """
+    unwrapped = getattr(env, "unwrapped", None)
+    if getattr(unwrapped, "ale", None) is None:
+        return 1
+    skip = getattr(unwrapped, "_frameskip", 1)
+    if not isinstance(skip, int):
+        raise ValueError(
+            f"the ALE env skips a random number of frames ({skip}): give frames_per_step"
+        )
+    return skip

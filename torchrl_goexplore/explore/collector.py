@@ -71,15 +71,14 @@ class GoExploreCollector(BaseCollector):
 
     Keyword Args:
         cell_repr: the cell representation.
-        frames_per_batch: env steps an iteration explores and a batch holds:
-            ``K x steps`` for ``K`` cells selected an iteration (10,000: the paper's 100
-            cells of 100 steps). Must be a multiple of ``steps``; rollouts that end early
-            leave masked steps (``("collector", "mask")``).
-        total_frames: stop after this many frames (``-1`` for no limit); frames count
-            ``frames_per_step`` a step, as the paper counts Atari frames.
+        frames_per_batch: env steps an iteration explores and a batch holds, ``K x steps``
+            for ``K`` cells an iteration (10,000: 100 cells of 100 steps, the paper's); steps
+            after an episode's end are masked (``("collector", "mask")``), count no frames.
+        total_frames: stop after this many frames (``-1``: never), ``frames_per_step`` a step.
         steps: exploration steps per rollout (L, 100).
-        frames_per_step: emulator frames per env step (4 for Atari with frame skip 4, 1 for
-            robotics).
+        frames_per_step: emulator frames per env step; ``None`` reads it from the env: the
+            ALE's frame skip (4 for :class:`~torchrl_goexplore.envs.AtariExploreEnvFactory`),
+            a torchrl ``GymEnv``'s ``frame_skip`` elsewhere, else 1.
         num_workers: workers; the cells of an iteration are split among them.
         weights: the cell-selection rule.
         archive: continue from an existing archive (resume).
@@ -89,8 +88,7 @@ class GoExploreCollector(BaseCollector):
         continuous_std: std of the Gaussian before ``tanh`` for continuous actions.
         snapshot_size: fixed snapshot size in bytes (a default per backend if None).
         record_finished_min_score: also keep every finished episode scoring at least this
-            (all successes on robotics, for diverse demonstrations); ``None`` keeps only the
-            best one, in the end-of-episode cell.
+            (robotics: all successes, diverse demonstrations); ``None``: only the best one.
         seed: seed of selection, policies and envs.
         backend: where workers run: ``"process"`` (spawned processes of this machine; one
             worker runs in the collector's own process) or ``"ray"`` (Ray actors, see
@@ -100,8 +98,8 @@ class GoExploreCollector(BaseCollector):
         keep_observations: put the observations in the batches (root: before each action,
             ``"next"``: after it), for learners that train on them; off by default, as
             exploration reads only cells.
-        ray_address: the Ray cluster to join (``"auto"``, ``"ray://host:10001"``); ``None``
-            starts a local Ray instance unless Ray is already initialised.
+        ray_address: the Ray cluster to join (``"auto"``, ``"ray://host:10001"``); ``None``:
+            a local Ray instance unless Ray is already initialised.
 
     Examples:
         >>> from torchrl_goexplore.envs import AtariExploreEnvFactory
@@ -109,24 +107,21 @@ class GoExploreCollector(BaseCollector):
         >>> collector = GoExploreCollector(
         ...     AtariExploreEnvFactory("ALE/MontezumaRevenge-v5"), cell_repr=MontezumaCells(),
         ...     frames_per_batch=40, steps=10, total_frames=400)
-        >>> shapes = {tuple(batch.shape) for batch in collector}
-        >>> shapes
+        >>> {tuple(batch.shape) for batch in collector}
         {(4, 10)}
         >>> collector.frames >= 400  # 4 frames a step; rollouts end early on a lost life
         True
         >>> collector.close()
 
-        A TorchRL env of a gymnasium MuJoCo task, with cells of one's own (the torso's
-        height on a 10 cm grid):
+        A TorchRL env of a gymnasium MuJoCo task, cells of one's own (the torso's height):
 
         >>> from torchrl.envs import GymEnv
         >>> from torchrl_goexplore.cells import CellRepresentation
         >>> class HeightCells(CellRepresentation):
         ...     def cells(self, obs):
         ...         return (obs[..., 0] * 10).floor().long()
-        >>> collector = GoExploreCollector(
-        ...     lambda: GymEnv("Hopper-v5"), cell_repr=HeightCells(), frames_per_batch=20,
-        ...     steps=10, frames_per_step=1, total_frames=40)
+        >>> collector = GoExploreCollector(lambda: GymEnv("Hopper-v5"),
+        ...     cell_repr=HeightCells(), frames_per_batch=20, steps=10, total_frames=40)
         >>> {tuple(batch["action"].shape) for batch in collector}
         {(2, 10, 3)}
         >>> collector.close()
@@ -141,7 +136,7 @@ class GoExploreCollector(BaseCollector):
         frames_per_batch: int = 10_000,
         total_frames: int = -1,
         steps: int = 100,
-        frames_per_step: int = 4,
+        frames_per_step: int | None = None,
         num_workers: int = 1,
         weights: SelectionWeights | None = None,
         archive: Archive | None = None,
@@ -172,8 +167,8 @@ class GoExploreCollector(BaseCollector):
                 f"num_workers must be in 1..{num_cells} (the cells an iteration, "
                 f"frames_per_batch / steps), got {num_workers}"
             )
-        if frames_per_step < 1:
-            raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
+        if frames_per_step is not None and frames_per_step < 1:
+            raise ValueError(f"frames_per_step must be >= 1 or None, got {frames_per_step}")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         in_process = num_workers == 1 and backend == "process"
@@ -188,7 +183,6 @@ class GoExploreCollector(BaseCollector):
         self.total_frames = total_frames
         # a batch holds up to num_cells x steps env steps (fewer when episodes end)
         self.frames_per_batch = self.requested_frames_per_batch = frames_per_batch
-        self.frames_per_step = frames_per_step
         self.dynamic = dynamic
         self.dynamic_repr = None if dynamic is None else DynamicRepresentation(dynamic, cell_repr)
         self.record_finished_min_score = record_finished_min_score
@@ -219,7 +213,9 @@ class GoExploreCollector(BaseCollector):
             ray_address=ray_address,
         )
         self.num_workers = num_workers
-        start_cell, start_snap, action_shape, action_dtype = self._workers.call("start_cell")[0]
+        start = self._workers.call("start_cell")[0]
+        start_cell, start_snap, action_shape, action_dtype, env_frames = start
+        self.frames_per_step = frames_per_step or env_frames
         self.start_snapshot = start_snap
         if archive is None:
             archive = Archive(
@@ -284,6 +280,13 @@ class GoExploreCollector(BaseCollector):
         ids = [worker_ids] if isinstance(worker_ids, int) else worker_ids
         ids = list(range(len(self._workers))) if ids is None else list(ids)
         self._workers.call("load_policy_weights", [(source,)] * len(ids), ids)
+
+    def __len__(self) -> int:
+        # masked steps (after an episode's end) count no frames: no count of batches holds
+        raise TypeError(
+            "GoExploreCollector has no len(): the batches until total_frames depend on how "
+            "often episodes end; follow collector.frames against collector.total_frames"
+        )
 
     def shutdown(
         self, timeout: float | None = None, close_env: bool = True, raise_on_error: bool = True

@@ -17,7 +17,7 @@ import gymnasium as gym
 from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.batched_envs import BatchedEnvBase
 
-from torchrl_goexplore.envs.atari import sticky_action_prob
+from torchrl_goexplore.envs.atari import frames_per_step, sticky_action_prob
 from torchrl_goexplore.envs.backends import TensorStateBackend
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.restore import StateRestoreTransform, find_restore_transform
@@ -47,6 +47,20 @@ class ExplorationEnv:
     snapshot_key: str
     snapshot_size: int
     entries: int
+
+    @property
+    def frames_per_step(self) -> int:
+        """The frames one env step counts: the emulator's frame skip on Atari (as the paper
+        counts frames), times the steps a torchrl ``GymEnv``'s own ``frame_skip`` repeats
+        on other envs; 1 where the env's simulators are out of reach."""
+        sims = getattr(self.restore.backend, "sims", []) if self.restore is not None else []
+        if not sims:
+            return 1
+        per_sim = frames_per_step(sims[0])
+        if per_sim == 1:  # torchrl repeats the step itself for envs other than ALE
+            base = self.env.base_env if isinstance(self.env, TransformedEnv) else self.env
+            per_sim = int(getattr(base, "frame_skip", 1) or 1)
+        return per_sim
 
     @property
     def unbatched(self) -> bool:

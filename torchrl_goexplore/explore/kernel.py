@@ -393,11 +393,11 @@ class ExplorationKernel:
         with torch.no_grad():
             weights.to_module(self.policy, inplace=True)
 
-    def start_cell(self) -> tuple[int, bytes, tuple[int, ...], np.dtype]:
-        """:meth:`start` without the tensordict, with the layout of one action (what a
-        remote worker sends back)."""
+    def start_cell(self) -> tuple[int, bytes, tuple[int, ...], np.dtype, int]:
+        """:meth:`start` without the tensordict, with the layout of one action and the
+        frames a step counts (what a remote worker sends back)."""
         cell, snap, _ = self.start()
-        return cell, snap, self.action_shape, self.action_dtype
+        return cell, snap, self.action_shape, self.action_dtype, self.explored.frames_per_step
 
 
 def _concat_turns(turns: list[dict[str, Any]], starts: list[int]) -> dict[str, Any]:

@@ -16,8 +16,6 @@ from typing import Any
 
 import torch
 
-from torchrl_goexplore.collectors.workers import BACKENDS
-
 __all__ = [
     "PPOConfig",
     "add_ppo_arguments",
@@ -110,22 +108,24 @@ class PPOConfig:
         return cls(**values)
 
 
-def check_placement(backend: str, workers: int, ray_address: str | None, device: str) -> None:
-    """Checks where a learning system runs: its workers' backend, the Ray address and the
-    learner's device (both systems' configs call it).
+def check_placement(
+    backend: str, backends: tuple[str, ...], workers: int, ray_address: str | None, device: str
+) -> None:
+    """Checks where a learning system runs: its workers' backend (one of ``backends``), the
+    Ray address and the learner's device (both systems' configs call it).
 
     Raises:
         ValueError: an unknown backend, ``"ray"`` without workers, a Ray address without
             ``"ray"``, or a string that names no torch device.
 
     Examples:
-        >>> check_placement("ray", 0, None, "cpu")
+        >>> check_placement("ray", ("process", "ray"), 0, None, "cpu")
         Traceback (most recent call last):
         ...
         ValueError: backend 'ray' needs workers >= 1 (the actors)
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend not in backends:
+        raise ValueError(f"backend must be one of {backends}, got {backend!r}")
     if backend == "ray" and workers < 1:
         raise ValueError("backend 'ray' needs workers >= 1 (the actors)")
     if ray_address is not None and backend != "ray":

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.envs.atari import is_atari
 from torchrl_goexplore.learning.config import PPOConfig, check_placement
 from torchrl_goexplore.policy_explore.atari import goal_task_names, make_cells
@@ -140,7 +141,7 @@ class PolicyExploreConfig:
             raise ValueError(
                 f"workers must be <= {envs} (the envs and SIL actors), got {self.workers}"
             )
-        check_placement(self.backend, self.workers, self.ray_address, self.device)
+        check_placement(self.backend, BACKENDS, self.workers, self.ray_address, self.device)
         if self.ppo.minibatches > self.num_envs:
             raise ValueError(
                 f"minibatches ({self.ppo.minibatches}) must be <= num_envs ({self.num_envs}): "

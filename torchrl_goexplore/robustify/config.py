@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import PPOConfig, check_placement
 from torchrl_goexplore.robustify.tasks import RobustifyTask
 
@@ -111,4 +112,4 @@ class RobustifyConfig:
             raise ValueError(
                 "workers and env_workers cannot both be set: collector workers step their own envs"
             )
-        check_placement(self.backend, self.workers, self.ray_address, self.device)
+        check_placement(self.backend, BACKENDS, self.workers, self.ray_address, self.device)
