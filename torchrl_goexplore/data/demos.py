@@ -23,6 +23,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_goexplore.data.extract import ArchiveTrajectory
+from torchrl_goexplore.envs.backends import step_actions
 from torchrl_goexplore.envs.snapshot_backends import find_backend
 
 __all__ = [
@@ -196,8 +197,5 @@ def restore_demo(env: Any, demo: TensorDict, i: int) -> Any:
     backend = find_backend(env)
     j, snap = demo_snapshot(demo, i)
     obs = backend.load(env, snap)
-    actions = demo["action"]
-    for t in range(j, i):
-        a = actions[t]
-        obs, *_ = env.step(int(a) if a.dim() == 0 else a.numpy())
-    return obs
+    replayed = step_actions(env, demo["action"][j:i].numpy())
+    return obs if replayed is None else replayed

@@ -45,6 +45,7 @@ __all__ = [
     "RestoreBackend",
     "TensorStateBackend",
     "restore_backend_for",
+    "step_actions",
 ]
 
 
@@ -149,16 +150,6 @@ class _GymSimBackend(RestoreBackend):
     def decode(self, index: int, snapshot: np.ndarray) -> bytes:
         return self.sim_backend.decode(self.sims[index], snapshot)
 
-    def _replayed(self, index: int, actions: np.ndarray) -> Any:
-        """The observation after stepping sim ``index`` with ``actions``."""
-        sim, obs = self.sims[index], None
-        discrete = actions.ndim == 1 and not np.issubdtype(actions.dtype, np.floating)
-        for action in actions:
-            obs, _, terminated, truncated, _ = sim.step(int(action) if discrete else action)
-            if terminated or truncated:
-                obs, _ = sim.reset()
-        return obs
-
 
 class BatchedGymBackend(_GymSimBackend):
     """The restore backend of a :class:`~torchrl_goexplore.envs.BatchedGymEnv`.
@@ -249,7 +240,7 @@ class GymEnvBackend(_GymSimBackend):
     def replay(
         self, tensordict_reset: TensorDictBase, index: int, actions: np.ndarray
     ) -> TensorDictBase:
-        obs = self._replayed(index, actions)
+        obs = step_actions(self.sims[index], actions)
         return tensordict_reset.update(dict(self.env.read_obs(obs).items()))
 
 
@@ -408,3 +399,24 @@ def restore_backend_for(env: EnvBase, snapshot_key: str = "sim_state") -> Restor
         f"torchrl GymEnv / GymWrapper, a TorchRL env with set_state, or an env defining "
         f"restore_backend(); got {type(env).__name__}"
     )
+
+
+def step_actions(sim: Any, actions: np.ndarray) -> Any:
+    """Steps the gymnasium env ``sim`` with ``actions`` (``[T, *action_shape]``; indices for
+    discrete actions), resetting it where an episode ends; returns the last observation
+    (``None`` for no actions).
+
+    Examples:
+        >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv
+        >>> env = CodeCorridorEnv(length=4, num_actions=2, max_steps=10, code_seed=0)
+        >>> _ = env.reset(seed=0)
+        >>> step_actions(env, env.code[:2].astype(np.int64)).argmax()  # two cells along
+        np.int64(2)
+    """
+    obs = None
+    discrete = actions.ndim == 1 and not np.issubdtype(actions.dtype, np.floating)
+    for action in actions:
+        obs, _, terminated, truncated, _ = sim.step(int(action) if discrete else action)
+        if terminated or truncated:
+            obs, _ = sim.reset()
+    return obs

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
+from torchrl_goexplore.envs.backends import step_actions
 from torchrl_goexplore.robustify.curriculum import VIRTUAL_DEMO, sample_start
 
 __all__ = ["ROLES", "DemoEpisode", "DemoStarts", "run_noops", "start_settings"]
@@ -205,9 +206,4 @@ def _sil_target(action: torch.Tensor) -> np.ndarray:
 def run_noops(env: Any, count: int, noop_action: int = 0) -> Any:
     """Steps the gymnasium ``env`` ``count`` times with the no-op (SI 13), resetting where an
     episode ends; the last observation, or ``None`` for ``count=0``."""
-    obs = None
-    for _ in range(count):
-        obs, _, terminated, truncated, _ = env.step(noop_action)
-        if terminated or truncated:
-            obs, _ = env.reset()
-    return obs
+    return step_actions(env, np.full(count, noop_action, dtype=np.int64))
