@@ -4,14 +4,19 @@ Both do the same work on the same game: pick start cells by count weight, restor
 act with repeated random actions (frame skip 4) for up to 100 steps or the episode's end,
 read the RAM cell, and clone the state where a cell is new or better. Prints one JSON line.
 
+The machine's speed drifts by more than the gap between the two over a minute, so the two
+run in ``--rounds`` alternating rounds (plain loop first in odd rounds, the collector first
+in even ones), each from a fresh start; ``ratio`` is the median of the rounds' ratios.
+
     python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
-        --workers 1
+        --workers 1 --rounds 3
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 
 import numpy as np
@@ -123,28 +128,46 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-plain", action="store_true")
     parser.add_argument(
+        "--rounds", type=int, default=3, help="alternating rounds of the two (median ratio)"
+    )
+    parser.add_argument(
         "--backend", choices=("process", "ray"), default="process", help="where workers run"
     )
     parser.add_argument(
         "--x-repeat", type=int, default=2, help="Montezuma cells' x stretch (the default 2)"
     )
     args = parser.parse_args()
+    if args.rounds < 1:
+        raise SystemExit(f"--rounds must be >= 1, got {args.rounds}")
     result = {
         "env": args.env,
         "workers": args.workers,
         "backend": args.backend,
         "frames_requested": args.frames,
         "x_repeat": args.x_repeat,
+        "rounds": [],
     }
+    for index in range(args.rounds):
+        runs = {}
+        order = ("plain_loop", "collector") if index % 2 == 0 else ("collector", "plain_loop")
+        for name in order:
+            if name == "plain_loop" and not args.skip_plain:
+                runs[name] = plain_loop(args.env, args.frames, args.seed, args.x_repeat)
+            elif name == "collector":
+                runs[name] = collector_run(
+                    args.env, args.frames, args.seed, args.workers, args.x_repeat, args.backend
+                )
+        if not args.skip_plain:
+            rate = {k: v["frames_per_second"] for k, v in runs.items()}
+            runs["ratio"] = rate["collector"] / rate["plain_loop"]
+        result["rounds"].append(runs)
+    for name in ("plain_loop", "collector"):
+        rates = [r[name]["frames_per_second"] for r in result["rounds"] if name in r]
+        if rates:
+            cells = result["rounds"][0][name]["cells"]  # each round runs the same work
+            result[name] = {"frames_per_second": statistics.median(rates), "cells": cells}
     if not args.skip_plain:
-        result["plain_loop"] = plain_loop(args.env, args.frames, args.seed, args.x_repeat)
-    result["collector"] = collector_run(
-        args.env, args.frames, args.seed, args.workers, args.x_repeat, args.backend
-    )
-    if not args.skip_plain:
-        result["ratio"] = (
-            result["collector"]["frames_per_second"] / result["plain_loop"]["frames_per_second"]
-        )
+        result["ratio"] = statistics.median(r["ratio"] for r in result["rounds"])
     print(json.dumps(result))
 
 

@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     rng = random.Random(args.seed)
     out = Path(args.out or tempfile.mkdtemp(prefix="kill_resume_")) / "run"
-    run = RunFolder(out)
+    run = RunFolder(out, "explore")
     log = out.parent / "explore.log"
     frames_goal = 10**9  # the kills end the runs; the last resume gets a real target
     proc = _start(_command(args, out, resume=False, frames=frames_goal), log)

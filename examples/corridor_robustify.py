@@ -13,6 +13,10 @@ import argparse
 from pathlib import Path
 
 import torch
+from torch import nn
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data.replay_buffers import SamplerWithoutReplacement
+from torchrl.modules import set_recurrent_mode
 from torchrl.record.loggers import CSVLogger
 from tqdm import tqdm
 from utils_robustify import make_training, write_summary
@@ -20,12 +24,7 @@ from utils_robustify import make_training, write_summary
 from torchrl_goexplore.data import extract_atari_demo, replay_demonstration
 from torchrl_goexplore.envs.toy import CorridorCells
 from torchrl_goexplore.explore import GoExploreCollector
-from torchrl_goexplore.learning import (
-    PPOConfig,
-    compute_advantages,
-    ppo_sil_update,
-    stale_actor_keys,
-)
+from torchrl_goexplore.learning import PPOConfig, next_state_values, stale_actor_keys
 from torchrl_goexplore.robustify import (
     RobustifyConfig,
     RobustifyTask,
@@ -42,6 +41,7 @@ LENGTH, TOTAL_FRAMES, OUT = args.length, args.frames, Path(args.out)
 USE_SIL = True
 NUM_ENVS, SIL_ENVS, ROLLOUT = 8, 1, 32
 EPOCHS, MINIBATCHES, LR = 4, 1, 1e-3
+MAX_GRAD_NORM = 0.5
 EVAL_EPISODES, EVAL_ENVS = 100, 10
 SEED = 0
 # ---------------------------------------------------------------------------------------
@@ -85,6 +85,11 @@ config.validate()
 # inside, and a TorchRL Collector (utils_robustify.py)
 parts = make_training(task, demos, config, TOTAL_FRAMES)
 logger = CSVLogger("robustify", log_dir=str(OUT))
+rows = ReplayBuffer(
+    storage=LazyTensorStorage(NUM_ENVS),
+    sampler=SamplerWithoutReplacement(),
+    batch_size=NUM_ENVS // MINIBATCHES,
+)
 
 # ---- the loop -------------------------------------------------------------------------
 frames = 0
@@ -93,10 +98,31 @@ with tqdm(total=TOTAL_FRAMES, unit="frame") as bar:
     for batch in parts.collector:
         virtual_scores += parts.hook(batch, NUM_ENVS)  # finished episodes move the starts
         batch = batch.exclude(*stale_actor_keys(parts.actor))  # recomputed by the loss
-        compute_advantages(batch, parts.loss, parts.critic)
-        losses = ppo_sil_update(
-            parts.loss, parts.optimizer, batch, NUM_ENVS, epochs=EPOCHS, minibatches=MINIBATCHES
+        # TorchRL's GAE (the loss's value estimator) on the values recorded while
+        # collecting: a recurrent critic's value needs the hidden state it acted with
+        next_value = next_state_values(
+            batch, parts.critic, bootstrap_truncated=config.ppo.bootstrap_truncated
         )
+        batch.set(("next", "state_value"), next_value)
+        parts.loss.value_estimator(batch)
+
+        # EPOCHS passes over the training rows in minibatches of whole rows (a GRU reads
+        # a row as one sequence), drawn without replacement; the SIL actors' rows join
+        # every minibatch, and the loss tells them apart by their sil_mask
+        rows.extend(batch[:NUM_ENVS])
+        sil_rows = batch[NUM_ENVS:]
+        terms = []
+        with set_recurrent_mode(True):
+            for _ in range(EPOCHS):
+                for minibatch in rows:
+                    loss_td = parts.loss(torch.cat([minibatch, sil_rows]))
+                    loss = sum(v for k, v in loss_td.items() if k.startswith("loss_"))
+                    parts.optimizer.zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(parts.loss.parameters(), MAX_GRAD_NORM)
+                    parts.optimizer.step()
+                    terms.append(loss_td.detach())
+        losses = torch.stack(terms).apply(lambda x: x.float().mean(), batch_size=[])
         parts.collector.update_policy_weights_()
 
         frames += batch.numel()

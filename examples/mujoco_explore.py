@@ -1,23 +1,30 @@
-"""Go-Explore exploration phase on a gymnasium MuJoCo task (Hopper-v5), with its own cells.
+"""Go-Explore exploration phase on a TorchRL env (Hopper-v5), with its own cells.
 
 Run:  python examples/mujoco_explore.py
-Nothing here is specific to the library's domains: the env is plain gymnasium, the
-simulator is restored by the MuJoCo snapshot backend, and the cell representation is a few
-lines written below. A cell is where the hopper's torso is (x on a 0.1 m grid) and how high
-(z in 0.1 m bins). Episodes do not end when the hopper falls (``terminate_when_unhealthy``
-off): a fallen hopper that still moves forward is a place to explore from. ISBETTER keeps,
-for each cell, the trajectory with the highest return. The run reports how far forward the
+Nothing here is specific to the library's domains: the env is TorchRL's ``GymEnv`` with
+TorchRL transforms, the collector puts a ``StateRestoreTransform`` next to the ``GymEnv``
+(so that every transform after it sees the restored observations) and restores the
+simulator through its MuJoCo snapshot backend, and the cell representation is a few lines
+written below. ``StepCounter`` is stateful: after a restore it counts the steps since the
+restored state, not since the episode's start (the archive keeps the trajectory's
+length). TorchRL's ``GymEnv`` steps one env a call, so a factory of gymnasium envs
+(``lambda: gym.make(...)``) explores faster, in batches (docs, exploration).
+
+A cell is where the hopper's torso is (x on a 0.1 m grid) and how high (z in 0.1 m bins).
+Episodes do not end when the hopper falls (``terminate_when_unhealthy`` off): a fallen
+hopper that still moves forward is a place to explore from. ISBETTER keeps, for each cell,
+the trajectory with the highest return. The run reports how far forward the
 archive reaches, and replays the furthest cell's actions from the start to check that
 restore and replay agree.
 """
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
+from torchrl.envs import Compose, DoubleToFloat, GymEnv, StepCounter, TransformedEnv
 from tqdm import tqdm
 
 from torchrl_goexplore.cells import DONE_CELL, CellRepresentation
@@ -34,19 +41,17 @@ OUT = Path("runs/example_hopper")
 # ---------------------------------------------------------------------------------------
 
 
-@dataclass
-class HopperFactory:
-    """Hopper with the torso's x in the observation (gymnasium leaves it out by default)
-    and no termination on falling."""
+HOPPER_KWARGS = {
+    # the torso's x in the observation (gymnasium leaves it out by default), and no
+    # termination on falling
+    "exclude_current_positions_from_observation": False,
+    "terminate_when_unhealthy": False,
+}
 
-    env_id: str = ENV_ID
 
-    def __call__(self) -> gym.Env:
-        return gym.make(
-            self.env_id,
-            exclude_current_positions_from_observation=False,
-            terminate_when_unhealthy=False,
-        )
+def make_env() -> TransformedEnv:
+    """Hopper as a TorchRL env: float32 observations and an episode step count."""
+    return TransformedEnv(GymEnv(ENV_ID, **HOPPER_KWARGS), Compose(DoubleToFloat(), StepCounter()))
 
 
 class TorsoCells(CellRepresentation):
@@ -65,12 +70,11 @@ class TorsoCells(CellRepresentation):
 
 
 collector = GoExploreCollector(
-    HopperFactory(),
+    make_env,
     cell_repr=TorsoCells(),
     frames_per_batch=CELLS_PER_ITERATION * STEPS_PER_ROLLOUT,
     steps=STEPS_PER_ROLLOUT,
     total_frames=TOTAL_STEPS,
-    frames_per_step=1,
     repeat_prob=0.9,  # actions held a mean of 10 steps
     seed=SEED,
 )
@@ -87,7 +91,7 @@ furthest_row = int(np.argmax(np.where(valid, fields["x"], np.iinfo(np.int64).min
 actions, rewards = archive.actions_and_rewards(int(archive.cells[furthest_row]))
 
 # replay the furthest cell's actions from the start: the same place and rewards
-env = HopperFactory()()
+env = gym.make(ENV_ID, **HOPPER_KWARGS)
 env.reset(seed=SEED)
 steps = [env.step(a) for a in actions]
 env.close()

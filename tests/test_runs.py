@@ -35,7 +35,7 @@ def _state(path):
 
 @pytest.fixture
 def run(tmp_path):
-    folder = RunFolder(tmp_path / "run")
+    folder = RunFolder(tmp_path / "run", "explore")
     folder.create(overwrite=False)
     return folder
 
@@ -43,10 +43,10 @@ def run(tmp_path):
 # -- creation ----------------------------------------------------------------------------
 def test_create_refuses_a_non_empty_folder(tmp_path):
     (tmp_path / "mine.txt").write_text("my notes")
-    with pytest.raises(RunFolderError, match="not empty.*--resume.*--overwrite"):
-        RunFolder(tmp_path).create(overwrite=False)
-    with pytest.raises(RunFolderError, match="not a goexplore run"):
-        RunFolder(tmp_path).create(overwrite=True)
+    with pytest.raises(RunFolderError, match="not empty.*mine.txt.*another folder"):
+        RunFolder(tmp_path, "explore").create(overwrite=False)
+    with pytest.raises(RunFolderError, match="goexplore did not write.*refusing to delete"):
+        RunFolder(tmp_path, "explore").create(overwrite=True)
     assert (tmp_path / "mine.txt").read_text() == "my notes"
 
 
@@ -54,23 +54,52 @@ def test_overwrite_clears_a_run(run):
     with run.lock():
         run.write_config({"frames": 1})
         run.commit(_write_state(1))
-    with pytest.raises(RunFolderError, match="holds a run"):
+        (run.child("logs") / "x.csv").parent.mkdir()
+    with pytest.raises(RunFolderError, match="explore` output.*--resume.*--overwrite"):
         run.create(overwrite=False)
     run.create(overwrite=True)
     with run.lock():
         run.clear()
-        assert sorted(p.name for p in run.path.iterdir()) == [".lock"]
+        assert sorted(p.name for p in run.path.iterdir()) == [".goexplore.json", ".lock"]
+
+
+@pytest.mark.parametrize(
+    "foreign",
+    [
+        {"checkpoints/epoch=1.ckpt": b"lightning", "data.csv": b"1,2"},
+        {"run.json": b'{"frames": 3}', "thesis.tex": b"\\section{}"},
+        {"checkpoints/000001/manifest.json": b"{}"},
+    ],
+)
+def test_overwrite_never_deletes_another_tools_files(tmp_path, foreign):
+    for name, data in foreign.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    with pytest.raises(RunFolderError, match="did not write.*refusing to delete"):
+        RunFolder(tmp_path, "explore").create(overwrite=True)
+    assert {n: (tmp_path / n).read_bytes() for n in foreign} == foreign
+
+
+def test_overwrite_keeps_to_its_own_command_and_its_own_entries(run):
+    with run.lock():
+        run.write_config({"frames": 1})
+    with pytest.raises(RunFolderError, match="explore` output, not one of `goexplore robustify`"):
+        RunFolder(run.path, "robustify").create(overwrite=True)
+    (run.path / "notes.txt").write_text("mine")
+    with pytest.raises(RunFolderError, match="1 entries the run did not write.*notes.txt"):
+        run.create(overwrite=True)
+    assert (run.path / "notes.txt").read_text() == "mine"
 
 
 def test_create_refuses_a_file(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(RunFolderError, match="is a file"):
-        RunFolder(tmp_path / "f").create(overwrite=False)
+        RunFolder(tmp_path / "f", "explore").create(overwrite=False)
 
 
 def test_keep_must_be_positive(tmp_path):
     with pytest.raises(ValueError, match="keep must be >= 1"):
-        RunFolder(tmp_path, keep=0)
+        RunFolder(tmp_path, "explore", keep=0)
 
 
 # -- lock --------------------------------------------------------------------------------
@@ -79,7 +108,7 @@ def test_second_process_fails_at_once_naming_the_holder(run):
         f"""
         import sys, time
         from torchrl_goexplore.runs import RunFolder
-        with RunFolder({str(run.path)!r}).lock():
+        with RunFolder({str(run.path)!r}, "explore").lock():
             print("locked", flush=True)
             time.sleep(30)
         """
@@ -121,7 +150,7 @@ def test_commit_switches_the_current_checkpoint_and_links_files(run):
 
 
 def test_old_checkpoints_are_pruned_to_keep(tmp_path):
-    run = RunFolder(tmp_path / "r", keep=2)
+    run = RunFolder(tmp_path / "r", "explore", keep=2)
     run.create(overwrite=False)
     with run.lock():
         for i in range(5):
@@ -197,7 +226,7 @@ def test_a_copy_that_followed_the_links_still_commits(run, tmp_path):
 
     with run.lock():
         run.commit(_write_state(1))
-    copy = RunFolder(tmp_path / "copy")
+    copy = RunFolder(tmp_path / "copy", "explore")
     shutil.copytree(run.path, copy.path)  # the links become files and a directory
     assert not (copy.path / "checkpoint").is_symlink()
     with copy.lock():
@@ -245,3 +274,43 @@ def test_trim_csv_logs_drops_rows_after_the_checkpoint_and_repeats(tmp_path):
     assert trim_csv_logs(tmp_path, 200) == 3
     assert (scalars / "cells.csv").read_text() == "100,1.0\n200,2.0\n"
     assert (scalars / "rooms.csv").read_text() == "100,1.0\n"
+
+
+# -- staged outputs ----------------------------------------------------------------------
+def test_a_staged_output_replaces_its_own_only_when_complete(tmp_path):
+    from torchrl_goexplore.runs import staged_output
+
+    out = tmp_path / "eval"
+    with staged_output(out, "evaluate", overwrite=False) as staging:
+        (staging / "summary.json").write_text('{"n": 1}')
+    with pytest.raises(RuntimeError, match="halfway"):
+        with staged_output(out, "evaluate", overwrite=True) as staging:
+            (staging / "summary.json").write_text('{"n": 2}')
+            raise RuntimeError("failed halfway")
+    assert (out / "summary.json").read_text() == '{"n": 1}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".eval.lock", "eval"]
+    with staged_output(out, "evaluate", overwrite=True) as staging:
+        (staging / "summary.json").write_text('{"n": 3}')
+    assert (out / "summary.json").read_text() == '{"n": 3}'
+
+
+def test_a_staged_output_refuses_other_folders_before_writing(tmp_path):
+    from torchrl_goexplore.runs import staged_output
+
+    user = tmp_path / "u2"
+    (user / "scratch").mkdir(parents=True)
+    (user / "scratch" / "my.txt").write_text("mine")
+    (user / "report.json").write_text('{"mine": 1}')
+    for overwrite in (False, True):
+        with pytest.raises(RunFolderError, match="not empty|did not write"):
+            with staged_output(user, "demos", overwrite=overwrite):
+                raise AssertionError("never reached")
+    assert (user / "scratch" / "my.txt").read_text() == "mine"
+    assert (user / "report.json").read_text() == '{"mine": 1}'
+    run = RunFolder(tmp_path / "run", "robustify")
+    run.create(overwrite=False)
+    with run.lock():
+        run.write_config({})
+    with pytest.raises(RunFolderError, match="robustify` output, not one of `goexplore evaluate`"):
+        with staged_output(run.path, "evaluate", overwrite=True):
+            raise AssertionError("never reached")

@@ -74,7 +74,7 @@ def test_a_run_is_committed_as_checkpoints(base_run):
 # -- --out -------------------------------------------------------------------------------
 def test_out_on_an_existing_run_refuses_without_resume_or_overwrite(run_copy):
     before = _digests(run_copy)
-    with pytest.raises(SystemExit, match="not empty.*--resume.*--overwrite"):
+    with pytest.raises(SystemExit, match="not empty.*explore. output.*--resume.*--overwrite"):
         _explore(run_copy, 4000)
     assert _digests(run_copy) == before
 
@@ -90,7 +90,7 @@ def test_overwrite_replaces_the_run(run_copy):
 def test_out_on_a_folder_of_user_files_is_refused(tmp_path):
     (tmp_path / "summary.json").write_text('{"mine": true}')
     for extra in ([], ["--overwrite"]):
-        with pytest.raises(SystemExit, match="not empty|not a goexplore run"):
+        with pytest.raises(SystemExit, match="not empty|goexplore did not write"):
             _explore(tmp_path, 2000, *extra)
     assert json.loads((tmp_path / "summary.json").read_text()) == {"mine": True}
 
@@ -100,7 +100,7 @@ def test_a_second_process_on_the_same_folder_fails_at_once(run_copy):
         f"""
         import time
         from torchrl_goexplore.runs import RunFolder
-        with RunFolder({str(run_copy)!r}).lock():
+        with RunFolder({str(run_copy)!r}, "explore").lock():
             print("locked", flush=True)
             time.sleep(60)
         """

@@ -148,3 +148,27 @@ def test_a_buffer_saved_with_a_sampler_state_still_loads(tmp_path):
     loaded = DemoBuffer.load(tmp_path / "saved")
     assert loaded.lengths() == [12, 5, 30] and loaded.num_demos == 3
     assert loaded.sample_slices(4, slice_len=6).shape == torch.Size([24])
+
+
+@pytest.mark.parametrize("name", ["action", "returns", "observation"])
+def test_flipped_bytes_in_a_saved_buffer_are_refused_naming_the_file(tmp_path, name):
+    from torchrl_goexplore.data.buffer import DemoBufferError
+
+    _buffer(tmp_path / "scratch", memmap=True).save(tmp_path / "saved")
+    rng = np.random.default_rng(0)
+    (file,) = (tmp_path / "saved").rglob(f"{name}.memmap")
+    data = bytearray(file.read_bytes())
+    for i in rng.choice(len(data), size=min(64, len(data)), replace=False):
+        data[i] ^= 0xFF
+    file.write_bytes(bytes(data))
+    with pytest.raises(DemoBufferError, match=f"{name}.memmap is corrupt"):
+        DemoBuffer.load(tmp_path / "saved")
+
+
+def test_a_buffer_without_its_manifest_is_refused(tmp_path):
+    from torchrl_goexplore.data.buffer import DemoBufferError
+
+    _buffer(tmp_path / "scratch", memmap=True).save(tmp_path / "saved")
+    (tmp_path / "saved" / "manifest.json").unlink()
+    with pytest.raises(DemoBufferError, match="manifest.json: missing.*goexplore demos"):
+        DemoBuffer.load(tmp_path / "saved")

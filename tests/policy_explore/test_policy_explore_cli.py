@@ -85,10 +85,12 @@ def test_bad_options_are_named(tmp_path, extra, message):
 def test_resume_refuses_fixed_options_a_missing_run_and_an_existing_out(run, tmp_path):
     with pytest.raises(SystemExit, match="leave out --env"):
         main(["policy-explore", "--resume", str(run), "--env", "ALE/Pitfall-v5", "--frames", "1"])
-    with pytest.raises(SystemExit, match="no checkpoint there"):
+    with pytest.raises(SystemExit, match="no `goexplore policy-explore` run there"):
         main(["policy-explore", "--resume", str(tmp_path), "--frames", "4096"])
-    with pytest.raises(SystemExit, match="already there"):
+    with pytest.raises(SystemExit, match="policy-explore` output.*--resume.*--overwrite"):
         main([*NEW, "--frames", "128", "--out", str(run), *TINY])
+    with pytest.raises(SystemExit, match="leave out --overwrite"):
+        main(["policy-explore", "--resume", str(run), "--overwrite", "--frames", "1"])
     with pytest.raises(SystemExit, match="--frames"):
         main([*NEW, "--out", str(tmp_path / "y")])
 
@@ -119,3 +121,19 @@ def test_evaluate_of_a_policy_run_needs_a_goal(run, tmp_path):
     with pytest.raises(SystemExit, match="--episodes must be >= 1"):
         main(["evaluate", "--checkpoint", str(run), "--goal", "best", "--episodes", "0",
               "--out", str(tmp_path / "e")])  # fmt: skip
+
+
+def test_the_archive_and_the_checkpoint_are_committed_as_one_unit(run, tmp_path):
+    import shutil
+
+    current = (run / "checkpoint").resolve()
+    manifest = json.loads((current / "manifest.json").read_text())
+    assert {"checkpoint.pt", "policy_archive.npz", "summary.json"} <= set(manifest["files"])
+    assert (run / "policy_archive.npz").resolve().parent == current
+    # a resume whose every archive is damaged is refused, naming the archive
+    copy = tmp_path / "copy"
+    shutil.copytree(run, copy, symlinks=True)
+    for archive in (copy / "checkpoints").glob("*/policy_archive.npz"):
+        archive.write_bytes(archive.read_bytes()[:-10])
+    with pytest.raises(SystemExit, match="policy_archive.npz has .* bytes"):
+        main(["policy-explore", "--resume", str(copy), "--frames", "4096", "--quiet"])

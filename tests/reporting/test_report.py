@@ -198,3 +198,15 @@ def test_robustify_and_evaluate_pages(tmp_path):
     assert "<h2>Scores</h2>" in page and "<th>mean_score</th>" in page
     mean_score = (ev / "logs" / "scalars" / "mean_score.csv").read_text()
     assert mean_score.startswith(f"{json.loads((rob / 'summary.json').read_text())['frames']},")
+
+
+def test_a_policy_explore_run_is_titled_as_one(tmp_path):
+    from torchrl_goexplore.reporting.report import _title_kind
+    from torchrl_goexplore.runs import RunFolder
+
+    run = RunFolder(tmp_path / "pe", "policy-explore")
+    run.create(overwrite=False)
+    with run.lock():
+        run.write_config({})
+    assert _title_kind(run.path, "robustify") == "policy-explore"
+    assert _title_kind(tmp_path, "robustify") == "robustify"

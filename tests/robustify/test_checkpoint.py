@@ -116,22 +116,44 @@ CHECKPOINT_CASES = [
 ]
 
 
-@pytest.mark.parametrize("command", ["evaluate", "resume"])
+@pytest.mark.parametrize("command", ["evaluate", "evaluate_file", "resume"])
 @pytest.mark.parametrize("case", CHECKPOINT_CASES)
 def test_broken_checkpoints_are_refused_in_one_line(case, command, run_dir, tmp_path):
     run = tmp_path / "rob"
-    shutil.copytree(run_dir, run)
-    file = run / "checkpoint.pt"
+    shutil.copytree(run_dir, run, symlinks=True)
     marker = tmp_path / "code-ran"
-    _break_checkpoint(case, file, marker)
-    if command == "evaluate":
-        argv = ["evaluate", "--checkpoint", str(run), "--episodes", "2", "--out", str(tmp_path)]
-    else:
+    if command == "evaluate_file":  # a checkpoint file of its own: its contents are checked
+        (tmp_path / "bare").mkdir()
+        file = tmp_path / "bare" / "checkpoint.pt"
+        shutil.copy(run / "checkpoint.pt", file)
+        _break_checkpoint(case, file, marker)
+        checkpoint = file.parent
+    else:  # a run's checkpoints: their manifests find the damage first
+        kept = sorted((run / "checkpoints").glob("*/checkpoint.pt"))
+        for each in kept if command == "resume" else kept[-1:]:
+            _break_checkpoint(case, each, marker)
+        file, checkpoint = kept[-1], run
+    if command == "resume":
         argv = ["robustify", "--resume", str(run), "--frames", "16"]
+    else:
+        out = str(tmp_path / "eval")
+        argv = ["evaluate", "--checkpoint", str(checkpoint), "--episodes", "2", "--out", out]
     with pytest.raises(SystemExit) as err:
         main(argv)
-    _one_line_naming(err, file)
+    message = str(err.value)
+    assert "\n" not in message and "Traceback" not in message, message
+    assert str(file) in message or str(run / "checkpoint.pt") in message, message
     assert not marker.exists()  # nothing in the file ran
+    assert not (tmp_path / "eval").exists()
+
+
+def test_a_damaged_current_checkpoint_resumes_from_the_one_before(run_dir, tmp_path, capsys):
+    run = tmp_path / "rob"
+    shutil.copytree(run_dir, run, symlinks=True)
+    current = (run / "checkpoint.pt").resolve()
+    _break_checkpoint("flipped_bytes", current, tmp_path / "code-ran")
+    assert main(["robustify", "--resume", str(run), "--frames", "16"]) == 0
+    assert "resuming from the previous checkpoint" in capsys.readouterr().err
 
 
 def test_checkpoints_hold_only_plain_contents(run_dir):
@@ -234,8 +256,10 @@ def test_the_buffers_pickled_prefetch_queue_is_never_loaded(demos_dir, tmp_path)
     shutil.copytree(demos_dir, folder)
     marker = tmp_path / "code-ran"
     (folder / "buffer" / "prefetch.pkl").write_bytes(pickle.dumps(_RunsCode(marker)))
-    demos, _ = load_demos(folder)
-    assert len(demos) == 1 and not marker.exists()
+    with pytest.raises(SystemExit) as err:  # a replaced file: its manifest entry differs
+        load_demos(folder)
+    _one_line_naming(err, folder / "buffer" / "prefetch.pkl")
+    assert not marker.exists()
 
 
 def test_env_workers_receive_only_the_demo_entries_they_read():

@@ -30,7 +30,7 @@ def test_robustify_resume_and_evaluate(demos_dir, tmp_path, capsys):
     assert len(result["scores"]) == 6 and len(result["ci95"]) == 2
     assert 0.0 <= result["success_rate"] <= 1.0 and result["frames_trained"] == 144
     assert result["sticky_prob"] == 0.25 and result["deterministic"] is False
-    assert main(argv + ["--num-envs", "3", "--deterministic"]) == 0
+    assert main(argv + ["--num-envs", "3", "--deterministic", "--overwrite"]) == 0
     assert json.loads((ev / "summary.json").read_text())["deterministic"] is True
 
 
@@ -42,7 +42,7 @@ def test_robustify_needs_demos_and_a_budget(demos_dir, tmp_path):
     with pytest.raises(SystemExit, match="buffer"):
         main(["robustify", "--demos", str(tmp_path), "--out", str(tmp_path), "--frames", "1"])
     with pytest.raises(SystemExit, match="checkpoint"):
-        main(["evaluate", "--checkpoint", str(tmp_path), "--out", str(tmp_path)])
+        main(["evaluate", "--checkpoint", str(tmp_path), "--out", str(tmp_path / "ev")])
 
 
 def test_load_demos_reads_the_buffer(demos_dir):

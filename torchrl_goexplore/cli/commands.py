@@ -2,7 +2,8 @@
 
 :mod:`~torchrl_goexplore.cli.explore` (``explore``, ``plot``),
 :mod:`~torchrl_goexplore.cli.demos` (``demos``), :mod:`~torchrl_goexplore.cli.robustify`
-(``robustify``, ``evaluate``), :mod:`~torchrl_goexplore.cli.policy_explore`
+(``robustify``), :mod:`~torchrl_goexplore.cli.evaluate` (``evaluate``),
+:mod:`~torchrl_goexplore.cli.policy_explore`
 (``policy-explore``) and :mod:`~torchrl_goexplore.cli.reporting` (``video``, ``report``).
 """
 
@@ -12,7 +13,14 @@ import argparse
 import sys
 
 from torchrl_goexplore.archive import ArchiveError
-from torchrl_goexplore.cli import demos, explore, policy_explore, reporting, robustify
+from torchrl_goexplore.cli import (
+    demos,
+    evaluate,
+    explore,
+    policy_explore,
+    reporting,
+    robustify,
+)
 from torchrl_goexplore.collectors.workers import WorkerError
 from torchrl_goexplore.extras import run_command
 from torchrl_goexplore.runs import CheckpointError, RunFolderError
@@ -24,7 +32,7 @@ def make_parser() -> argparse.ArgumentParser:
     """The parser of every ``goexplore`` command."""
     parser = argparse.ArgumentParser(prog="goexplore", description="Go-Explore on TorchRL")
     sub = parser.add_subparsers(dest="command", required=True)
-    for commands in (explore, demos, robustify, policy_explore, reporting):
+    for commands in (explore, demos, robustify, evaluate, policy_explore, reporting):
         commands.add_commands(sub)
     return parser
 

@@ -136,7 +136,7 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
         return _resume(args)
     config = new_run_config(args)
     validate_config(config)
-    run = RunFolder(args.out)
+    run = RunFolder(args.out, "explore")
     run.create(overwrite=args.overwrite)
     with run.lock():
         if args.overwrite:
@@ -148,7 +148,7 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _resume(args: argparse.Namespace) -> dict[str, Any]:
-    run = RunFolder(args.resume)
+    run = RunFolder(args.resume, "explore")
     if not (run.path / "run.json").is_file():
         raise SystemExit(f"--resume {run.path}: no run there (no run.json)")
     with run.lock():

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-from pathlib import Path
 from typing import Any
 
 from torchrl_goexplore.cli.args import positive
@@ -22,7 +21,10 @@ __all__ = [
 ]
 
 #: Options a resumed run may change; the others are the stored run's.
-RESUMABLE = ("frames", "minutes", "lr", "threads", "workers", "backend", "address", "device")
+RESUMABLE = (
+    "frames", "minutes", "lr", "threads", "workers", "backend", "address", "device",
+    "checkpoint_seconds",
+)  # fmt: skip
 
 
 def parse_widths(text: str | None, option: str = "--widths") -> tuple[int, int, int] | None:
@@ -109,10 +111,28 @@ def _as_option(message: str) -> str:
     return f"{option} {rest}" if rest else message
 
 
+def _argv(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: v for k, v in vars(args).items() if k != "func"}
+
+
+def _train(trainer: Any, args: argparse.Namespace) -> dict[str, Any]:
+    try:
+        try:
+            trainer.train(frames=args.frames, minutes=args.minutes, progress=not args.quiet)
+        except KeyboardInterrupt:
+            print("interrupted: writing the checkpoint")
+            trainer.save()
+        return trainer.summary()
+    finally:
+        trainer.close()
+
+
 def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
     import torch
 
+    from torchrl_goexplore.archive import ArchiveError
     from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
+    from torchrl_goexplore.runs import CheckpointError, RunFolder, RunFolderError, trim_csv_logs
 
     torch.set_num_threads(args.threads)
     if args.frames is None and args.minutes is None:
@@ -123,10 +143,15 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
         fixed = [
             f"--{name.replace('_', '-')}"
             for name in ("env", "cells", "num_envs", "sil_envs", "hidden", "widths", "out")
+            + ("final_reward", "random_explore_prob")
             if getattr(args, name, None) is not None
         ] + [
             flag
-            for flag, on in (("--no-sil", args.no_sil), ("--no-trajectory", args.no_trajectory))
+            for flag, on in (
+                ("--no-sil", args.no_sil),
+                ("--no-trajectory", args.no_trajectory),
+                ("--overwrite", args.overwrite),
+            )
             if on
         ]
         fixed += [f"--{name.replace('_', '-')}" for name in ppo_overrides(args) if name != "lr"]
@@ -142,21 +167,33 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
             "backend": args.backend,
             "ray_address": args.address,
             "device": args.device,
+            "checkpoint_every_s": args.checkpoint_seconds,
         }
         overrides = {k: v for k, v in given.items() if v is not None}
         if args.backend == "process":
             overrides["ray_address"] = None  # a Ray run resumed on local processes
-        trainer = PolicyExplorer.from_checkpoint(args.resume, **overrides)
-        if args.frames is not None and trainer.frames >= args.frames:
-            print(
-                f"{args.resume}: {trainer.frames} frames done, at or beyond --frames "
-                f"{args.frames}: nothing to do (the run is left as it is)"
-            )
-            trainer.close()
-            return {"frames": trainer.frames, "nothing_to_do": True}
-        from torchrl_goexplore.runs import trim_csv_logs
-
-        trim_csv_logs(Path(args.resume), trainer.frames)
+        run = RunFolder(args.resume, "policy-explore")
+        if not run.is_run():
+            raise SystemExit(f"--resume {run.path}: no `goexplore policy-explore` run there")
+        with run.lock():
+            try:
+                checkpoint = run.load_checkpoint()
+                # the checkpoint and the archive of one commit, never of two
+                trainer = PolicyExplorer.from_checkpoint(
+                    checkpoint / "checkpoint.pt", out=run.path, **overrides
+                )
+            except (CheckpointError, ArchiveError) as err:
+                raise SystemExit(f"--resume {err}") from None
+            if args.frames is not None and trainer.frames >= args.frames:
+                print(
+                    f"{args.resume}: {trainer.frames} frames done, at or beyond --frames "
+                    f"{args.frames}: nothing to do (the run is left as it is)"
+                )
+                trainer.close()
+                return {"frames": trainer.frames, "nothing_to_do": True}
+            trim_csv_logs(run.path / "policy_explore", trainer.frames)
+            trainer.run = run
+            summary = _train(trainer, args)
     else:
         if args.out is None:
             raise SystemExit("goexplore policy-explore: give --out DIR (or --resume DIR)")
@@ -165,17 +202,21 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
                 f"goexplore policy-explore: give --env (an ALE game) and --cells "
                 f"({', '.join(goal_task_names())})"
             )
-        out = Path(args.out)
-        if (out / "checkpoint.pt").exists():
-            raise SystemExit(
-                f"--out {out}: a run is already there; continue it with --resume {out}"
-            )
-        trainer = PolicyExplorer(config_from_args(args), out=out)
-    try:
-        trainer.train(frames=args.frames, minutes=args.minutes, progress=not args.quiet)
-        summary = trainer.summary()
-    finally:
-        trainer.close()
+        config = config_from_args(args)
+        run = RunFolder(args.out, "policy-explore")
+        try:
+            run.create(overwrite=args.overwrite)
+        except RunFolderError as err:
+            raise SystemExit(str(err)) from None
+        with run.lock():
+            if args.overwrite:
+                run.clear()
+            run.write_config({"argv": json.loads(json.dumps(_argv(args), default=str))})
+            run.own("policy_explore")  # the CSV logger's folder
+            trainer = PolicyExplorer(config, out=run.path)
+            trainer.run = run
+            trainer.save()  # a kill before the first interval resumes from the start
+            summary = _train(trainer, args)
     print(json.dumps({k: v for k, v in summary.items() if k != "config"}))
     return summary
 
@@ -196,6 +237,7 @@ def evaluate_return_command(args: argparse.Namespace) -> dict[str, Any]:
     cell from the true start, sticky actions on (``summary.json`` in ``--out``)."""
     import torch
 
+    from torchrl_goexplore.cli.evaluate import check_evaluation_out, evaluation_output
     from torchrl_goexplore.policy_explore.evaluate import evaluate_return
 
     torch.set_num_threads(args.threads)
@@ -203,6 +245,7 @@ def evaluate_return_command(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
     if args.num_envs < 1:
         raise SystemExit(f"--num-envs must be >= 1, got {args.num_envs}")
+    check_evaluation_out(args)
     try:
         summary = evaluate_return(
             args.checkpoint,
@@ -215,9 +258,8 @@ def evaluate_return_command(args: argparse.Namespace) -> dict[str, Any]:
         )
     except ValueError as err:
         raise SystemExit(f"--checkpoint {args.checkpoint}: {err}") from None
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    with evaluation_output(args) as staging:
+        (staging / "summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps({k: v for k, v in summary.items() if k not in ("scores", "reached")}))
     return summary
 
@@ -260,6 +302,9 @@ def add_commands(sub: Any) -> None:
     pe.add_argument("--minutes", type=positive, default=None, help="stop after this many minutes")
     pe.add_argument("--seed", type=int, default=0)
     pe.add_argument("--out", default=None, help="output folder (checkpoint, archive, logs)")
+    pe.add_argument(
+        "--overwrite", action="store_true", help="replace the policy-explore run in --out"
+    )
     pe.add_argument("--resume", default=None, help="continue the run saved in this folder")
     pe.add_argument("--no-sil", action="store_true", help="without SIL actors and loss (SI 3.8)")
     pe.add_argument(
@@ -282,7 +327,7 @@ def add_commands(sub: Any) -> None:
         "--checkpoint-seconds",
         type=positive,
         default=None,
-        help="seconds between checkpoints (300)",
+        help="seconds between checkpoints (60)",
     )
     pe.add_argument(
         "--workers",

@@ -1,12 +1,12 @@
-"""``goexplore robustify`` and ``goexplore evaluate``.
+"""``goexplore robustify``.
 
 ``goexplore robustify --demos runs/mr-demos --minutes 60 --out runs/mr-rob`` trains from the
 demonstrations of ``goexplore demos`` (the env is the exploration runs', ``--env`` overrides
-it); ``--resume runs/mr-rob`` continues a run from its checkpoint. ``goexplore evaluate
---checkpoint runs/mr-rob --episodes 100 --out runs/mr-eval`` plays episodes from the true
-start with sticky actions (0.25) and up to 30 no-ops (Atari) or sticky actions and actuator
-noise (Fetch) and writes ``summary.json`` (``mean_score``, ``ci95``, ``scores``,
-``success_rate`` for robotics).
+it) in a :class:`~torchrl_goexplore.runs.RunFolder`: locked while it runs, a checkpoint
+committed every ``--checkpoint-seconds`` (60) with its summary and plots as one unit.
+``--resume runs/mr-rob`` continues the run from its checkpoint, from any directory (the
+demonstrations' path is stored absolute); it may change only the options of
+:data:`RESUMABLE`, any other must repeat the stored value.
 
 A demonstrations folder or a checkpoint that cannot be used (missing, empty, truncated,
 corrupt, foreign, or missing entries) stops the command with one line naming the file.
@@ -19,13 +19,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from torchrl_goexplore.cli.args import positive
+from torchrl_goexplore.cli.args import count, positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import PPOConfig, add_ppo_arguments, ppo_overrides
 from torchrl_goexplore.robustify.demos import load_demos, read_run_json
 from torchrl_goexplore.robustify.presets import PRESETS, resolve_settings
 
-__all__ = ["add_commands", "evaluate_checkpoint"]
+__all__ = ["add_commands", "robustify"]
 
 
 def apply_preset(args: argparse.Namespace, report: dict[str, Any]) -> dict[str, Any]:
@@ -73,72 +73,49 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
         eval_episodes=args.eval_episodes,
         eval_max_steps=args.eval_max_steps,
         eval_stop_score=args.eval_stop_score,
+        checkpoint_every_s=args.checkpoint_seconds or 60.0,
         seed=args.seed,
         ppo=PPOConfig(**ppo),
     )
 
 
-def robustify(args: argparse.Namespace) -> dict[str, Any]:
-    """Trains (or resumes training) a robust policy from demonstrations."""
-    import torch
+#: Options a resumed run may change; any other must repeat the stored value.
+RESUMABLE = (
+    "frames", "minutes", "lr", "threads", "workers", "backend", "address", "device",
+    "checkpoint_seconds", "logger",
+)  # fmt: skip
+_NOT_OPTIONS = ("func", "option_defaults", "resume")
 
-    from torchrl_goexplore.loggers import make_logger
-    from torchrl_goexplore.robustify import Robustifier, RobustifyTask
 
-    torch.set_num_threads(args.threads)
-    if args.minutes is None and args.frames is None:
-        raise SystemExit("give --minutes or --frames")
-    if args.resume:
-        from torchrl_goexplore.learning.checkpoint import CheckpointError
+def _stored_argv(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of a new run as ``run.json`` keeps them (JSON values)."""
+    argv = {k: v for k, v in vars(args).items() if k not in _NOT_OPTIONS}
+    return json.loads(json.dumps(argv, default=str))
 
-        out = Path(args.resume)
-        meta = read_run_json(out / "robustify.json", "--resume", ("demos",))
-        demos, _ = load_demos(meta["demos"])
-        # a resumed run may take another rate, device, or other collector workers
-        given = {
-            "ppo": {"lr": args.lr} if args.lr is not None else None,
-            "device": args.device,
-            "workers": args.workers,
-            "backend": args.backend,
-            "ray_address": args.address,
-        }
-        overrides = {k: v for k, v in given.items() if v is not None}
-        if args.backend == "process":
-            overrides["ray_address"] = None  # a Ray run resumed on local processes
-        try:
-            trainer = Robustifier.from_checkpoint(out, demos, out=out, **overrides)
-        except CheckpointError as err:
-            raise SystemExit(f"--resume {err}") from None
-        trainer.logger = make_logger(args.logger, out, "robustify")
-    else:
-        if not args.demos or not args.out:
-            raise SystemExit("give --demos and --out (or --resume)")
-        demos, report = load_demos(args.demos)
-        preset = apply_preset(args, report)
-        widths = tuple(int(w) for w in args.widths.split(","))
-        try:
-            task = RobustifyTask.from_exploration_config(
-                report["exploration"],
-                env_id=args.env,
-                hidden=args.hidden,
-                widths=widths,
-                grey=args.grey,
-                conv_dtype=args.conv_dtype,
-                init_scale=args.init_scale,
+
+def _check_resume_options(args: argparse.Namespace, stored: dict[str, Any], run: Path) -> None:
+    """Refuses an option given on ``--resume`` that differs from the stored run's."""
+    defaults = args.option_defaults
+    given = {
+        k: v
+        for k, v in _stored_argv(args).items()
+        if k not in RESUMABLE and v != json.loads(json.dumps(defaults.get(k), default=str))
+    }
+    if "out" in given or "overwrite" in given:
+        raise SystemExit(f"--resume {run} continues that folder: drop --out / --overwrite")
+    if "demos" in given:
+        given["demos"] = str(Path(given["demos"]).resolve())
+    for key, value in given.items():
+        if value != stored.get(key):
+            flag = "--" + key.replace("_", "-")
+            raise SystemExit(
+                f"{flag} cannot change on resume: the run in {run} was started with "
+                f"{key}={stored.get(key)!r}; a resume may change only "
+                + ", ".join("--" + k.replace("_", "-") for k in RESUMABLE)
             )
-        except ValueError as err:
-            raise SystemExit(f"robustify: {err}") from None
-        if args.obs_norm:
-            task = task.with_observation_norm(demos)
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "robustify.json").write_text(
-            json.dumps({"demos": str(args.demos), "argv": vars(args)}, indent=1, default=str)
-        )
-        logger = make_logger(args.logger, out, "robustify")
-        config = _config_from_args(args, report, task)
-        config.extra["preset"] = preset
-        trainer = Robustifier(task, demos, config, out, logger)
+
+
+def _train(trainer: Any, args: argparse.Namespace) -> dict[str, Any]:
     try:
         trainer.train(frames=args.frames, minutes=args.minutes, progress=True)
     except KeyboardInterrupt:
@@ -150,104 +127,115 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
-def evaluate_checkpoint(
-    checkpoint: str | Path,
-    episodes: int = 100,
-    num_envs: int = 10,
-    max_steps: int | None = None,
-    stop_score: float | None = None,
-    seed: int = 12345,
-    deterministic: bool = False,
-    progress: bool = False,
-) -> dict[str, Any]:
-    """Evaluates the actor of a ``checkpoint.pt`` (file or folder) from the true start
-    (``deterministic``: the actor plays its mode, the env's actuator noise still applies)."""
-    from torchrl_goexplore.learning.checkpoint import (
-        CheckpointError,
-        checkpoint_file,
-        load_checkpoint,
-    )
-    from torchrl_goexplore.robustify.evaluation import checkpoint_task_and_config, evaluate_actor
-
-    file = checkpoint_file(checkpoint)
-    try:
-        state = load_checkpoint(file)
-        task, config = checkpoint_task_and_config(state, file)
-    except CheckpointError as err:
-        raise SystemExit(f"--checkpoint {err}") from None
-    # the run's own evaluation protocol unless told otherwise
-    max_steps = config.eval_max_steps if max_steps is None else max_steps
-    stop_score = config.eval_stop_score if stop_score is None else stop_score
-    actor, _, _ = task.make_networks()
-    try:
-        actor.load_state_dict(state["actor"])
-    except (RuntimeError, TypeError, KeyError) as err:
-        first = str(err).strip().splitlines()[0][:200] if str(err).strip() else ""
-        raise SystemExit(
-            f"--checkpoint {file}: the stored actor does not fit the stored task "
-            f"({type(err).__name__}: {first}); give the output folder of a "
-            "`goexplore robustify` run"
-        ) from None
-    summary = evaluate_actor(
-        task,
-        config,
-        actor,
-        episodes,
-        num_envs=num_envs,
-        max_steps=max_steps,
-        stop_score=stop_score,
-        seed=seed,
-        deterministic=deterministic,
-        progress=progress,
-    )
-    summary.update(
-        checkpoint=str(file),
-        deterministic=deterministic,
-        frames_trained=(state["counters"] or {}).get("frames"),
-        sticky_prob=config.sticky_prob,
-        noise_std=config.noise_std,
-        noop_max=config.noop_max,
-        max_steps=max_steps,
-        stop_score=stop_score,
-    )
-    return summary
-
-
-def evaluate(args: argparse.Namespace) -> dict[str, Any]:
+def robustify(args: argparse.Namespace) -> dict[str, Any]:
+    """Trains (or resumes training) a robust policy from demonstrations."""
     import torch
 
-    from torchrl_goexplore.loggers import log_evaluation, make_logger
+    from torchrl_goexplore.loggers import make_logger
+    from torchrl_goexplore.robustify import Robustifier, RobustifyTask
+    from torchrl_goexplore.runs import RunFolder, RunFolderError
 
     torch.set_num_threads(args.threads)
-    summary = evaluate_checkpoint(
-        args.checkpoint,
-        args.episodes,
-        args.num_envs,
-        args.max_steps,
-        args.stop_score,
-        args.seed,
-        deterministic=args.deterministic,
-        progress=True,
-    )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    log_evaluation(make_logger(args.logger, out, "logs"), summary)
-    print(json.dumps({k: v for k, v in summary.items() if k != "scores"}))
-    return summary
+    if args.minutes is None and args.frames is None:
+        raise SystemExit("give --minutes or --frames")
+    if args.resume:
+        return _resume(args)
+    if not args.demos or not args.out:
+        raise SystemExit("give --demos and --out (or --resume)")
+    run = RunFolder(args.out, "robustify")
+    try:
+        run.create(overwrite=args.overwrite)
+    except RunFolderError as err:
+        raise SystemExit(str(err)) from None
+    demos, report = load_demos(args.demos)
+    preset = apply_preset(args, report)
+    widths = tuple(int(w) for w in args.widths.split(","))
+    try:
+        task = RobustifyTask.from_exploration_config(
+            report["exploration"],
+            env_id=args.env,
+            hidden=args.hidden,
+            widths=widths,
+            grey=args.grey,
+            conv_dtype=args.conv_dtype,
+            init_scale=args.init_scale,
+        )
+    except ValueError as err:
+        raise SystemExit(f"robustify: {err}") from None
+    if args.obs_norm:
+        task = task.with_observation_norm(demos)
+    config = _config_from_args(args, report, task)
+    config.extra["preset"] = preset
+    with run.lock():
+        if args.overwrite:
+            run.clear()
+        args.demos = str(Path(args.demos).resolve())  # a resume may run from elsewhere
+        run.write_config({"demos": args.demos, "argv": _stored_argv(args)})
+        run.own("robustify")
+        logger = make_logger(args.logger, run.path, "robustify")
+        trainer = Robustifier(task, demos, config, run.path, logger)
+        trainer.run = run
+        trainer.save()  # a kill before the first interval resumes from the start
+        return _train(trainer, args)
+
+
+def _resume(args: argparse.Namespace) -> dict[str, Any]:
+    from torchrl_goexplore.loggers import make_logger
+    from torchrl_goexplore.robustify import Robustifier
+    from torchrl_goexplore.runs import CheckpointError, RunFolder, trim_csv_logs
+
+    run = RunFolder(args.resume, "robustify")
+    if not run.is_run():
+        raise SystemExit(f"--resume {run.path}: no `goexplore robustify` run there")
+    with run.lock():
+        meta = read_run_json(run.path / "run.json", "--resume", ("demos", "argv"))
+        _check_resume_options(args, meta["argv"], run.path)
+        demos, _ = load_demos(meta["demos"])
+        # a resumed run may take another rate, device, checkpoint interval or workers
+        given = {
+            "ppo": {"lr": args.lr} if args.lr is not None else None,
+            "device": args.device,
+            "workers": args.workers,
+            "backend": args.backend,
+            "ray_address": args.address,
+            "checkpoint_every_s": args.checkpoint_seconds,
+        }
+        overrides = {k: v for k, v in given.items() if v is not None}
+        if args.backend == "process":
+            overrides["ray_address"] = None  # a Ray run resumed on local processes
+        try:
+            checkpoint = run.load_checkpoint()
+            trainer = Robustifier.from_checkpoint(
+                checkpoint / "checkpoint.pt", demos, out=run.path, **overrides
+            )
+        except CheckpointError as err:
+            raise SystemExit(f"--resume {err}") from None
+        trainer.run = run
+        trim_csv_logs(run.path / "robustify", trainer.frames)
+        trainer.logger = make_logger(args.logger, run.path, "robustify")
+        return _train(trainer, args)
 
 
 def add_commands(sub: Any) -> None:
-    """Adds ``robustify`` and ``evaluate`` to the ``goexplore`` sub-parsers."""
+    """Adds ``robustify`` to the ``goexplore`` sub-parsers."""
     from torchrl_goexplore.loggers import LOGGERS
 
     ro = sub.add_parser("robustify", help="train a robust policy from demonstrations")
     ro.add_argument("--demos", help="a `goexplore demos` output folder")
     ro.add_argument("--out", help="output folder (checkpoint, logs, plots, summary.json)")
+    ro.add_argument(
+        "--overwrite", action="store_true", help="replace the robustify run already in --out"
+    )
     ro.add_argument("--resume", help="continue the run saved in this folder")
     ro.add_argument("--env", default=None, help="override the demonstrations' env id")
     ro.add_argument("--minutes", type=positive, default=None, help="training time")
-    ro.add_argument("--frames", type=int, default=None, help="training env steps")
+    ro.add_argument("--frames", type=count, default=None, help="training env steps")
+    ro.add_argument(
+        "--checkpoint-seconds",
+        type=positive,
+        default=None,
+        help="seconds between checkpoints (default 60)",
+    )
     ro.add_argument(
         "--preset",
         choices=PRESETS,
@@ -327,29 +315,4 @@ def add_commands(sub: Any) -> None:
     )
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=robustify)
-    ev = sub.add_parser("evaluate", help="evaluate a robustified policy from the true start")
-    ev.add_argument("--checkpoint", required=True, help="a robustify output folder")
-    ev.add_argument("--episodes", type=int, default=100)
-    ev.add_argument("--out", required=True, help="output folder (summary.json)")
-    ev.add_argument("--num-envs", type=int, default=10, help="episodes played side by side")
-    ev.add_argument(
-        "--max-steps",
-        type=int,
-        default=None,
-        help="cut episodes at this length (default: the run's --eval-max-steps)",
-    )
-    ev.add_argument(
-        "--stop-score",
-        type=float,
-        default=None,
-        help="end episodes at this score (default: the run's --eval-stop-score)",
-    )
-    ev.add_argument("--threads", type=int, default=1, help="torch threads")
-    ev.add_argument("--seed", type=int, default=12345)
-    ev.add_argument(
-        "--deterministic",
-        action="store_true",
-        help="act with the policy's mode (sticky actions and action noise still apply)",
-    )
-    ev.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
-    ev.set_defaults(func=evaluate)
+    ro.set_defaults(option_defaults=vars(ro.parse_args([])))

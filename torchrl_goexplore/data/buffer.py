@@ -31,7 +31,7 @@ from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayB
 from torchrl.data.replay_buffers.samplers import RandomSampler, Sampler, SliceSampler
 from torchrl.envs import RewardScaling
 
-from torchrl_goexplore.runs import read_json
+from torchrl_goexplore.runs import MANIFEST, read_json, verify_manifest, write_manifest
 
 __all__ = [
     "DemoBuffer",
@@ -234,11 +234,14 @@ class DemoBuffer(TensorDictReplayBuffer):
         return (self._ranges[:, 1] - self._ranges[:, 0]).tolist()
 
     def save(self, path: str | os.PathLike) -> None:
-        """Writes the storage (memory-mapped tensors) and the sources under ``path``."""
+        """Writes the storage (memory-mapped tensors) and the sources under ``path``, then
+        ``manifest.json``: the size and SHA-256 of every file, which :meth:`load` checks."""
         path = Path(path)
         self.dumps(path)
         meta = {"sources": self.sources, "max_steps": int(self._storage.max_size)}
         (path / "demos.json").write_text(json.dumps(meta))
+        files = [f for f in path.rglob("*") if f.is_file() and f.name != MANIFEST]
+        write_manifest(path, files)
 
     def loads(self, path: str | os.PathLike) -> None:
         """Reads the storage, sampler and writer that :meth:`dumps` wrote.
@@ -257,10 +260,18 @@ class DemoBuffer(TensorDictReplayBuffer):
         """Reads a buffer written by :meth:`save`.
 
         Raises:
-            DemoBufferError: a file is missing, empty, truncated or corrupt, misses
-                entries, or holds pickled data (the message names the file).
+            DemoBufferError: a file is missing, empty, truncated or corrupt (its size or
+                SHA-256 is not the manifest's), misses entries, or holds pickled data (the
+                message names the file).
         """
         path = Path(path)
+        if not (path / MANIFEST).is_file():
+            raise DemoBufferFileMissing(
+                f"{path / MANIFEST}: missing, so the buffer's files cannot be checked "
+                "(written by an older release, or cut short): extract the demonstrations "
+                "again with `goexplore demos`"
+            )
+        verify_manifest(path, error=DemoBufferError)
         meta = _read_json(path / "demos.json", ("sources", "max_steps"))
         _read_json(path / "storage" / "storage_metadata.json")
         _check_memmap_folder(path / "storage")

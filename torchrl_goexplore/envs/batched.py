@@ -152,6 +152,14 @@ class BatchedGymEnv(EnvBase):
         else:
             next(iter(self._obs_buffers.values()))[index] = obs
 
+    def _store_many(self, index: np.ndarray, observations: Sequence[Any]) -> None:
+        """:meth:`_store_obs` of several sub-envs, one numpy write per buffer."""
+        if self._dict_obs:
+            for k, buf in self._obs_buffers.items():
+                buf[index] = [obs[k] for obs in observations]
+        else:
+            next(iter(self._obs_buffers.values()))[index] = observations
+
     def _output(self, with_reward: bool) -> TensorDictBase:
         b = self.num_envs
         data = {k: torch.from_numpy(v.copy()) for k, v in self._obs_buffers.items()}
@@ -179,18 +187,20 @@ class BatchedGymEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = tensordict.get("action").cpu().numpy()
-        reward, done, term, trunc = self._reward, self._done, self._terminated, self._truncated
-        reward[:] = 0.0
-        envs = self.envs
-        discrete = self._discrete
-        for i in np.flatnonzero(~done):
-            a = int(actions[i]) if discrete else actions[i]
-            obs, r, te, tr, _ = envs[i].step(a)
-            self._store_obs(i, obs)
-            reward[i] = r
-            term[i] = te
-            trunc[i] = tr
-            done[i] = te or tr
+        self._reward[:] = 0.0
+        live = np.flatnonzero(~self._done)
+        if len(live):
+            chosen = actions[live]
+            # gymnasium's discrete spaces take Python ints
+            chosen = chosen.reshape(len(live)).tolist() if self._discrete else list(chosen)
+            envs = self.envs
+            steps = [envs[i].step(a) for i, a in zip(live.tolist(), chosen)]
+            observations, rewards, terminated, truncated, _ = zip(*steps)
+            self._store_many(live, observations)
+            self._reward[live] = rewards
+            self._terminated[live] = terminated
+            self._truncated[live] = truncated
+            self._done[live] = self._terminated[live] | self._truncated[live]
         return self._output(with_reward=True)
 
     def _sub_seed(self, index: int) -> int:

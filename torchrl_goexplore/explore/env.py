@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.batched_envs import BatchedEnvBase
 
@@ -40,6 +41,10 @@ class ExplorationEnv:
         snapshot_key: the key of the snapshots.
         snapshot_size: their fixed size in bytes.
         entries: rollouts the env runs at once (its batch size; 1 for an unbatched env).
+        stepped: the env whose ``step`` :meth:`step` calls: ``env`` itself, or on the fast
+            path the :class:`~torchrl_goexplore.envs.BatchedGymEnv` under it, whose one
+            transform (the restore, declaring nothing and observing nothing) has nothing
+            to do on a step; ``None`` for ``env``.
     """
 
     env: EnvBase
@@ -47,6 +52,15 @@ class ExplorationEnv:
     snapshot_key: str
     snapshot_size: int
     entries: int
+    stepped: EnvBase | None = None
+
+    def step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """``EnvBase.step``: ``tensordict`` with the step's output under ``"next"``.
+
+        Stepping the batched env below the restore transform skips a ``TransformedEnv``'s
+        per-step work (about 0.1 ms a step on a batch of 100 Atari envs).
+        """
+        return (self.env if self.stepped is None else self.stepped).step(tensordict)
 
     @property
     def frames_per_step(self) -> int:
@@ -112,8 +126,15 @@ def make_exploration_env(
             env = BatchedGymEnv(create_env_fn, num_envs, seed=env_seed)
             env = TransformedEnv(env, StateRestoreTransform(snapshot_size=snapshot_size))
             warn_if_sticky(env.transform)
+            restore = env.transform
+            idle = not restore.snapshot_on_step and not restore.backend.observes_steps
             return ExplorationEnv(
-                env, env.transform, "sim_state", env.transform.snapshot_size, num_envs
+                env,
+                restore,
+                "sim_state",
+                restore.snapshot_size,
+                num_envs,
+                stepped=env.base_env if idle else None,
             )
         if not isinstance(made, EnvBase):
             raise TypeError(

@@ -263,64 +263,75 @@ class ExplorationKernel:
         view = self.view
         obs_key = self.cell_repr.in_key
 
-        for t in range(steps):
-            if not active.any():
-                break
-            with torch.no_grad():
+        # an entry that stays in its cell with no reward cannot improve on that cell: its
+        # score is the same and its trajectory longer than at the previous step
+        last_key = np.full(b, np.iinfo(np.int64).min, dtype=np.int64)
+        with torch.no_grad():
+            for t in range(steps):
+                if not active.any():
+                    break
                 self.policy(td)
-            out = self._batched(self.env.step(self._unbatched(td)))
-            nxt = out.get("next")
-            act = td.get("action").numpy()
-            r = nxt.get("reward").view(b).numpy()
-            done = nxt.get("done").view(b).numpy()
-            terminated = nxt.get("terminated").view(b).numpy()
-            keys = self.cell_repr(out).numpy()
-            keys = np.where(done, DONE_CELL, keys)
+                out = self._batched(self.explored.step(self._unbatched(td)))
+                nxt = out.get("next")
+                act = td.get("action").numpy()
+                r = nxt.get("reward").view(b).numpy()
+                done = nxt.get("done").view(b).numpy()
+                terminated = nxt.get("terminated").view(b).numpy()
+                keys = np.where(done, DONE_CELL, self.cell_repr(out).numpy())
 
-            idx = np.flatnonzero(active)
-            actions[idx, t] = act[idx]
-            for k in self.policy_keys:
-                value = td.get(k).detach().cpu().numpy()
-                if k not in written:
-                    written[k] = np.zeros((n, steps, *value.shape[1:]), dtype=value.dtype)
-                written[k][idx, t] = value[idx]
-            rewards[idx, t] = r[idx]
-            cells[idx, t] = keys[idx]
-            valid[idx, t] = True
-            done_steps[idx, t] = done[idx]
-            terminated_steps[idx, t] = terminated[idx]
-            for k, arr in next_obs.items():
-                arr[idx, t] = nxt.get(k).numpy()[idx]
-            score[idx] += r[idx]
-            length[idx] += 1
+                # whole columns here; the steps after a rollout's end are cleared below
+                valid[:, t] = active[:n]
+                actions[:, t] = act[:n]
+                for k in self.policy_keys:
+                    value = td.get(k).detach().cpu().numpy()
+                    if k not in written:
+                        written[k] = np.zeros((n, steps, *value.shape[1:]), dtype=value.dtype)
+                    written[k][:, t] = value[:n]
+                rewards[:, t] = r[:n]
+                cells[:, t] = keys[:n]
+                done_steps[:, t] = done[:n]
+                terminated_steps[:, t] = terminated[:n]
+                for k, arr in next_obs.items():
+                    arr[:, t] = nxt.get(k).numpy()[:n]
+                idx = np.flatnonzero(active)
+                score[idx] += r[idx]
+                length[idx] += 1
 
-            snap_idx = []
-            for i in idx:
-                cell = int(keys[i])
-                known = view.get(cell)
-                s, steps_taken = score[i], int(length[i])
-                if known is None or s > known[0] or (s == known[0] and steps_taken < known[1]):
-                    view[cell] = (s, steps_taken)
-                    cand.append((int(i), t, cell, float(s), steps_taken))
-                    if cell == DONE_CELL:
-                        cand_snaps.append(b"")
-                    else:
-                        snap_idx.append(len(cand_snaps))
-                        cand_snaps.append(int(i))  # the env; its snapshot replaces it below
-            if snap_idx:
-                envs = [cand_snaps[j] for j in snap_idx]
-                arr = self._snapshots(nxt, envs)
-                for j, a in zip(snap_idx, arr):
-                    cand_snaps[j] = a[: snapshot_length(a)].tobytes()
-            if pool_prob > 0:
-                take = idx[self.rng.random(len(idx)) < pool_prob]
-                if len(take):
-                    frames = nxt.get(obs_key).numpy()[take]
-                    pool.append(frames.copy())
-            active &= ~done
-            prev = td.get("prev_action") if self._policy_writes_prev else torch.from_numpy(act)
-            td = nxt.exclude("reward", "done", "terminated", "truncated")
-            td.set("prev_action", prev)
+                moved = idx[(keys[idx] != last_key[idx]) | (r[idx] != 0)]
+                last_key[idx] = keys[idx]
+                snap_idx = []
+                for i in moved.tolist():
+                    cell = int(keys[i])
+                    known = view.get(cell)
+                    s, steps_taken = score[i], int(length[i])
+                    if known is None or s > known[0] or (s == known[0] and steps_taken < known[1]):
+                        view[cell] = (s, steps_taken)
+                        cand.append((i, t, cell, float(s), steps_taken))
+                        if cell == DONE_CELL:
+                            cand_snaps.append(b"")
+                        else:
+                            snap_idx.append(len(cand_snaps))
+                            cand_snaps.append(i)  # the env; its snapshot replaces it below
+                if snap_idx:
+                    envs = [cand_snaps[j] for j in snap_idx]
+                    arr = self._snapshots(nxt, envs)
+                    for j, a in zip(snap_idx, arr):
+                        cand_snaps[j] = a[: snapshot_length(a)].tobytes()
+                if pool_prob > 0:
+                    take = idx[self.rng.random(len(idx)) < pool_prob]
+                    if len(take):
+                        frames = nxt.get(obs_key).numpy()[take]
+                        pool.append(frames.copy())
+                active &= ~done
+                prev = td.get("prev_action") if self._policy_writes_prev else torch.from_numpy(act)
+                td = nxt.exclude("reward", "done", "terminated", "truncated")
+                td.set("prev_action", prev)
+        unused = ~valid
+        for arr in (actions, rewards, done_steps, terminated_steps, *written.values()):
+            arr[unused] = 0
+        for arr in next_obs.values():
+            arr[unused] = 0
+        cells[unused] = DONE_CELL
 
         if cand:
             arr = np.array(cand, dtype=np.float64)

@@ -165,8 +165,8 @@ def commit_checkpoint(
 def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: RunFolder) -> dict:
     from torchrl_goexplore.plot import plot_progress
 
-    out = run.path
-    logger = make_logger(config.get("logger", "csv"), out, "logs")
+    run.own("logs")
+    logger = make_logger(config.get("logger", "csv"), run.path, "logs")
     bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
     status = "finished"
     # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
@@ -185,9 +185,9 @@ def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: 
         bar.close()
         collector.close()
     if collector.history:
-        plot_progress(collector.history, out / "progress.png")
+        plot_progress(collector.history, run.child("progress.png"))
     task = run_task(config)
-    task.draw_archive(collector.archive, config, out / task.archive_picture)
+    task.draw_archive(collector.archive, config, run.child(task.archive_picture))
     print(json.dumps(summary))
     return summary
 
@@ -240,7 +240,7 @@ def exploration_checkpoint(run_dir: str | Path) -> tuple[Path, dict[str, Any]]:
     Raises:
         CheckpointError: not a run, or no intact checkpoint (the message names the file).
     """
-    run = RunFolder(run_dir)
+    run = RunFolder(run_dir, "explore")
     if not run.path.is_dir():
         raise CheckpointError(f"{run.path} does not exist")
     if run.has_checkpoint():

@@ -6,7 +6,9 @@ paths on the way in), so :func:`load_checkpoint` reads it with
 ``torch.load(..., weights_only=True)``: nothing in a checkpoint can run code. A file that
 is missing, empty, truncated, corrupt, foreign (objects other than those, or another
 program's dict) or from another version is refused with a :class:`CheckpointError` whose
-one-line message names the file and what to do.
+one-line message names the file and what to do. A checkpoint committed into a run folder
+(:class:`~torchrl_goexplore.runs.RunFolder`) is also checked against its manifest's
+SHA-256 digests, with the files committed beside it (the summary, a policy archive).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from torchrl_goexplore.runs import CheckpointError
+from torchrl_goexplore.runs import MANIFEST, CheckpointError, verify_manifest
 
 __all__ = [
     "CHECKPOINT_VERSION",
@@ -151,6 +153,9 @@ def load_checkpoint(
         raise CheckpointError(f"{file}: no checkpoint there; {next_step}")
     if file.stat().st_size == 0:
         raise CheckpointError(f"{file}: the checkpoint is empty (0 bytes); {next_step}")
+    committed = file.resolve().parent
+    if (committed / MANIFEST).is_file():
+        verify_manifest(committed)
     _check_archive(file, next_step)
     try:
         state = torch.load(file, map_location="cpu", weights_only=True)

@@ -4,10 +4,13 @@
 system's bookkeeping, the PPO + SIL update) until a frame target or a time limit, shows a
 tqdm bar, logs every scalar of an iteration's statistics through the TorchRL logger and
 commits a checkpoint (:meth:`~LearningLoop.save`) every ``config.checkpoint_every_s``
-seconds and at the end. It also holds what both keep alike: the learner's part of a
-checkpoint (networks, optimiser, counters, history: :meth:`~LearningLoop.learner_state`), the
-rebuild of a trainer from one (:meth:`~LearningLoop.resume_from_state`), the throughput
-figures of a summary and the shutdown of collector and env. Robustification
+seconds and at the end: into :attr:`~LearningLoop.run`, a
+:class:`~torchrl_goexplore.runs.RunFolder` (one unit with a manifest of digests, as the
+command line runs it), or else straight into the output folder. It also holds what both
+keep alike: the learner's part of a checkpoint (networks, optimiser, counters, history:
+:meth:`~LearningLoop.learner_state`), the rebuild of a trainer from one
+(:meth:`~LearningLoop.resume_from_state`), the throughput figures of a summary and the
+shutdown of collector and env. Robustification
 (:class:`~torchrl_goexplore.robustify.Robustifier`) and policy-based Go-Explore
 (:class:`~torchrl_goexplore.policy_explore.PolicyExplorer`) subclass it.
 """
@@ -25,7 +28,7 @@ from tensordict import TensorDictBase
 
 from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.update import load_learner_state, next_batch
-from torchrl_goexplore.runs import CheckpointError
+from torchrl_goexplore.runs import CheckpointError, RunFolder
 
 __all__ = ["LearningLoop"]
 
@@ -40,6 +43,9 @@ class LearningLoop(abc.ABC):
         env: the training env of the driver's process, or ``None``.
         actor, critic, optimizer: the learner.
         out: the run folder (``None``: nothing is written).
+        run: the :class:`~torchrl_goexplore.runs.RunFolder` at ``out`` whose lock the
+            caller holds (the command line's), or ``None``: checkpoints then go straight
+            into ``out``.
         logger: a TorchRL logger, or ``None``.
         frames: the frames trained on so far (what ``train(frames=...)`` counts).
         seconds, collect_seconds, optim_seconds: time spent in all, collecting, optimising.
@@ -61,6 +67,7 @@ class LearningLoop(abc.ABC):
     critic: Any
     optimizer: Any
     out: Path | None
+    run: RunFolder | None = None
     logger: Any
     frames: int
     seconds: float
@@ -85,6 +92,13 @@ class LearningLoop(abc.ABC):
         Raises:
             ValueError: no ``path`` and no run folder.
         """
+        if path is None and self.run is not None:
+            written: list[Path] = []
+            committed = self.run.commit(
+                lambda folder: written.append(self.write_checkpoint(folder))
+            )
+            self._last_checkpoint = time.monotonic()
+            return committed / written[0].name
         folder = Path(path) if path is not None else self.out
         if folder is None:
             raise ValueError("no output folder: give path or construct with out=")

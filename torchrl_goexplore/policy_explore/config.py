@@ -76,7 +76,7 @@ class PolicyExploreConfig:
     grey: bool = False
     frameskip: int = 4
     success_window: int = 1000
-    checkpoint_every_s: float = 300.0
+    checkpoint_every_s: float = 60.0
     collect_threads: int | None = 1
     workers: int = 0
     backend: str = "process"

@@ -53,6 +53,14 @@ def report_kind(folder: str | Path) -> str:
     return run_kind(folder)
 
 
+def _title_kind(folder: Path, kind: str) -> str:
+    """The kind a page's title names: the command that wrote the folder, where it says."""
+    from torchrl_goexplore.runs.folder import read_owner
+
+    owner = read_owner(folder)
+    return "policy-explore" if owner and owner["command"] == "policy-explore" else kind
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:,.4g}" if abs(value) < 1e6 else f"{value:,.0f}"
@@ -312,7 +320,7 @@ def build_report(
         parts = _robustify(run, out, video, video_file)
     else:
         parts = _evaluation(run)
-    title = f"{kind} run {run.resolve().name}"
+    title = f"{_title_kind(run, kind)} run {run.resolve().name}"
     head = (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f'<link rel="icon" href="data:,"><title>{html.escape(title)}</title>'

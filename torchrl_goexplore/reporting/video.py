@@ -374,6 +374,7 @@ def video_of_checkpoint(
     from torchrl.envs import ExplorationType, set_exploration_type
     from torchrl.envs.utils import step_mdp
 
+    from torchrl_goexplore.learning.checkpoint import load_checkpoint
     from torchrl_goexplore.robustify import RobustifyConfig, RobustifyTask
     from torchrl_goexplore.robustify.single_env import make_eval_env
 
@@ -383,7 +384,7 @@ def video_of_checkpoint(
     file = path / "checkpoint.pt" if path.is_dir() else path
     if not file.exists():
         raise ValueError(f"--checkpoint {checkpoint}: no checkpoint.pt")
-    state = torch.load(file, weights_only=True)
+    state = load_checkpoint(file)  # checked: its manifest, its records' CRCs, its entries
     task = RobustifyTask(**state["task"])
     config = RobustifyConfig.from_dict(state["config"])
     actor, _, _ = task.make_networks()

@@ -72,7 +72,7 @@ class RobustifyConfig:
     eval_episodes: int = 10
     eval_max_steps: int | None = None
     eval_stop_score: float | None = None
-    checkpoint_every_s: float = 300.0
+    checkpoint_every_s: float = 60.0
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
