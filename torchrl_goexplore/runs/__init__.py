@@ -1,0 +1,41 @@
+"""Run folders and the files in them: one contract for every command that writes.
+
+* :class:`RunFolder` (:mod:`~torchrl_goexplore.runs.folder`): the folder of a long run
+  (``explore``, ``robustify``, ``policy-explore``): who owns it, its lock, its config and
+  its checkpoints, each committed as one unit with a manifest of SHA-256 digests.
+* :func:`staged_output` (:mod:`~torchrl_goexplore.runs.staged`): the output of a one-shot
+  command (``demos``, ``evaluate``, ``video``, ``report``), written in a staging folder
+  and moved into place only when complete.
+* :mod:`~torchrl_goexplore.runs.files`: atomic writes, checked JSON reads, manifests.
+"""
+
+from torchrl_goexplore.runs.files import (
+    MANIFEST,
+    CheckpointError,
+    RunFolderError,
+    atomic_write_text,
+    digest,
+    read_json,
+    trim_csv_logs,
+    verify_manifest,
+    write_manifest,
+)
+from torchrl_goexplore.runs.folder import COMMANDS, OWNER, RunFolder, check_writable
+from torchrl_goexplore.runs.staged import staged_output
+
+__all__ = [
+    "COMMANDS",
+    "MANIFEST",
+    "OWNER",
+    "CheckpointError",
+    "RunFolder",
+    "RunFolderError",
+    "atomic_write_text",
+    "check_writable",
+    "digest",
+    "read_json",
+    "staged_output",
+    "trim_csv_logs",
+    "verify_manifest",
+    "write_manifest",
+]
