@@ -21,10 +21,10 @@ restore and replay agree.
 import json
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 from torchrl.envs import Compose, DoubleToFloat, GymEnv, StepCounter, TransformedEnv
+from torchrl.envs.utils import step_mdp
 from tqdm import tqdm
 
 from torchrl_goexplore.cells import DONE_CELL, CellRepresentation
@@ -90,20 +90,25 @@ valid = archive.cells != DONE_CELL
 furthest_row = int(np.argmax(np.where(valid, fields["x"], np.iinfo(np.int64).min)))
 actions, rewards = archive.actions_and_rewards(int(archive.cells[furthest_row]))
 
-# replay the furthest cell's actions from the start: the same place and rewards
-env = gym.make(ENV_ID, **HOPPER_KWARGS)
-env.reset(seed=SEED)
-steps = [env.step(a) for a in actions]
+# replay the furthest cell's actions from the start, in a new env seeded as the collector
+# seeded its own: the same place and the same rewards
+env = make_env()
+env.set_seed(SEED)
+td = env.reset()
+replayed = []
+for action in actions:
+    td = env.step(td.set("action", torch.as_tensor(action)))
+    replayed.append(float(td["next", "reward"]))
+    td = step_mdp(td)
 env.close()
-replayed = np.array([s[1] for s in steps], dtype=rewards.dtype)
 summary = {
     "steps": collector.frames,
     "cells": stats["cells"],
-    "furthest_x_m": round(float(steps[-1][0][0]), 3) if steps else 0.0,
+    "furthest_x_m": round(float(td["observation"][0]), 3),
     "furthest_cell_x_m": round(int(fields["x"][furthest_row]) * X_GRID, 3),
     "best_return": float(archive.score[valid].max()),
     "furthest_trajectory_steps": len(actions),
-    "replay_matches": bool(np.array_equal(replayed, rewards)),
+    "replay_matches": bool(np.array_equal(np.array(replayed, dtype=rewards.dtype), rewards)),
     "frames_per_second": round(stats["frames_per_second"]),
 }
 collector.shutdown()

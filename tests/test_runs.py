@@ -314,3 +314,17 @@ def test_a_staged_output_refuses_other_folders_before_writing(tmp_path):
     with pytest.raises(RunFolderError, match="robustify` output, not one of `goexplore evaluate`"):
         with staged_output(run.path, "evaluate", overwrite=True):
             raise AssertionError("never reached")
+
+
+def test_a_report_page_inside_a_run_goes_with_it_on_overwrite(run):
+    from torchrl_goexplore.runs import adopt
+
+    with run.lock():
+        run.write_config({"frames": 1})
+    page = run.path / "report.html"
+    page.write_text("<html></html>")
+    assert adopt(page)
+    run.create(overwrite=True)  # refused if the page were not the run's own
+    with run.lock():
+        assert not adopt(page)  # the run is in use: left as it is
+    assert not adopt(run.path.parent / "elsewhere.html")

@@ -338,4 +338,9 @@ def write_report(
     page = build_report(run, out, video, video_file)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(page, encoding="utf-8")
+    from torchrl_goexplore.runs import adopt
+
+    for written in (out, out.with_suffix(".webm")):
+        if written.exists():
+            adopt(written)  # a page inside a run goes with it on --overwrite
     return out

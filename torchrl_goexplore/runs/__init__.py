@@ -20,7 +20,7 @@ from torchrl_goexplore.runs.files import (
     verify_manifest,
     write_manifest,
 )
-from torchrl_goexplore.runs.folder import COMMANDS, OWNER, RunFolder, check_writable
+from torchrl_goexplore.runs.folder import COMMANDS, OWNER, RunFolder, adopt, check_writable
 from torchrl_goexplore.runs.staged import staged_output
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "CheckpointError",
     "RunFolder",
     "RunFolderError",
+    "adopt",
     "atomic_write_text",
     "check_writable",
     "digest",

@@ -66,7 +66,7 @@ from torchrl_goexplore.runs.files import (
     write_manifest,
 )
 
-__all__ = ["COMMANDS", "OWNER", "RunFolder", "check_writable"]
+__all__ = ["COMMANDS", "OWNER", "RunFolder", "adopt", "check_writable"]
 
 OWNER = ".goexplore.json"
 CONFIG = "run.json"
@@ -143,6 +143,26 @@ def check_writable(path: Path, command: str, overwrite: bool) -> None:
             f"--overwrite: {path} also holds {len(foreign)} entries the run did not write "
             f"(such as {foreign[0]}); move them out or choose another folder"
         )
+
+
+def adopt(file: Path) -> bool:
+    """Records a file written into a goexplore folder (a report page beside the run it
+    shows) as that folder's own, so that ``--overwrite`` may replace the folder later.
+
+    Returns False, leaving the folder as it is, where the folder is no goexplore output or
+    another process holds its lock (a run still running).
+    """
+    folder = file.parent
+    owner = read_owner(folder)
+    if owner is None or owner["command"] not in COMMANDS:
+        return False
+    run = RunFolder(folder, owner["command"])
+    try:
+        with run.lock():
+            run.own(file.name)
+    except RunFolderError:
+        return False
+    return True
 
 
 class RunFolder:
