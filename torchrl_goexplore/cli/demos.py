@@ -78,7 +78,10 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
         checkpoint, config = exploration_checkpoint(run)
         task = run_task(config)
         archive = Archive.load(checkpoint / "archive.npz")
-        found = task.extract_demos(archive, args.count, str(run))
+        try:
+            found = task.extract_demos(archive, args.count, str(run))
+        except ValueError as err:  # no trajectory to take: say so in one line
+            raise SystemExit(f"goexplore demos: --archive {run}: {err}") from None
         trajectories += found
         tasks += [task] * len(found)
         factories += [task.replay_env(config, args.obs_type)] * len(found)
