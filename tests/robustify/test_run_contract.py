@@ -145,3 +145,10 @@ def test_video_refuses_a_damaged_checkpoint(run, tmp_path):
     with pytest.raises(SystemExit, match="checkpoint.pt is corrupt"):
         main(["video", "--checkpoint", str(run), "--out", str(tmp_path / "v.gif")])
     assert not (tmp_path / "v.gif").exists()
+
+
+def test_nothing_is_written_to_out_before_the_demonstrations_are_checked(tmp_path):
+    out = tmp_path / "rob"
+    with pytest.raises(SystemExit, match="buffer"):
+        _robustify(tmp_path / "no-demos", out, 16)
+    assert not out.exists()

@@ -133,7 +133,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
 
     from torchrl_goexplore.loggers import make_logger
     from torchrl_goexplore.robustify import Robustifier, RobustifyTask
-    from torchrl_goexplore.runs import RunFolder, RunFolderError
+    from torchrl_goexplore.runs import RunFolder, RunFolderError, check_writable
 
     torch.set_num_threads(args.threads)
     if args.minutes is None and args.frames is None:
@@ -144,8 +144,8 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit("give --demos and --out (or --resume)")
     run = RunFolder(args.out, "robustify")
     try:
-        run.create(overwrite=args.overwrite)
-    except RunFolderError as err:
+        check_writable(run.path, "robustify", args.overwrite)  # nothing written before
+    except RunFolderError as err:  # the options and the demonstrations are checked
         raise SystemExit(str(err)) from None
     demos, report = load_demos(args.demos)
     preset = apply_preset(args, report)
@@ -166,6 +166,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         task = task.with_observation_norm(demos)
     config = _config_from_args(args, report, task)
     config.extra["preset"] = preset
+    run.create(overwrite=args.overwrite)
     with run.lock():
         if args.overwrite:
             run.clear()
