@@ -48,6 +48,22 @@ class _Loop(LearningLoop):
         self.written.append(folder)
         return folder / "checkpoint.pt"
 
+    def summary(self):
+        return self.rates()
+
+
+def test_train_and_close_commits_on_ctrl_c_and_closes(tmp_path):
+    loop = _Loop(out=tmp_path)
+    closed = []
+    loop.close = lambda: closed.append(True)
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    loop.iteration = interrupted
+    summary = loop.train_and_close(frames=100)
+    assert loop.written == [tmp_path] and closed == [True] and summary["frames"] == 0
+
 
 def test_train_saves_at_the_end_and_rates_count(tmp_path):
     loop = _Loop(out=tmp_path / "run")

@@ -115,18 +115,6 @@ def _argv(args: argparse.Namespace) -> dict[str, Any]:
     return {k: v for k, v in vars(args).items() if k != "func"}
 
 
-def _train(trainer: Any, args: argparse.Namespace) -> dict[str, Any]:
-    try:
-        try:
-            trainer.train(frames=args.frames, minutes=args.minutes, progress=not args.quiet)
-        except KeyboardInterrupt:
-            print("interrupted: writing the checkpoint")
-            trainer.save()
-        return trainer.summary()
-    finally:
-        trainer.close()
-
-
 def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
     import torch
 
@@ -193,7 +181,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
                 return {"frames": trainer.frames, "nothing_to_do": True}
             trim_csv_logs(run.path / "policy_explore", trainer.frames)
             trainer.run = run
-            summary = _train(trainer, args)
+            summary = trainer.train_and_close(args.frames, args.minutes, not args.quiet)
     else:
         if args.out is None:
             raise SystemExit("goexplore policy-explore: give --out DIR (or --resume DIR)")
@@ -216,7 +204,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
             trainer = PolicyExplorer(config, out=run.path)
             trainer.run = run
             trainer.save()  # a kill before the first interval resumes from the start
-            summary = _train(trainer, args)
+            summary = trainer.train_and_close(args.frames, args.minutes, not args.quiet)
     print(json.dumps({k: v for k, v in summary.items() if k != "config"}))
     return summary
 

@@ -115,18 +115,6 @@ def _check_resume_options(args: argparse.Namespace, stored: dict[str, Any], run:
             )
 
 
-def _train(trainer: Any, args: argparse.Namespace) -> dict[str, Any]:
-    try:
-        trainer.train(frames=args.frames, minutes=args.minutes, progress=True)
-    except KeyboardInterrupt:
-        print("interrupted: writing the checkpoint")
-        trainer.save()
-    summary = trainer.summary()
-    trainer.close()
-    print(json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))
-    return summary
-
-
 def robustify(args: argparse.Namespace) -> dict[str, Any]:
     """Trains (or resumes training) a robust policy from demonstrations."""
     import torch
@@ -177,7 +165,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         trainer = Robustifier(task, demos, config, run.path, logger)
         trainer.run = run
         trainer.save()  # a kill before the first interval resumes from the start
-        return _train(trainer, args)
+        summary = trainer.train_and_close(args.frames, args.minutes, progress=True)
+    print(json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))
+    return summary
 
 
 def _resume(args: argparse.Namespace) -> dict[str, Any]:
@@ -214,7 +204,9 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
         trainer.run = run
         trim_csv_logs(run.path / "robustify", trainer.frames)
         trainer.logger = make_logger(args.logger, run.path, "robustify")
-        return _train(trainer, args)
+        summary = trainer.train_and_close(args.frames, args.minutes, progress=True)
+    print(json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))
+    return summary
 
 
 def add_commands(sub: Any) -> None:

@@ -83,6 +83,10 @@ class LearningLoop(abc.ABC):
         """One batch; returns its statistics, with ``new_frames`` (the frames it added)."""
 
     @abc.abstractmethod
+    def summary(self) -> dict[str, Any]:
+        """The run's figures (``summary.json``)."""
+
+    @abc.abstractmethod
     def write_checkpoint(self, folder: Path) -> Path:
         """Writes the system's checkpoint files into ``folder``; returns the checkpoint."""
 
@@ -194,6 +198,21 @@ class LearningLoop(abc.ABC):
         if self.out is not None:
             self.save()
         return stats
+
+    def train_and_close(
+        self, frames: int | None = None, minutes: float | None = None, progress: bool = False
+    ) -> dict[str, Any]:
+        """:meth:`train` as a command runs it: Ctrl-C still commits a checkpoint, the
+        collector and env are closed in any case; returns :meth:`summary`."""
+        try:
+            try:
+                self.train(frames=frames, minutes=minutes, progress=progress)
+            except KeyboardInterrupt:
+                print("interrupted: writing the checkpoint")
+                self.save()
+            return self.summary()
+        finally:
+            self.close()
 
     def collect(self) -> TensorDictBase:
         """The next training batch, its rows in the one-process order (workers' batches
