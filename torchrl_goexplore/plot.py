@@ -327,3 +327,42 @@ def plot_fetch_cells(archive: Archive, grid: float, path: str | Path | Any) -> b
     fig.savefig(path, format="png", dpi=90)
     plt.close(fig)
     return True
+
+
+def plot_maze_cells(
+    archive: Archive,
+    cells: Any,
+    path: str | Path | Any,
+    route: tuple[tuple[int, int], tuple[int, int]] | None = None,
+) -> bool:
+    """Draws a maze archive: the maze's walls, every cell at its place coloured by the
+    length of its trajectory (the steps exploration takes to reach it), the start and the
+    goal. ``cells`` is the run's :class:`~torchrl_goexplore.tasks.maze.MazeCells`, ``route``
+    the ``(start, goal)`` maze cells. ``False`` (nothing drawn) without a cell."""
+    valid = archive.cells != DONE_CELL
+    keys = archive.cells[valid]
+    if not len(keys):
+        return False
+    rows, cols = cells.walls.shape
+    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * cols, 0.9 + 0.55 * rows))
+    ax.imshow(cells.walls, cmap="Greys", vmin=0, vmax=1.6, extent=(0, cols, rows, 0))
+    fields = cells.decode(keys)
+    x = (fields["col"] + 0.5) / cells.split
+    y = (fields["row"] + 0.5) / cells.split
+    lengths = archive.length[valid]
+    size = max(6.0, 260.0 / cells.split**2)
+    sc = ax.scatter(x, y, c=lengths, s=size, marker="s", cmap="viridis")
+    fig.colorbar(sc, ax=ax, label="trajectory length (steps)")
+    if route is not None:
+        for (r, c), mark, name in zip(route, ("o", "*"), ("start", "goal")):
+            ax.scatter([c + 0.5], [r + 0.5], marker=mark, s=220, c="red", label=name)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=8)
+    done = archive.cells == DONE_CELL
+    success = bool(done.any() and archive.score[done].max() >= 1)
+    ax.set_title(f"{len(keys)} cells; goal {'reached' if success else 'not reached'}")
+    ax.set_xticks(range(cols + 1))
+    ax.set_yticks(range(rows + 1))
+    ax.tick_params(labelsize=7)
+    fig.savefig(path, format="png", dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return True

@@ -15,6 +15,7 @@ from torchrl_goexplore.envs import (
     StateRestoreTransform,
     reset_to,
 )
+from torchrl_goexplore.envs.maze import MazeEnvFactory
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -24,11 +25,13 @@ TASKS = {
     "Ant-v5": dict(terminate_when_unhealthy=False),  # cfrc_ext in obs and reward
     "HalfCheetah-v5": {},
     "FetchPickAndPlace-v4": {},  # no refresh wrapper: reads stale body positions
+    "PointMaze_UMaze-v3": dict(continuing_task=False),  # the agent env inside the maze
+    "AntMaze_UMaze-v5": dict(continuing_task=False),
 }
 
 
 def _gym_env(env_id):
-    if env_id.startswith("Fetch"):
+    if env_id.startswith(("Fetch", "PointMaze", "AntMaze")):
         import gymnasium_robotics
 
         gym.register_envs(gymnasium_robotics)
@@ -101,8 +104,9 @@ def _batched_actions(env, n, seed):
     [
         lambda: gym.make("Ant-v5", terminate_when_unhealthy=False),
         FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0),
+        MazeEnvFactory("PointMaze_Large-v3", seed=0),
     ],
-    ids=["ant", "fetch-explore"],
+    ids=["ant", "fetch-explore", "pointmaze-explore"],
 )
 def test_batched_restore_and_replay_is_bit_exact(make):
     env = TransformedEnv(BatchedGymEnv(make, 2, seed=0), StateRestoreTransform())

@@ -203,7 +203,9 @@ WORKER_BASE_MB, WORKER_ENV_MB = 250, 1.9
 def add_commands(sub: Any) -> None:
     """Adds ``explore`` and ``plot`` to the ``goexplore`` sub-parsers."""
     ex = sub.add_parser("explore", help="run (or resume) the exploration phase")
-    ex.add_argument("--env", help="ALE/<Game>-v5 or FetchPickAndPlace-v4")
+    ex.add_argument(
+        "--env", help="ALE/<Game>-v5, FetchPickAndPlace-v4, PointMaze_Large-v3, AntMaze_UMaze-v5"
+    )
     ex.add_argument(
         "--cells",
         choices=explore_task_names(),

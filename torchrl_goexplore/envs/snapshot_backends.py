@@ -343,7 +343,23 @@ class MujocoBackend(SnapshotBackend):
         return self.observation(env)
 
     def observation(self, env: Any) -> Any:
-        return _unwrapped(env)._get_obs()
+        u = _unwrapped(env)
+        agent = _maze_agent(u)
+        if agent is not None:
+            obs = agent._get_obs()
+            # PointMaze's point env answers (observation, info), AntMaze's ant the array
+            return u._get_obs(obs[0] if isinstance(obs, tuple) else obs)
+        return u._get_obs()
+
+
+def _maze_agent(env: Any) -> Any:
+    """The agent env inside a gymnasium-robotics maze (``point_env`` / ``ant_env``): the
+    maze builds its observation dict from the agent's observation array."""
+    for name in ("point_env", "ant_env"):
+        agent = getattr(env, name, None)
+        if agent is not None:
+            return agent
+    return None
 
 
 class ProtocolBackend(SnapshotBackend):

@@ -16,9 +16,12 @@ import json
 import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from torchrl_goexplore.tasks import Task
 
 __all__ = [
     "FORMATS",
@@ -35,10 +38,6 @@ __all__ = [
 # extension -> (ffmpeg codec, output pixel format); GIF is written by Pillow
 FORMATS = {".mp4": ("libx264", "yuv420p"), ".webm": ("libvpx-vp9", "yuv420p"), ".gif": None}
 
-# gymnasium-robotics' Fetch viewer: looking at the table from the front left
-_FETCH_CAMERA = {"distance": 1.9, "azimuth": 132.0, "elevation": -18.0}
-_FETCH_LOOKAT = (1.3, 0.75, 0.55)
-
 
 class FrameSource:
     """RGB frames of a gymnasium env's current state, for Atari and MuJoCo envs.
@@ -51,10 +50,20 @@ class FrameSource:
         env: the gymnasium env (wrappers allowed).
         width: MuJoCo frame width.
         height: MuJoCo frame height.
+        camera: MuJoCo free-camera settings (``distance``, ``azimuth``, ``elevation``,
+            ``lookat``) over MuJoCo's default view of the whole model: the task's
+            :attr:`~torchrl_goexplore.tasks.Task.video_camera`.
     """
 
-    def __init__(self, env: Any, width: int = 480, height: int = 360) -> None:
+    def __init__(
+        self,
+        env: Any,
+        width: int = 480,
+        height: int = 360,
+        camera: dict[str, Any] | None = None,
+    ) -> None:
         self.env = env
+        self._camera_settings = dict(camera or {})
         u = env.unwrapped
         self._ale = getattr(u, "ale", None)
         self._gl = None
@@ -82,9 +91,11 @@ class FrameSource:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._camera = mujoco.MjvCamera()
         mujoco.mjv_defaultFreeCamera(model, self._camera)
-        for key, value in _FETCH_CAMERA.items():
-            setattr(self._camera, key, value)
-        self._camera.lookat[:] = _FETCH_LOOKAT
+        for key, value in self._camera_settings.items():
+            if key == "lookat":
+                self._camera.lookat[:] = value
+            else:
+                setattr(self._camera, key, value)
         self._option = mujoco.MjvOption()
 
     def frame(self) -> np.ndarray:
@@ -194,16 +205,21 @@ def _step(env: Any, action: Any) -> tuple[float, bool]:
 
 
 def replay_frames(
-    env: Any, actions: np.ndarray, label: str = "", start: np.ndarray | bytes | None = None
+    env: Any,
+    actions: np.ndarray,
+    label: str = "",
+    start: np.ndarray | bytes | None = None,
+    camera: dict[str, Any] | None = None,
 ) -> Iterator[tuple[np.ndarray, float]]:
     """Replays ``actions`` in ``env`` from ``start`` (a snapshot; the reset state if None)
-    and yields ``(frame with the score drawn, score)`` for the start and every step."""
+    and yields ``(frame with the score drawn, score)`` for the start and every step
+    (MuJoCo frames seen through ``camera``, as :class:`FrameSource`)."""
     from torchrl_goexplore.envs.snapshot_backends import find_backend
 
     env.reset(seed=0)
     if start is not None and len(start) > 0:
         find_backend(env).load(env, start)
-    source = FrameSource(env)
+    source = FrameSource(env, camera=camera)
     try:
         score = 0.0
         yield overlay(source.frame(), f"{label} step 0  score {score:g}"), score
@@ -215,10 +231,10 @@ def replay_frames(
         source.close()
 
 
-def _fps(config: dict[str, Any]) -> float:
+def _task_of(config: dict[str, Any]) -> Task:
     from torchrl_goexplore.explore.run import run_task
 
-    return run_task(config).video_fps
+    return run_task(config)
 
 
 def _env_of(config: dict[str, Any], obs_type: str | None = None) -> Any:
@@ -291,8 +307,9 @@ def video_of_archive(
         expected = float(archive.score[archive.row(key)])
     label = "best episode" if key == DONE_CELL else f"cell {key}"
     env = _env_of(config)
+    task = _task_of(config)
     count, score = _write_replay(
-        env, actions, label, start_snapshot(archive), out, fps or _fps(config)
+        env, actions, label, start_snapshot(archive), out, fps or task.video_fps, task
     )
     return {
         "out": str(out),
@@ -311,15 +328,17 @@ def _write_replay(
     start: np.ndarray | bytes | None,
     out: str | Path,
     fps: float,
+    task: Task,
 ) -> tuple[int, float]:
-    """Writes the replay of ``actions`` from ``start``; returns the frames and final score.
+    """Writes the replay of ``actions`` from ``start`` with ``task``'s camera; returns the
+    frames and final score.
 
     The env is closed at the end.
     """
     scores: list[float] = []
 
     def frames() -> Iterator[np.ndarray]:
-        for frame, score in replay_frames(env, actions, label, start):
+        for frame, score in replay_frames(env, actions, label, start, task.video_camera):
             scores.append(score)
             yield frame
 
@@ -348,7 +367,9 @@ def video_of_demo(
     env = _env_of(config, report.get("obs_type"))
     _, start = demo_snapshot(td, 0)
     actions = td["action"].numpy()
-    count, score = _write_replay(env, actions, f"demo {demo}", start, out, fps or _fps(config))
+    task = _task_of(config)
+    label = f"demo {demo}"
+    count, score = _write_replay(env, actions, label, start, out, fps or task.video_fps, task)
     return {
         "out": str(out),
         "frames": count,
@@ -391,7 +412,7 @@ def video_of_checkpoint(
     actor.load_state_dict(state["actor"])
     env = make_eval_env(task, config, seed)
     gym_env = env.base_env._env
-    source = FrameSource(gym_env)
+    source = FrameSource(gym_env, camera=task.spec.video_camera)
     scores: list[float] = []
     mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
 

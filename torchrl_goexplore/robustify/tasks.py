@@ -134,7 +134,9 @@ class RobustifyTask:
         """
         inputs_of = getattr(self.spec, "observation_norm_inputs", None)
         if inputs_of is None:
-            raise ValueError(f"observation norm applies to fetch tasks only, got {self.task!r}")
+            raise ValueError(
+                f"task {self.task!r} has no observation statistics (fetch and maze have)"
+            )
         if not demos:
             raise ValueError("with_observation_norm needs at least one demonstration")
         if not min_std > 0:

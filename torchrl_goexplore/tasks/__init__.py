@@ -3,7 +3,8 @@
 Built in: ``montezuma`` (:class:`~torchrl_goexplore.tasks.montezuma.MontezumaTask`),
 ``pitfall`` (:class:`~torchrl_goexplore.tasks.pitfall.PitfallTask`), ``downscaled`` (any
 ALE game, :class:`~torchrl_goexplore.tasks.atari.DownscaledAtariTask`), ``fetch``
-(:class:`~torchrl_goexplore.tasks.fetch.FetchTask`) and ``corridor``
+(:class:`~torchrl_goexplore.tasks.fetch.FetchTask`), ``maze`` (PointMaze and AntMaze,
+:class:`~torchrl_goexplore.tasks.maze.MazeTask`) and ``corridor``
 (:class:`~torchrl_goexplore.tasks.corridor.CorridorTask`). The command line's ``--cells``
 names the task; :func:`get_task` returns it; a :class:`Task` subclass with a ``name``
 defined anywhere is a task too (the docs' "Adding a task").
@@ -13,6 +14,7 @@ from torchrl_goexplore.tasks.atari import AtariTask, DownscaledAtariTask
 from torchrl_goexplore.tasks.base import Task, TaskError
 from torchrl_goexplore.tasks.corridor import CorridorTask
 from torchrl_goexplore.tasks.fetch import FetchCells, FetchTask
+from torchrl_goexplore.tasks.maze import MazeCells, MazeTask
 from torchrl_goexplore.tasks.montezuma import (
     MontezumaCells,
     MontezumaSelectionWeights,
@@ -27,6 +29,8 @@ __all__ = [
     "DownscaledAtariTask",
     "FetchCells",
     "FetchTask",
+    "MazeCells",
+    "MazeTask",
     "MontezumaCells",
     "MontezumaSelectionWeights",
     "MontezumaTask",

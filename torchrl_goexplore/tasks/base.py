@@ -56,6 +56,8 @@ class Task:
         demo_gamma, snapshot_every: the discount of the demonstrations' returns and the
             steps between their snapshots (``goexplore demos``).
         video_fps: frames a second of a real-time video.
+        video_camera: the MuJoCo free camera of videos (``distance``, ``azimuth``,
+            ``elevation``, ``lookat``; what it leaves out, MuJoCo's view of the whole model).
     """
 
     name: ClassVar[str] = ""
@@ -70,6 +72,7 @@ class Task:
     demo_gamma: ClassVar[float] = 0.999
     snapshot_every: ClassVar[int] = 100
     video_fps: ClassVar[float] = 15.0
+    video_camera: ClassVar[dict[str, Any] | None] = None
 
     def _unsupported(self, what: str) -> TaskError:
         return TaskError(f"task {self.name!r} does not support {what}")
@@ -82,6 +85,18 @@ class Task:
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Adds the task's own options of ``goexplore explore`` (default ``None``: not
         given); :meth:`explore_options` reads them. Options of another task are refused."""
+
+    @staticmethod
+    def add_time_limit_argument(parser: argparse.ArgumentParser) -> None:
+        """Adds ``--max-episode-steps`` once, for the tasks whose exploration episodes have
+        a time limit of their own (Fetch, the mazes)."""
+        if "--max-episode-steps" not in parser._option_string_actions:
+            parser.add_argument(
+                "--max-episode-steps",
+                type=int,
+                default=None,
+                help="robotics: the episode time limit (fetch 300, maze the env's)",
+            )
 
     def explore_flags(self) -> dict[str, str]:
         """The task's own options: argparse ``dest`` -> the configuration entry it sets

@@ -18,7 +18,35 @@ from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.tasks.base import Task, TaskError
 
-__all__ = ["FetchCells", "FetchTask"]
+__all__ = ["FetchCells", "FetchTask", "goal_env_inputs", "goal_env_states"]
+
+
+def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
+    """The network input of a goal env: the entries ``keys`` concatenated into
+    ``"observation_vector"``, standardised and clipped when ``settings`` (a
+    :class:`~torchrl_goexplore.robustify.RobustifyTask`) holds ``obs_loc`` / ``obs_scale``."""
+    transforms: list[Transform] = [
+        DoubleToFloat(),
+        CatTensors(list(keys), "observation_vector", del_keys=False),
+    ]
+    if settings.obs_loc is not None:
+        key = ["observation_vector"]
+        transforms += [
+            ObservationNorm(
+                loc=torch.tensor(settings.obs_loc),
+                scale=torch.tensor(settings.obs_scale),
+                in_keys=key,
+                standard_normal=True,
+            ),
+            ClipTransform(in_keys=key, low=-settings.obs_clip, high=settings.obs_clip),
+        ]
+    return transforms
+
+
+def goal_env_states(keys: tuple[str, ...], demos: list[TensorDictBase]) -> torch.Tensor:
+    """The concatenated ``keys`` of every demonstration state, ``float64 [N, D]`` (the
+    statistics that standardise :func:`goal_env_inputs`)."""
+    return torch.cat([torch.cat([d[k] for k in keys], -1).double() for d in demos])
 
 
 class FetchCells(PackedCells):
@@ -118,6 +146,10 @@ class FetchTask(Task):
     demo_gamma: ClassVar[float] = 0.99
     snapshot_every: ClassVar[int] = 10
     video_fps: ClassVar[float] = 25.0  # dt 0.04 s
+    # gymnasium-robotics' Fetch viewer: looking at the table from the front left
+    video_camera: ClassVar[dict[str, Any] | None] = {
+        "distance": 1.9, "azimuth": 132.0, "elevation": -18.0, "lookat": (1.3, 0.75, 0.55),
+    }  # fmt: skip
 
     def check_env(self, env_id: str) -> None:
         if not is_robotics(env_id):
@@ -126,9 +158,7 @@ class FetchTask(Task):
             )
 
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument(
-            "--max-episode-steps", type=int, default=None, help="fetch: time limit (300)"
-        )
+        self.add_time_limit_argument(parser)
         parser.add_argument(
             "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.08)"
         )
@@ -189,29 +219,12 @@ class FetchTask(Task):
         )()
 
     def obs_transforms(self, settings: Any) -> list[Transform]:
-        transforms: list[Transform] = [
-            DoubleToFloat(),
-            CatTensors(["observation", "desired_goal"], "observation_vector", del_keys=False),
-        ]
-        if settings.obs_loc is not None:
-            key = ["observation_vector"]
-            transforms += [
-                ObservationNorm(
-                    loc=torch.tensor(settings.obs_loc),
-                    scale=torch.tensor(settings.obs_scale),
-                    in_keys=key,
-                    standard_normal=True,
-                ),
-                ClipTransform(in_keys=key, low=-settings.obs_clip, high=settings.obs_clip),
-            ]
-        return transforms
+        return goal_env_inputs(("observation", "desired_goal"), settings)
 
     def observation_norm_inputs(self, demos: list[TensorDictBase]) -> torch.Tensor:
         """The network inputs over the demonstrations' states (their statistics standardise
         the inputs: positions of about 1 m beside velocities and finger widths of 0.01)."""
-        return torch.cat(
-            [torch.cat([d["observation"], d["desired_goal"]], -1).double() for d in demos]
-        )
+        return goal_env_states(("observation", "desired_goal"), demos)
 
     def check_robustify_settings(self, settings: Any) -> None:
         """Fetch uses every setting (its inputs may be standardised, its spread set)."""

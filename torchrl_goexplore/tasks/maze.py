@@ -1,0 +1,292 @@
+"""Robot mazes (gymnasium-robotics PointMaze and AntMaze): position cells and the task.
+
+The agent starts in one corner of the maze and the goal lies in the farthest corner
+(:data:`~torchrl_goexplore.envs.maze.MAZE_ROUTES`); the reward is the maze's sparse one
+(1 within 0.45 of the goal, where the episode ends). A cell is the agent's ``(x, y)``
+position on a grid of the maze's own cells, each split ``split x split`` times: the maze
+map is the domain knowledge, and its free cells are the cells' grid neighbours.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.envs import Transform
+
+from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
+from torchrl_goexplore.data.extract import extract_robotics_demos
+from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
+from torchrl_goexplore.tasks.base import Task, TaskError
+from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states
+
+__all__ = ["MAZE_INPUTS", "MazeCells", "MazeTask"]
+
+#: The entries of a maze observation that the networks read, concatenated.
+MAZE_INPUTS = ("observation", "achieved_goal", "desired_goal")
+
+
+class MazeCells(PackedCells):
+    """The agent's position on a grid of the maze's cells.
+
+    A key packs ``row`` and ``col`` of a grid ``split`` times finer than the maze map
+    (row 0 at the top, as in the map); ``split=1`` makes one cell per maze cell.
+
+    Args:
+        maze_map: the maze's map (``1`` a wall; rows top to bottom).
+        scaling: the size of a maze cell (1 in PointMaze, 4 in AntMaze).
+        split: cells along each side of a maze cell.
+        in_key: the position entry (the goal env's ``achieved_goal``).
+
+    Examples:
+        >>> import torch
+        >>> cells = MazeCells([[1, 1, 1], [1, 0, 1], [1, 0, 1], [1, 1, 1]], split=2)
+        >>> key = cells.cells(torch.tensor([[0.2, -0.3]]))  # right half of cell (2, 1)
+        >>> {k: int(v) for k, v in cells.decode(key.numpy()[0]).items()}
+        {'row': 4, 'col': 3}
+        >>> cells.maze_cell(key.numpy()).tolist()
+        [[2, 1]]
+    """
+
+    fields = ("row", "col")
+    reads = "the agent's (x, y) position (a gymnasium-robotics maze's achieved_goal)"
+
+    def __init__(
+        self,
+        maze_map: list[list[Any]],
+        scaling: float = 1.0,
+        split: int = 1,
+        in_key: str = "achieved_goal",
+    ) -> None:
+        if split < 1:
+            raise ValueError(f"split must be >= 1, got {split}")
+        if scaling <= 0:
+            raise ValueError(f"scaling must be > 0, got {scaling}")
+        self.walls = np.array([[cell == 1 for cell in row] for row in maze_map], dtype=bool)
+        rows, cols = self.walls.shape
+        if rows * split > 256 or cols * split > 256:
+            raise ValueError(f"a {rows}x{cols} maze split {split} times exceeds 256 cells a side")
+        self.scaling = float(scaling)
+        self.split = split
+        self.in_key = in_key
+        self.x_center = cols / 2 * self.scaling
+        self.y_center = rows / 2 * self.scaling
+
+    def cells(self, obs: torch.Tensor) -> torch.Tensor:
+        xy = obs.detach().to(torch.float64)
+        per = self.scaling / self.split
+        col = torch.floor((xy[..., 0] + self.x_center) / per)
+        row = torch.floor((self.y_center - xy[..., 1]) / per)
+        return self._pack([row, col])
+
+    def maze_cell(self, keys: np.ndarray) -> np.ndarray:
+        """``(row, column)`` of the maze map of each key, ``int64 [..., 2]``."""
+        fields = self.decode(keys)
+        return np.stack([fields["row"] // self.split, fields["col"] // self.split], -1)
+
+    def centre(self, keys: np.ndarray) -> np.ndarray:
+        """The ``(x, y)`` centre of each key's cell."""
+        fields = self.decode(keys)
+        per = self.scaling / self.split
+        x = (fields["col"] + 0.5) * per - self.x_center
+        y = self.y_center - (fields["row"] + 0.5) * per
+        return np.stack([x, y], -1)
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """One slot per grid row and column of the maze."""
+        rows, cols = self.walls.shape
+        return {"row": rows * self.split, "col": cols * self.split}
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The 4 grid neighbours of each cell: left, right, below and above.
+
+        :data:`~torchrl_goexplore.cells.packed.NO_NEIGHBOUR` where the neighbour lies in
+        a wall of the maze or outside it, and for every side of ``DONE_CELL``.
+
+        Examples:
+            >>> cells = MazeCells([[1, 1, 1, 1], [1, 0, 0, 1], [1, 1, 1, 1]])
+            >>> key = cells.encode({"row": 1, "col": 1})
+            >>> [int(k) for k in cells.neighbours(np.array([key]))[0]] == [
+            ...     -2, int(cells.encode({"row": 1, "col": 2})), -2, -2]
+            True
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        row, col = fields["row"], fields["col"]
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        rows, cols = self.walls.shape
+        for side, (dr, dc) in enumerate(((0, -1), (0, 1), (1, 0), (-1, 0))):
+            r, c = row + dr, col + dc
+            inside = (r >= 0) & (c >= 0) & (r < rows * self.split) & (c < cols * self.split)
+            free = inside.copy()
+            free[inside] = ~self.walls[r[inside] // self.split, c[inside] // self.split]
+            free &= keys != DONE_CELL
+            out[free, side] = r[free] * 256 + c[free]
+        return out
+
+
+class MazeTask(Task):
+    """PointMaze and AntMaze (gymnasium-robotics): position cells on the maze's grid, the
+    successful episodes kept as demonstrations, robustification with the Fetch networks
+    (separate MLP-GRU towers, a tanh-Gaussian policy) on the observation and the goal, and
+    evaluation from the true start with actuator noise.
+
+    Options of ``goexplore explore``: ``--maze-split`` (cells along a side of a maze cell,
+    1) and ``--max-episode-steps`` (the maze's time limit by default). Frames count env
+    steps.
+    """
+
+    name: ClassVar[str] = "maze"
+    description: ClassVar[str] = "PointMaze / AntMaze (gymnasium-robotics), position cells"
+    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify")
+    archive_title: ClassVar[str] = "Archive map"
+    cells_per_iteration: ClassVar[int] = 16
+    steps: ClassVar[int] = 50
+    record_finished_min_score: ClassVar[float | None] = 1.0
+    demo_gamma: ClassVar[float] = 0.99
+    snapshot_every: ClassVar[int] = 10
+    video_fps: ClassVar[float] = 10.0  # PointMaze and AntMaze step 0.1 s and 0.05 s
+    # from above, the maze's rows as on its map (row 0 at the top)
+    video_camera: ClassVar[dict[str, Any] | None] = {"elevation": -90.0, "azimuth": 90.0}
+
+    def check_env(self, env_id: str) -> None:
+        if not is_maze(env_id):
+            raise TaskError(
+                f"--cells {self.name} needs a maze env (PointMaze_Large-v3, AntMaze_UMaze-v5), "
+                f"got {env_id}"
+            )
+        try:
+            MazeEnvFactory(env_id).route()
+        except ValueError as err:
+            raise TaskError(str(err)) from None
+
+    def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
+        self.add_time_limit_argument(parser)
+        parser.add_argument(
+            "--maze-split", type=int, default=None, help="maze: cells along a maze cell's side (1)"
+        )
+
+    def explore_flags(self) -> dict[str, str]:
+        return {"max_episode_steps": "max_episode_steps", "maze_split": "maze_split"}
+
+    def explore_options(self, args: argparse.Namespace) -> dict[str, Any]:
+        split = 1 if args.maze_split is None else args.maze_split
+        if split < 1:
+            raise TaskError(f"--maze-split must be >= 1, got {split}")
+        steps = args.max_episode_steps
+        if steps is not None and steps < 1:
+            raise TaskError(f"--max-episode-steps must be >= 1, got {steps}")
+        if steps is None:  # stored, so that demonstrations and robustification keep it
+            steps = MazeEnvFactory(args.env).time_limit()
+        return {"max_episode_steps": steps, "maze_split": split}
+
+    def explore_env(self, config: dict[str, Any]) -> MazeEnvFactory:
+        return MazeEnvFactory(
+            config["env"], seed=config["seed"], max_episode_steps=config.get("max_episode_steps")
+        )
+
+    def explore_cells(self, config: dict[str, Any]) -> MazeCells:
+        env = self.explore_env(config)()
+        try:
+            maze = env.unwrapped.maze
+            return MazeCells(maze.maze_map, maze.maze_size_scaling, config.get("maze_split") or 1)
+        finally:
+            env.close()
+
+    def end_on_life_loss(self) -> bool:
+        return False
+
+    def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
+        """Whether an episode reached the goal, how many did, the first one's length and
+        when."""
+        done = archive.cells == DONE_CELL
+        success = bool(done.any() and archive.score[done].max() >= 1)
+        out: dict[str, Any] = {
+            "success": success,
+            "successful_trajectories": int(len(archive.finished["entry"])),
+        }
+        if success:
+            out["success_length"] = int(archive.length[archive.row(DONE_CELL)])
+            out["success_found_at_steps"] = next(
+                frames for frames, score in milestones if score >= 1
+            )
+        return out
+
+    def progress_postfix_success(self) -> bool:
+        return True
+
+    def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
+        from torchrl_goexplore.plot import plot_maze_cells
+
+        route = self.explore_env(config).route()
+        return plot_maze_cells(archive, self.explore_cells(config), path, route)
+
+    def extract_demos(self, archive: Archive, count: int, source: str) -> list[Any]:
+        return extract_robotics_demos(archive, count, source=source)
+
+    # -- robustification ---------------------------------------------------------------
+    def robustify_env(self, settings: Any, evaluation: bool = False) -> gym.Env:
+        return MazeEnvFactory(
+            settings.env_id,
+            seed=settings.seed,
+            max_episode_steps=settings.max_episode_steps,
+            start_seed=settings.seed + 1 if evaluation else None,
+        )()
+
+    def obs_transforms(self, settings: Any) -> list[Transform]:
+        return goal_env_inputs(MAZE_INPUTS, settings)
+
+    def observation_norm_inputs(self, demos: list[TensorDictBase]) -> torch.Tensor:
+        """The network inputs over the demonstrations' states (positions span the maze,
+        several metres, beside velocities of a few metres a second)."""
+        return goal_env_states(MAZE_INPUTS, demos)
+
+    def check_robustify_settings(self, settings: Any) -> None:
+        """The mazes use every setting (standardised inputs, the policy's spread)."""
+
+    def robustify_defaults(self) -> dict[str, Any]:
+        return dict(
+            gamma=0.99, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,
+            noise_std=0.1, noop_max=0, reward_c=None, success_score=1.0,
+        )  # fmt: skip
+
+    def robustify_preset(self, preset: str, report: dict[str, Any]) -> dict[str, Any]:
+        """``"measured"``: Fetch's measured preset (16 envs, 2 SIL actors, 4 minibatches,
+        lr 5e-4, standardised inputs); ``"paper"``: the shared published settings."""
+        if preset == "paper":
+            return {}
+        return {
+            "num_envs": 16,
+            "sil_envs": 2,
+            "minibatches": 4,
+            "epochs": 4,
+            "lr": 5e-4,
+            "obs_norm": True,
+            "bootstrap_truncated": True,
+            "init_scale": 0.3,
+            "eval_every": 100_000,
+            "eval_episodes": 20,
+        }
+
+    def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
+        from torchrl_goexplore.modules.policies import make_fetch_actor_critic
+
+        env = self.robustify_env(settings)
+        try:
+            space = env.observation_space
+            obs_dim = sum(space[k].shape[0] for k in MAZE_INPUTS)
+            actions = int(env.action_space.shape[0])
+        finally:
+            env.close()
+        actor, critic, grus = make_fetch_actor_critic(
+            obs_dim, actions, init_scale=settings.init_scale
+        )
+        return actor, critic, [g.make_tensordict_primer() for g in grus]
