@@ -42,7 +42,7 @@ length gave 0.75x (8-pixel cells) and 0.92x (16-pixel cells, ``--x-repeat 1``) f
 worker, so the 1.2M-frame runs above are the figures to read. With the 16-pixel cells of
 earlier versions an earlier session measured 0.856x and 1.85x at 400,000 frames.
 
-**Fetch throughput** (``python benchmarks/fetch_throughput.py --steps 15000 --repeats 3``,
+**Fetch throughput** (``python benchmarks/robot_explore_throughput.py --steps 15000 --repeats 3``,
 medians of three alternating runs in one process). The benchmark also splits each side's
 time per step into MuJoCo's integration (the time inside ``mujoco.mj_step``) and
 everything else:

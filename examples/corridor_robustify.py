@@ -121,8 +121,11 @@ with tqdm(total=TOTAL_FRAMES, unit="frame") as bar:
                     loss.backward()
                     nn.utils.clip_grad_norm_(parts.loss.parameters(), MAX_GRAD_NORM)
                     parts.optimizer.step()
-                    terms.append(loss_td.detach())
-        losses = torch.stack(terms).apply(lambda x: x.float().mean(), batch_size=[])
+                    # each term as one number: some (explained_variance) have a value
+                    # per step the loss reads, whose count varies between minibatches
+                    means = loss_td.detach().apply(lambda x: x.float().mean(), batch_size=[])
+                    terms.append(means)
+        losses = torch.stack(terms).apply(lambda x: x.mean(), batch_size=[])
         parts.collector.update_policy_weights_()
 
         frames += batch.numel()

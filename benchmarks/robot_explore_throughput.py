@@ -1,12 +1,14 @@
-"""Fetch exploration throughput: GoExploreCollector against the raw gymnasium env.
+"""Robot exploration throughput (Fetch, the mazes): GoExploreCollector against the raw
+gymnasium env.
 
-The raw side steps ``gym.make("FetchPickAndPlace-v4")`` in a plain Python loop, resetting
-at the end of each episode, twice: with uniform random actions (``action_space.sample()``)
-and with the exploration policy's actions (``tanh`` of a Gaussian of std 2, held with
-probability 0.9, as the collector draws them). The second is the same physical work: held,
-saturated actions push the arm into its limits and the table, and MuJoCo steps them more
-slowly. The collector explores with the CLI's Fetch settings
-(:class:`~torchrl_goexplore.envs.FetchExploreEnvFactory`, 8 cm
+The raw side steps ``gym.make(ENV)`` in a plain Python loop, resetting at the end of each
+episode, twice: with uniform random actions (``action_space.sample()``) and with the
+exploration policy's actions (``tanh`` of a Gaussian of std 2, held with probability 0.9,
+as the collector draws them). The second is the same physical work: held, saturated
+actions push Fetch's arm into its limits and the table, and MuJoCo steps them more
+slowly. The collector explores with the command line's settings of the task (``--cells``:
+its env factory, cells and K x L, e.g. Fetch's
+:class:`~torchrl_goexplore.envs.FetchExploreEnvFactory` with 8 cm
 :class:`~torchrl_goexplore.tasks.fetch.FetchCells`, 16 cells of 30 steps an iteration),
 restoring, snapshotting and updating its archive. The three alternate ``--repeats`` times
 in one process and the medians are compared.
@@ -17,7 +19,8 @@ Python, observations, and on the collector's side restores, snapshots, cells and
 archive): the first depends on the actions taken, the second is each side's own cost.
 Prints one JSON line.
 
-    python benchmarks/fetch_throughput.py --steps 20000 --repeats 3
+    python benchmarks/robot_explore_throughput.py --steps 20000 --repeats 3
+    python benchmarks/robot_explore_throughput.py --env PointMaze_Large-v3 --cells maze
 """
 
 from __future__ import annotations
@@ -30,9 +33,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from torchrl_goexplore.envs import FetchExploreEnvFactory
 from torchrl_goexplore.explore import GoExploreCollector
-from torchrl_goexplore.tasks.fetch import FetchCells
+from torchrl_goexplore.explore.run import run_task
 
 
 class PhysicsClock:
@@ -84,7 +86,7 @@ def raw_steps_per_second(env_id: str, steps: int, seed: int, uniform: bool = Tru
     if uniform:
         actions = [env.action_space.sample() for _ in range(steps)]
     else:
-        actions = exploration_actions(steps, seed)
+        actions = exploration_actions(steps, seed, env.action_space.shape[0])
     start = time.perf_counter()
     for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
@@ -95,45 +97,68 @@ def raw_steps_per_second(env_id: str, steps: int, seed: int, uniform: bool = Tru
     return steps / seconds
 
 
-def collector_steps_per_second(env_id: str, steps: int, seed: int) -> tuple[float, int]:
+def collector_steps_per_second(config: dict, steps: int, seed: int) -> tuple[float, int, float]:
+    """The collector's env steps a second with the task's settings after its first batch,
+    its cells, and the seconds of that first batch (which builds the envs: 80 ms each for
+    a PointMaze_Large, whose model is compiled from XML, against 70 us a step)."""
+    task = run_task(config)
+    batch = task.cells_per_iteration * task.steps
     collector = GoExploreCollector(
-        FetchExploreEnvFactory(env_id, seed=seed),
-        cell_repr=FetchCells(grid=0.08),
-        frames_per_batch=16 * 30,
-        steps=30,
+        task.explore_env(config),
+        cell_repr=task.explore_cells(config),
+        frames_per_batch=batch,
+        steps=task.steps,
         frames_per_step=1,
-        total_frames=steps,
+        total_frames=steps + batch,
         record_finished_min_score=1.0,
         seed=seed,
     )
     start = time.perf_counter()
-    for _ in collector:
+    batches = iter(collector)
+    next(batches)
+    first, first_steps = time.perf_counter() - start, collector.env_steps
+    start = time.perf_counter()
+    for _ in batches:
         pass
     seconds = time.perf_counter() - start
     cells = len(collector.archive)
     collector.close()
-    return collector.env_steps / seconds, cells
+    return (collector.env_steps - first_steps) / seconds, cells, first
+
+
+def task_config(env_id: str, cells: str, seed: int) -> dict:
+    """The exploration configuration ``goexplore explore`` stores for the task's defaults."""
+    from torchrl_goexplore.cli.commands import make_parser
+
+    argv = ["explore", "--env", env_id, "--cells", cells, "--frames", "1", "--out", "x"]
+    args = make_parser().parse_args(argv)
+    task = run_task({"cells": cells})
+    task.check_env(env_id)
+    return {"env": env_id, "cells": cells, "seed": seed, **task.explore_options(args)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="FetchPickAndPlace-v4")
+    parser.add_argument("--cells", default="fetch", help="the task (fetch, maze)")
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    config = task_config(args.env, args.cells, args.seed)
     sides = {"raw_uniform": [], "raw_exploration_actions": [], "collector": []}
-    cells = []
+    cells, first_batch = [], []
     for _ in range(args.repeats):
         for side, uniform in (("raw_uniform", True), ("raw_exploration_actions", False)):
             with PhysicsClock() as clock:
                 rate = raw_steps_per_second(args.env, args.steps, args.seed, uniform)
             sides[side].append(split(rate, clock.seconds, args.steps))
         with PhysicsClock() as clock:
-            rate, n = collector_steps_per_second(args.env, args.steps, args.seed)
+            rate, n, first = collector_steps_per_second(config, args.steps, args.seed)
+            first_batch.append(round(first, 2))
         sides["collector"].append(split(rate, clock.seconds, args.steps))
         cells.append(n)
-    result = {"env": args.env, "steps": args.steps, "repeats": args.repeats}
+    result = {"env": args.env, "cells": args.cells, "steps": args.steps, "repeats": args.repeats}
     medians = {}
     for side, runs in sides.items():
         result[f"{side}_steps_per_second"] = [round(r["rate"], 1) for r in runs]
@@ -142,6 +167,7 @@ def main() -> None:
         for part in ("physics_ms", "other_ms"):
             result[f"{side}_{part}_per_step"] = round(float(np.median([r[part] for r in runs])), 3)
     result["collector_cells"] = cells
+    result["collector_first_batch_seconds"] = first_batch
     result["ratio_to_raw_uniform"] = round(medians["collector"] / medians["raw_uniform"], 3)
     result["ratio_to_raw_exploration_actions"] = round(
         medians["collector"] / medians["raw_exploration_actions"], 3
