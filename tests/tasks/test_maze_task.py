@@ -67,7 +67,22 @@ def test_bad_settings_name_the_parameter(large):
         get_task("maze").check_env("PointMaze_Open-v3")
 
 
-def test_explore_finds_the_goal_then_demos_and_robustify(tmp_path):
+def _check_minari_replays(root, dataset_id, monkeypatch):
+    """The Minari export's recovered env (the fixed route included) replays the episode."""
+    minari = pytest.importorskip("minari")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    dataset = minari.load_dataset(dataset_id)
+    env = dataset.recover_environment()
+    episode = next(iter(dataset.iterate_episodes()))
+    obs, _ = env.reset()
+    np.testing.assert_array_equal(obs["achieved_goal"], episode.observations["achieved_goal"][0])
+    for action, expected in zip(episode.actions, episode.observations["achieved_goal"][1:]):
+        obs, reward, terminated, *_ = env.step(action)
+        np.testing.assert_array_equal(obs["achieved_goal"], expected)
+    assert terminated and reward == 1.0
+
+
+def test_explore_finds_the_goal_then_demos_and_robustify(tmp_path, monkeypatch):
     run, demos, rob = tmp_path / "explore", tmp_path / "demos", tmp_path / "rob"
     argv = ["explore", "--env", "PointMaze_UMaze-v3", "--cells", "maze", "--seed", "0"]
     assert main([*argv, "--frames", "20000", "--out", str(run), "--stop-score", "1"]) == 0
@@ -76,9 +91,11 @@ def test_explore_finds_the_goal_then_demos_and_robustify(tmp_path):
     assert (run / "archive.png").stat().st_size > 0
     config = json.loads((run / "run.json").read_text())
     assert config["max_episode_steps"] == 300  # the env's limit, stored for what follows
-    assert main(["demos", "--archive", str(run), "--out", str(demos), "--count", "1"]) == 0
+    argv = ["demos", "--archive", str(run), "--out", str(demos), "--count", "1"]
+    assert main([*argv, "--minari", "goexplore/umaze-test-v0"]) == 0
     report = json.loads((demos / "report.json").read_text())
     assert report["demos"][0]["score"] == 1.0
+    _check_minari_replays(demos / "minari", "goexplore/umaze-test-v0", monkeypatch)
     argv = ["robustify", "--demos", str(demos), "--out", str(rob), "--frames", "64"]
     assert main([*argv, "--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16"]) == 0
     trained = json.loads((rob / "summary.json").read_text())
