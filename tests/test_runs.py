@@ -171,6 +171,30 @@ def test_a_failed_write_leaves_the_previous_checkpoint_current(run):
     assert [p.name for p in (run.path / "checkpoints").iterdir()] == ["000001"]
 
 
+@pytest.mark.parametrize("kind", ["enospc", "torch-zip-writer"])
+def test_a_full_disk_is_one_error_naming_the_intact_checkpoint(run, kind, monkeypatch):
+    import errno
+    import shutil
+    from collections import namedtuple
+
+    def full(folder):
+        (folder / "state.json").write_text("{half")
+        if kind == "enospc":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        # torch.save's zip writer drops the errno; the free space tells
+        usage = namedtuple("usage", "total used free")(2**20, 2**20, 0)
+        monkeypatch.setattr(shutil, "disk_usage", lambda path: usage)
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos")
+
+    with run.lock():
+        run.commit(_write_state(1))
+        with pytest.raises(RunFolderError, match="no space left on device") as err:
+            run.commit(full)
+    assert "checkpoints/000001, is intact" in str(err.value)
+    assert _state(run.load_checkpoint()) == 1
+    assert [p.name for p in (run.path / "checkpoints").iterdir()] == ["000001"]
+
+
 def test_stale_staging_and_temporary_files_are_removed_by_the_next_lock(run):
     with run.lock():
         run.commit(_write_state(1))

@@ -26,3 +26,16 @@ def test_zero_or_negative_values_are_refused_naming_the_option(argv, option, cap
     assert err.value.code == 2
     message = capsys.readouterr().err
     assert f"argument {option}: must be" in message
+
+
+def test_a_full_disk_outside_a_checkpoint_is_one_line(monkeypatch):
+    import errno
+
+    from torchrl_goexplore.cli import commands
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device", "runs/x/logs/cells.csv")
+
+    monkeypatch.setattr(commands, "run_command", full)
+    with pytest.raises(SystemExit, match="no space left on device while writing runs/x/logs"):
+        commands.main(["plot", "runs/x"])

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 
 from torchrl_goexplore.archive import ArchiveError
@@ -48,6 +49,14 @@ def main(argv: list[str] | None = None) -> int:
     except (RunFolderError, CheckpointError, ArchiveError, WorkerError) as err:
         # bad input (a folder in use, a damaged file): one line that names it, no traceback
         raise SystemExit(f"goexplore {args.command}: {err}") from None
+    except OSError as err:
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        # a full disk outside a checkpoint (a log line, a picture): checkpoints are atomic
+        raise SystemExit(
+            f"goexplore {args.command}: no space left on device while writing "
+            f"{err.filename or 'a file'}; the run's last checkpoint is intact"
+        ) from None
     return 0
 
 

@@ -43,6 +43,7 @@ Examples:
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -66,7 +67,7 @@ from torchrl_goexplore.runs.files import (
     write_manifest,
 )
 
-__all__ = ["COMMANDS", "OWNER", "RunFolder", "adopt", "check_writable"]
+__all__ = ["COMMANDS", "OWNER", "RunFolder", "adopt", "check_writable", "out_of_space"]
 
 OWNER = ".goexplore.json"
 CONFIG = "run.json"
@@ -163,6 +164,20 @@ def adopt(file: Path) -> bool:
     except RunFolderError:
         return False
     return True
+
+
+def out_of_space(err: BaseException, path: Path) -> bool:
+    """Whether ``err``, raised writing under ``path``, is a full disk: ``ENOSPC``, or the
+    ``RuntimeError`` of ``torch.save``'s zip writer (which drops the errno) on a file
+    system with less than 1 MiB left."""
+    if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    if isinstance(err, RuntimeError):
+        try:
+            return shutil.disk_usage(path).free < 2**20
+        except OSError:
+            return False
+    return False
 
 
 class RunFolder:
@@ -323,8 +338,16 @@ class RunFolder:
             numbered = self._numbered()
             final = store / f"{int(numbered[-1].name) + 1 if numbered else 1:06d}"
             os.rename(staging, final)
-        except BaseException:
+        except BaseException as err:
             shutil.rmtree(staging, ignore_errors=True)
+            if out_of_space(err, store):
+                current = self.path / CURRENT
+                last = current.resolve() if current.is_symlink() else None
+                kept = f"the last checkpoint, {last}, is intact" if last else "no checkpoint yet"
+                raise RunFolderError(
+                    f"no space left on device while writing a checkpoint of {self.path} "
+                    f"({err}); {kept}"
+                ) from None
             raise
         fsync_dir(store)
         current = self.path / CURRENT
