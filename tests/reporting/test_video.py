@@ -11,7 +11,8 @@ pytest.importorskip("imageio_ffmpeg", reason="the video encoder comes with the r
 import imageio.v2 as iio  # noqa: E402
 
 from torchrl_goexplore.cli import main
-from torchrl_goexplore.reporting.video import best_trajectory, overlay, write_video
+from torchrl_goexplore.reporting.frames import overlay, write_video
+from torchrl_goexplore.reporting.video import best_trajectory
 
 FETCH_CONFIG = {
     "env": "FetchPickAndPlace-v4",
