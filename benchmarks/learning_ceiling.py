@@ -1,0 +1,163 @@
+"""Robustification's learning loop against pure compute: collection and optimisation as
+fractions of the ceilings that the simulator and the networks alone set.
+
+From a ``goexplore demos`` folder (Fetch, Montezuma's Revenge, the mazes) it builds the
+run's ``Robustifier`` (the task's networks and settings, ``--num-envs`` envs, SIL actors)
+and measures, in one process, one after the other:
+
+* the raw env: the task's gymnasium env stepped alone with random actions (one core);
+* the policy's forward alone at the collection batch size (envs + SIL actors), no grad;
+* forward + backward + Adam alone on the optimisation's minibatches (the same rows, the
+  same epochs and minibatches, the recurrent modules over whole rows): a policy-gradient
+  term on the collected log-probabilities and a squared value error, nothing else;
+* the library's collection and optimisation over ``--iterations`` batches.
+
+The collection ceiling is one env step plus its share of a batched forward,
+``1 / (1 / raw + 1 / forward)`` env steps a second; the optimisation ceiling is the pure
+update's rate in collected frames a second. Prints one JSON line; ``--profile`` prints
+the top functions of one collection and one optimisation to stderr (cProfile).
+
+    python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 \
+        --minibatches 4
+    python benchmarks/learning_ceiling.py --demos runs/mr-key --iterations 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import sys
+import time
+
+import numpy as np
+import torch
+from robustify_throughput import RawEnv
+from tensordict import TensorDictBase
+from torchrl.modules import set_recurrent_mode
+
+from torchrl_goexplore.learning import PPOConfig, stale_actor_keys
+from torchrl_goexplore.learning.update import compute_advantages
+from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
+from torchrl_goexplore.robustify.demos import load_demos
+
+
+def forward_steps_per_second(policy, step: TensorDictBase, repeats: int) -> float:
+    """Env steps a second of the collection policy alone on one batched step."""
+    with torch.no_grad():
+        policy(step.clone())
+        start = time.perf_counter()
+        for _ in range(repeats):
+            policy(step.clone())
+    return step.numel() * repeats / (time.perf_counter() - start)
+
+
+def pure_update_frames_per_second(
+    trainer: Robustifier, batch: TensorDictBase, epochs: int, minibatches: int
+) -> float:
+    """Collected frames a second of bare forward + backward + Adam passes on the update's
+    minibatches (training rows split, SIL rows joined to each)."""
+    actor, critic, optimizer = trainer.actor, trainer.critic, trainer.optimizer
+    num_envs = trainer.config.num_envs
+    sil = torch.arange(num_envs, batch.shape[0])
+    splits = np.array_split(np.arange(num_envs), minibatches)
+    action = trainer.loss.tensor_keys.action
+    start = time.perf_counter()
+    with set_recurrent_mode(True):
+        for _ in range(epochs):
+            for rows in splits:
+                td = batch[torch.cat([torch.as_tensor(rows), sil])].clone()
+                log_prob = actor.get_dist(td).log_prob(td.get(action))
+                value = critic(td).get("state_value")
+                advantage = td.get("advantage").squeeze(-1)
+                target = td.get("value_target")
+                loss = -(log_prob * advantage).mean() + (value - target).pow(2).mean()
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+    return batch[:num_envs].numel() / (time.perf_counter() - start)
+
+
+def profile(fn, label: str, top: int = 15) -> None:
+    """Runs ``fn`` under cProfile and prints its top functions (own time) to stderr."""
+    prof = cProfile.Profile()
+    prof.enable()
+    fn()
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+    print(f"---- {label} ----\n{out.getvalue()}", file=sys.stderr)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--demos", required=True)
+    parser.add_argument("--iterations", type=int, default=3)
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--sil-envs", type=int, default=1)
+    parser.add_argument("--rollout-len", type=int, default=128)
+    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--minibatches", type=int, default=1)
+    parser.add_argument("--raw-steps", type=int, default=2000)
+    parser.add_argument("--forward-repeats", type=int, default=200)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    demos, report = load_demos(args.demos)
+    task = RobustifyTask.from_exploration_config(report["exploration"])
+    config = RobustifyConfig(
+        num_envs=args.num_envs,
+        num_sil_envs=args.sil_envs,
+        ppo=PPOConfig(
+            rollout_len=args.rollout_len, epochs=args.epochs, minibatches=args.minibatches
+        ),
+    )
+    trainer = Robustifier(task, demos, config)
+    trainer.train(frames=trainer.frames_per_batch)  # warm-up: first resets, allocations
+
+    raw_env = RawEnv(task)
+    raw = raw_env.frames_per_second(args.raw_steps)
+    raw_env.close()
+    batch = trainer.collect()
+    step = batch[:, 0].select(*trainer.policy.in_keys, strict=False)
+    forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
+    update_batch = batch.exclude(*stale_actor_keys(trainer.actor))
+    compute_advantages(update_batch, trainer.loss, trainer.critic)
+    pure = pure_update_frames_per_second(trainer, update_batch, args.epochs, args.minibatches)
+
+    if args.profile:
+        profile(trainer.collect, "collection (one batch)")
+        profile(lambda: trainer._optimise(trainer.collect()), "collection + optimisation")
+    collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
+    trainer.train(frames=args.iterations * trainer.frames_per_batch)
+    frames = trainer.frames - frames0
+    collect = frames / (trainer.collect_seconds - collect0)
+    optim = frames / (trainer.optim_seconds - optim0)
+    trainer.close()
+    ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
+    result = {
+        "task": task.task,
+        "env": task.env_id,
+        "envs": args.num_envs + args.sil_envs,
+        "rollout_len": args.rollout_len,
+        "epochs": args.epochs,
+        "minibatches": args.minibatches,
+        "threads": args.threads,
+        "raw_env_steps_per_second": round(raw, 1),
+        "forward_steps_per_second": round(forward, 1),
+        "collection_ceiling": round(ceiling, 1),
+        "collection_steps_per_second": round(collect, 1),
+        "collection_fraction": round(collect / ceiling, 3),
+        "pure_update_frames_per_second": round(pure, 1),
+        "optimisation_frames_per_second": round(optim, 1),
+        "optimisation_fraction": round(optim / pure, 3),
+        "frames": frames,
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
