@@ -38,11 +38,11 @@ from torchrl_goexplore.envs import (
     ExecutedAction,
     StochasticActions,
 )
+from torchrl_goexplore.envs.atari import PolicyExploreGymFactory
 from torchrl_goexplore.policy_explore import (
     ExplorationMode,
     GoalSelector,
     PolicyExploreConfig,
-    PolicyExploreGymFactory,
     PolicyExplorer,
     make_cells,
     make_goal_env,

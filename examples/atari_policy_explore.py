@@ -37,11 +37,11 @@ from torchrl_goexplore.policy_explore.checkpoint import ACTION_KEY
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.goals import PolicyArchive
 from torchrl_goexplore.policy_explore.learning import (
-    count_rooms,
     end_returns_at_goal,
     make_policy_networks,
     pack_for_update,
 )
+from torchrl_goexplore.tasks.atari import count_rooms
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -184,15 +184,16 @@ def plot_robustify(
 
 
 def plot_policy_explore(history: list[dict[str, Any]], path: str | Path) -> None:
-    """Policy-based Go-Explore: cells, rooms, best score and return success against frames,
-    one panel each (``None`` values are gaps)."""
+    """Policy-based Go-Explore: cells, rooms (when known), best score and return success
+    against frames, one panel each (``None`` values are gaps)."""
     frames = np.array([h["frames"] for h in history], dtype=np.float64)
     panels = [
         ("cells", "cells"),
-        ("rooms", "rooms"),
         ("max_score", "best score from the start"),
         ("return_success", "return success (last attempts)"),
     ]
+    if history and history[-1].get("rooms") is not None:
+        panels.insert(1, ("rooms", "rooms"))
     fig, axes = _history_panels(history, frames, panels)
     axes[-1].set_ylim(0, 1.05)  # the return success, a fraction
     fig.tight_layout()

@@ -1,4 +1,5 @@
-"""``goexplore policy-explore``: run (or resume) policy-based Go-Explore on an ALE game."""
+"""``goexplore policy-explore``: run (or resume) policy-based Go-Explore on an ALE game or a
+robot maze (``--cells`` names the task; a new run starts from the task's defaults)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 from torchrl_goexplore.cli.args import positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import add_ppo_arguments, ppo_overrides
-from torchrl_goexplore.policy_explore.atari import goal_task_names
+from torchrl_goexplore.policy_explore.tasks import goal_task_names
 
 __all__ = [
     "add_commands",
@@ -60,7 +61,7 @@ def config_from_args(args: argparse.Namespace) -> Any:
         PolicyExplorePPOConfig,
     )
 
-    values: dict[str, Any] = {"env_id": args.env, "cells": args.cells, "seed": args.seed}
+    values: dict[str, Any] = {"seed": args.seed}
     ppo = ppo_overrides(args)
     options = {
         "num_envs": "num_envs",
@@ -87,7 +88,9 @@ def config_from_args(args: argparse.Namespace) -> Any:
     if args.no_trajectory:
         values["follow_trajectory"] = False
     try:
-        config = PolicyExploreConfig(ppo=PolicyExplorePPOConfig(**ppo), **values)
+        config = PolicyExploreConfig.for_task(
+            args.cells, args.env, ppo=PolicyExplorePPOConfig(**ppo), **values
+        )
         config.validate()
     except ValueError as err:
         raise SystemExit(f"goexplore policy-explore: {_as_option(str(err))}") from None
@@ -187,7 +190,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
             raise SystemExit("goexplore policy-explore: give --out DIR (or --resume DIR)")
         if args.env is None or args.cells is None:
             raise SystemExit(
-                f"goexplore policy-explore: give --env (an ALE game) and --cells "
+                f"goexplore policy-explore: give --env (an ALE game, a maze) and --cells "
                 f"({', '.join(goal_task_names())})"
             )
         config = config_from_args(args)
@@ -282,10 +285,17 @@ def add_commands(sub: Any) -> None:
         "policy-explore",
         help="policy-based Go-Explore: return with a goal-conditioned policy, no restore",
     )
-    pe.add_argument("--env", default=None, help="ALE game (ALE/MontezumaRevenge-v5, ...)")
+    pe.add_argument(
+        "--env",
+        default=None,
+        help="ALE game (ALE/MontezumaRevenge-v5, ...) or maze (PointMaze_UMaze-v3, ...)",
+    )
     pe.add_argument("--cells", choices=goal_task_names(), default=None, help="the task's cells")
     pe.add_argument(
-        "--frames", type=int, default=None, help="emulator frames in total (4 per env step)"
+        "--frames",
+        type=int,
+        default=None,
+        help="frames in total (Atari: 4 emulator frames an env step; maze: 1)",
     )
     pe.add_argument("--minutes", type=positive, default=None, help="stop after this many minutes")
     pe.add_argument("--seed", type=int, default=0)
@@ -309,8 +319,10 @@ def add_commands(sub: Any) -> None:
     )
     pe.add_argument("--num-envs", type=int, default=None, help="exploring envs (8)")
     pe.add_argument("--sil-envs", type=int, default=None, help="SIL actors (1)")
-    pe.add_argument("--hidden", type=int, default=None, help="FC and GRU width (800)")
-    pe.add_argument("--widths", default=None, help="conv filters (64,128,128)")
+    pe.add_argument(
+        "--hidden", type=int, default=None, help="FC and GRU width (Atari 800, maze 256)"
+    )
+    pe.add_argument("--widths", default=None, help="Atari: conv filters (64,128,128)")
     pe.add_argument(
         "--checkpoint-seconds",
         type=positive,

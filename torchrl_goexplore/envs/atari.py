@@ -2,7 +2,9 @@
 
 Exploration restores states and replays trajectories, so it needs a deterministic emulator:
 ``repeat_action_probability=0.0`` and ``frameskip=4`` (``GymEnv("ALE/...-v5")`` defaults to
-sticky actions 0.25, which make restored replays diverge).
+sticky actions 0.25, which make restored replays diverge). Policy-based Go-Explore restores
+nothing but replays executed actions (its SIL actors), so it needs the same emulator, with
+the screen for the policy and the RAM for the domain cells (:class:`PolicyExploreGymFactory`).
 """
 
 from __future__ import annotations
@@ -11,10 +13,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 __all__ = [
     "AtariExploreEnvFactory",
     "EndOnLifeLoss",
+    "PixelsAndRam",
+    "PolicyExploreGymFactory",
     "is_atari",
     "frames_per_step",
     "make_atari",
@@ -115,6 +120,57 @@ class AtariExploreEnvFactory:
             max_num_frames_per_episode=self.max_num_frames_per_episode,
         )
         return EndOnLifeLoss(env) if self.end_on_life_loss else env
+
+
+class PixelsAndRam(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Observations ``{"pixels": RGB frame, "ram": console RAM}`` of an RGB ALE env.
+
+    Examples:
+        >>> env = PixelsAndRam(make_atari("ALE/MontezumaRevenge-v5", obs_type="rgb"))
+        >>> obs, _ = env.reset(seed=0)
+        >>> obs["pixels"].shape, obs["ram"].shape
+        ((210, 160, 3), (128,))
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ObservationWrapper.__init__(self, env)
+        if getattr(env.unwrapped, "_obs_type", "rgb") != "rgb":
+            raise ValueError("PixelsAndRam wraps an ALE env with obs_type='rgb'")
+        self._ale = env.unwrapped.ale
+        self.observation_space = gym.spaces.Dict(
+            {
+                "pixels": env.observation_space,
+                "ram": gym.spaces.Box(0, 255, shape=(128,), dtype=np.uint8),
+            }
+        )
+
+    def observation(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        return {"pixels": observation, "ram": self._ale.getRAM().copy()}
+
+
+@dataclass
+class PolicyExploreGymFactory:
+    """Picklable factory of the gymnasium env of an Atari goal env (policy-based
+    Go-Explore): deterministic ALE, frame skip 4, ``pixels`` and ``ram``, and
+    (``end_on_death``) the end of the episode at the first lost life (SI 19: Montezuma's
+    Revenge).
+
+    Examples:
+        >>> env = PolicyExploreGymFactory("ALE/MontezumaRevenge-v5")()
+        >>> sorted(env.observation_space.spaces)
+        ['pixels', 'ram']
+    """
+
+    env_id: str
+    end_on_death: bool = True
+    frameskip: int = 4
+
+    def __call__(self) -> gym.Env:
+        env: gym.Env = PixelsAndRam(
+            make_atari(self.env_id, obs_type="rgb", frameskip=self.frameskip)
+        )
+        return EndOnLifeLoss(env) if self.end_on_death else env
 
 
 def sticky_action_prob(env: Any) -> float:

@@ -218,14 +218,18 @@ def recurrent_actor_critic(
     gru: GRUModule,
     policy_head: TensorDictModule,
     value_head: TensorDictModule,
+    distribution_class: type = Categorical,
+    distribution_kwargs: dict | None = None,
 ) -> tuple[ProbabilisticActor, SharedTorsoCritic, GRUModule]:
-    """``(actor, critic, gru)`` of a discrete recurrent policy: the actor samples from the
-    categorical of ``policy_head``'s ``"logits"`` (with its log-probability), and the
-    critic's ``value_head`` shares the torso and the GRU."""
+    """``(actor, critic, gru)`` of a recurrent policy: the actor samples from
+    ``distribution_class`` (a categorical by default) of ``policy_head``'s outputs (named
+    as the distribution's arguments: ``"logits"``, or ``"loc"`` and ``"scale"``), with its
+    log-probability, and the critic's ``value_head`` shares the torso and the GRU."""
     actor = ProbabilisticActor(
         TensorDictSequential(torso, gru, policy_head),
-        in_keys=["logits"],
-        distribution_class=Categorical,
+        in_keys=list(policy_head.out_keys),
+        distribution_class=distribution_class,
+        distribution_kwargs=distribution_kwargs,
         return_log_prob=True,
     )
     critic = SharedTorsoCritic(TensorDictSequential(torso, gru), value_head)

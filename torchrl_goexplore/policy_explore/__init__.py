@@ -1,17 +1,11 @@
-"""Policy-based Go-Explore (Supplementary Algorithm 3) on Atari: goal env, trainer, evaluation."""
+"""Policy-based Go-Explore (Supplementary Algorithm 3) on Atari games and robot mazes: goal
+env, trainer, evaluation."""
 
-from torchrl_goexplore.policy_explore.atari import (
-    PixelsAndRam,
-    PolicyExploreGymFactory,
-    goal_task_names,
-    make_cells,
-)
 from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
 from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_return
 from torchrl_goexplore.policy_explore.learning import (
-    count_rooms,
     end_returns_at_goal,
     make_policy_networks,
     pack_for_update,
@@ -22,6 +16,13 @@ from torchrl_goexplore.policy_explore.sil import (
     draw_sil_goal,
     sil_returns,
     step_cells,
+)
+from torchrl_goexplore.policy_explore.tasks import (
+    action_dim,
+    archive_settings,
+    goal_task_names,
+    make_cells,
+    run_task,
 )
 from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 from torchrl_goexplore.policy_explore.transforms import (
@@ -35,12 +36,11 @@ __all__ = [
     "ROLES",
     "ExplorationMode",
     "GoalSelector",
-    "PixelsAndRam",
     "PolicyExploreConfig",
-    "PolicyExploreGymFactory",
     "PolicyExplorer",
     "TrajectoryReplay",
-    "count_rooms",
+    "action_dim",
+    "archive_settings",
     "draw_sil_goal",
     "end_returns_at_goal",
     "evaluate_return",
@@ -54,6 +54,7 @@ __all__ = [
     "needed_runs",
     "pack_for_update",
     "pack_masked_steps",
+    "run_task",
     "sil_returns",
     "step_cells",
 ]

@@ -6,9 +6,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from torchrl_goexplore.collectors.workers import BACKENDS
-from torchrl_goexplore.envs.atari import is_atari
 from torchrl_goexplore.learning.config import PPOConfig, check_placement
-from torchrl_goexplore.policy_explore.atari import goal_task_names, make_cells
+from torchrl_goexplore.policy_explore.tasks import goal_task_names, run_task
 from torchrl_goexplore.tasks import get_task
 
 __all__ = ["PolicyExploreConfig", "PolicyExplorePPOConfig"]
@@ -43,11 +42,22 @@ class PolicyExploreConfig:
     CPU, and the collection policy runs on ``device`` in the trainer's process or on a CPU
     copy in the workers.
 
+    The defaults are the Atari runs'; :meth:`for_task` starts from the task's own
+    (:meth:`Task.goal_defaults <torchrl_goexplore.tasks.Task.goal_defaults>`: a maze's
+    narrower network and shorter patience). ``frame_stack``, ``grey``, ``frameskip`` and
+    ``widths`` are the Atari network's and env's; a maze refuses them set away from their
+    defaults (:meth:`Task.check_goal_settings
+    <torchrl_goexplore.tasks.Task.check_goal_settings>`).
+
     Examples:
         >>> config = PolicyExploreConfig(cells="pitfall", env_id="ALE/Pitfall-v5")
         >>> config.validate()
         >>> config.resolved_end_on_death()
         False
+        >>> maze = PolicyExploreConfig.for_task("maze", "PointMaze_UMaze-v3", num_envs=4)
+        >>> maze.validate()
+        >>> maze.hidden, maze.num_envs
+        (256, 4)
         >>> PolicyExploreConfig(num_envs=0).validate()
         Traceback (most recent call last):
         ...
@@ -95,6 +105,19 @@ class PolicyExploreConfig:
         return asdict(self)
 
     @classmethod
+    def for_task(cls, cells: str, env_id: str, **values: Any) -> PolicyExploreConfig:
+        """A config of task ``cells`` on ``env_id``: the task's defaults
+        (:meth:`Task.goal_defaults <torchrl_goexplore.tasks.Task.goal_defaults>`), then
+        ``values`` (a ``ppo`` entry is a whole :class:`PolicyExplorePPOConfig`).
+
+        Raises:
+            ValueError: ``cells`` is not a task of policy-based Go-Explore.
+        """
+        if cells not in goal_task_names():
+            raise ValueError(f"cells must be one of {goal_task_names()}, got {cells!r}")
+        return cls(cells=cells, env_id=env_id, **{**get_task(cells).goal_defaults(), **values})
+
+    @classmethod
     def from_dict(cls, values: dict[str, Any]) -> PolicyExploreConfig:
         """A config from :meth:`to_dict` (tuples come back from lists)."""
         values = dict(values)
@@ -106,16 +129,14 @@ class PolicyExploreConfig:
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the first setting out of range and its allowed values."""
-        if not is_atari(self.env_id):
-            raise ValueError(f"env_id must be an ALE game (ALE/...-v5), got {self.env_id!r}")
-        if self.cells not in goal_task_names():
-            raise ValueError(f"cells must be one of {goal_task_names()}, got {self.cells!r}")
+        task = run_task(self)
         try:
-            make_cells(self.cells, self.env_id)
+            task.check_env(self.env_id)
         except ValueError as err:
             raise ValueError(
                 f"cells {self.cells!r} do not fit env_id {self.env_id!r}: {err}"
             ) from None
+        task.check_goal_settings(self)
         self.ppo.validate()
         at_least = {
             "num_envs": 1,

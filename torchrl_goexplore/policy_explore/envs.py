@@ -1,12 +1,12 @@
-"""The goal env of policy-based Go-Explore: an ALE game with the goal-conditioned episode.
+"""The goal env of policy-based Go-Explore: the task's env with the goal-conditioned episode.
 
-The batch is one :class:`~torchrl_goexplore.envs.batched.BatchedGymEnv` of
-:class:`PolicyExploreGymFactory
-<torchrl_goexplore.policy_explore.atari.PolicyExploreGymFactory>`'s games, the exploring envs
-then the SIL actors, with these transforms, in order, each keeping a state per env:
+The batch is one :class:`~torchrl_goexplore.envs.batched.BatchedGymEnv` of the task's
+deterministic gymnasium envs (:meth:`Task.goal_env <torchrl_goexplore.tasks.Task.goal_env>`:
+an ALE game with its screen and RAM, a robot maze), the exploring envs then the SIL actors,
+with these transforms, in order, each keeping a state per env:
 
 1. :class:`~torchrl_goexplore.envs.actions.ExecutedAction` (the action the
-   emulator executed);
+   env executed);
 2. :class:`~torchrl_goexplore.envs.actions.StochasticActions` (sticky actions 0.25
    on every step);
 3. a :class:`~torchrl.envs.RewardSum` of the game reward (``episode_score``: the archive's
@@ -17,18 +17,20 @@ then the SIL actors, with these transforms, in order, each keeping a state per e
    no-progress end);
 6. :class:`~torchrl_goexplore.policy_explore.transforms.ExplorationMode` (RANDSELECT,
    random actions, exploration goals);
-7. the frames at half resolution
-   (:class:`~torchrl_goexplore.envs.frames.DownsampleFrames`);
+7. the task's observation transforms (:meth:`Task.goal_obs_transforms
+   <torchrl_goexplore.tasks.Task.goal_obs_transforms>`: the frames at half resolution on
+   Atari, the concatenated ``observation_vector`` on a maze);
 8. :class:`~torchrl_goexplore.policy_explore.sil.TrajectoryReplay`: in a SIL actor
    (``role="sil"``) it replays the stored actions of an archive cell (no sticky actions,
    no random exploration); in an exploring env it only writes ``sil_mask`` False;
 
-then the frame stack, :class:`~torchrl.envs.InitTracker` and the GRU primer of the
-network. Env ``i`` draws from its own generators (seeded from its seed as a lone env's
-are), so the batch gives what a ``SerialEnv`` of lone envs (:func:`make_one_goal_env`)
-would, with the TorchRL work of one tensordict per step instead of one per env and
-transform. The transforms read the trainer's archive: in its process, or, split over
-collector workers (:func:`goal_env_factories`), each worker's copy of it, which the
+then the task's transforms over an episode's steps (the Atari frame stack),
+:class:`~torchrl.envs.InitTracker` and the GRU primer of the network. Env ``i`` draws from
+its own generators (seeded from its seed as a lone env's are), so the batch gives what a
+``SerialEnv`` of lone envs (:func:`make_one_goal_env`) would, with the TorchRL work of one
+tensordict per step instead of one per env and transform. The transforms read the
+trainer's archive: in its process, or, split over collector workers
+(:func:`goal_env_factories`), each worker's copy of it, which the
 :class:`~torchrl_goexplore.collectors.RolloutCollector` loads before every batch.
 """
 
@@ -39,7 +41,6 @@ from collections.abc import Sequence
 
 import torch
 from torchrl.envs import (
-    CatFrames,
     Compose,
     GymWrapper,
     InitTracker,
@@ -50,12 +51,11 @@ from torchrl.envs import (
 
 from torchrl_goexplore.envs.actions import ExecutedAction, StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
-from torchrl_goexplore.envs.frames import DownsampleFrames
-from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
+from torchrl_goexplore.policy_explore.tasks import make_cells, run_task
 from torchrl_goexplore.policy_explore.transforms import ExplorationMode, GoalSelector
 from torchrl_goexplore.seeds import stream_seed, worker_seed
 
@@ -78,6 +78,7 @@ def _goal_transforms(
     if unknown:
         raise ValueError(f"role must be one of {ROLES}, got {unknown[0]!r}")
     sil = [role == "sil" for role in roles]
+    task = run_task(config)
     cells = make_cells(config.cells, config.env_id)
     goals = GoalRewardTransform(
         cells,
@@ -96,6 +97,7 @@ def _goal_transforms(
         fixed_goal=fixed_goal,
         draw=[draw_sil_goal if s else None for s in sil],
         seed=[stream_seed(seed, "choices") for seed in seeds],
+        terminal_goal=task.goal_terminal_cell(config.env_id),
     )
     return [
         ExecutedAction(),
@@ -112,13 +114,9 @@ def _goal_transforms(
             horizon=config.explore_horizon,
             seed=[stream_seed(seed, "noops") for seed in seeds],
         ),
-        DownsampleFrames("pixels", "pixels", grey=config.grey),
+        *task.goal_obs_transforms(config),
         TrajectoryReplay(selector, goals, archive, gamma=config.ppo.gamma, active=sil),
     ]
-
-
-def _gym_factory(config: PolicyExploreConfig) -> PolicyExploreGymFactory:
-    return PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death(), config.frameskip)
 
 
 def make_one_goal_env(
@@ -130,8 +128,8 @@ def make_one_goal_env(
     sticky_prob: float | None = None,
     role: str = "explore",
 ) -> TransformedEnv:
-    """One goal env (batch size ``[]``): the game in a ``GymWrapper`` with the goal
-    transforms, without the frame stack.
+    """One goal env (batch size ``[]``): the task's env in a ``GymWrapper`` with the goal
+    transforms, without the transforms over an episode's steps (the frame stack).
 
     Args:
         config: the run's settings.
@@ -153,7 +151,7 @@ def make_one_goal_env(
     """
     transforms = _goal_transforms(config, archive, [role], [seed], fixed_goal, sticky_prob)
     env = TransformedEnv(
-        GymWrapper(_gym_factory(config)(), categorical_action_encoding=True),
+        GymWrapper(run_task(config).goal_env(config)(), categorical_action_encoding=True),
         Compose(*transforms),
     )
     env.set_seed(seed)
@@ -171,8 +169,9 @@ def _goal_env_batch(
 ) -> TransformedEnv:
     """The goal envs of ``roles`` / ``seeds`` in one batched env with the shared transforms."""
     transforms = _goal_transforms(config, archive, roles, seeds, fixed_goal, sticky_prob)
-    shared = [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"]), InitTracker()]
-    base = BatchedGymEnv(_gym_factory(config), len(roles), seed=seeds)
+    task = run_task(config)
+    shared = [*task.goal_stack_transforms(config), InitTracker()]
+    base = BatchedGymEnv(task.goal_env(config), len(roles), seed=seeds)
     return TransformedEnv(base, Compose(*transforms, *shared, *primers))
 
 
@@ -197,9 +196,9 @@ def make_goal_env(
     sticky_prob: float | None = None,
 ) -> TransformedEnv:
     """The batch of ``num_envs`` (default ``config.num_envs``) exploring goal envs, then
-    ``num_sil_envs`` SIL actors, in one batched env with the
-    frame stack, ``is_init`` and ``primers`` (the network's recurrent state:
-    ``gru.make_tensordict_primer()``)."""
+    ``num_sil_envs`` SIL actors, in one batched env with the task's transforms over an
+    episode's steps (the frame stack), ``is_init`` and ``primers`` (the network's recurrent
+    state: ``gru.make_tensordict_primer()``)."""
     n = config.num_envs if num_envs is None else num_envs
     roles, seeds = _roles_and_seeds(config, n, num_sil_envs, seed)
     return _goal_env_batch(config, archive, primers, roles, seeds, fixed_goal, sticky_prob)

@@ -7,6 +7,13 @@ plays ``episodes`` such episodes in goal envs whose final goal is that cell
 sub-goals and entropy temperature as in training, sticky actions 0.25). An episode ends when
 it reaches the goal, dies (Montezuma's Revenge), runs out of progress (``T^``) or reaches
 ``max_steps``; its score is the game score at that end.
+
+A task whose episodes end in their success (a maze: :meth:`Task.goal_terminal_cell
+<torchrl_goexplore.tasks.Task.goal_terminal_cell>`) returns to the end-of-episode cell once
+an episode succeeded (it then scores best): along the successful trajectory to the goal's
+cell, where the episode goes on until it ends (the success, the no-progress end or
+``max_steps``), and ``success_rate`` is the share of episodes that scored a success
+(:meth:`Task.goal_success_score <torchrl_goexplore.tasks.Task.goal_success_score>`).
 """
 
 from __future__ import annotations
@@ -18,19 +25,16 @@ import numpy as np
 import torch
 from torchrl.envs import ExplorationType, set_exploration_type
 
+from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.envs.threads import close_batched_env
 from torchrl_goexplore.learning.checkpoint import checkpoint_file
 from torchrl_goexplore.learning.evaluation import bootstrap_ci, reset_envs, summarise_scores
-from torchrl_goexplore.policy_explore.atari import make_cells
-from torchrl_goexplore.policy_explore.checkpoint import (
-    ACTION_KEY,
-    ARCHIVE_FILE,
-    load_policy_checkpoint,
-)
+from torchrl_goexplore.policy_explore.checkpoint import ARCHIVE_FILE, load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import make_goal_env
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.learning import make_policy_networks
+from torchrl_goexplore.policy_explore.tasks import archive_settings, make_cells, run_task
 
 __all__ = ["GOALS", "evaluate_return"]
 
@@ -54,8 +58,10 @@ def evaluate_return(
     Returns:
         ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
         ``reached_rate`` (share of episodes that reached the goal) and its ``reached_ci95``,
-        ``goal_cell`` (its key and decoded fields) and ``goal_score`` (the archive's score
-        there), ``mean_length``, the settings.
+        ``goal_cell`` (its key and decoded fields; the end-of-episode cell: ``terminal``
+        and the fields of the cell it stands for) and ``goal_score`` (the archive's score
+        there), ``mean_length``, the settings; for a task with a success,
+        ``success_rate`` and its ``success_ci95``.
 
     Raises:
         ValueError: an unknown ``goal``, ``episodes < 1`` or ``num_envs < 1``.
@@ -68,8 +74,10 @@ def evaluate_return(
     file = checkpoint_file(checkpoint)
     state = load_policy_checkpoint(file)
     config = PolicyExploreConfig.from_dict(state["config"])
-    archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
-    target = archive.best_cell()
+    task = run_task(config)
+    archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, **archive_settings(config))
+    terminal = task.goal_terminal_cell(config.env_id)
+    target = archive.best_cell(include_done=terminal is not None)
     actor, _, gru = make_policy_networks(config)
     actor.load_state_dict(state["actor"])
     n = min(num_envs, episodes)
@@ -88,16 +96,21 @@ def evaluate_return(
 
         bar = tqdm(total=episodes, unit="episode", desc="evaluate")
     try:
-        scores, reached, lengths = _play(env, actor, episodes, max_steps, bar)
+        cut_at_goal = target != DONE_CELL  # a terminal goal plays on to its success
+        scores, reached, lengths = _play(env, actor, episodes, max_steps, bar, cut_at_goal)
     finally:
         close_batched_env(env)
         if bar is not None:
             bar.close()
     cells = make_cells(config.cells, config.env_id)
     summary = summarise_scores(scores, lengths=lengths)
+    if target == DONE_CELL:
+        fields = {"terminal": True, **_fields(cells, terminal)}
+    else:
+        fields = _fields(cells, target)
     summary.update(
         goal=goal,
-        goal_cell={"key": target, **{k: int(v) for k, v in cells.decode(target).items()}},
+        goal_cell={"key": target, **fields},
         goal_score=float(archive.score[archive.row(target)]),
         reached_rate=float(np.mean(reached)),
         reached_ci95=list(bootstrap_ci(np.asarray(reached, dtype=np.float64))),
@@ -108,11 +121,26 @@ def evaluate_return(
         max_steps=max_steps,
         seed=seed,
     )
+    success = task.goal_success_score()
+    if success is not None:
+        won = np.asarray(scores) >= success
+        summary.update(
+            success_rate=float(won.mean()),
+            success_ci95=list(bootstrap_ci(won.astype(np.float64))),
+            success_score=success,
+        )
     return summary
 
 
-def _play(env, actor, episodes, max_steps, bar) -> tuple[list[float], list[bool], list[int]]:
-    """Each env plays its share of the episodes; an episode ends at the goal too."""
+def _fields(cells: Any, key: int) -> dict[str, int]:
+    return {k: int(v) for k, v in cells.decode(key).items()}
+
+
+def _play(
+    env, actor, episodes, max_steps, bar, cut_at_goal=True
+) -> tuple[list[float], list[bool], list[int]]:
+    """Each env plays its share of the episodes; an episode ends at the goal too
+    (``cut_at_goal``)."""
     batch = env.batch_size[0]
     quota = np.full(batch, episodes // batch)
     quota[: episodes % batch] += 1
@@ -130,7 +158,9 @@ def _play(env, actor, episodes, max_steps, bar) -> tuple[list[float], list[bool]
             at_goal = nxt.get("exploring").reshape(batch).numpy()
             score = nxt.get("episode_score").reshape(batch).numpy()
             length += 1
-            cut = at_goal | (length >= max_steps if max_steps else np.zeros(batch, bool))
+            cut = (at_goal & cut_at_goal) | (
+                length >= max_steps if max_steps else np.zeros(batch, bool)
+            )
             for b in np.flatnonzero(done | cut):
                 if quota[b] > 0:
                     scores.append(float(score[b]))

@@ -1,20 +1,17 @@
-"""The learning side of policy-based Go-Explore: its networks, the end of a return at
-the goal, and the packing of the steps an update reads."""
+"""The learning side of policy-based Go-Explore: its networks (the task's), the end of a
+return at the goal, and the packing of the steps an update reads."""
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from tensordict import TensorDictBase
 
-from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
-from torchrl_goexplore.policy_explore.atari import PolicyExploreGymFactory, make_cells
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.packing import pack_masked_steps
+from torchrl_goexplore.policy_explore.tasks import run_task
 
-__all__ = ["count_rooms", "end_returns_at_goal", "make_policy_networks", "pack_for_update"]
+__all__ = ["end_returns_at_goal", "make_policy_networks", "pack_for_update"]
 
 
 def end_returns_at_goal(batch: TensorDictBase, exploring_key: str = "exploring") -> None:
@@ -52,38 +49,9 @@ def pack_for_update(
     return ppo, pack_masked_steps(batch[num_envs:], mask_key="sil_mask")
 
 
-def count_rooms(cells: Any, keys: np.ndarray) -> int:
-    """Distinct (level, room) pairs among cell keys (the end-of-episode cell left out).
-
-    Examples:
-        >>> from torchrl_goexplore.tasks.montezuma import MontezumaCells
-        >>> cells = MontezumaCells()
-        >>> keys = [cells.encode({"level": 0, "room": r, "keys": 0, "x": 1, "y": 1})
-        ...         for r in (1, 1, 0)]
-        >>> count_rooms(cells, np.array(keys + [-1]))
-        2
-    """
-    keys = np.asarray(keys, dtype=np.int64)
-    keys = keys[keys != DONE_CELL]
-    if len(keys) == 0:
-        return 0
-    fields = cells.decode(keys)
-    level = fields.get("level", np.zeros_like(keys))
-    return len(set(zip(level.tolist(), fields["room"].tolist())))
-
-
 def make_policy_networks(config: PolicyExploreConfig) -> tuple[Any, Any, Any]:
-    """``(actor, critic, gru)`` of a run: the paper's goal-conditioned network
-    (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_actor_critic`) for
-    the game's actions and the cells' goal encoding."""
-    game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())()
-    num_actions = int(game.action_space.n)
-    game.close()
-    return make_goal_conditioned_actor_critic(
-        num_actions,
-        make_cells(config.cells, config.env_id).one_hot_size,
-        widths=tuple(config.widths),
-        hidden=config.hidden,
-        frames=config.frame_stack,
-        grey=config.grey,
-    )
+    """``(actor, critic, gru)`` of a run: the task's goal-conditioned network
+    (:meth:`Task.goal_networks <torchrl_goexplore.tasks.Task.goal_networks>`: the paper's
+    conv-GRU on Atari, an MLP-GRU with a tanh-Gaussian policy on a maze) for the env's
+    actions and the cells' goal encoding."""
+    return run_task(config).goal_networks(config)

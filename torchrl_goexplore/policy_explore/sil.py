@@ -10,7 +10,8 @@ replaces the policy's actions with the stored ones and writes, beside each state
 replay, what the SIL term of :class:`~torchrl_goexplore.objectives.PPOSILLoss` reads:
 
 * ``sil_mask``: the state is one of the replay (an action of it is taken from there);
-* ``demo_action``: the stored action from the state;
+* ``demo_action``: the stored action from the state (an integer, or a vector of continuous
+  action, as the action spec's);
 * ``demo_return``: the discounted return of the sub-goal rewards (``r^g``, ``r^G``) from the
   state on, computed from the stored trajectory with the goal transform's own tracker
   (:func:`sil_returns`): the SIL actors learn the return, not the game.
@@ -153,6 +154,7 @@ class TrajectoryReplay(Transform):
         self._active: list[bool] = []
         self._actions: list[np.ndarray] = []
         self._returns: list[np.ndarray] = []
+        self._empty = np.zeros(0, dtype=np.int64)  # no replay, in the action spec's layout
         self._t = np.zeros(0, dtype=np.int64)
         self._lengths = np.zeros(0, dtype=np.int64)
 
@@ -178,7 +180,10 @@ class TrajectoryReplay(Transform):
         if len(self._active) == n:
             return
         self._active = [bool(a) for a in per_env(self.active, n, "active")]
-        self._actions = [np.zeros(0, dtype=np.int64)] * n
+        spec = self.parent.full_action_spec["action"]
+        event = spec.shape[len(self.parent.batch_size) :]
+        self._empty = spec.zero().reshape(n, *event)[:0].cpu().numpy()
+        self._actions = [self._empty] * n
         self._returns = [np.zeros(0, dtype=np.float32)] * n
         self._t = np.zeros(n, dtype=np.int64)
         self._lengths = np.zeros(n, dtype=np.int64)
@@ -188,7 +193,7 @@ class TrajectoryReplay(Transform):
         self._t[i] = 0
         goal = self.selector.final_goals[i]
         if not self._active[i] or goal not in self.archive:
-            self._actions[i] = np.zeros(0, dtype=np.int64)
+            self._actions[i] = self._empty
             self._returns[i] = np.zeros(0, dtype=np.float32)
         else:
             self._actions[i] = self.archive.actions(goal)
@@ -215,13 +220,13 @@ class TrajectoryReplay(Transform):
     def _write(self, td: TensorDictBase) -> TensorDictBase:
         shape = td.batch_size
         replaying = self._t < self._lengths
-        actions = np.zeros(len(replaying), dtype=np.int64)
+        actions = np.zeros((len(replaying), *self._empty.shape[1:]), dtype=self._empty.dtype)
         values = np.zeros(len(replaying), dtype=np.float32)
         for i in np.flatnonzero(replaying).tolist():
             t = self._t[i]
             actions[i], values[i] = self._actions[i][t], self._returns[i][t]
         td.set(self.sil_key, torch.from_numpy(replaying).reshape(shape))
-        td.set(self.action_key, torch.from_numpy(actions).reshape(shape))
+        td.set(self.action_key, torch.from_numpy(actions).reshape((*shape, *actions.shape[1:])))
         td.set(self.return_key, torch.from_numpy(values).reshape(*shape, 1))
         return td
 
@@ -232,7 +237,8 @@ class TrajectoryReplay(Transform):
         action = tensordict.get("action").clone()
         flat = action.view(len(self._t), -1)
         for i in rows:
-            flat[i] = int(self._actions[i][self._t[i]])
+            # a copy: the archive's actions are read-only
+            flat[i] = torch.tensor(self._actions[i][self._t[i]])
         tensordict = tensordict.clone(False)
         tensordict.set("action", action)
         return tensordict

@@ -33,7 +33,6 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
-from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
@@ -49,9 +48,7 @@ from torchrl_goexplore.learning.update import (
     ppo_sil_update,
     stale_actor_keys,
 )
-from torchrl_goexplore.policy_explore.atari import make_cells
 from torchrl_goexplore.policy_explore.checkpoint import (
-    ACTION_KEY,
     ARCHIVE_FILE,
     CHECKPOINT_KIND,
     CHECKPOINT_VERSION,
@@ -62,17 +59,22 @@ from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import goal_env_factories, make_goal_env
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.learning import (
-    count_rooms,
     end_returns_at_goal,
     make_policy_networks,
     pack_for_update,
 )
+from torchrl_goexplore.policy_explore.tasks import archive_settings, make_cells, run_task
 
 __all__ = ["PolicyExplorer"]
 
 
 class PolicyExplorer(LearningLoop):
-    """Policy-based Go-Explore on an ALE game: goal envs, archive, PPO (+ SIL).
+    """Policy-based Go-Explore on a task's env (an ALE game, a robot maze): goal envs,
+    archive, PPO (+ SIL).
+
+    What depends on the task (env, observation transforms, networks, goal cells, frames a
+    step, task statistics such as rooms or success, the cells' picture) comes from its
+    hooks (:mod:`~torchrl_goexplore.policy_explore.tasks`).
 
     Args:
         config: the run's settings.
@@ -105,12 +107,10 @@ class PolicyExplorer(LearningLoop):
         self.config = cfg = config
         torch.manual_seed(cfg.seed)
         self.out = Path(out) if out is not None else None
+        self.task = run_task(cfg)
         self.cells = make_cells(cfg.cells, cfg.env_id)
-        self.archive = PolicyArchive(
-            frames_per_step=cfg.frameskip,
-            score_key=("next", "episode_score"),
-            action_key=ACTION_KEY,
-        )
+        self.archive = PolicyArchive(**archive_settings(cfg))
+        self._task_keys: tuple[str, ...] = ()  # the task's own statistics (goal_progress)
         self.device = torch.device(cfg.device)
         self.actor, self.critic, self.gru = make_policy_networks(cfg)
         self.actor.to(self.device)
@@ -181,7 +181,8 @@ class PolicyExplorer(LearningLoop):
 
     # -- training ------------------------------------------------------------------
     def postfix(self, stats: dict[str, Any]) -> dict[str, Any]:
-        return {"cells": stats["cells"], "rooms": stats["rooms"], "score": stats["max_score"]}
+        task = {k: stats[k] for k in self._task_keys if stats.get(k) is not None}
+        return {"cells": stats["cells"], **task, "score": stats["max_score"]}
 
     def iteration(self) -> dict[str, Any]:
         """One batch: collect, update the archive and the return statistics, optimise."""
@@ -291,10 +292,12 @@ class PolicyExplorer(LearningLoop):
 
     def _progress(self) -> dict[str, Any]:
         stats = self.archive.stats()
+        task = self.task.goal_progress(self.config, self.cells, self.archive)
+        self._task_keys = tuple(task)
         return {
             "frames": self.frames,
             "cells": stats["cells"],
-            "rooms": count_rooms(self.cells, self.archive.cells),
+            **task,
             "max_score": self.max_score,
             "max_cell_score": stats["max_score"],
             "return_success": float(np.mean(self.returns)) if self.returns else None,
@@ -318,8 +321,8 @@ class PolicyExplorer(LearningLoop):
 
     def write_checkpoint(self, folder: Path) -> Path:
         """Writes ``policy_archive.npz``, ``checkpoint.pt`` (each atomically),
-        ``summary.json``, ``progress.png`` and ``cells.png`` (the archive's position grids);
-        returns the checkpoint's path."""
+        ``summary.json``, ``progress.png`` and ``cells.png`` (the task's picture of the
+        archive's cells: position grids, a maze map); returns the checkpoint's path."""
         self.archive.save(folder / ARCHIVE_FILE)
         file = save_checkpoint(self.state_dict(), folder / "checkpoint.pt")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=1))
@@ -327,19 +330,8 @@ class PolicyExplorer(LearningLoop):
             from torchrl_goexplore.plot import plot_policy_explore
 
             plot_policy_explore(self.history, folder / "progress.png")
-        self._plot_cells(folder / "cells.png")
+        self.task.draw_goal_cells(self.archive, self.cells, self.config, folder / "cells.png")
         return file
-
-    def _plot_cells(self, path: Path) -> None:
-        """The archive's cells on their position grids, the test's goal outlined."""
-        keys = self.archive.cells
-        if not (keys != DONE_CELL).any():
-            return  # best_cell needs a cell to return to
-        from torchrl_goexplore.plot import plot_cell_grids
-
-        fields = self.cells.decode(np.where(keys == DONE_CELL, 0, keys))
-        goal = self.archive.best_cell()
-        plot_cell_grids(keys, fields, self.archive.action_count, path, goal=goal)
 
     @classmethod
     def from_checkpoint(
@@ -365,7 +357,7 @@ class PolicyExplorer(LearningLoop):
             raise CheckpointError(
                 f"{file}: the stored config is not one of this package ({err}); {NEXT_STEP}"
             ) from None
-        loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE, action_key=ACTION_KEY)
+        loaded = PolicyArchive.load(file.parent / ARCHIVE_FILE, **archive_settings(config))
         trainer = cls(config, out=out if out is not None else file.parent)
 
         def load() -> None:

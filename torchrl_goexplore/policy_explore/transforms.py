@@ -7,8 +7,9 @@ trajectory and pays its sub-goal rewards; these transforms give it the rest of a
   (SELECTCELL) and hands the goal transform the goal's cell trajectory (or, without
   trajectories, the final goal alone: the ablation of SI 3.9);
 * :class:`ExplorationMode` is RANDSELECT at the final goal: for the rest of the episode
-  random actions (uniform, held ``Geom(1 / hold_mean)`` steps) with probability
-  ``random_prob``, else policy exploration toward exploration goals
+  random actions (uniform: over the discrete actions, or in the bounds of a continuous
+  action; held ``Geom(1 / hold_mean)`` steps) with probability ``random_prob``, else policy
+  exploration toward exploration goals
   (:class:`~torchrl_goexplore.policy_explore.goals.exploration.ExplorationGoal`),
   each reached one paying ``r^G``;
 * :class:`ExecutedAction` records the action the emulator executed (after sticky actions
@@ -236,7 +237,9 @@ class ExplorationMode(Transform):
     final goal), the mode of the rest of the episode is drawn: random with probability
     ``random_prob``, else the policy. Random mode replaces every action, before sticky
     actions (place this transform after them in a ``Compose``: inverse transforms run
-    last-to-first), with a uniform action held ``Geom(1 / hold_mean)`` steps. Policy mode
+    last-to-first), with a uniform action held ``Geom(1 / hold_mean)`` steps: one of the
+    actions of a discrete (``Categorical``) action spec, or a vector drawn uniformly in the
+    bounds of a ``Bounded`` one. Policy mode
     draws exploration goals (GETEXPLORATIONGOAL) from the last cell reached, writes the
     current one as the goal (``goal_cell`` and its encoding, in place of the final goal)
     and pays ``goal_reward`` (``r^G``) into the reward and ``goal_reward`` entries when one
@@ -314,9 +317,10 @@ class ExplorationMode(Transform):
         self.explore_goals: list[ExplorationGoal] = []
         self._probs: list[float] = []
         self._rngs: list[np.random.Generator] = []
-        self._held: list[int] = []
+        self._held: list[int | np.ndarray] = []
         self._left: list[int] = []
-        self._actions = 0
+        self._actions = 0  # the discrete actions' count; 0 for continuous ones
+        self._low = self._high = np.zeros(0)  # per env, the continuous actions' bounds
 
     @property
     def goals(self) -> GoalRewardTransform:
@@ -355,7 +359,31 @@ class ExplorationMode(Transform):
             for i, rng in enumerate(self._rngs)
         ]
         self.modes, self._held, self._left = [-1] * n, [0] * n, [0] * n
-        self._actions = int(self.parent.full_action_spec[self.action_key].space.n)
+        self._action_space(n)
+
+    def _action_space(self, n: int) -> None:
+        """What random actions are drawn from: the discrete actions' count, or each env's
+        bounds of a continuous action."""
+        spec = self.parent.full_action_spec[self.action_key]
+        if isinstance(spec, Categorical):
+            self._actions = int(spec.space.n)
+        elif isinstance(spec, Bounded):
+            event = spec.shape[len(self.parent.batch_size) :]
+            self._low = spec.space.low.expand(spec.shape).reshape(n, *event).cpu().double().numpy()
+            self._high = (
+                spec.space.high.expand(spec.shape).reshape(n, *event).cpu().double().numpy()
+            )
+        else:
+            raise TypeError(
+                f"random exploration draws from a Categorical or Bounded action spec, got "
+                f"{type(spec).__name__}"
+            )
+
+    def _random_action(self, i: int) -> int | np.ndarray:
+        rng = self._rngs[i]
+        if self._actions:
+            return int(rng.integers(self._actions))
+        return rng.uniform(self._low[i], self._high[i])
 
     def _switch(self, i: int) -> None:
         # the goal transform, placed before this one, computed the cell of the same state
@@ -420,11 +448,10 @@ class ExplorationMode(Transform):
         flat = action.view(len(self.modes), -1)
         for i in rows:
             if self._left[i] <= 0:
-                rng = self._rngs[i]
-                self._held[i] = int(rng.integers(self._actions))
-                self._left[i] = int(rng.geometric(1.0 / self.hold_mean))
+                self._held[i] = self._random_action(i)
+                self._left[i] = int(self._rngs[i].geometric(1.0 / self.hold_mean))
             self._left[i] -= 1
-            flat[i] = self._held[i]
+            flat[i] = torch.as_tensor(self._held[i])
         tensordict = tensordict.clone(False)
         tensordict.set(self.action_key, action)
         return tensordict

@@ -4,7 +4,10 @@ downscaled-frame cells (SI 3.2).
 :class:`AtariTask` holds what does not depend on the game: ALE's deterministic env at frame
 skip 4 for exploration and demonstrations, the best finished trajectory as the
 demonstration, robustification's 4 stacked 105 x 80 frames and the paper's conv-GRU network,
-the evaluation with ALE's sticky actions (0.25) and up to 30 no-ops, and the presets.
+the evaluation with ALE's sticky actions (0.25) and up to 30 no-ops, the presets, and the
+goal env of policy-based Go-Explore (the screen for the policy, the RAM for the cells, the
+paper's goal-conditioned conv-GRU network). :class:`RamCellsTask` is the family of games
+with domain cells from the RAM, the tasks of policy-based Go-Explore.
 :class:`DownscaledAtariTask` (``--cells downscaled``) explores any game with the dynamic
 downscaled representation.
 """
@@ -17,23 +20,55 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
+import numpy as np
 from torch import nn
 from torchrl.envs import CatFrames, Transform
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells import CellRepresentation, DownscaleCells, DynamicRepresentationConfig
+from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import PackedCells
 from torchrl_goexplore.data.extract import ArchiveTrajectory, extract_atari_demo
-from torchrl_goexplore.envs.atari import AtariExploreEnvFactory, is_atari
+from torchrl_goexplore.envs.atari import (
+    AtariExploreEnvFactory,
+    PolicyExploreGymFactory,
+    is_atari,
+)
 from torchrl_goexplore.envs.frames import DownsampleFrames
 from torchrl_goexplore.tasks.base import Task, TaskError
 
-__all__ = ["RECOMPUTE_EVERY_STEPS", "AtariTask", "DownscaledAtariTask", "RamCellsTask"]
+__all__ = [
+    "RECOMPUTE_EVERY_STEPS",
+    "AtariTask",
+    "DownscaledAtariTask",
+    "RamCellsTask",
+    "count_rooms",
+]
 
 # The paper recomputes the downscaling every 10M steps of runs billions of frames long; in a
 # 12M-frame run that schedule never refines the first, ~24-cell representation (measured:
 # best score 0 on Montezuma's Revenge). Every 250k steps it reached 2,600 by 4.6M frames.
 RECOMPUTE_EVERY_STEPS = 250_000
+
+
+def count_rooms(cells: Any, keys: np.ndarray) -> int:
+    """Distinct (level, room) pairs among cell keys (the end-of-episode cell left out).
+
+    Examples:
+        >>> from torchrl_goexplore.tasks.montezuma import MontezumaCells
+        >>> cells = MontezumaCells()
+        >>> keys = [cells.encode({"level": 0, "room": r, "keys": 0, "x": 1, "y": 1})
+        ...         for r in (1, 1, 0)]
+        >>> count_rooms(cells, np.array(keys + [-1]))
+        2
+    """
+    keys = np.asarray(keys, dtype=np.int64)
+    keys = keys[keys != DONE_CELL]
+    if len(keys) == 0:
+        return 0
+    fields = cells.decode(keys)
+    level = fields.get("level", np.zeros_like(keys))
+    return len(set(zip(level.tolist(), fields["room"].tolist())))
 
 
 class AtariTask(Task):
@@ -130,6 +165,41 @@ class AtariTask(Task):
         )
         return actor, critic, [gru.make_tensordict_primer()]
 
+    # -- policy-based Go-Explore -------------------------------------------------------
+    def goal_env(self, config: Any) -> PolicyExploreGymFactory:
+        return PolicyExploreGymFactory(
+            config.env_id, config.resolved_end_on_death(), config.frameskip
+        )
+
+    def goal_obs_transforms(self, config: Any) -> list[Transform]:
+        return [DownsampleFrames("pixels", "pixels", grey=config.grey)]
+
+    def goal_stack_transforms(self, config: Any) -> list[Transform]:
+        return [CatFrames(N=config.frame_stack, dim=-3, in_keys=["pixels"])]
+
+    def goal_networks(self, config: Any) -> tuple[nn.Module, nn.Module, nn.Module]:
+        """The published runs' goal-conditioned conv-GRU
+        (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_actor_critic`)
+        for the game's actions and the cells' goal encoding."""
+        from torchrl_goexplore.modules.goal_policy import make_goal_conditioned_actor_critic
+
+        game = PolicyExploreGymFactory(config.env_id, config.resolved_end_on_death())()
+        try:
+            num_actions = int(game.action_space.n)
+        finally:
+            game.close()
+        return make_goal_conditioned_actor_critic(
+            num_actions,
+            self.goal_cells(config.env_id).one_hot_size,
+            widths=tuple(config.widths),
+            hidden=config.hidden,
+            frames=config.frame_stack,
+            grey=config.grey,
+        )
+
+    def goal_frames_per_step(self, config: Any) -> int:
+        return int(config.frameskip)
+
 
 class RamCellsTask(AtariTask):
     """An Atari game with domain cells read from the console RAM (a family: Montezuma's
@@ -180,8 +250,23 @@ class RamCellsTask(AtariTask):
         plot_rooms(archive, config["env"], path, montezuma=self.pyramid)
         return True
 
-    def goal_cells(self) -> PackedCells:
+    def goal_cells(self, env_id: str) -> PackedCells:
         return self.cells_class(in_key="ram")
+
+    def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
+        return {"rooms": count_rooms(cells, archive.cells)}
+
+    def draw_goal_cells(self, archive: Any, cells: PackedCells, config: Any, path: Any) -> bool:
+        """The archive's cells on their position grids, one panel per room (and level and
+        keys), the test's goal (``best_cell``) outlined."""
+        keys = archive.cells
+        if not (keys != DONE_CELL).any():
+            return False  # best_cell needs a cell to return to
+        from torchrl_goexplore.plot import plot_cell_grids
+
+        fields = cells.decode(np.where(keys == DONE_CELL, 0, keys))
+        goal = archive.best_cell()
+        return plot_cell_grids(keys, fields, archive.action_count, path, goal=goal) > 0
 
 
 class DownscaledAtariTask(AtariTask):

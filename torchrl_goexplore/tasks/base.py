@@ -5,8 +5,11 @@ env factory, the cell representation and the selection rule; for demonstrations,
 extraction rule and the replay env; for robustification (Algorithm 2), the training and
 evaluation envs, the observation transforms, the networks, the per-domain settings and the
 presets; for policy-based Go-Explore (Algorithm 3), the goal cells (their one-hot encoding
-and grid neighbours) and the env. The systems, the command line, the videos and the reports
-ask a task by name (:func:`~torchrl_goexplore.tasks.get_task`) and never branch on one.
+and grid neighbours), the deterministic env, the observation transforms, the
+goal-conditioned networks, the frames a step counts, what the end-of-episode cell stands
+for as a goal and what counts as a success. The systems, the command line, the videos and
+the reports ask a task by name (:func:`~torchrl_goexplore.tasks.get_task`) and never branch
+on one.
 
 A new task is one module: a subclass with a ``name`` that fills in what it supports; it is
 known as soon as the class is defined (the docs' "Adding a task" page).
@@ -208,13 +211,74 @@ class Task:
         raise self._unsupported("robustification")
 
     # -- policy-based Go-Explore (Algorithm 3) -----------------------------------------
-    def goal_cells(self) -> PackedCells:
-        """The cells of policy-based Go-Explore: one-hot goal encoding and grid neighbours
-        (as :meth:`~torchrl_goexplore.tasks.montezuma.MontezumaCells.neighbours`)."""
+    # ``config`` is the run's :class:`~torchrl_goexplore.policy_explore.PolicyExploreConfig`.
+    def goal_cells(self, env_id: str) -> PackedCells:
+        """The cells of policy-based Go-Explore on ``env_id``: one-hot goal encoding and
+        grid neighbours (as
+        :meth:`~torchrl_goexplore.tasks.montezuma.MontezumaCells.neighbours`)."""
         raise self._unsupported("policy-based Go-Explore")
 
     def end_on_death(self) -> bool:
         """Whether a policy-based episode ends at the first lost life (SI 19)."""
+        return False
+
+    def goal_defaults(self) -> dict[str, Any]:
+        """The settings of a run on this task where they differ from the config's own
+        defaults (the published Atari runs'): widths, patience, holds scaled to the task."""
+        return {}
+
+    def check_goal_settings(self, config: Any) -> None:
+        """Refuses settings of ``config`` the task does not use (``ValueError`` naming the
+        setting)."""
+
+    def goal_env(self, config: Any) -> Callable[[], gym.Env]:
+        """A picklable factory of the gymnasium env of a goal env: deterministic (the SIL
+        actors replay the executed actions), with the observations the goal cells and the
+        network read."""
+        raise self._unsupported("policy-based Go-Explore")
+
+    def goal_obs_transforms(self, config: Any) -> list[Transform]:
+        """TorchRL transforms, per step, from the env's observations to the network's
+        inputs; they come after the goal transforms, which read the cells' entry as the
+        env wrote it."""
+        return []
+
+    def goal_stack_transforms(self, config: Any) -> list[Transform]:
+        """TorchRL transforms over the steps of an episode (a frame stack), after
+        :meth:`goal_obs_transforms`, on the batched goal env."""
+        return []
+
+    def goal_networks(self, config: Any) -> tuple[nn.Module, nn.Module, nn.Module]:
+        """``(actor, critic, gru)``: the goal-conditioned actor (reading the goal encoding
+        ``goal`` and the entropy temperature ``entropy_temperature``), its critic and the
+        GRU whose ``make_tensordict_primer()`` adds the recurrent state to the env."""
+        raise self._unsupported("policy-based Go-Explore")
+
+    def goal_frames_per_step(self, config: Any) -> int:
+        """The frames a step of a goal env counts (:attr:`frames_per_step`)."""
+        return self.frames_per_step
+
+    def goal_terminal_cell(self, env_id: str) -> int | None:
+        """The cell that the end-of-episode cell stands for as a goal, for a task whose
+        episodes end in their success (the maze's goal cell): ``evaluate --goal best``
+        then returns to the end-of-episode cell when it scores best. ``None``: the
+        end-of-episode cell is no goal."""
+        return None
+
+    def goal_success_score(self) -> float | None:
+        """The episode score that counts as a success (the evaluation's ``success_rate``);
+        ``None``: the task has no success."""
+        return None
+
+    def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
+        """Task-specific statistics of a policy archive (rooms, success): logged every
+        iteration, shown by the progress bar and written to ``summary.json``."""
+        return {}
+
+    def draw_goal_cells(
+        self, archive: Any, cells: PackedCells, config: Any, path: str | Path
+    ) -> bool:
+        """Draws a policy archive's cells to ``path``; ``False`` when nothing is drawn."""
         return False
 
     def __repr__(self) -> str:

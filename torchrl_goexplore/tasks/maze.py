@@ -146,7 +146,7 @@ class MazeTask(Task):
 
     name: ClassVar[str] = "maze"
     description: ClassVar[str] = "PointMaze / AntMaze (gymnasium-robotics), position cells"
-    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify")
+    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify", "policy_explore")
     archive_title: ClassVar[str] = "Archive map"
     cells_per_iteration: ClassVar[int] = 16
     steps: ClassVar[int] = 50
@@ -290,3 +290,125 @@ class MazeTask(Task):
             obs_dim, actions, init_scale=settings.init_scale
         )
         return actor, critic, [g.make_tensordict_primer() for g in grus]
+
+    # -- policy-based Go-Explore ---------------------------------------------------------
+    # The goal cells are the maze cells (split 1: one per maze cell, their one-hot goal the
+    # row and the column); the network reads the observation, the position and the goal
+    # position concatenated; a success ends the episode in the end-of-episode cell, which
+    # stands for the goal's maze cell as a goal (evaluate --goal best returns there).
+    def goal_defaults(self) -> dict[str, Any]:
+        """Settings scaled to a maze episode (300 steps in UMaze, a maze cell a few steps
+        apart at full thrust) instead of an Atari one (thousands of frames): an MLP-GRU of
+        256, 50 actions past a stored segment's length without a sub-goal and 100 steps
+        without a new cell before an episode ends, a new exploration goal after 30 steps,
+        random actions held a mean of 10 steps (1 s of PointMaze)."""
+        return {
+            "hidden": 256,
+            "return_patience": 50,
+            "explore_patience": 100,
+            "explore_horizon": 30,
+            "hold_mean": 10.0,
+        }
+
+    def check_goal_settings(self, config: Any) -> None:
+        """Refuses the Atari settings (frames, frame skip, conv widths, lives) set away from
+        their defaults: nothing on a maze reads them."""
+        import dataclasses
+
+        defaults = {f.name: f.default for f in dataclasses.fields(config)}
+        for name in ("frame_stack", "grey", "frameskip", "widths", "end_on_death"):
+            if getattr(config, name) != defaults[name]:
+                raise ValueError(
+                    f"{name} applies to Atari tasks only (its default: {defaults[name]!r}), "
+                    f"got {getattr(config, name)!r} for cells {self.name!r}"
+                )
+
+    def goal_cells(self, env_id: str) -> MazeCells:
+        env = MazeEnvFactory(env_id)()
+        try:
+            return _goal_cells_of(env)
+        finally:
+            env.close()
+
+    def goal_env(self, config: Any) -> MazeEnvFactory:
+        """The run's maze: its seed fixes the start and goal positions."""
+        return MazeEnvFactory(config.env_id, seed=config.seed)
+
+    def goal_obs_transforms(self, config: Any) -> list[Transform]:
+        """``observation_vector``: the entries of :data:`MAZE_INPUTS` concatenated, in
+        ``float32``. The entries themselves stay as the env wrote them (``float64``), so
+        the goal transforms and the archive compute the cells from the same positions."""
+        from torchrl.envs import CatTensors, DoubleToFloat
+
+        return [
+            CatTensors(list(MAZE_INPUTS), "observation_vector", del_keys=False),
+            DoubleToFloat(in_keys=["observation_vector"]),
+        ]
+
+    def goal_networks(self, config: Any) -> tuple[nn.Module, nn.Module, nn.Module]:
+        """The goal-conditioned MLP-GRU with a tanh-Gaussian policy on the action bounds
+        (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_gaussian_actor_critic`).
+
+        Raises:
+            TaskError: action bounds that differ between dimensions.
+        """
+        from torchrl_goexplore.modules.goal_policy import (
+            make_goal_conditioned_gaussian_actor_critic,
+        )
+
+        env = self.goal_env(config)()
+        try:
+            space = env.observation_space
+            obs_dim = sum(space[k].shape[0] for k in MAZE_INPUTS)
+            actions = env.action_space
+            goal_size = _goal_cells_of(env).one_hot_size
+        finally:
+            env.close()
+        low, high = np.unique(actions.low), np.unique(actions.high)
+        if len(low) != 1 or len(high) != 1:
+            raise TaskError(f"{config.env_id}: one action bound for every dimension expected")
+        return make_goal_conditioned_gaussian_actor_critic(
+            obs_dim,
+            int(actions.shape[0]),
+            goal_size,
+            hidden=config.hidden,
+            low=float(low[0]),
+            high=float(high[0]),
+        )
+
+    def goal_terminal_cell(self, env_id: str) -> int:
+        """The goal's maze cell (the success ends the episode there)."""
+        return _goal_key(self.goal_cells(env_id), env_id)
+
+    def goal_success_score(self) -> float:
+        return 1.0  # the maze's sparse reward, paid once, at the goal
+
+    def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
+        """``success``: an episode reached the env's goal (reward 1, the end-of-episode
+        cell scores 1); ``goal_cell_found``: the archive holds the goal's maze cell;
+        ``success_found_at``: the frames when the first success was found (``None``
+        before)."""
+        done = archive.cells == DONE_CELL
+        success = bool(done.any() and archive.score[done].max() >= 1)
+        return {
+            "success": success,
+            "goal_cell_found": _goal_key(cells, config.env_id) in archive,
+            "success_found_at": int(archive.found_at[done][0]) if success else None,
+        }
+
+    def draw_goal_cells(self, archive: Any, cells: PackedCells, config: Any, path: Any) -> bool:
+        from torchrl_goexplore.plot import plot_maze_cells
+
+        return plot_maze_cells(archive, cells, path, MazeEnvFactory(config.env_id).route())
+
+
+def _goal_cells_of(env: gym.Env) -> MazeCells:
+    """The goal cells of a maze env: one per maze cell."""
+    maze = env.unwrapped.maze
+    return MazeCells(maze.maze_map, maze.maze_size_scaling)
+
+
+def _goal_key(cells: MazeCells, env_id: str) -> int:
+    """The key of the maze cell of ``env_id``'s goal."""
+    row, col = MazeEnvFactory(env_id).route()[1]
+    return int(cells.encode({"row": row, "col": col}))

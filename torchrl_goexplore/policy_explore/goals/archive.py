@@ -8,7 +8,8 @@ takes),
 the action count ``n`` (actions taken from states in the cell, outside SIL) and the frame it
 was first found at. With ``action_key`` it also keeps the actions of each cell's trajectory
 (:meth:`PolicyArchive.actions`), which a SIL actor replays toward the cell (read the
-action the emulator executed: after sticky actions, not the policy's).
+action the emulator executed: after sticky actions, not the policy's): one integer a step,
+or, with ``action_dim``, one vector of continuous action a step, kept exactly.
 
 :meth:`PolicyArchive.update_from_batch` reads a collector batch ``[B, T]`` (or ``[T]``) and,
 along each row's episode, applies lines 43-46 of Algorithm 3 to every step that is not a SIL
@@ -56,6 +57,7 @@ from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.policy_explore.goals.storage import (
     Columns,
     Episode,
+    as_actions,
     read_policy_archive_file,
     read_state,
     state_arrays,
@@ -94,6 +96,9 @@ class PolicyArchive:
         mask_key: the collector's mask of valid steps, used when in the batch.
         action_key: the action of each step, kept along each cell's trajectory
             (:meth:`actions`); ``None``: no actions are kept.
+        action_dim: ``None``: one integer action a step (``int64 [n]`` kept, discrete
+            actions); else the length of a continuous action vector (``float64
+            [n, action_dim]`` kept).
 
     Examples:
         >>> import torch
@@ -136,16 +141,22 @@ class PolicyArchive:
         sil_key: NestedKey = "sil_mask",
         mask_key: NestedKey = ("collector", "mask"),
         action_key: NestedKey | None = None,
+        action_dim: int | None = None,
     ) -> None:
         if frames_per_step < 1:
             raise ValueError(f"frames_per_step must be >= 1, got {frames_per_step}")
+        if action_dim is not None and (action_key is None or action_dim < 1):
+            raise ValueError(
+                f"action_dim must be >= 1 with an action_key (None: discrete actions), got "
+                f"action_dim={action_dim}, action_key={action_key!r}"
+            )
         self.weights = weights if weights is not None else ActionCountWeights()
         self.frames_per_step = int(frames_per_step)
         self.cell_key, self.next_cell_key = cell_key, next_cell_key
         self.reward_key, self.score_key = reward_key, score_key
         self.done_key, self.terminated_key = done_key, terminated_key
         self.is_init_key, self.sil_key, self.mask_key = is_init_key, sil_key, mask_key
-        self.action_key = action_key
+        self.action_key, self.action_dim = action_key, action_dim
         self._clear()
 
     def _clear(self) -> None:
@@ -215,8 +226,9 @@ class PolicyArchive:
         return best_cell(self, include_done)
 
     def actions(self, cell: int) -> np.ndarray:
-        """The actions of the stored trajectory to ``cell``, ``int64 [length]``: replayed
-        from the start of its episode they lead to ``cell``.
+        """The actions of the stored trajectory to ``cell``, ``int64 [length]`` (or
+        ``float64 [length, action_dim]``): replayed from the start of its episode they lead
+        to ``cell``.
 
         Raises:
             KeyError: ``cell`` is not in the archive.
@@ -274,9 +286,27 @@ class PolicyArchive:
             self.improvements += 1
 
     def _episode_actions(self, episode: Episode) -> np.ndarray:
-        values = np.array(episode.actions, dtype=np.int64)
+        values = as_actions(episode.actions, self.action_dim)
         values.flags.writeable = False
         return values
+
+    def _read_actions(self, batch: TensorDictBase) -> np.ndarray | None:
+        """The actions of ``batch``: ``int64 [B, T]`` or ``float64 [B, T, action_dim]``."""
+        if self.action_key is None:
+            return None
+        if self.action_dim is None:
+            return self._read(batch, self.action_key, np.int64)
+        value = batch.get(self.action_key)
+        value = np.asarray(
+            value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else value
+        )
+        if value.shape != (*batch.shape, self.action_dim) or value.dtype.kind != "f":
+            raise ValueError(
+                f"{self.action_key!r} must hold one float action of {self.action_dim} values a "
+                f"step, shape {[*batch.shape, self.action_dim]}, got {list(value.shape)} "
+                f"{value.dtype}"
+            )
+        return value.astype(np.float64)
 
     def _read(self, batch: TensorDictBase, key: NestedKey, dtype: type) -> np.ndarray:
         value = batch.get(key)
@@ -333,7 +363,7 @@ class PolicyArchive:
         is_init = self._optional(batch, self.is_init_key)
         sil = self._optional(batch, self.sil_key)
         valid = self._optional(batch, self.mask_key)
-        actions = None if self.action_key is None else self._read(batch, self.action_key, np.int64)
+        actions = self._read_actions(batch)
         rows, steps = batch.shape
         counts = self._columns.action_count
         # time outer, envs inner: found_at and BETTER ties follow the order steps happened
@@ -355,7 +385,13 @@ class PolicyArchive:
                 if self.score_key is None:
                     score += episode.score
                 cell = int(next_cells[b, t])
-                episode.append(cell, score, None if actions is None else int(actions[b, t]))
+                if actions is None:
+                    action = None
+                elif self.action_dim is None:
+                    action = int(actions[b, t])
+                else:
+                    action = actions[b, t]
+                episode.append(cell, score, action)
                 self._offer(cell, episode)
                 if done[b, t]:
                     del self._episodes[b]
@@ -400,7 +436,7 @@ class PolicyArchive:
         """
         return state_arrays(
             self._columns, self._episodes, self.action_key is not None, self.frames,
-            self.improvements,
+            self.improvements, self.action_dim,
         )  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -410,7 +446,7 @@ class PolicyArchive:
             ValueError: missing or inconsistent arrays (the archive is left as it was).
         """
         columns, episodes, frames, improvements = read_state(
-            state, self.action_key is not None, self.action_key
+            state, self.action_key is not None, self.action_key, self.action_dim
         )
         self._columns = columns
         self._index = {cell: row for row, cell in enumerate(columns.keys)}

@@ -2,11 +2,16 @@
 and open episodes, and how they become flat arrays and come back (its state dict and file).
 
 The arrays are ragged lists stored as ``values`` plus ``offsets`` (:func:`offsets`); a
-file whose offsets do not fit its values is refused naming the array.
+file whose offsets do not fit its values is refused naming the array. The kept actions
+(``cell_actions``, ``episode_actions``) are one integer a step, ``int64 [M]``, for discrete
+actions, and one vector a step, ``float64 [M, action_dim]``, for continuous ones
+(:func:`as_actions`): ``float64`` holds a ``float32`` action exactly, so a replay executes
+the very action stored.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,9 +27,11 @@ __all__ = [
     "Columns",
     "Episode",
     "actions_from",
+    "as_actions",
     "check_offsets",
     "columns_from",
     "concat",
+    "concat_actions",
     "episodes_from",
     "offsets",
     "read_policy_archive_file",
@@ -34,7 +41,7 @@ __all__ = [
 ]
 
 
-#: The state-dict arrays and their dtypes.
+#: The state-dict arrays and their dtypes (the kept actions': discrete ones').
 ARRAYS = {
     "keys": np.int64,
     "score": np.float64,
@@ -67,13 +74,13 @@ class Episode:
     states: list[int]
     score: float = 0.0
     length: int = 0  # actions taken
-    actions: list[int] = field(default_factory=list)  # kept with an action key
+    actions: list[Any] = field(default_factory=list)  # kept with an action key
 
     @property
     def cell(self) -> int:
         return self.cells[-1]
 
-    def append(self, cell: int, score: float, action: int | None = None) -> None:
+    def append(self, cell: int, score: float, action: Any = None) -> None:
         if action is not None:
             self.actions.append(action)
         if cell == self.cells[-1]:
@@ -104,6 +111,26 @@ class Columns:
     actions: list[np.ndarray] = field(default_factory=list)  # empty without an action key
 
 
+def as_actions(values: Sequence[Any] | np.ndarray, action_dim: int | None) -> np.ndarray:
+    """Kept actions in their layout: ``int64 [n]`` (``action_dim`` ``None``: discrete) or
+    ``float64 [n, action_dim]``.
+
+    Examples:
+        >>> as_actions([3, 1], None).tolist(), as_actions([], 2).shape
+        ([3, 1], (0, 2))
+    """
+    if action_dim is None:
+        return np.asarray(values, dtype=np.int64).reshape(-1)
+    return np.asarray(values, dtype=np.float64).reshape(-1, action_dim)
+
+
+def concat_actions(parts: list[Any], action_dim: int | None) -> np.ndarray:
+    """The runs of kept actions ``parts``, one after the other, in their layout."""
+    if not parts:
+        return as_actions([], action_dim)
+    return np.concatenate([as_actions(p, action_dim) for p in parts])
+
+
 def offsets(lengths: list[int]) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64)
 
@@ -128,13 +155,28 @@ def split(name: str, offsets: np.ndarray, values: np.ndarray, count: int) -> lis
     return [values[offsets[i] : offsets[i + 1]] for i in range(count)]
 
 
-def actions_from(
-    arrays: dict[str, np.ndarray], columns: Columns, episodes: dict[int, Episode], keeps: bool
-) -> None:
-    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths)."""
-    for name in ("cell_actions", "episode_actions"):
-        if arrays[name].ndim != 1 or (arrays[name] < 0).any():
+def _check_actions(name: str, values: np.ndarray, action_dim: int | None) -> None:
+    if action_dim is None:
+        if values.ndim != 1 or (values < 0).any():
             raise ValueError(f"state[{name!r}] must be actions >= 0, [M]")
+    elif values.ndim != 2 or values.shape[1] != action_dim or not np.isfinite(values).all():
+        raise ValueError(
+            f"state[{name!r}] must be finite action vectors [M, {action_dim}], got shape "
+            f"{list(values.shape)}"
+        )
+
+
+def actions_from(
+    arrays: dict[str, np.ndarray],
+    columns: Columns,
+    episodes: dict[int, Episode],
+    keeps: bool,
+    action_dim: int | None = None,
+) -> None:
+    """Fills the kept actions of ``columns`` and ``episodes`` (checked against lengths and
+    the layout of ``action_dim``)."""
+    for name in ("cell_actions", "episode_actions"):
+        _check_actions(name, arrays[name], action_dim)
     n = len(columns.keys)
     cell_runs = split(
         "cell_action_offsets", arrays["cell_action_offsets"], arrays["cell_actions"], n
@@ -149,7 +191,7 @@ def actions_from(
     if not keeps:
         if len(arrays["cell_actions"]) or len(arrays["episode_actions"]):
             raise ValueError("the state holds actions but does not keep them")
-        columns.actions.extend(np.zeros(0, dtype=np.int64) for _ in range(n))
+        columns.actions.extend(as_actions([], action_dim) for _ in range(n))
         return
     for row, run in enumerate(cell_runs):
         if len(run) != columns.length[row]:
@@ -236,9 +278,11 @@ def state_arrays(
     keeps_actions: bool,
     frames: int,
     improvements: int,
+    action_dim: int | None = None,
 ) -> dict[str, np.ndarray]:
     """The arrays of :data:`ARRAYS`: the cells and their trajectories, the open episodes of
-    the batch rows in ``episodes``, and the counters."""
+    the batch rows in ``episodes``, the counters, and the kept actions in the layout of
+    ``action_dim`` (:func:`as_actions`)."""
     trajs = columns.trajectory
     rows = sorted(episodes)
     open_episodes = [episodes[b] for b in rows]
@@ -258,29 +302,35 @@ def state_arrays(
         "episode_states": concat([np.array(e.states, dtype=np.int64) for e in open_episodes]),
         "keeps_actions": np.array(int(keeps_actions), dtype=np.int64),
         "cell_action_offsets": offsets([len(a) for a in columns.actions]),
-        "cell_actions": concat(list(columns.actions)),
+        "cell_actions": concat_actions(list(columns.actions), action_dim),
         "episode_action_offsets": offsets([len(e.actions) for e in open_episodes]),
-        "episode_actions": concat([np.array(e.actions, dtype=np.int64) for e in open_episodes]),
+        "episode_actions": concat_actions([e.actions for e in open_episodes], action_dim),
         "frames": np.array(frames, dtype=np.int64),
         "improvements": np.array(improvements, dtype=np.int64),
     }
 
 
 def read_state(
-    state: dict[str, Any], keeps_actions: bool, action_key: Any = None
+    state: dict[str, Any],
+    keeps_actions: bool,
+    action_key: Any = None,
+    action_dim: int | None = None,
 ) -> tuple[Columns, dict[int, Episode], int, int]:
     """The columns, open episodes, frames and improvements of :func:`state_arrays`.
 
     Raises:
-        ValueError: an array missing, of the wrong dtype or inconsistent, or a state that
+        ValueError: an array missing, of the wrong dtype or inconsistent, a state that
             keeps actions where the archive keeps none (or the other way round; the message
-            names ``action_key``).
+            names ``action_key``), or kept actions of another layout than ``action_dim``'s.
     """
     missing = sorted(set(ARRAYS) - set(state))
     if missing:
         raise ValueError(f"state lacks the arrays {missing}")
+    dtypes = dict(ARRAYS)
+    if action_dim is not None:
+        dtypes.update(cell_actions=np.float64, episode_actions=np.float64)
     arrays = {}
-    for name, dtype in ARRAYS.items():
+    for name, dtype in dtypes.items():
         value = np.asarray(state[name])
         kind = "f" if dtype is np.float64 else "iu"
         if value.dtype.kind not in kind:
@@ -294,7 +344,7 @@ def read_state(
         )
     columns = columns_from(arrays)
     episodes = episodes_from(arrays)
-    actions_from(arrays, columns, episodes, keeps_actions)
+    actions_from(arrays, columns, episodes, keeps_actions, action_dim)
     for name in ("frames", "improvements"):
         if arrays[name].shape != () or arrays[name] < 0:
             raise ValueError(f"state[{name!r}] must be one count >= 0, got {arrays[name]}")
