@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_goexplore.cells.base import DONE_CELL
@@ -21,6 +22,7 @@ from torchrl_goexplore.policy_explore import (
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 from torchrl_goexplore.policy_explore.goals import PolicyArchive
 from torchrl_goexplore.policy_explore.sil import step_cells
+from torchrl_goexplore.policy_explore.transforms import goal_trajectory
 from torchrl_goexplore.tasks import get_task
 
 UMAZE = "PointMaze_UMaze-v3"
@@ -129,6 +131,35 @@ def test_the_goal_cell_and_the_terminal_goal():
     goal = task.goal_terminal_cell(UMAZE)
     assert {k: int(v) for k, v in cells.decode(goal).items()} == {"row": 1, "col": 1}
     assert goal != DONE_CELL and task.goal_success_score() == 1.0
+
+
+def test_a_success_from_within_the_goal_cell_ends_the_terminal_goals_trajectory():
+    """The maze's goal radius reaches into the cells beside the goal's: the terminal state
+    may follow a state in the goal's cell or in another one."""
+    archive = PolicyArchive()
+    col = lambda v, dtype: torch.tensor([v], dtype=dtype).unsqueeze(-1)  # noqa: E731
+    for cells, next_cells in (([0, 1, 1], [1, 1, 2]), ([0, 1, 1, 2], [1, 1, 2, 2])):
+        done = col([False] * (len(cells) - 1) + [True], torch.bool)
+        archive.update_from_batch(
+            TensorDict(
+                {
+                    "cell": torch.tensor([cells]),
+                    "next": {
+                        "cell": torch.tensor([next_cells]),
+                        "reward": col([0.0] * (len(cells) - 1) + [1.0], torch.float32),
+                        "done": done,
+                        "terminated": done.clone(),
+                    },
+                },
+                [1, len(cells)],
+            )
+        )
+        trajectory = archive.trajectory(DONE_CELL)
+        assert trajectory.cells.tolist() == [0, 1, DONE_CELL]  # the first success, shorter
+    to_two = goal_trajectory(archive, DONE_CELL, terminal_goal=2)
+    to_one = goal_trajectory(archive, DONE_CELL, terminal_goal=1)
+    assert to_two.cells.tolist() == [0, 1, 2] and to_one.cells.tolist() == [0, 1]
+    assert to_one.total_actions == to_two.total_actions == trajectory.total_actions
 
 
 def test_maze_settings_are_checked_by_name():

@@ -55,7 +55,8 @@ def goal_trajectory(
     The end-of-episode cell :data:`~torchrl_goexplore.cells.DONE_CELL` stands for the
     terminal states: no state has it as its cell, so as a goal it needs ``terminal_goal``, the
     cell of the terminal state to reach (a task whose episodes end in their success, like
-    the code corridor's far end), which ends its trajectory instead.
+    the code corridor's far end or a maze's goal cell), which ends its trajectory instead
+    (the entry before, when the success came from within that cell already).
 
     Raises:
         KeyError: ``goal`` is not in the archive.
@@ -65,9 +66,12 @@ def goal_trajectory(
         raise ValueError("the end-of-episode cell is a goal only with a terminal_goal cell")
     trajectory = archive.trajectory(goal)
     if goal == DONE_CELL:
-        cells = trajectory.cells.copy()
-        cells[-1] = terminal_goal
-        trajectory = CellTrajectory(cells, trajectory.actions)
+        cells, actions = trajectory.cells.copy(), trajectory.actions
+        if len(cells) > 1 and cells[-2] == terminal_goal:
+            cells, actions = cells[:-1], actions[:-1]
+        else:
+            cells[-1] = terminal_goal
+        trajectory = CellTrajectory(cells, actions)
         goal = int(terminal_goal)
     if follow:
         return trajectory
@@ -239,13 +243,12 @@ class ExplorationMode(Transform):
     actions (place this transform after them in a ``Compose``: inverse transforms run
     last-to-first), with a uniform action held ``Geom(1 / hold_mean)`` steps: one of the
     actions of a discrete (``Categorical``) action spec, or a vector drawn uniformly in the
-    bounds of a ``Bounded`` one. Policy mode
-    draws exploration goals (GETEXPLORATIONGOAL) from the last cell reached, writes the
-    current one as the goal (``goal_cell`` and its encoding, in place of the final goal)
-    and pays ``goal_reward`` (``r^G``) into the reward and ``goal_reward`` entries when one
-    is reached. Writes, beside each state, whether the action taken from it is random
-    (``random_key``). On an env of batch size ``[B]`` each env has its own mode and
-    generator.
+    bounds of a ``Bounded`` one. Policy mode draws exploration goals (GETEXPLORATIONGOAL)
+    from the last cell reached, writes the current one as the goal (``goal_cell`` and its
+    encoding, in place of the final goal) and pays ``goal_reward`` (``r^G``) into the
+    reward and ``goal_reward`` entries when one is reached. Writes, beside each state,
+    whether the action taken from it is random (``random_key``). On an env of batch size
+    ``[B]`` each env has its own mode and generator.
 
     Args:
         goals: the episode's goal transform (placed before this one).
@@ -369,10 +372,11 @@ class ExplorationMode(Transform):
             self._actions = int(spec.space.n)
         elif isinstance(spec, Bounded):
             event = spec.shape[len(self.parent.batch_size) :]
-            self._low = spec.space.low.expand(spec.shape).reshape(n, *event).cpu().double().numpy()
-            self._high = (
-                spec.space.high.expand(spec.shape).reshape(n, *event).cpu().double().numpy()
-            )
+
+            def rows(bound: torch.Tensor) -> np.ndarray:
+                return bound.expand(spec.shape).reshape(n, *event).cpu().double().numpy()
+
+            self._low, self._high = rows(spec.space.low), rows(spec.space.high)
         else:
             raise TypeError(
                 f"random exploration draws from a Categorical or Bounded action spec, got "
