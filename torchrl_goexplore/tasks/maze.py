@@ -27,10 +27,28 @@ from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.tasks.base import Task, TaskError
 from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states
 
-__all__ = ["MAZE_INPUTS", "MazeCells", "MazeTask"]
+__all__ = ["DEFAULT_SPLIT", "MAZE_INPUTS", "MazeCells", "MazeTask", "default_split"]
 
 #: The entries of a maze observation that the networks read, concatenated.
 MAZE_INPUTS = ("observation", "achieved_goal", "desired_goal")
+
+
+#: Cells along a maze cell's side by agent: PointMaze's maze cells are 1 m wide, which a
+#: held random force crosses in a few steps; AntMaze's are 4 m, and an ant under random
+#: actions moves about a metre in an exploration rollout, so whole maze cells leave it no
+#: new cell to find (AntMaze_UMaze seed 0: 2 cells after 94k steps with 1, the goal after
+#: 33k steps with 8, 0.5 m cells).
+DEFAULT_SPLIT = {"PointMaze": 1, "AntMaze": 8}
+
+
+def default_split(env_id: str) -> int:
+    """The default ``split`` of a maze env (:data:`DEFAULT_SPLIT`, by agent).
+
+    Examples:
+        >>> default_split("AntMaze_UMaze-v5"), default_split("PointMaze_Large-v3")
+        (8, 1)
+    """
+    return DEFAULT_SPLIT[env_id.split("_", 1)[0]]
 
 
 class MazeCells(PackedCells):
@@ -140,8 +158,8 @@ class MazeTask(Task):
     evaluation from the true start with actuator noise.
 
     Options of ``goexplore explore``: ``--maze-split`` (cells along a side of a maze cell,
-    1) and ``--max-episode-steps`` (the maze's time limit by default). Frames count env
-    steps.
+    :data:`DEFAULT_SPLIT`: 1 PointMaze, 8 AntMaze) and ``--max-episode-steps`` (the
+    maze's time limit by default). Frames count env steps.
     """
 
     name: ClassVar[str] = "maze"
@@ -171,14 +189,17 @@ class MazeTask(Task):
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         self.add_time_limit_argument(parser)
         parser.add_argument(
-            "--maze-split", type=int, default=None, help="maze: cells along a maze cell's side (1)"
+            "--maze-split",
+            type=int,
+            default=None,
+            help="maze: cells along a maze cell's side (1 PointMaze, 8 AntMaze)",
         )
 
     def explore_flags(self) -> dict[str, str]:
         return {"max_episode_steps": "max_episode_steps", "maze_split": "maze_split"}
 
     def explore_options(self, args: argparse.Namespace) -> dict[str, Any]:
-        split = 1 if args.maze_split is None else args.maze_split
+        split = default_split(args.env) if args.maze_split is None else args.maze_split
         if split < 1:
             raise TaskError(f"--maze-split must be >= 1, got {split}")
         steps = args.max_episode_steps
@@ -197,7 +218,8 @@ class MazeTask(Task):
         env = self.explore_env(config)()
         try:
             maze = env.unwrapped.maze
-            return MazeCells(maze.maze_map, maze.maze_size_scaling, config.get("maze_split") or 1)
+            split = config.get("maze_split") or default_split(config["env"])
+            return MazeCells(maze.maze_map, maze.maze_size_scaling, split)
         finally:
             env.close()
 
