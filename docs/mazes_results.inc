@@ -1,5 +1,27 @@
-**PointMaze_Large, seed 0's ten demonstrations, the measured preset (lr 5e-4, entropy
-1e-5): stopped at 417k steps, target not met.** ``goexplore robustify --demos
+**PointMaze_Large, seed 0's ten demonstrations, a larger entropy bonus (1e-3) and half
+the rate (2.5e-4): 0.77 at 1M steps, under the 0.9 target.** ::
+
+    goexplore robustify --demos runs/pm0-demos --frames 1000000 --seed 0 --threads 1 \
+        --entropy 1e-3 --lr 2.5e-4 --out runs/pm-rob0
+    goexplore evaluate --checkpoint runs/pm-rob0 --episodes 100 --out runs/pm-rob0-eval
+
+The rest is the measured preset of the time (Fetch's), which now holds these two values.
+1,002,240 steps in 46 minutes (363 steps/s overall;
+collection 1,494, optimisation 480 steps/s), beside a second run and other work on the
+2-core machine. Every demonstration's start point reached 0 to 17 (demo 0 at 17, demo 6
+at 5, the others 0) by 830k steps; the entropy stayed between -0.6 and 0.6 and the
+approximate KL below 0.01. The 20-episode evaluations from the true start rose from 0.00
+(100k-500k) through 0.05, 0.30, 0.55 to 0.70 at 900k and 1M steps; the 100-episode
+evaluation of the final policy (start noise, sticky actions 0.25, actuator noise std 0.1,
+sampled actions) succeeds in **0.77** (95% CI 0.68-0.85), mean episode length 435 steps.
+
+.. image:: images/maze_pointlarge_rob_s0_curriculum.png
+   :width: 48%
+
+.. image:: images/maze_pointlarge_rob_s0_evaluation.png
+   :width: 48%
+
+**The first try, Fetch's preset (lr 5e-4, entropy 1e-5): stopped at 417k steps.** ``goexplore robustify --demos
 runs/pm0-demos --frames 1000000 --seed 0 --threads 1 --out runs/pm-rob0``: the start
 points moved from the demonstrations' ends (297-453 steps) to 37-106 steps after their
 beginnings by 140k steps, then stayed there; the 20-episode evaluations from the true

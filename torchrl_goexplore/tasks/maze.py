@@ -282,7 +282,11 @@ class MazeTask(Task):
 
     def robustify_preset(self, preset: str, report: dict[str, Any]) -> dict[str, Any]:
         """``"measured"``: Fetch's measured preset (16 envs, 2 SIL actors, 4 minibatches,
-        lr 5e-4, standardised inputs); ``"paper"``: the shared published settings."""
+        standardised inputs) with the entropy bonus 1e-3 and the rate 2.5e-4: with Fetch's
+        1e-5 and 5e-4 the tanh-Gaussian policy of PointMaze_Large collapsed onto the action
+        bounds (entropy -5, KL 0.5 an update) and no evaluation succeeded in 417k steps;
+        with these, 0.77 from the true start after 1M steps (seed 0; docs, robot mazes).
+        ``"paper"``: the shared published settings."""
         if preset == "paper":
             return {}
         return {
@@ -290,7 +294,8 @@ class MazeTask(Task):
             "sil_envs": 2,
             "minibatches": 4,
             "epochs": 4,
-            "lr": 5e-4,
+            "lr": 2.5e-4,
+            "entropy_coeff": 1e-3,
             "obs_norm": True,
             "bootstrap_truncated": True,
             "init_scale": 0.3,
