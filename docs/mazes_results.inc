@@ -21,6 +21,20 @@ sampled actions) succeeds in **0.77** (95% CI 0.68-0.85), mean episode length 43
 .. image:: images/maze_pointlarge_rob_s0_evaluation.png
    :width: 48%
 
+**The same settings, training seed 1: 0.00 at 1M steps.** (``--seed 1 --out
+runs/pm-rob1``, side by side with seed 0, 1,002,240 steps in 45 minutes.) The start points
+came down to 19-67 steps after the demonstrations' beginnings by 350k steps and stayed
+there for the remaining 650k; the evaluations were 0.00 at every 100k steps but 0.05 at
+1M, and the 100-episode evaluation of the final policy 0.00 (every episode ran the 800-step
+limit). The first 20-70 steps of each demonstration leave the start cell (7, 1) through
+the zig-zag of cells (7, 2), (6, 2), (5, 2), (5, 1): seed 0 learnt the turns between 500k
+and 830k steps, seed 1 did not in 1M, and the first try above stalled at the same place.
+**So the target (0.9 on 2 of 3 training seeds within 1M steps) is not met: 0.77 and
+0.00.**
+
+.. image:: images/maze_pointlarge_rob_s1_curriculum.png
+   :width: 48%
+
 **The first try, Fetch's preset (lr 5e-4, entropy 1e-5): stopped at 417k steps.** ``goexplore robustify --demos
 runs/pm0-demos --frames 1000000 --seed 0 --threads 1 --out runs/pm-rob0``: the start
 points moved from the demonstrations' ends (297-453 steps) to 37-106 steps after their
