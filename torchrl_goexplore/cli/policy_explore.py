@@ -87,6 +87,21 @@ def config_from_args(args: argparse.Namespace) -> Any:
         values["num_sil_envs"] = 0
     if args.no_trajectory:
         values["follow_trajectory"] = False
+    if args.plain_ppo:
+        goal_options = {
+            "--no-trajectory": args.no_trajectory,
+            "--final-reward": args.final_reward is not None,
+            "--random-explore-prob": args.random_explore_prob is not None,
+            "--sil-envs": args.sil_envs is not None,
+        }
+        given = [option for option, on in goal_options.items() if on]
+        if given:
+            raise SystemExit(
+                f"goexplore policy-explore: --plain-ppo trains without archive goals, goal "
+                f"rewards, exploration or SIL: leave out {', '.join(given)}"
+            )
+        ppo["sil_coef"] = 0.0
+        values.update(plain_ppo=True, num_sil_envs=0)
     try:
         config = PolicyExploreConfig.for_task(
             args.cells, args.env, ppo=PolicyExplorePPOConfig(**ppo), **values
@@ -141,6 +156,7 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
             for flag, on in (
                 ("--no-sil", args.no_sil),
                 ("--no-trajectory", args.no_trajectory),
+                ("--plain-ppo", args.plain_ppo),
                 ("--overwrite", args.overwrite),
             )
             if on
@@ -309,6 +325,12 @@ def add_commands(sub: Any) -> None:
         "--no-trajectory",
         action="store_true",
         help="return to the final goal without the cell trajectory's sub-goals (SI 3.9)",
+    )
+    pe.add_argument(
+        "--plain-ppo",
+        action="store_true",
+        help="the control: the same network and PPO on the game reward alone, one fixed goal, "
+        "no archive goals, exploration or SIL",
     )
     pe.add_argument("--final-reward", type=float, default=None, help="r^G (3)")
     pe.add_argument(

@@ -4,7 +4,7 @@ env, trainer, evaluation."""
 from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
-from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_return
+from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_actor, evaluate_return
 from torchrl_goexplore.policy_explore.learning import (
     end_returns_at_goal,
     make_policy_networks,
@@ -27,6 +27,7 @@ from torchrl_goexplore.policy_explore.tasks import (
 from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
 from torchrl_goexplore.policy_explore.transforms import (
     ExplorationMode,
+    FixedGoal,
     GoalSelector,
     goal_trajectory,
 )
@@ -35,6 +36,7 @@ __all__ = [
     "GOALS",
     "ROLES",
     "ExplorationMode",
+    "FixedGoal",
     "GoalSelector",
     "PolicyExploreConfig",
     "PolicyExplorer",
@@ -43,6 +45,7 @@ __all__ = [
     "archive_settings",
     "draw_sil_goal",
     "end_returns_at_goal",
+    "evaluate_actor",
     "evaluate_return",
     "goal_trajectory",
     "goal_task_names",

@@ -42,6 +42,18 @@ class PolicyExploreConfig:
     CPU, and the collection policy runs on ``device`` in the trainer's process or on a CPU
     copy in the workers.
 
+    ``plain_ppo`` is the control run: the same goal-conditioned network and PPO settings
+    trained on the game reward alone. Each episode runs from the true start to the env's
+    own end with one fixed goal input (the end-of-episode cell's encoding), which maps onto
+    the parts as follows: :class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal`
+    in place of the goal selection, the sub-goal rewards and the exploration phase (so
+    ``follow_trajectory``, ``random_explore_prob``, ``final_reward``, ``sub_goal_reward``,
+    both patiences and ``explore_horizon`` are not read), no SIL actors
+    (``num_sil_envs`` must be 0; the SIL term then has no rows), no no-progress cut, and
+    every step of the exploring envs trains PPO (none is exploring). The archive still
+    grows from every step, so the run reports the cells it visits and its first success,
+    and ``evaluate --goal best`` plays the policy from the true start with its goal.
+
     The defaults are the Atari runs'; :meth:`for_task` starts from the task's own
     (:meth:`Task.goal_defaults <torchrl_goexplore.tasks.Task.goal_defaults>`: a maze's
     narrower network and shorter patience). ``frame_stack``, ``grey``, ``frameskip`` and
@@ -58,6 +70,9 @@ class PolicyExploreConfig:
         >>> maze.validate()
         >>> maze.hidden, maze.num_envs
         (256, 4)
+        >>> plain = PolicyExploreConfig.for_task(
+        ...     "maze", "PointMaze_UMaze-v3", plain_ppo=True, num_sil_envs=0)
+        >>> plain.validate()
         >>> PolicyExploreConfig(num_envs=0).validate()
         Traceback (most recent call last):
         ...
@@ -92,6 +107,7 @@ class PolicyExploreConfig:
     backend: str = "process"
     ray_address: str | None = None
     device: str = "cpu"
+    plain_ppo: bool = False
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -156,6 +172,11 @@ class PolicyExploreConfig:
         if self.workers < 0:
             raise ValueError(
                 f"workers must be >= 0 (0: in the trainer's process), got {self.workers}"
+            )
+        if self.plain_ppo and self.num_sil_envs:
+            raise ValueError(
+                f"num_sil_envs must be 0 with plain_ppo (plain PPO has no SIL actors), "
+                f"got {self.num_sil_envs}"
             )
         envs = self.num_envs + (self.num_sil_envs if self.ppo.sil_coef > 0 else 0)
         if self.workers > envs:

@@ -25,11 +25,13 @@ with these transforms, in order, each keeping a state per env:
    no random exploration); in an exploring env it only writes ``sil_mask`` False;
 
 then the task's transforms over an episode's steps (the Atari frame stack),
-:class:`~torchrl.envs.InitTracker` and the GRU primer of the network. Env ``i`` draws from
-its own generators (seeded from its seed as a lone env's are), so the batch gives what a
-``SerialEnv`` of lone envs (:func:`make_one_goal_env`) would, with the TorchRL work of one
-tensordict per step instead of one per env and transform. The transforms read the
-trainer's archive: in its process, or, split over collector workers
+:class:`~torchrl.envs.InitTracker` and the GRU primer of the network. The plain-PPO control
+(``config.plain_ppo``) has :class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal` in
+place of 4-6 and no replay (8): the same entries, one goal, the game reward alone.
+Env ``i`` draws from its own generators (seeded from its seed as a lone env's are), so
+the batch gives what a ``SerialEnv`` of lone envs (:func:`make_one_goal_env`) would, with
+the TorchRL work of one tensordict per step instead of one per env and transform. The
+transforms read the trainer's archive: in its process, or, split over collector workers
 (:func:`goal_env_factories`), each worker's copy of it, which the
 :class:`~torchrl_goexplore.collectors.RolloutCollector` loads before every batch.
 """
@@ -56,7 +58,7 @@ from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
 from torchrl_goexplore.policy_explore.tasks import make_cells, run_task
-from torchrl_goexplore.policy_explore.transforms import ExplorationMode, GoalSelector
+from torchrl_goexplore.policy_explore.transforms import ExplorationMode, FixedGoal, GoalSelector
 from torchrl_goexplore.seeds import stream_seed, worker_seed
 
 __all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]
@@ -80,6 +82,22 @@ def _goal_transforms(
     sil = [role == "sil" for role in roles]
     task = run_task(config)
     cells = make_cells(config.cells, config.env_id)
+    sticky = config.sticky_prob if sticky_prob is None else sticky_prob
+    if config.plain_ppo:
+        if any(sil):
+            raise ValueError("role must be 'explore' with plain_ppo (no SIL actors), got 'sil'")
+        if fixed_goal is not None:
+            raise ValueError(
+                f"fixed_goal must be None with plain_ppo (its one goal is the end-of-episode "
+                f"cell), got {fixed_goal}"
+            )
+        return [
+            ExecutedAction(),
+            StochasticActions(sticky, seed=list(seeds)),
+            RewardSum(in_keys=["reward"], out_keys=["episode_score"]),
+            FixedGoal(cells),
+            *task.goal_obs_transforms(config),
+        ]
     goals = GoalRewardTransform(
         cells,
         window=config.window,
@@ -89,7 +107,6 @@ def _goal_transforms(
         explore_patience=config.explore_patience,
         known_cells=archive,
     )
-    sticky = config.sticky_prob if sticky_prob is None else sticky_prob
     selector = GoalSelector(
         goals,
         archive,
@@ -135,7 +152,8 @@ def make_one_goal_env(
         config: the run's settings.
         archive: the archive goals are drawn from and known cells read from.
         seed: seed of the env's draws (sticky actions, goals, exploration).
-        fixed_goal: always return to this cell (the test of a trained policy).
+        fixed_goal: always return to this cell (the test of a trained policy; ``None``
+            with ``config.plain_ppo``, whose one goal is fixed already).
         sticky_prob: overrides ``config.sticky_prob``.
         role: one of :data:`ROLES`; a SIL actor needs an archive with an ``action_key``.
 

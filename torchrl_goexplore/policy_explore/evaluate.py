@@ -14,6 +14,11 @@ an episode succeeded (it then scores best): along the successful trajectory to t
 cell, where the episode goes on until it ends (the success, the no-progress end or
 ``max_steps``), and ``success_rate`` is the share of episodes that scored a success
 (:meth:`Task.goal_success_score <torchrl_goexplore.tasks.Task.goal_success_score>`).
+
+A plain-PPO run (the control, ``PolicyExploreConfig.plain_ppo``) is one policy with one
+goal: its test plays it from the true start to the env's end, and reaching the goal is the
+success. :func:`evaluate_actor` tests an actor in memory (an example's, before any
+checkpoint).
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.learning import make_policy_networks
 from torchrl_goexplore.policy_explore.tasks import archive_settings, make_cells, run_task
 
-__all__ = ["GOALS", "evaluate_return"]
+__all__ = ["GOALS", "evaluate_actor", "evaluate_return"]
 
 #: The goals ``evaluate --goal`` knows.
 GOALS = ("best",)
@@ -53,15 +58,12 @@ def evaluate_return(
     seed: int = 12345,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """Plays ``episodes`` returns to ``goal`` with the actor of a run folder.
+    """Plays ``episodes`` returns to ``goal`` with the actor of a run folder
+    (:func:`evaluate_actor` on its config, archive and actor).
 
     Returns:
-        ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
-        ``reached_rate`` (share of episodes that reached the goal) and its ``reached_ci95``,
-        ``goal_cell`` (its key and decoded fields; the end-of-episode cell: ``terminal``
-        and the fields of the cell it stands for) and ``goal_score`` (the archive's score
-        there), ``mean_length``, the settings; for a task with a success,
-        ``success_rate`` and its ``success_ci95``.
+        :func:`evaluate_actor`'s summary with ``goal``, ``checkpoint`` and
+        ``frames_trained``.
 
     Raises:
         ValueError: an unknown ``goal``, ``episodes < 1`` or ``num_envs < 1``.
@@ -69,59 +71,108 @@ def evaluate_return(
     """
     if goal not in GOALS:
         raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
-    if episodes < 1 or num_envs < 1:
-        raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
     file = checkpoint_file(checkpoint)
     state = load_policy_checkpoint(file)
     config = PolicyExploreConfig.from_dict(state["config"])
-    task = run_task(config)
     archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, **archive_settings(config))
-    terminal = task.goal_terminal_cell(config.env_id)
-    target = archive.best_cell(include_done=terminal is not None)
     actor, _, gru = make_policy_networks(config)
     actor.load_state_dict(state["actor"])
-    n = min(num_envs, episodes)
-    env = make_goal_env(
+    summary = evaluate_actor(
         config,
         archive,
+        actor,
         [gru.make_tensordict_primer()],
-        num_envs=n,
-        seed=seed,
-        fixed_goal=target,
+        episodes,
+        num_envs=num_envs,
+        max_steps=max_steps,
         sticky_prob=sticky_prob,
+        seed=seed,
+        progress=progress,
     )
+    return {
+        "goal": goal,
+        **summary,
+        "checkpoint": str(file),
+        "frames_trained": state["counters"].get("frames"),
+    }
+
+
+def evaluate_actor(
+    config: PolicyExploreConfig,
+    archive: PolicyArchive,
+    actor: Any,
+    primers: list[Any],
+    episodes: int = 100,
+    *,
+    num_envs: int = 10,
+    max_steps: int | None = None,
+    sticky_prob: float = 0.25,
+    seed: int = 12345,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Plays ``episodes`` returns from the true start to ``archive``'s best cell with
+    ``actor`` in ``num_envs`` goal envs of ``config`` (``primers``: the network's recurrent
+    state, ``gru.make_tensordict_primer()``). A plain-PPO run (``config.plain_ppo``) plays
+    its one policy with its fixed goal, to the env's end: an episode reaches its goal when
+    it scores a success.
+
+    Returns:
+        ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
+        ``reached_rate`` (share of episodes that reached the goal) and its ``reached_ci95``,
+        ``goal_cell`` (its key and decoded fields; the end-of-episode cell: ``terminal``
+        and the fields of the cell it stands for) and ``goal_score`` (the archive's score
+        there; ``None`` where plain PPO's goal is not in it), ``mean_length``, the settings;
+        for a task with a success, ``success_rate`` and its ``success_ci95``.
+
+    Raises:
+        ValueError: ``episodes < 1`` or ``num_envs < 1``.
+    """
+    if episodes < 1 or num_envs < 1:
+        raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
+    task = run_task(config)
+    terminal = task.goal_terminal_cell(config.env_id)
+    success = task.goal_success_score()
+    if config.plain_ppo:
+        target, fixed_goal = DONE_CELL, None  # FixedGoal's goal
+    else:
+        target = fixed_goal = archive.best_cell(include_done=terminal is not None)
+    n = min(num_envs, episodes)
+    env = make_goal_env(
+        config, archive, primers, num_envs=n, seed=seed, fixed_goal=fixed_goal,
+        sticky_prob=sticky_prob,
+    )  # fmt: skip
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=episodes, unit="episode", desc="evaluate")
     try:
-        cut_at_goal = target != DONE_CELL  # a terminal goal plays on to its success
+        # a terminal goal, and plain PPO's, play on to the episode's end (its success)
+        cut_at_goal = target != DONE_CELL
         scores, reached, lengths = _play(env, actor, episodes, max_steps, bar, cut_at_goal)
     finally:
         close_batched_env(env)
         if bar is not None:
             bar.close()
+    if config.plain_ppo:  # never exploring: its goal is reached by the success
+        reached = [success is not None and s >= success for s in scores]
     cells = make_cells(config.cells, config.env_id)
     summary = summarise_scores(scores, lengths=lengths)
     if target == DONE_CELL:
-        fields = {"terminal": True, **_fields(cells, terminal)}
+        fields = {"terminal": True, **(_fields(cells, terminal) if terminal is not None else {})}
     else:
         fields = _fields(cells, target)
     summary.update(
-        goal=goal,
         goal_cell={"key": target, **fields},
-        goal_score=float(archive.score[archive.row(target)]),
+        goal_score=float(archive.score[archive.row(target)]) if target in archive else None,
         reached_rate=float(np.mean(reached)),
         reached_ci95=list(bootstrap_ci(np.asarray(reached, dtype=np.float64))),
         reached=[bool(r) for r in reached],
-        checkpoint=str(file),
-        frames_trained=state["counters"].get("frames"),
+        plain_ppo=config.plain_ppo,
         sticky_prob=sticky_prob,
         max_steps=max_steps,
         seed=seed,
     )
-    success = task.goal_success_score()
     if success is not None:
         won = np.asarray(scores) >= success
         summary.update(

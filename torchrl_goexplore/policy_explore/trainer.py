@@ -14,6 +14,10 @@ make_goal_conditioned_actor_critic`); then
    (``loss_mask``) and left out of the update's network passes (:func:`pack_for_update`),
    and the step that reaches the final goal ends the return for GAE.
 
+The plain-PPO control (``config.plain_ppo``) runs the same loop on goal envs with one fixed
+goal and the game reward (:class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal`):
+no state explores and there are no return attempts, so PPO trains on every step.
+
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, counters,
 history; tensors and plain containers only, read with ``weights_only=True``) and
 ``policy_archive.npz``, written every ``checkpoint_every_s`` seconds and at the end.
