@@ -46,9 +46,10 @@ from torchrl.record.loggers import CSVLogger
 from torchrl_goexplore.cells import DONE_CELL
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.envs.toy import CodeCorridorEnv, CorridorCells
+from torchrl_goexplore.policy_explore.exploring import ExplorationMode
 from torchrl_goexplore.policy_explore.goals import FieldOneHot, GoalRewardTransform, PolicyArchive
 from torchrl_goexplore.policy_explore.learning import end_returns_at_goal
-from torchrl_goexplore.policy_explore.transforms import ExplorationMode, GoalSelector
+from torchrl_goexplore.policy_explore.transforms import GoalSelector
 from torchrl_goexplore.seeds import stream_seed
 
 # ---- configuration -------------------------------------------------------------------

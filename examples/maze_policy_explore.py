@@ -14,7 +14,7 @@ PPO (+ SIL) trains on the returning steps and the archive grows from every step.
 Plain PPO is the control: the same network, PPO settings and frame budget on the maze's
 reward alone, one fixed goal input, no archive goals, exploration phase or SIL actor
 (``PolicyExploreConfig.plain_ppo``: its goal env has
-:class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal` in place of the goal
+:class:`~torchrl_goexplore.policy_explore.plain.FixedGoal` in place of the goal
 transforms). Both runs go through the same loop below. At the end, ``--test-episodes``
 episodes from the true start return to the archive's best cell (the maze's goal once a
 success is found) with sticky actions; plain PPO plays its one policy to the episode's end.

@@ -5,12 +5,14 @@ from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import ROLES, make_goal_env, make_one_goal_env
 from torchrl_goexplore.policy_explore.evaluate import GOALS, evaluate_actor, evaluate_return
+from torchrl_goexplore.policy_explore.exploring import ExplorationMode
 from torchrl_goexplore.policy_explore.learning import (
     end_returns_at_goal,
     make_policy_networks,
     pack_for_update,
 )
 from torchrl_goexplore.policy_explore.packing import needed_runs, pack_masked_steps
+from torchrl_goexplore.policy_explore.plain import FixedGoal
 from torchrl_goexplore.policy_explore.sil import (
     TrajectoryReplay,
     draw_sil_goal,
@@ -25,12 +27,7 @@ from torchrl_goexplore.policy_explore.tasks import (
     run_task,
 )
 from torchrl_goexplore.policy_explore.trainer import PolicyExplorer
-from torchrl_goexplore.policy_explore.transforms import (
-    ExplorationMode,
-    FixedGoal,
-    GoalSelector,
-    goal_trajectory,
-)
+from torchrl_goexplore.policy_explore.transforms import GoalSelector, goal_trajectory
 
 __all__ = [
     "GOALS",

@@ -45,7 +45,7 @@ class PolicyExploreConfig:
     ``plain_ppo`` is the control run: the same goal-conditioned network and PPO settings
     trained on the game reward alone. Each episode runs from the true start to the env's
     own end with one fixed goal input (the end-of-episode cell's encoding), which maps onto
-    the parts as follows: :class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal`
+    the parts as follows: :class:`~torchrl_goexplore.policy_explore.plain.FixedGoal`
     in place of the goal selection, the sub-goal rewards and the exploration phase (so
     ``follow_trajectory``, ``random_explore_prob``, ``final_reward``, ``sub_goal_reward``,
     both patiences and ``explore_horizon`` are not read), no SIL actors

@@ -15,7 +15,7 @@ with these transforms, in order, each keeping a state per env:
 5. :class:`~torchrl_goexplore.policy_explore.goals.transforms.GoalRewardTransform`
    (sub-goals, ``r^g`` / ``r^G`` on the clipped game reward, the entropy temperature, the
    no-progress end);
-6. :class:`~torchrl_goexplore.policy_explore.transforms.ExplorationMode` (RANDSELECT,
+6. :class:`~torchrl_goexplore.policy_explore.exploring.ExplorationMode` (RANDSELECT,
    random actions, exploration goals);
 7. the task's observation transforms (:meth:`Task.goal_obs_transforms
    <torchrl_goexplore.tasks.Task.goal_obs_transforms>`: the frames at half resolution on
@@ -26,7 +26,7 @@ with these transforms, in order, each keeping a state per env:
 
 then the task's transforms over an episode's steps (the Atari frame stack),
 :class:`~torchrl.envs.InitTracker` and the GRU primer of the network. The plain-PPO control
-(``config.plain_ppo``) has :class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal` in
+(``config.plain_ppo``) has :class:`~torchrl_goexplore.policy_explore.plain.FixedGoal` in
 place of 4-6 and no replay (8): the same entries, one goal, the game reward alone.
 Env ``i`` draws from its own generators (seeded from its seed as a lone env's are), so
 the batch gives what a ``SerialEnv`` of lone envs (:func:`make_one_goal_env`) would, with
@@ -54,11 +54,13 @@ from torchrl.envs import (
 from torchrl_goexplore.envs.actions import ExecutedAction, StochasticActions
 from torchrl_goexplore.envs.batched import BatchedGymEnv
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
+from torchrl_goexplore.policy_explore.exploring import ExplorationMode
 from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.goals.transforms import GoalRewardTransform
+from torchrl_goexplore.policy_explore.plain import FixedGoal
 from torchrl_goexplore.policy_explore.sil import TrajectoryReplay, draw_sil_goal
 from torchrl_goexplore.policy_explore.tasks import make_cells, run_task
-from torchrl_goexplore.policy_explore.transforms import ExplorationMode, FixedGoal, GoalSelector
+from torchrl_goexplore.policy_explore.transforms import GoalSelector
 from torchrl_goexplore.seeds import stream_seed, worker_seed
 
 __all__ = ["ROLES", "goal_env_factories", "make_goal_env", "make_one_goal_env"]

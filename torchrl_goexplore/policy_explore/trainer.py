@@ -15,7 +15,7 @@ make_goal_conditioned_actor_critic`); then
    and the step that reaches the final goal ends the return for GAE.
 
 The plain-PPO control (``config.plain_ppo``) runs the same loop on goal envs with one fixed
-goal and the game reward (:class:`~torchrl_goexplore.policy_explore.transforms.FixedGoal`):
+goal and the game reward (:class:`~torchrl_goexplore.policy_explore.plain.FixedGoal`):
 no state explores and there are no return attempts, so PPO trains on every step.
 
 Everything a run needs to go on is in ``checkpoint.pt`` (networks, optimiser, counters,
