@@ -15,6 +15,12 @@ approximate KL below 0.01. The 20-episode evaluations from the true start rose f
 evaluation of the final policy (start noise, sticky actions 0.25, actuator noise std 0.1,
 sampled actions) succeeds in **0.77** (95% CI 0.68-0.85), mean episode length 435 steps.
 
+Resumed past the target's budget (``goexplore robustify --resume runs/pm-rob0 --frames
+1500000``, stopped with SIGTERM at 1,529,856 steps, which committed its checkpoint): every
+start point at 0 (the curriculum reached the true start), 20-episode evaluations 0.95,
+0.80, 0.80, 0.80 and 0.90 at 1.1M-1.5M steps, and the 100-episode evaluation **0.81**
+(0.74-0.88), mean length 431 steps: still under 0.9.
+
 .. image:: images/maze_pointlarge_rob_s0_curriculum.png
    :width: 48%
 
