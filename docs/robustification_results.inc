@@ -782,3 +782,46 @@ convolutions, about 20 MFLOP per frame stack) costs about 1.3 times ALE's step
 bounds one process below 0.45 of the raw rate however lean the rest; 0.6 needs the forward
 pass on other cores than the simulators, and two workers on this machine's two virtual
 CPUs did not give it.
+
+Against pure compute
+--------------------
+
+``benchmarks/learning_ceiling.py`` puts the loop beside what the simulator and the
+networks alone allow, in one process: the raw env with random actions, the collection
+policy's forward alone at the collection batch (envs and SIL actors), and bare forward +
+backward + Adam on the update's own minibatches (a policy-gradient term and a squared
+value error, nothing else). The collection ceiling is ``1 / (1 / raw + 1 / forward)`` env
+steps a second. Measured beside other work on the 2-core machine, 16 envs, 2 SIL actors,
+4 minibatches, 4 epochs, one torch thread::
+
+    python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 --minibatches 4 --iterations 2
+    python benchmarks/learning_ceiling.py --demos runs/pm0-demos --num-envs 16 --sil-envs 2 --minibatches 4 --iterations 2
+
+.. list-table::
+   :header-rows: 1
+
+   * - task
+     - raw env
+     - forward alone
+     - collection ceiling
+     - collection
+     - pure update
+     - optimisation
+   * - FetchPickAndPlace (beside ``make demo``)
+     - 1,005 steps/s
+     - 12,062 steps/s
+     - 928
+     - 639 (**0.69**)
+     - 1,327 frames/s
+     - 1,044 (**0.79**)
+   * - PointMaze_Large (beside two runs)
+     - 7,081
+     - 6,426
+     - 3,369
+     - 1,758 (**0.52**)
+     - 570
+     - 537 (**0.94**)
+
+Both are under the 0.85 (collection) and 0.9 (optimisation, Fetch) targets of issue 35;
+the profile of where the rest goes (``--profile``) is not written up yet, and Montezuma's
+Revenge and policy-based Go-Explore are not measured.
