@@ -18,7 +18,7 @@ from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.tasks.base import Task, TaskError
 
-__all__ = ["FetchCells", "FetchTask", "goal_env_inputs", "goal_env_states"]
+__all__ = ["FetchCells", "FetchTask", "goal_env_inputs", "goal_env_states", "success_summary"]
 
 
 def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
@@ -41,6 +41,22 @@ def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
             ClipTransform(in_keys=key, low=-settings.obs_clip, high=settings.obs_clip),
         ]
     return transforms
+
+
+def success_summary(archive: Archive, milestones: list[Any]) -> dict[str, Any]:
+    """The summary entries of a task whose success is a score of 1 that ends the episode
+    (Fetch, the mazes): whether an episode succeeded, how many did, the first one's length
+    and the steps at which it was found."""
+    done = archive.cells == DONE_CELL
+    success = bool(done.any() and archive.score[done].max() >= 1)
+    out: dict[str, Any] = {
+        "success": success,
+        "successful_trajectories": int(len(archive.finished["entry"])),
+    }
+    if success:
+        out["success_length"] = int(archive.length[archive.row(DONE_CELL)])
+        out["success_found_at_steps"] = next(frames for frames, score in milestones if score >= 1)
+    return out
 
 
 def goal_env_states(keys: tuple[str, ...], demos: list[TensorDictBase]) -> torch.Tensor:
@@ -187,19 +203,7 @@ class FetchTask(Task):
         return FetchCells(grid=config.get("fetch_grid") or 0.08)
 
     def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
-        """Whether an episode succeeded, how many did, the first one's length and when."""
-        done = archive.cells == DONE_CELL
-        success = bool(done.any() and archive.score[done].max() >= 1)
-        out: dict[str, Any] = {
-            "success": success,
-            "successful_trajectories": int(len(archive.finished["entry"])),
-        }
-        if success:
-            out["success_length"] = int(archive.length[archive.row(DONE_CELL)])
-            out["success_found_at_steps"] = next(
-                frames for frames, score in milestones if score >= 1
-            )
-        return out
+        return success_summary(archive, milestones)
 
     def progress_postfix_success(self) -> bool:
         return True

@@ -25,7 +25,7 @@ from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.tasks.base import Task, TaskError
-from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states
+from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states, success_summary
 
 __all__ = ["DEFAULT_SPLIT", "MAZE_INPUTS", "MazeCells", "MazeTask", "default_split"]
 
@@ -227,20 +227,7 @@ class MazeTask(Task):
         return False
 
     def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
-        """Whether an episode reached the goal, how many did, the first one's length and
-        when."""
-        done = archive.cells == DONE_CELL
-        success = bool(done.any() and archive.score[done].max() >= 1)
-        out: dict[str, Any] = {
-            "success": success,
-            "successful_trajectories": int(len(archive.finished["entry"])),
-        }
-        if success:
-            out["success_length"] = int(archive.length[archive.row(DONE_CELL)])
-            out["success_found_at_steps"] = next(
-                frames for frames, score in milestones if score >= 1
-            )
-        return out
+        return success_summary(archive, milestones)
 
     def progress_postfix_success(self) -> bool:
         return True

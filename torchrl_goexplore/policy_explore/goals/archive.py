@@ -45,7 +45,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
@@ -54,6 +53,7 @@ from torchrl_goexplore.archive.io import ArchiveError, write_archive_file
 from torchrl_goexplore.archive.selection import ActionCountWeights, SelectionRule
 from torchrl_goexplore.archive.table import is_better
 from torchrl_goexplore.cells.base import DONE_CELL
+from torchrl_goexplore.policy_explore.goals.steps import step_actions, step_column, step_flags
 from torchrl_goexplore.policy_explore.goals.storage import (
     Columns,
     Episode,
@@ -290,45 +290,6 @@ class PolicyArchive:
         values.flags.writeable = False
         return values
 
-    def _read_actions(self, batch: TensorDictBase) -> np.ndarray | None:
-        """The actions of ``batch``: ``int64 [B, T]`` or ``float64 [B, T, action_dim]``."""
-        if self.action_key is None:
-            return None
-        if self.action_dim is None:
-            return self._read(batch, self.action_key, np.int64)
-        value = batch.get(self.action_key)
-        value = np.asarray(
-            value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else value
-        )
-        if value.shape != (*batch.shape, self.action_dim) or value.dtype.kind != "f":
-            raise ValueError(
-                f"{self.action_key!r} must hold one float action of {self.action_dim} values a "
-                f"step, shape {[*batch.shape, self.action_dim]}, got {list(value.shape)} "
-                f"{value.dtype}"
-            )
-        return value.astype(np.float64)
-
-    def _read(self, batch: TensorDictBase, key: NestedKey, dtype: type) -> np.ndarray:
-        value = batch.get(key)
-        if isinstance(value, torch.Tensor):
-            value = value.detach().cpu().numpy()
-        value = np.asarray(value)
-        if value.shape == (*batch.shape, 1):
-            value = value[..., 0]
-        if value.shape != tuple(batch.shape):
-            raise ValueError(
-                f"{key!r} must have one value a step, shape {list(batch.shape)} (or with a "
-                f"trailing 1), got {list(value.shape)}"
-            )
-        if dtype is np.int64 and not np.issubdtype(value.dtype, np.integer):
-            raise ValueError(f"{key!r} must hold integer cell keys, got dtype {value.dtype}")
-        return value.astype(dtype)
-
-    def _optional(self, batch: TensorDictBase, key: NestedKey | None) -> np.ndarray | None:
-        if key is None or key not in batch.keys(include_nested=True):
-            return None
-        return self._read(batch, key, bool)
-
     def update_from_batch(self, batch: TensorDictBase) -> None:
         """Applies lines 43-46 of Algorithm 3 to every valid, non-SIL step of ``batch``.
 
@@ -352,18 +313,18 @@ class PolicyArchive:
         score_source = self.reward_key if self.score_key is None else self.score_key
         if score_source not in batch.keys(include_nested=True):
             raise KeyError(f"the batch has no {score_source!r} entry")
-        cells = self._read(batch, self.cell_key, np.int64)
-        next_cells = self._read(batch, self.next_cell_key, np.int64)
-        scores = self._read(batch, score_source, np.float64)
-        done = self._read(batch, self.done_key, bool)
-        terminated = self._optional(batch, self.terminated_key)
+        cells = step_column(batch, self.cell_key, np.int64)
+        next_cells = step_column(batch, self.next_cell_key, np.int64)
+        scores = step_column(batch, score_source, np.float64)
+        done = step_column(batch, self.done_key, bool)
+        terminated = step_flags(batch, self.terminated_key)
         if terminated is not None:
             next_cells = np.where(terminated, DONE_CELL, next_cells)
             done = done | terminated
-        is_init = self._optional(batch, self.is_init_key)
-        sil = self._optional(batch, self.sil_key)
-        valid = self._optional(batch, self.mask_key)
-        actions = self._read_actions(batch)
+        is_init = step_flags(batch, self.is_init_key)
+        sil = step_flags(batch, self.sil_key)
+        valid = step_flags(batch, self.mask_key)
+        actions = step_actions(batch, self.action_key, self.action_dim)
         rows, steps = batch.shape
         counts = self._columns.action_count
         # time outer, envs inner: found_at and BETTER ties follow the order steps happened
