@@ -23,7 +23,7 @@ demo: $(STAMP)
 	@echo "a page about the run: make report (runs/demo/report.html)"
 
 report: $(STAMP)
-	$(VENV)/bin/goexplore report runs/demo --out runs/demo/report.html
+	$(VENV)/bin/goexplore report runs/demo --out runs/demo/report.html --overwrite
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check torchrl_goexplore tests benchmarks examples

@@ -19,6 +19,7 @@ PACKAGE = Path(__file__).parents[1] / "torchrl_goexplore"
 #: Bottom to top: utilities, the shared layers, the systems, reporting, the command line.
 LAYERS = (
     "seeds",
+    "options",
     "runs",
     "extras",
     "loggers",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -139,7 +140,7 @@ def test_bad_cells_choice(tmp_path, capsys):
 )
 def test_env_cells_mismatch(tmp_path, env, cells, match):
     argv = ["explore", "--env", env, "--cells", cells, "--frames", "10", "--out", str(tmp_path)]
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(SystemExit, match=match):
         main(argv)
 
 
@@ -147,15 +148,17 @@ def test_env_cells_mismatch(tmp_path, env, cells, match):
     ("argv", "match"),
     [
         (["explore", "--env", MR, "--cells", "montezuma", "--frames", "0", "--out", "x"],
-         "--frames must be >= 1"),
+         "argument --frames: must be an integer >= 1"),
         (["explore", "--env", MR, "--cells", "montezuma", "--frames", "10", "--out", "x",
-          "--workers", "0"], "--workers must be >= 1"),
+          "--workers", "0"], "argument --workers: must be an integer >= 1"),
         (["explore", "--env", MR, "--cells", "montezuma", "--frames", "10"], "explore needs"),
     ],
 )  # fmt: skip
-def test_bad_arguments_exit(argv, match):
-    with pytest.raises(SystemExit, match=match):
+def test_bad_arguments_exit(argv, match, capsys):
+    with pytest.raises(SystemExit) as exit_info:
         main(argv)
+    message = capsys.readouterr().err if exit_info.value.code == 2 else str(exit_info.value)
+    assert re.search(match, message)
 
 
 def test_resume_without_checkpoint(tmp_path):
@@ -287,12 +290,17 @@ def test_montezuma_cell_options_need_montezuma(tmp_path, flag):
         main(argv + flag)
 
 
-@pytest.mark.parametrize("x_repeat", ["0", "17"])
-def test_montezuma_x_repeat_range(tmp_path, x_repeat):
+@pytest.mark.parametrize(
+    ("x_repeat", "match"),
+    [("0", "argument --x-repeat: must be an integer >= 1"), ("17", "--x-repeat must be in 1..16")],
+)
+def test_montezuma_x_repeat_range(tmp_path, x_repeat, match, capsys):
     out = str(tmp_path)
     argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "10", "--out", out]
-    with pytest.raises(SystemExit, match="--x-repeat must be in 1..16"):
+    with pytest.raises(SystemExit) as exit_info:
         main(argv + ["--x-repeat", x_repeat])
+    message = capsys.readouterr().err if exit_info.value.code == 2 else str(exit_info.value)
+    assert re.search(match, message)
 
 
 def test_life_loss_flags_exclusive(tmp_path, capsys):

@@ -280,10 +280,13 @@ def test_demos_from_a_folder_that_is_no_run(tmp_path):
 # -- resources and caps ------------------------------------------------------------------
 def test_workers_above_the_cores_warn_with_a_memory_estimate(capsys, monkeypatch):
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1})
-    _warn_resources({"workers": 64, "cells_per_iteration": 100})
+    _warn_resources({"workers": 64, "cells_per_iteration": 100, "backend": "process"})
     err = capsys.readouterr().err
     assert "--workers 64 is more than the 2 cores" in err and "GB of memory" in err
-    _warn_resources({"workers": 2, "cells_per_iteration": 100})
+    assert "starting 64 process workers" in err  # not minutes of silence while they start
+    _warn_resources({"workers": 2, "cells_per_iteration": 100, "backend": "process"})
+    assert capsys.readouterr().err == "starting 2 process workers ...\n"
+    _warn_resources({"workers": 1, "cells_per_iteration": 100, "backend": "process"})
     assert capsys.readouterr().err == ""
 
 
@@ -304,7 +307,7 @@ def test_max_cells_counts_cells_and_summary_reports_refusals(tmp_path):
 )
 def test_domain_cells_refuse_other_games(tmp_path, env, cells, games):
     argv = ["explore", "--env", env, "--cells", cells, "--frames", "10", "--out", str(tmp_path)]
-    with pytest.raises(ValueError, match=f"memory layout of {games}"):
+    with pytest.raises(SystemExit, match=f"memory layout of {games}"):
         main(argv)
     assert not any(tmp_path.iterdir())  # refused before the folder is written
 
@@ -363,7 +366,7 @@ def test_explore_on_ray_with_two_workers(tmp_path):
 
 
 def test_address_needs_the_ray_backend(tmp_path):
-    with pytest.raises(ValueError, match="--address needs --backend ray"):
+    with pytest.raises(SystemExit, match="--address needs --backend ray"):
         _explore(tmp_path / "x", 100, "--address", "auto")
 
 

@@ -12,7 +12,7 @@ from torchrl.envs import GymEnv, Transform, TransformedEnv
 from torchrl.envs.utils import RandomPolicy
 
 from torchrl_goexplore.collectors import RolloutCollector, WorkerError
-from torchrl_goexplore.collectors.workers import init_ray
+from torchrl_goexplore.collectors.ray_cluster import init_ray
 
 # the workers unpickle this module's env factories and transforms by value
 cloudpickle.register_pickle_by_value(sys.modules[__name__])

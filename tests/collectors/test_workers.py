@@ -9,12 +9,8 @@ import numpy as np
 import pytest
 
 from torchrl_goexplore.collectors import WorkerError
-from torchrl_goexplore.collectors.workers import (
-    InProcessWorker,
-    ProcessWorker,
-    init_ray,
-    make_worker,
-)
+from torchrl_goexplore.collectors.ray_cluster import init_ray
+from torchrl_goexplore.collectors.workers import InProcessWorker, ProcessWorker, make_worker
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 from torchrl_goexplore.explore import ExplorationKernel, GoExploreCollector
 from torchrl_goexplore.tasks.montezuma import MontezumaCells

@@ -68,18 +68,20 @@ def test_ablation_switches_reach_the_config(tmp_path):
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--random-explore-prob", "2"], "--random-explore-prob must be in"),
-        (["--widths", "2,2"], "--widths must be 3 filter counts"),
-        (["--num-envs", "0"], "--num-envs must be >= 1"),
+        (["--random-explore-prob", "2"], "argument --random-explore-prob: must be a number in"),
+        (["--widths", "2,2"], "argument --widths: must be 3 filter counts"),
+        (["--num-envs", "0"], "argument --num-envs: must be an integer >= 1"),
         (["--cells", "pitfall"], "Pitfall"),
         (["--workers", "9"], "--workers must be <= 3"),
         (["--backend", "ray"], "needs workers >= 1"),
     ],
 )
-def test_bad_options_are_named(tmp_path, extra, message):
+def test_bad_options_are_named(tmp_path, extra, message, capsys):
     args = [*NEW, "--frames", "128", "--out", str(tmp_path / "x"), *TINY, *extra, "--quiet"]
-    with pytest.raises(SystemExit, match=message):
+    with pytest.raises(SystemExit) as exit_info:
         main(args)
+    said = capsys.readouterr().err if exit_info.value.code == 2 else str(exit_info.value)
+    assert message in said
 
 
 def test_resume_refuses_fixed_options_a_missing_run_and_an_existing_out(run, tmp_path):
@@ -115,12 +117,13 @@ def test_evaluate_returns_to_the_best_cell(run, tmp_path):
     assert max(summary["mean_length"], 1) <= 200
 
 
-def test_evaluate_of_a_policy_run_needs_a_goal(run, tmp_path):
+def test_evaluate_of_a_policy_run_needs_a_goal(run, tmp_path, capsys):
     with pytest.raises(SystemExit, match="give --goal"):
         main(["evaluate", "--checkpoint", str(run), "--out", str(tmp_path / "e")])
-    with pytest.raises(SystemExit, match="--episodes must be >= 1"):
+    with pytest.raises(SystemExit):
         main(["evaluate", "--checkpoint", str(run), "--goal", "best", "--episodes", "0",
               "--out", str(tmp_path / "e")])  # fmt: skip
+    assert "argument --episodes: must be an integer >= 1" in capsys.readouterr().err
 
 
 def test_the_archive_and_the_checkpoint_are_committed_as_one_unit(run, tmp_path):

@@ -63,12 +63,13 @@ def test_bootstrap_truncated_flag_reaches_the_loss(demos_dir, tmp_path):
     assert json.loads((out / "summary.json").read_text())["config"]["ppo"]["bootstrap_truncated"]
 
 
-def test_robustify_collects_in_worker_processes(demos_dir, tmp_path):
+def test_robustify_collects_in_worker_processes(demos_dir, tmp_path, capsys):
     out = tmp_path / "rob"
     argv = ["robustify", "--demos", str(demos_dir), "--out", str(out), "--frames", "48"]
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16", "--workers", "1"]
     assert main(argv + ppo) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["workers"] == 1 and summary["frames"] == 48
-    with pytest.raises(SystemExit, match="--workers must be >= 1"):
+    with pytest.raises(SystemExit):
         main(argv + ["--workers", "0"])
+    assert "argument --workers: must be an integer >= 1" in capsys.readouterr().err

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import errno
 import sys
+from typing import NoReturn
 
 from torchrl_goexplore.archive import ArchiveError
 from torchrl_goexplore.cli import (
@@ -23,15 +24,25 @@ from torchrl_goexplore.cli import (
     robustify,
 )
 from torchrl_goexplore.collectors.workers import WorkerError
+from torchrl_goexplore.data.buffer import DemoBufferError
 from torchrl_goexplore.extras import run_command
 from torchrl_goexplore.runs import CheckpointError, RunFolderError
 
-__all__ = ["main", "make_parser"]
+__all__ = ["Parser", "main", "make_parser"]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusal of an option is one line: the command, the option,
+    what it allows, and where the help is (no usage block of twenty lines above it)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def make_parser() -> argparse.ArgumentParser:
-    """The parser of every ``goexplore`` command."""
-    parser = argparse.ArgumentParser(prog="goexplore", description="Go-Explore on TorchRL")
+    """The parser of every ``goexplore`` command (each sub-command's parser a
+    :class:`Parser` too)."""
+    parser = Parser(prog="goexplore", description="Go-Explore on TorchRL")
     sub = parser.add_subparsers(dest="command", required=True)
     for commands in (explore, demos, robustify, evaluate, policy_explore, reporting):
         commands.add_commands(sub)
@@ -40,13 +51,9 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    if getattr(args, "frames", None) is not None and args.frames < 1:
-        raise SystemExit(f"--frames must be >= 1, got {args.frames}")
-    if getattr(args, "workers", None) is not None and args.workers < 1:
-        raise SystemExit(f"--workers must be >= 1, got {args.workers}")
     try:
         run_command(args)
-    except (RunFolderError, CheckpointError, ArchiveError, WorkerError) as err:
+    except (RunFolderError, CheckpointError, ArchiveError, DemoBufferError, WorkerError) as err:
         # bad input (a folder in use, a damaged file): one line that names it, no traceback
         raise SystemExit(f"goexplore {args.command}: {err}") from None
     except OSError as err:

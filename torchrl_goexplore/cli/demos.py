@@ -15,9 +15,9 @@ from typing import Any
 
 from tqdm import tqdm
 
-from torchrl_goexplore.cli.args import count
 from torchrl_goexplore.explore.run import exploration_checkpoint, run_task
 from torchrl_goexplore.loggers import LOGGERS, log_demos_report, make_logger
+from torchrl_goexplore.options import count, discount, positive
 from torchrl_goexplore.runs import check_writable, staged_output
 
 
@@ -115,10 +115,10 @@ def add_commands(sub: Any) -> None:
     de.add_argument(
         "--overwrite", action="store_true", help="replace the demonstrations already in --out"
     )
-    de.add_argument("--count", type=int, default=10, help="demos per robotics run")
+    de.add_argument("--count", type=count, default=10, help="demos per robotics run")
     de.add_argument("--until-score", type=float, default=None, help="cut demos at this score")
     de.add_argument(
-        "--gamma", type=float, default=None, help="discount of returns (0.999 Atari, 0.99 Fetch)"
+        "--gamma", type=discount, default=None, help="discount of returns (0.999 Atari, 0.99 Fetch)"
     )
     de.add_argument(
         "--snapshot-every", type=count, default=None, help="steps between snapshots (100 / 10)"
@@ -126,7 +126,7 @@ def add_commands(sub: Any) -> None:
     de.add_argument(
         "--obs-type", choices=("rgb", "grayscale", "ram"), default="rgb", help="Atari obs"
     )
-    de.add_argument("--reward-c", type=float, default=10.0, help="C of the reward scaling")
+    de.add_argument("--reward-c", type=positive, default=10.0, help="C of the reward scaling")
     de.add_argument("--minari", default=None, help="also export a Minari dataset of this id")
     de.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
     de.set_defaults(func=demos)

@@ -17,6 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.options import count, count_or_zero
+
 __all__ = ["add_commands", "check_evaluation_out", "evaluate_checkpoint", "evaluation_output"]
 
 
@@ -135,15 +137,15 @@ def add_commands(sub: Any) -> None:
 
     ev = sub.add_parser("evaluate", help="evaluate a robustified policy from the true start")
     ev.add_argument("--checkpoint", required=True, help="a robustify output folder")
-    ev.add_argument("--episodes", type=int, default=100)
+    ev.add_argument("--episodes", type=count, default=100)
     ev.add_argument("--out", required=True, help="output folder (summary.json)")
     ev.add_argument(
         "--overwrite", action="store_true", help="replace the evaluation already in --out"
     )
-    ev.add_argument("--num-envs", type=int, default=10, help="episodes played side by side")
+    ev.add_argument("--num-envs", type=count, default=10, help="episodes played side by side")
     ev.add_argument(
         "--max-steps",
-        type=int,
+        type=count,
         default=None,
         help="cut episodes at this length (default: the run's --eval-max-steps)",
     )
@@ -153,8 +155,8 @@ def add_commands(sub: Any) -> None:
         default=None,
         help="end episodes at this score (default: the run's --eval-stop-score)",
     )
-    ev.add_argument("--threads", type=int, default=1, help="torch threads")
-    ev.add_argument("--seed", type=int, default=12345)
+    ev.add_argument("--threads", type=count, default=1, help="torch threads")
+    ev.add_argument("--seed", type=count_or_zero, default=12345)
     ev.add_argument(
         "--deterministic",
         action="store_true",

@@ -8,13 +8,14 @@ configuration, checks it, and refuses options that a resume may not change.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from torchrl_goexplore.cli.args import count, positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.explore.checkpoint import restore_collector
 from torchrl_goexplore.explore.run import (
@@ -27,7 +28,8 @@ from torchrl_goexplore.explore.run import (
     validate_config,
 )
 from torchrl_goexplore.loggers import LOGGERS
-from torchrl_goexplore.runs import RunFolder, read_json, trim_csv_logs
+from torchrl_goexplore.options import count, count_or_zero, positive
+from torchrl_goexplore.runs import RunFolder, check_writable, read_json, trim_csv_logs
 from torchrl_goexplore.tasks import TaskError, get_task
 
 
@@ -111,9 +113,20 @@ def _check_resume_options(args: argparse.Namespace, config: dict[str, Any], run:
             )
 
 
+@contextlib.contextmanager
+def _one_line(command: str) -> Iterator[None]:
+    """A value the options' checks or the collector's constructor refuse: one line."""
+    try:
+        yield
+    except ValueError as err:
+        raise SystemExit(f"goexplore {command}: {err}") from None
+
+
 def _warn_resources(config: dict[str, Any]) -> None:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     workers = config["workers"]
+    if workers > 1:  # each worker builds its envs first: say why nothing moves for a while
+        print(f"starting {workers} {config['backend']} workers ...", file=sys.stderr, flush=True)
     if workers <= (cores or 1):
         return
     envs = config["cells_per_iteration"] / workers
@@ -134,17 +147,25 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
     torch.set_num_threads(1)
     if args.resume:
         return _resume(args)
-    config = new_run_config(args)
-    validate_config(config)
+    with _one_line("explore"):
+        config = new_run_config(args)
+        validate_config(config)
     run = RunFolder(args.out, "explore")
-    run.create(overwrite=args.overwrite)
-    with run.lock():
-        if args.overwrite:
-            run.clear()
-        run.write_config(config)
-        _warn_resources(config)
+    check_writable(run.path, "explore", args.overwrite)
+    _warn_resources(config)
+    # the collector first: its workers (a Ray cluster's address) and env are checked before
+    # anything is written, so a failed start leaves --out free for the retry
+    with _one_line("explore"):
         collector = build_collector(config)
-        return run_exploration(collector, config, run)
+    try:
+        run.create(overwrite=args.overwrite)
+        with run.lock():
+            if args.overwrite:
+                run.clear()
+            run.write_config(config)
+            return run_exploration(collector, config, run)
+    finally:
+        collector.close()
 
 
 def _resume(args: argparse.Namespace) -> dict[str, Any]:
@@ -169,16 +190,20 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
         for key in RESUMABLE:
             if getattr(args, key, None) is not None:
                 config[key] = getattr(args, key)
-        validate_config(config)
-        run.write_config(config)
-        _warn_resources(config)
-        collector = build_collector(config)
-        if checkpoint is not None:
-            restore_collector(collector, checkpoint)
-            history_file = checkpoint / "history.json"
-            collector.history = json.loads(history_file.read_text())
-        trim_csv_logs(run.path / "logs", collector.frames)
-        return run_exploration(collector, config, run)
+        with _one_line("explore"):
+            validate_config(config)
+            _warn_resources(config)
+            collector = build_collector(config)
+        try:
+            run.write_config(config)
+            if checkpoint is not None:
+                restore_collector(collector, checkpoint)
+                history_file = checkpoint / "history.json"
+                collector.history = read_json(history_file, expect=list)
+            trim_csv_logs(run.path / "logs", collector.frames)
+            return run_exploration(collector, config, run)
+        finally:
+            collector.close()
 
 
 def plot(args: argparse.Namespace) -> None:
@@ -212,11 +237,11 @@ def add_commands(sub: Any) -> None:
         help="the task, named by its cells: "
         + "; ".join(f"{n}: {get_task(n).description}" for n in explore_task_names()),
     )
-    ex.add_argument("--frames", type=int, help="frames to run (env steps for robotics)")
-    ex.add_argument("--seed", type=int, default=None, help="seed (0)")
+    ex.add_argument("--frames", type=count, help="frames to run (env steps for robotics)")
+    ex.add_argument("--seed", type=count_or_zero, default=None, help="seed (0)")
     ex.add_argument("--out", help="output folder (must be empty, or see --overwrite)")
     ex.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
-    ex.add_argument("--workers", type=int, default=None, help="exploration workers (1)")
+    ex.add_argument("--workers", type=count, default=None, help="exploration workers (1)")
     ex.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -231,7 +256,7 @@ def add_commands(sub: Any) -> None:
     )
     ex.add_argument(
         "--worker-timeout",
-        type=float,
+        type=positive,
         default=None,
         help="seconds to wait for a worker's iteration before failing (600)",
     )
@@ -260,7 +285,7 @@ def add_commands(sub: Any) -> None:
         const=False,
         help="end episodes on a lost life (the default except with --cells pitfall)",
     )
-    ex.add_argument("--max-cells", type=int, default=None, help="cap on archive cells")
+    ex.add_argument("--max-cells", type=count, default=None, help="cap on archive cells")
     for name in explore_task_names():
         get_task(name).add_explore_arguments(ex)
     ex.add_argument(

@@ -8,9 +8,16 @@ import functools
 import json
 from typing import Any
 
-from torchrl_goexplore.cli.args import positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import add_ppo_arguments, ppo_overrides
+from torchrl_goexplore.options import (
+    count,
+    count_or_zero,
+    non_negative,
+    positive,
+    unit_interval,
+    widths,
+)
 from torchrl_goexplore.policy_explore.tasks import goal_task_names
 
 __all__ = [
@@ -309,12 +316,12 @@ def add_commands(sub: Any) -> None:
     pe.add_argument("--cells", choices=goal_task_names(), default=None, help="the task's cells")
     pe.add_argument(
         "--frames",
-        type=int,
+        type=count,
         default=None,
         help="frames in total (Atari: 4 emulator frames an env step; maze: 1)",
     )
     pe.add_argument("--minutes", type=positive, default=None, help="stop after this many minutes")
-    pe.add_argument("--seed", type=int, default=0)
+    pe.add_argument("--seed", type=count_or_zero, default=0)
     pe.add_argument("--out", default=None, help="output folder (checkpoint, archive, logs)")
     pe.add_argument(
         "--overwrite", action="store_true", help="replace the policy-explore run in --out"
@@ -332,19 +339,19 @@ def add_commands(sub: Any) -> None:
         help="the control: the same network and PPO on the game reward alone, one fixed goal, "
         "no archive goals, exploration or SIL",
     )
-    pe.add_argument("--final-reward", type=float, default=None, help="r^G (3)")
+    pe.add_argument("--final-reward", type=non_negative, default=None, help="r^G (3)")
     pe.add_argument(
         "--random-explore-prob",
-        type=float,
+        type=unit_interval,
         default=None,
         help="probability of random exploration at the final goal (0.5; SI 3.10)",
     )
-    pe.add_argument("--num-envs", type=int, default=None, help="exploring envs (8)")
-    pe.add_argument("--sil-envs", type=int, default=None, help="SIL actors (1)")
+    pe.add_argument("--num-envs", type=count, default=None, help="exploring envs (8)")
+    pe.add_argument("--sil-envs", type=count_or_zero, default=None, help="SIL actors (1)")
     pe.add_argument(
-        "--hidden", type=int, default=None, help="FC and GRU width (Atari 800, maze 256)"
+        "--hidden", type=count, default=None, help="FC and GRU width (Atari 800, maze 256)"
     )
-    pe.add_argument("--widths", default=None, help="Atari: conv filters (64,128,128)")
+    pe.add_argument("--widths", type=widths, default=None, help="Atari: conv filters (64,128,128)")
     pe.add_argument(
         "--checkpoint-seconds",
         type=positive,
@@ -353,7 +360,7 @@ def add_commands(sub: Any) -> None:
     )
     pe.add_argument(
         "--workers",
-        type=int,
+        type=count_or_zero,
         default=None,
         help="collect in this many workers, each with a share of the envs (0: in the "
         "trainer's process, the default)",
@@ -375,7 +382,7 @@ def add_commands(sub: Any) -> None:
         default=None,
         help="the learner's torch device (cpu, cuda, ...; default: cpu); the envs run on the CPU",
     )
-    pe.add_argument("--threads", type=int, default=1, help="torch threads")
+    pe.add_argument("--threads", type=count, default=1, help="torch threads")
     add_ppo_arguments(pe, PolicyExplorePPOConfig())
     pe.add_argument("--quiet", action="store_true", help="no progress bar")
     pe.set_defaults(func=policy_explore)

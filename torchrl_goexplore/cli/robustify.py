@@ -19,9 +19,16 @@ import json
 from pathlib import Path
 from typing import Any
 
-from torchrl_goexplore.cli.args import count, positive
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import PPOConfig, add_ppo_arguments, ppo_overrides
+from torchrl_goexplore.options import (
+    count,
+    count_or_zero,
+    non_negative,
+    positive,
+    unit_interval,
+    widths,
+)
 from torchrl_goexplore.robustify.demos import load_demos, read_run_json
 from torchrl_goexplore.robustify.presets import PRESETS, resolve_settings
 
@@ -152,7 +159,11 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"robustify: {err}") from None
     if args.obs_norm:
         task = task.with_observation_norm(demos)
-    config = _config_from_args(args, report, task)
+    try:
+        config = _config_from_args(args, report, task)
+        config.validate()
+    except ValueError as err:
+        raise SystemExit(f"goexplore robustify: {err}") from None
     config.extra["preset"] = preset
     run.create(overwrite=args.overwrite)
     with run.lock():
@@ -236,21 +247,21 @@ def add_commands(sub: Any) -> None:
         help="settings for what the flags leave out: measured (those that met the targets "
         "for the demos' task) or paper (the paper's hyperparameters)",
     )
-    ro.add_argument("--num-envs", type=int, default=None, help="training envs")
-    ro.add_argument("--sil-envs", type=int, default=None, help="SIL actors")
+    ro.add_argument("--num-envs", type=count, default=None, help="training envs")
+    ro.add_argument("--sil-envs", type=count_or_zero, default=None, help="SIL actors")
     add_ppo_arguments(ro, PPOConfig())
-    ro.add_argument("--warmup", type=int, default=16, help="K: demo steps replayed first")
+    ro.add_argument("--warmup", type=count_or_zero, default=16, help="K: demo steps replayed first")
     ro.add_argument(
-        "--threshold", type=float, default=None, help="success rate that moves a start back"
+        "--threshold", type=unit_interval, default=None, help="success rate that moves a start back"
     )
     ro.add_argument(
         "--half-life",
-        type=float,
+        type=non_negative,
         default=20_000,
         help="reported steps after which a curriculum outcome counts half (0: never fades)",
     )
-    ro.add_argument("--hidden", type=int, default=None, help="network width (Atari 800)")
-    ro.add_argument("--widths", default=None, help="Atari conv filters (64,128,128)")
+    ro.add_argument("--hidden", type=count, default=None, help="network width (Atari 800)")
+    ro.add_argument("--widths", type=widths, default=None, help="Atari conv filters (64,128,128)")
     ro.add_argument(
         "--grey", action=argparse.BooleanOptionalAction, default=None, help="Atari: grey frames"
     )
@@ -269,16 +280,18 @@ def add_commands(sub: Any) -> None:
     ro.add_argument("--no-sil", action="store_true", help="without the SIL loss")
     ro.add_argument(
         "--init-scale",
-        type=float,
+        type=positive,
         default=None,
         help="Fetch: the policy's Gaussian scale (before the tanh) at the start (1.0)",
     )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")
-    ro.add_argument("--env-workers", type=int, default=0, help="ParallelEnv (0: one process)")
+    ro.add_argument(
+        "--env-workers", type=count_or_zero, default=0, help="ParallelEnv (0: one process)"
+    )
     ro.add_argument(
         "--workers",
-        type=int,
+        type=count,
         default=None,
         help="collect in this many workers (default: in the driver's process)",
     )
@@ -295,17 +308,17 @@ def add_commands(sub: Any) -> None:
         help="with --backend ray: the cluster to join ('auto', 'ray://HOST:10001'); "
         "default: a local Ray instance",
     )
-    ro.add_argument("--eval-every", type=int, default=None, help="frames between evaluations")
-    ro.add_argument("--eval-episodes", type=int, default=None)
-    ro.add_argument("--eval-max-steps", type=int, default=None)
+    ro.add_argument("--eval-every", type=count, default=None, help="frames between evaluations")
+    ro.add_argument("--eval-episodes", type=count, default=None)
+    ro.add_argument("--eval-max-steps", type=count, default=None)
     ro.add_argument("--eval-stop-score", type=float, default=None)
     ro.add_argument("--logger", choices=LOGGERS, default="csv", help="experiment logger (csv)")
-    ro.add_argument("--threads", type=int, default=1, help="torch threads")
+    ro.add_argument("--threads", type=count, default=1, help="torch threads")
     ro.add_argument(
         "--device",
         default=None,
         help="the learner's torch device (cpu, cuda, ...; default: cpu); the envs run on the CPU",
     )
-    ro.add_argument("--seed", type=int, default=0)
+    ro.add_argument("--seed", type=count_or_zero, default=0)
     ro.set_defaults(func=robustify)
     ro.set_defaults(option_defaults=vars(ro.parse_args([])))

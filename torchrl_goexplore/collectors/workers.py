@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import abc
 import multiprocessing as mp
-import os
 import time
 import traceback
 from collections.abc import Callable
@@ -35,6 +34,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
+from torchrl_goexplore.collectors.ray_cluster import init_ray, ray_module
 from torchrl_goexplore.seeds import worker_seed
 
 __all__ = [
@@ -226,16 +226,6 @@ class ProcessWorker(Worker):
         self.conn.close()
 
 
-def _ray() -> Any:
-    try:
-        import ray
-    except ImportError as err:
-        raise ImportError(
-            "the Ray backend needs Ray: pip install 'torchrl-goexplore[ray]'"
-        ) from err
-    return ray
-
-
 class _KernelActor:
     """The body of the Ray actor (decorated with ``ray.remote`` when first used)."""
 
@@ -253,31 +243,6 @@ class _KernelActor:
         self.kernel.close()
 
 
-def init_ray(address: str | None, num_workers: int) -> bool:
-    """Connects to Ray (``address``) or starts a local instance; returns whether it started.
-
-    A local instance gets at least ``num_workers`` CPUs so that every actor is scheduled,
-    and its workers run at the driver's priority: Ray's default niceness of 15 for workers
-    keeps a driver responsive, but here the actors do the work, and beside any busy
-    process (the learner, another run) a niced actor starves (a Ray test that takes
-    seconds on a quiet machine took minutes beside two busy processes on two cores).
-    """
-    ray = _ray()
-    if ray.is_initialized():
-        return False
-    if address is None:
-        cpus = max(os.cpu_count() or 1, num_workers)
-        ray.init(
-            num_cpus=cpus,
-            include_dashboard=False,
-            log_to_driver=False,
-            _system_config={"worker_niceness": 0},
-        )
-    else:
-        ray.init(address=address, log_to_driver=False)
-    return True
-
-
 class RayWorker(Worker):
     """The kernel in a Ray actor (one CPU); Ray must be initialised (see :func:`init_ray`)."""
 
@@ -290,7 +255,7 @@ class RayWorker(Worker):
         actor_options: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(kernel, index, kwargs, timeout)
-        ray = _ray()
+        ray = ray_module()
         actor = ray.remote(_KernelActor).options(**(actor_options or {"num_cpus": 1}))
         self.actor = actor.remote(cloudpickle.dumps((kernel, kwargs)))
         self._ref: Any = None
@@ -299,7 +264,7 @@ class RayWorker(Worker):
         self._ref = self.actor.call.remote(method, args)
 
     def result(self) -> Any:
-        ray = _ray()
+        ray = ray_module()
         try:
             return ray.get(self._ref, timeout=self.timeout)
         except ray.exceptions.GetTimeoutError as err:
@@ -314,7 +279,7 @@ class RayWorker(Worker):
             raise WorkerError(message) from err
 
     def close(self) -> None:
-        ray = _ray()
+        ray = ray_module()
         try:
             ray.get(self.actor.close.remote(), timeout=10)
         except (ray.exceptions.RayError, ray.exceptions.GetTimeoutError):
@@ -384,7 +349,10 @@ class WorkerGroup:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self._closed = False
-        self._started_ray = backend == "ray" and init_ray(ray_address, len(kwargs))
+        try:
+            self._started_ray = backend == "ray" and init_ray(ray_address, len(kwargs))
+        except ConnectionError as err:
+            raise WorkerError(str(err)) from None
         self.workers: list[Worker] = [
             make_worker(backend, kernel, w, kw, timeout, in_process=in_process)
             for w, kw in enumerate(kwargs)
@@ -420,5 +388,5 @@ class WorkerGroup:
         for worker in self.workers:
             worker.close()
         if self._started_ray:
-            _ray().shutdown()
+            ray_module().shutdown()
             self._started_ray = False

@@ -20,6 +20,7 @@ __all__ = [
     "EndOnLifeLoss",
     "PixelsAndRam",
     "PolicyExploreGymFactory",
+    "check_atari_id",
     "is_atari",
     "frames_per_step",
     "make_atari",
@@ -32,6 +33,28 @@ _OBS_TYPES = ("ram", "rgb", "grayscale")
 def is_atari(env_id: str) -> bool:
     """Whether ``env_id`` names an ALE game (``"ALE/MontezumaRevenge-v5"``)."""
     return env_id.startswith("ALE/")
+
+
+def check_atari_id(env_id: str) -> None:
+    """Refuses an ALE id that ale-py does not register, before any emulator is made.
+
+    Raises:
+        ValueError: naming the id and what gymnasium says of it.
+
+    Examples:
+        >>> check_atari_id("ALE/Pong-v5")
+        >>> check_atari_id("ALE/NoSuchGame-v5")
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown ALE env_id 'ALE/NoSuchGame-v5': Environment `NoSuchGame` doesn't ...
+    """
+    import ale_py
+
+    gym.register_envs(ale_py)
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as err:
+        raise ValueError(f"unknown ALE env_id {env_id!r}: {err}") from None
 
 
 def make_atari(

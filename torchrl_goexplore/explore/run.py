@@ -68,6 +68,12 @@ def validate_config(config: dict[str, Any]) -> None:
         torchrl_goexplore.tasks.base.TaskError: --cells montezuma: MontezumaCells reads ...
     """
     run_task(config).check_env(config["env"])
+    steps, per_iteration = config.get("steps"), config.get("cells_per_iteration")
+    if steps and per_iteration and not 1 <= config.get("workers", 1) <= per_iteration:
+        raise ValueError(
+            f"--workers must be in 1..{per_iteration} (each worker explores at least one of "
+            f"the --cells-per-iteration {per_iteration} cells), got {config['workers']}"
+        )
     if config.get("address") is not None and config.get("backend") != "ray":
         raise ValueError("--address needs --backend ray")
     if config.get("worker_timeout") is not None and config["worker_timeout"] <= 0:

@@ -11,10 +11,13 @@ a field here and its use in ``make_loss``; the command lines add an option for e
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import torch
+
+from torchrl_goexplore.options import count, discount, non_negative, positive, unit_interval
 
 __all__ = [
     "PPOConfig",
@@ -157,28 +160,28 @@ def merge_settings(stored: dict[str, Any], overrides: dict[str, Any]) -> dict[st
 
 # The options of the command lines: (field, flag, type, help). Fields left out here are set
 # by each command from its own flags (``--entropy``, ``--no-sil``) or stay at the default.
-_OPTIONS: tuple[tuple[str, str, type, str], ...] = (
-    ("rollout_len", "--rollout-len", int, "T of PPO"),
-    ("epochs", "--epochs", int, "PPO epochs per batch"),
+_OPTIONS: tuple[tuple[str, str, Callable[[str], Any], str], ...] = (
+    ("rollout_len", "--rollout-len", count, "T of PPO"),
+    ("epochs", "--epochs", count, "PPO epochs per batch"),
     (
         "minibatches",
         "--minibatches",
-        int,
+        count,
         "PPO minibatches per epoch (split over the training envs, <= --num-envs)",
     ),
-    ("lr", "--lr", float, "learning rate (on --resume: a new rate)"),
-    ("adam_eps", "--adam-eps", float, "Adam's epsilon"),
-    ("gamma", "--gamma", float, "discount"),
-    ("lmbda", "--lmbda", float, "GAE lambda"),
-    ("clip_epsilon", "--clip-epsilon", float, "PPO's ratio clip"),
-    ("clip_value", "--clip-value", float, "PPO's value clip"),
-    ("entropy_coeff", "--entropy", float, "entropy coefficient"),
-    ("critic_coeff", "--critic-coeff", float, "value loss coefficient"),
-    ("l2_coeff", "--l2-coeff", float, "L2 weight penalty"),
-    ("max_grad_norm", "--max-grad-norm", float, "gradient norm clip"),
-    ("sil_coef", "--sil-coef", float, "SIL loss weight (0: no SIL)"),
-    ("sil_value_coef", "--sil-value-coef", float, "SIL value loss weight"),
-    ("sil_entropy_coef", "--sil-entropy-coef", float, "SIL entropy coefficient"),
+    ("lr", "--lr", positive, "learning rate (on --resume: a new rate)"),
+    ("adam_eps", "--adam-eps", positive, "Adam's epsilon"),
+    ("gamma", "--gamma", discount, "discount"),
+    ("lmbda", "--lmbda", unit_interval, "GAE lambda"),
+    ("clip_epsilon", "--clip-epsilon", non_negative, "PPO's ratio clip"),
+    ("clip_value", "--clip-value", non_negative, "PPO's value clip"),
+    ("entropy_coeff", "--entropy", non_negative, "entropy coefficient"),
+    ("critic_coeff", "--critic-coeff", non_negative, "value loss coefficient"),
+    ("l2_coeff", "--l2-coeff", non_negative, "L2 weight penalty"),
+    ("max_grad_norm", "--max-grad-norm", positive, "gradient norm clip"),
+    ("sil_coef", "--sil-coef", non_negative, "SIL loss weight (0: no SIL)"),
+    ("sil_value_coef", "--sil-value-coef", non_negative, "SIL value loss weight"),
+    ("sil_entropy_coef", "--sil-entropy-coef", non_negative, "SIL entropy coefficient"),
 )
 
 

@@ -19,11 +19,12 @@ import base64
 import csv
 import html
 import io
-import json
 import re
 import tempfile
 from pathlib import Path
 from typing import Any
+
+from torchrl_goexplore.runs import read_json
 
 __all__ = ["build_report", "report_kind", "summary_rows", "write_report"]
 
@@ -46,7 +47,7 @@ def report_kind(folder: str | Path) -> str:
     """
     folder = Path(folder)
     summary = folder / "summary.json"
-    if summary.exists() and "checkpoint" in json.loads(summary.read_text()):
+    if summary.exists() and "checkpoint" in read_json(summary):
         return "evaluation"
     from torchrl_goexplore.reporting.video import run_kind
 
@@ -191,15 +192,15 @@ def _video_html(make: Any, out: Path, video_file: bool) -> tuple[str, dict[str, 
 def _exploration(run: Path, out: Path, video: bool, video_file: bool) -> list[str]:
     from torchrl_goexplore.reporting.video import video_of_archive
 
-    summary = json.loads((run / "summary.json").read_text())
-    config = json.loads((run / "collector.json").read_text())["config"]
+    summary = read_json(run / "summary.json")
+    config = read_json(run / "collector.json", required=("config",))["config"]
     parts = ["<h2>Summary</h2>", _table(summary_rows(summary))]
     if video:
         element, _ = _video_html(lambda p: video_of_archive(run, p), out, video_file)
         parts += ["<h2>Best trajectory</h2>", element]
     history_file = run / "history.json"
     if history_file.exists():
-        parts += ["<h2>Curves</h2>", _exploration_curves(json.loads(history_file.read_text()))]
+        parts += ["<h2>Curves</h2>", _exploration_curves(read_json(history_file, expect=list))]
     if summary.get("score_milestones"):
         rows = [(_fmt(s), _fmt(f)) for f, s in summary["score_milestones"]]
         parts += ["<h2>Score milestones</h2>", _table([("score", "first reached at frame")] + rows)]
@@ -210,7 +211,7 @@ def _exploration(run: Path, out: Path, video: bool, video_file: bool) -> list[st
 def _demos(run: Path, out: Path, video: bool, video_file: bool) -> list[str]:
     from torchrl_goexplore.reporting.video import video_of_demo
 
-    report = json.loads((run / "report.json").read_text())
+    report = read_json(run / "report.json")
     rows = [("demo", "length", "score", "source")] + [
         (str(i), _fmt(d["length"]), _fmt(d["score"]), d.get("source", ""))
         for i, d in enumerate(report["demos"])
@@ -241,7 +242,7 @@ def _robustify(run: Path, out: Path, video: bool, video_file: bool) -> list[str]
     from torchrl_goexplore.plot import plt
     from torchrl_goexplore.reporting.video import video_of_checkpoint
 
-    summary = json.loads((run / "summary.json").read_text())
+    summary = read_json(run / "summary.json")
     parts = [
         "<h2>Summary</h2>",
         _table(summary_rows(summary, skip=("evaluations", "task", "config"))),
@@ -293,7 +294,7 @@ def _robustify(run: Path, out: Path, video: bool, video_file: bool) -> list[str]
 def _evaluation(run: Path) -> list[str]:
     from torchrl_goexplore.plot import plt
 
-    summary = json.loads((run / "summary.json").read_text())
+    summary = read_json(run / "summary.json")
     parts = ["<h2>Summary</h2>", _table(summary_rows(summary))]
     if summary.get("scores"):
         fig, ax = plt.subplots(figsize=(5, 3))
@@ -331,14 +332,28 @@ def build_report(
 
 
 def write_report(
-    run: str | Path, out: str | Path | None = None, video: bool = True, video_file: bool = False
+    run: str | Path,
+    out: str | Path | None = None,
+    video: bool = True,
+    video_file: bool = False,
+    overwrite: bool = False,
 ) -> Path:
-    """Writes :func:`build_report` to ``out`` (default ``RUN/report.html``)."""
+    """Writes :func:`build_report` to ``out`` (default ``RUN/report.html``), whole or not at
+    all; an existing page (or ``OUT.webm`` with ``video_file``) only with ``overwrite``.
+
+    Raises:
+        RunFolderError: ``out`` is a folder, or exists and ``overwrite`` is not given.
+    """
+    from torchrl_goexplore.runs import adopt, check_writable_file, staged_file
+
+    if not Path(run).is_dir():
+        raise ValueError(f"{run}: no such folder (give a run folder)")
     out = Path(out) if out is not None else Path(run) / "report.html"
-    page = build_report(run, out, video, video_file)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(page, encoding="utf-8")
-    from torchrl_goexplore.runs import adopt
+    if video and video_file:
+        check_writable_file(out.with_suffix(".webm"), overwrite)
+    with staged_file(out, overwrite) as staging:
+        page = build_report(run, out, video, video_file)
+        staging.write_text(page, encoding="utf-8")
 
     for written in (out, out.with_suffix(".webm")):
         if written.exists():

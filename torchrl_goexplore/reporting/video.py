@@ -13,7 +13,6 @@ drawn over every frame.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from torchrl_goexplore.reporting.frames import FrameSource, overlay, write_video
+from torchrl_goexplore.runs import read_json
 
 if TYPE_CHECKING:
     from torchrl_goexplore.tasks import Task
@@ -126,7 +126,7 @@ def video_of_archive(
     from torchrl_goexplore.explore.run import run_task
 
     run = Path(run)
-    config = json.loads((run / "collector.json").read_text())["config"]
+    config = read_json(run / "collector.json", required=("config",))["config"]
     archive = Archive.load(run / "archive.npz", weights=run_task(config).selection(config))
     if len(archive) == 0:
         raise ValueError(f"{run}: the archive is empty")
@@ -137,7 +137,7 @@ def video_of_archive(
             key = int(cell)
         except ValueError:
             key = None
-        if key not in archive:
+        if key is None or key not in archive:
             raise ValueError(f"--cell {cell}: no such cell in {run}/archive.npz (BEST or an id)")
         actions, _ = archive.actions_and_rewards(key)
         expected = float(archive.score[archive.row(key)])
@@ -194,7 +194,7 @@ def video_of_demo(
     from torchrl_goexplore.data.demos import demo_snapshot
 
     folder = Path(folder)
-    report = json.loads((folder / "report.json").read_text())
+    report = read_json(folder / "report.json")
     buffer = DemoBuffer.load(folder / "buffer")
     if not 0 <= demo < buffer.num_demos:
         raise ValueError(f"--demo must be in 0..{buffer.num_demos - 1}, got {demo}")
@@ -283,7 +283,17 @@ def run_kind(folder: str | Path) -> str:
     Raises:
         ValueError: none of them.
     """
+    from torchrl_goexplore.runs.folder import read_owner
+
     folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"{folder}: no such folder (give a run folder)")
+    owner = read_owner(folder)
+    if owner is not None and owner["command"] == "policy-explore":
+        raise ValueError(
+            f"{folder}: a `goexplore policy-explore` run; videos play exploration runs, "
+            "demonstrations and robustify checkpoints"
+        )
     if (folder / "collector.json").exists():
         return "exploration"
     if (folder / "buffer").exists() and (folder / "report.json").exists():

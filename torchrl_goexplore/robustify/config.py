@@ -108,6 +108,11 @@ class RobustifyConfig:
             )
         if self.workers < 0:
             raise ValueError(f"workers must be >= 0, got {self.workers}")
+        envs = self.num_envs + self.num_sil_envs
+        if self.workers > envs:
+            raise ValueError(
+                f"workers must be <= {envs} (the training envs and SIL actors), got {self.workers}"
+            )
         if self.workers and self.env_workers:
             raise ValueError(
                 "workers and env_workers cannot both be set: collector workers step their own envs"

@@ -3,9 +3,10 @@
 * :class:`RunFolder` (:mod:`~torchrl_goexplore.runs.folder`): the folder of a long run
   (``explore``, ``robustify``, ``policy-explore``): who owns it, its lock, its config and
   its checkpoints, each committed as one unit with a manifest of SHA-256 digests.
-* :func:`staged_output` (:mod:`~torchrl_goexplore.runs.staged`): the output of a one-shot
-  command (``demos``, ``evaluate``, ``video``, ``report``), written in a staging folder
-  and moved into place only when complete.
+* :func:`staged_output` (:mod:`~torchrl_goexplore.runs.staged`): the output folder of a
+  one-shot command (``demos``, ``evaluate``), written in a staging folder and moved into
+  place only when complete; :func:`staged_file` the same for a one-file output (``video``,
+  ``report``).
 * :mod:`~torchrl_goexplore.runs.files`: atomic writes, checked JSON reads, manifests.
 """
 
@@ -21,7 +22,7 @@ from torchrl_goexplore.runs.files import (
     write_manifest,
 )
 from torchrl_goexplore.runs.folder import COMMANDS, OWNER, RunFolder, adopt, check_writable
-from torchrl_goexplore.runs.staged import staged_output
+from torchrl_goexplore.runs.staged import check_writable_file, staged_file, staged_output
 
 __all__ = [
     "COMMANDS",
@@ -33,8 +34,10 @@ __all__ = [
     "adopt",
     "atomic_write_text",
     "check_writable",
+    "check_writable_file",
     "digest",
     "read_json",
+    "staged_file",
     "staged_output",
     "trim_csv_logs",
     "verify_manifest",

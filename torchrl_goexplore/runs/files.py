@@ -70,7 +70,8 @@ def read_json(
     required: tuple[str, ...] = (),
     error: type[Exception] = CheckpointError,
     missing_error: type[Exception] | None = None,
-) -> dict[str, Any]:
+    expect: type = dict,
+) -> Any:
     """Reads a JSON object, refusing a missing, empty, malformed or incomplete file by name.
 
     Args:
@@ -78,6 +79,7 @@ def read_json(
         required: keys the object must have.
         error: the exception raised for a damaged file.
         missing_error: the one raised for a missing file (``error`` if None).
+        expect: the type the file holds (``dict``: a JSON object; ``list`` for a history).
 
     Raises:
         CheckpointError: (or ``error``) naming ``path`` and what is wrong with it.
@@ -105,8 +107,9 @@ def read_json(
     except json.JSONDecodeError as err:
         empty = " (0 bytes)" if path.stat().st_size == 0 else ""
         raise error(f"{path} is not valid JSON{empty} (truncated or corrupt: {err})") from err
-    if not isinstance(data, dict):
-        raise error(f"{path} does not hold a JSON object")
+    if not isinstance(data, expect):
+        what = "a JSON object" if expect is dict else f"a JSON {expect.__name__}"
+        raise error(f"{path} does not hold {what}")
     missing = [k for k in required if k not in data]
     if missing:
         raise error(f"{path} lacks {missing}")

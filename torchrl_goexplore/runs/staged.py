@@ -22,7 +22,7 @@ from pathlib import Path
 from torchrl_goexplore.runs.files import RunFolderError, atomic_write_text, fsync_dir
 from torchrl_goexplore.runs.folder import OWNER, check_writable
 
-__all__ = ["staged_output"]
+__all__ = ["check_writable_file", "staged_file", "staged_output"]
 
 
 @contextlib.contextmanager
@@ -67,6 +67,59 @@ def staged_output(out: str | os.PathLike, command: str, overwrite: bool) -> Iter
             shutil.rmtree(staging, ignore_errors=True)
             raise
         _swap_in(staging, out, f".{out.name}.old-{tag}")
+
+
+def check_writable_file(out: Path, overwrite: bool) -> None:
+    """Refuses a one-file ``--out`` (a video, a report page) that is a folder, or a file
+    that exists when ``overwrite`` is not given.
+
+    Raises:
+        RunFolderError: one line naming ``out`` and the way out.
+    """
+    if out.is_dir():
+        raise RunFolderError(f"--out {out} is a folder, not a file: give the file to write")
+    if out.exists() and not overwrite:
+        raise RunFolderError(
+            f"--out {out} exists: replace it with --overwrite, or choose another file"
+        )
+
+
+@contextlib.contextmanager
+def staged_file(out: str | os.PathLike, overwrite: bool) -> Iterator[Path]:
+    """Yields a temporary path beside ``out`` (with its suffix, which picks a video's
+    format); renames it to ``out`` when the block completes, so a command that fails
+    halfway leaves no half-written file and an existing ``out`` as it was.
+
+    Raises:
+        RunFolderError: see :func:`check_writable_file`, or ``out`` is being written.
+
+    Examples:
+        >>> import tempfile
+        >>> out = Path(tempfile.mkdtemp()) / "page.html"
+        >>> with staged_file(out, overwrite=False) as tmp:
+        ...     _ = tmp.write_text("<html></html>")
+        >>> out.read_text()
+        '<html></html>'
+        >>> with staged_file(out, overwrite=False) as tmp:
+        ...     pass
+        Traceback (most recent call last):
+        ...
+        torchrl_goexplore.runs.files.RunFolderError: --out ...page.html exists: replace it ...
+    """
+    out = Path(out)
+    check_writable_file(out, overwrite)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with _parent_lock(out):
+        check_writable_file(out, overwrite)
+        tmp = out.parent / f".{out.stem}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}{out.suffix}"
+        try:
+            yield tmp
+            if not tmp.is_file():
+                raise RunFolderError(f"nothing was written for --out {out}")
+            os.replace(tmp, out)
+            fsync_dir(out.parent)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def _swap_in(staging: Path, out: Path, old_name: str) -> None:

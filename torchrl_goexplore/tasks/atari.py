@@ -32,9 +32,11 @@ from torchrl_goexplore.data.extract import ArchiveTrajectory, extract_atari_demo
 from torchrl_goexplore.envs.atari import (
     AtariExploreEnvFactory,
     PolicyExploreGymFactory,
+    check_atari_id,
     is_atari,
 )
 from torchrl_goexplore.envs.frames import DownsampleFrames
+from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
 
 __all__ = [
@@ -85,6 +87,10 @@ class AtariTask(Task):
     def check_env(self, env_id: str) -> None:
         if not is_atari(env_id):
             raise TaskError(f"--cells {self.name} needs an ALE env (ALE/...-v5), got {env_id}")
+        try:
+            check_atari_id(env_id)
+        except ValueError as err:
+            raise TaskError(f"--env {env_id}: {err}") from None
 
     def explore_env(self, config: dict[str, Any]) -> Callable[[], gym.Env]:
         return self.replay_env(config, self.explore_obs_type)
@@ -278,16 +284,22 @@ class DownscaledAtariTask(AtariTask):
 
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
-            "--recompute-first", type=int, default=None, help="downscaled: steps before 1st search"
+            "--recompute-first",
+            type=count,
+            default=None,
+            help="downscaled: steps before 1st search",
         )
         parser.add_argument(
             "--recompute-every",
-            type=int,
+            type=count,
             default=None,
             help=f"downscaled: steps between searches ({RECOMPUTE_EVERY_STEPS}; the paper: 10M)",
         )
         parser.add_argument(
-            "--recompute-cells", type=int, default=None, help="downscaled: search when cells exceed"
+            "--recompute-cells",
+            type=count,
+            default=None,
+            help="downscaled: search when cells exceed",
         )
 
     def explore_flags(self) -> dict[str, str]:

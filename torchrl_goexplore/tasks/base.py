@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
 
+from torchrl_goexplore.options import count
+
 if TYPE_CHECKING:
     from torch import nn
     from torchrl.envs import Transform
@@ -96,7 +98,7 @@ class Task:
         if "--max-episode-steps" not in parser._option_string_actions:
             parser.add_argument(
                 "--max-episode-steps",
-                type=int,
+                type=count,
                 default=None,
                 help="robotics: the episode time limit (fetch 300, maze the env's)",
             )

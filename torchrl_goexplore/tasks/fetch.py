@@ -16,6 +16,7 @@ from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import PackedCells
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
+from torchrl_goexplore.options import positive
 from torchrl_goexplore.tasks.base import Task, TaskError
 
 __all__ = ["FetchCells", "FetchTask", "goal_env_inputs", "goal_env_states", "success_summary"]
@@ -176,7 +177,7 @@ class FetchTask(Task):
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         self.add_time_limit_argument(parser)
         parser.add_argument(
-            "--fetch-grid", type=float, default=None, help="fetch: object grid in metres (0.08)"
+            "--fetch-grid", type=positive, default=None, help="fetch: object grid in metres (0.08)"
         )
 
     def explore_flags(self) -> dict[str, str]:

@@ -24,6 +24,7 @@ from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
+from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
 from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states, success_summary
 
@@ -190,7 +191,7 @@ class MazeTask(Task):
         self.add_time_limit_argument(parser)
         parser.add_argument(
             "--maze-split",
-            type=int,
+            type=count,
             default=None,
             help="maze: cells along a maze cell's side (1 PointMaze, 8 AntMaze)",
         )

@@ -26,6 +26,7 @@ from torchrl_goexplore.cells.packed import (
     pack_ram,
     ram_int64,
 )
+from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.atari import RamCellsTask
 from torchrl_goexplore.tasks.base import TaskError
 
@@ -78,6 +79,10 @@ def _side_rooms(offset: int) -> np.ndarray:
 
 
 _LEFT_ROOM, _RIGHT_ROOM = _side_rooms(-1), _side_rooms(+1)
+
+# The keys held for each value of the inventory byte ram[65]: its bits 0x0E set.
+_KEYS_HELD = np.array([bin(v & 0x0E).count("1") for v in range(256)], dtype=np.int64)
+_KEYS_HELD.flags.writeable = False
 
 
 class MontezumaCells(PackedCells):
@@ -145,12 +150,10 @@ class MontezumaCells(PackedCells):
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
         ram = ram_int64(obs)
-        inv = ram[..., 65] & 0x0E
-        keys = ((inv >> 1) & 1) + ((inv >> 2) & 1) + ((inv >> 3) & 1)
         values = [
             ram[..., 57],
             ram[..., 3],
-            keys,
+            _KEYS_HELD[ram[..., 65]],
             ram[..., 42] * self.x_repeat // self.grid,
             ram[..., 43] // self.grid,
         ]
@@ -345,7 +348,7 @@ class MontezumaTask(RamCellsTask):
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
             "--x-repeat",
-            type=int,
+            type=count,
             default=None,
             help="montezuma: stretch x before the 16-pixel grid (default 2: the paper's 8-pixel "
             "columns; 1: 16-pixel columns)",
