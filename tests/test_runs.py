@@ -352,3 +352,21 @@ def test_a_report_page_inside_a_run_goes_with_it_on_overwrite(run):
     with run.lock():
         assert not adopt(page)  # the run is in use: left as it is
     assert not adopt(run.path.parent / "elsewhere.html")
+
+
+def test_a_staged_file_leaves_nothing_beside_it_and_keeps_the_old_one_on_failure(tmp_path):
+    from torchrl_goexplore.runs import staged_file
+
+    out = tmp_path / "page.html"
+    with staged_file(out, overwrite=False) as staging:
+        staging.write_text("first")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["page.html"]  # no lock, no temp
+    with pytest.raises(RuntimeError), staged_file(out, overwrite=True) as staging:
+        staging.write_text("half")
+        raise RuntimeError("the report failed halfway")
+    assert out.read_text() == "first" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "page.html"
+    ]
+    with staged_file(out, overwrite=True) as staging:
+        staging.write_text("second")
+    assert out.read_text() == "second"

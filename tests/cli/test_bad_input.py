@@ -228,6 +228,18 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
             ["report", str(root / "explore"), "--out", str(root / "demos")],
             "--out.*demos",
         ),
+        "report --out an existing file": (
+            ["report", str(root / "explore"), "--out", str(root / "a-file.txt")],
+            "a-file.txt exists: replace it with --overwrite",
+        ),
+        "video --out an existing file": (
+            ["video", str(root / "explore"), "--out", str(root / "a-file.txt")],
+            "a-file.txt exists: replace it with --overwrite",
+        ),
+        "demos --archive is a file": (
+            ["demos", "--archive", str(root / "a-file.txt"), "--out", out],
+            "a-file.txt",
+        ),
         "report of a missing run": (["report", str(root / "nothing")], "nothing"),
         "report of a file": (["report", str(root / "a-file.txt")], "a-file.txt"),
     }

@@ -109,7 +109,7 @@ def staged_file(out: str | os.PathLike, overwrite: bool) -> Iterator[Path]:
     out = Path(out)
     check_writable_file(out, overwrite)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with _parent_lock(out):
+    with _parent_lock(out, remove=True):
         check_writable_file(out, overwrite)
         tmp = out.parent / f".{out.stem}.staging-{os.getpid()}-{uuid.uuid4().hex[:8]}{out.suffix}"
         try:
@@ -133,9 +133,12 @@ def _swap_in(staging: Path, out: Path, old_name: str) -> None:
 
 
 @contextlib.contextmanager
-def _parent_lock(out: Path) -> Iterator[None]:
-    # the lock lives beside the output: the output folder itself is replaced whole
-    fh = open(out.parent / f".{out.name}.lock", "a+")
+def _parent_lock(out: Path, remove: bool = False) -> Iterator[None]:
+    # the lock lives beside the output: the output folder itself is replaced whole.
+    # ``remove``: a one-file output takes its lock away again, so that no entry is left in
+    # the folder it was written to (a report page inside a run, which --overwrite checks)
+    lock = out.parent / f".{out.name}.lock"
+    fh = open(lock, "a+")
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -147,5 +150,7 @@ def _parent_lock(out: Path) -> Iterator[None]:
     try:
         yield
     finally:
+        if remove:
+            lock.unlink(missing_ok=True)
         fcntl.flock(fh, fcntl.LOCK_UN)
         fh.close()
