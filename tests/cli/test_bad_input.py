@@ -314,10 +314,15 @@ def test_a_damaged_json_is_refused_naming_the_file(run, name, work, capsys):
         refused([("video"), str(work / run), "--out", str(work / "v.gif")], name, work, capsys)
 
 
-def test_an_unreachable_ray_address_is_one_line_and_writes_no_run(work, capsys):
+@pytest.mark.parametrize("command", ["explore", "robustify", "policy-explore"])
+def test_an_unreachable_ray_address_is_one_line_and_writes_no_run(command, work, capsys):
     pytest.importorskip("ray")
     out = work / "ray-run"
-    argv = ["explore", *CORRIDOR, "--frames", "1000", "--workers", "2", "--backend", "ray"]
-    argv += ["--address", "ray://127.0.0.1:9", "--out", str(out)]
-    refused(argv, "--address.*127.0.0.1:9", work, capsys)
+    argv = {
+        "explore": ["explore", *CORRIDOR],
+        "robustify": ["robustify", "--demos", str(work / "demos"), *SMALL_LEARNER],
+        "policy-explore": ["policy-explore", *UMAZE, "--num-envs", "2", "--sil-envs", "1"],
+    }[command]
+    argv += [*FRAMES, "--workers", "2", "--backend", "ray", "--address", "ray://127.0.0.1:9"]
+    refused([*argv, "--out", str(out)], "--address ray://127.0.0.1:9: cannot reach", work, capsys)
     assert not out.exists()  # so a retry with the same --out is not refused as a run

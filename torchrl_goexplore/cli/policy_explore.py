@@ -8,6 +8,7 @@ import functools
 import json
 from typing import Any
 
+from torchrl_goexplore.collectors.ray_cluster import check_ray_address
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import add_ppo_arguments, ppo_overrides
 from torchrl_goexplore.options import (
@@ -217,6 +218,11 @@ def policy_explore(args: argparse.Namespace) -> dict[str, Any]:
                 f"({', '.join(goal_task_names())})"
             )
         config = config_from_args(args)
+        if config.backend == "ray" and config.ray_address is not None:
+            try:
+                check_ray_address(config.ray_address)  # before the folder is written
+            except ConnectionError as err:
+                raise SystemExit(f"goexplore policy-explore: {err}") from None
         run = RunFolder(args.out, "policy-explore")
         try:
             run.create(overwrite=args.overwrite)

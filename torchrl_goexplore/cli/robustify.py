@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from torchrl_goexplore.collectors.ray_cluster import check_ray_address
 from torchrl_goexplore.collectors.workers import BACKENDS
 from torchrl_goexplore.learning.config import PPOConfig, add_ppo_arguments, ppo_overrides
 from torchrl_goexplore.options import (
@@ -162,7 +163,9 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
     try:
         config = _config_from_args(args, report, task)
         config.validate()
-    except ValueError as err:
+        if config.backend == "ray" and config.ray_address is not None:
+            check_ray_address(config.ray_address)  # before the folder is written
+    except (ValueError, ConnectionError) as err:
         raise SystemExit(f"goexplore robustify: {err}") from None
     config.extra["preset"] = preset
     run.create(overwrite=args.overwrite)
