@@ -116,12 +116,16 @@ def test_minari_export(tmp_path, fetch_success_archive):
     replay = MinariExperienceReplay(
         "goexplore/test-v0", batch_size=8, root=tmp_path / "torchrl", load_from_local_minari=True
     )
-    # TorchRL reads the dataset's episodes and layout; torchrl 0.14.1 then writes its
-    # storage with memmap_like (minari_data.py, _download_and_preproc), which keeps the
-    # structure and drops the values, so only lengths and keys can be compared here
     assert len(replay) == sum(buf.lengths())
     keys = set(replay[:].keys(True, True))
     assert {"action", ("observation", "observation"), ("next", "reward")} <= keys
+    loaded = replay[:]["action"][: len(buf.demo(0))]
+    if not loaded.any():
+        # torchrl 0.14.1 fills the dataset's tensordict in memory, then writes its storage
+        # with memmap_like (minari_data.py, _download_and_preproc), which keeps the
+        # structure and drops the values: every action reads 0. Any other mismatch fails.
+        pytest.xfail("torchrl 0.14.1 MinariExperienceReplay stores zeros (memmap_like)")
+    assert torch.equal(loaded, buf.demo(0)["action"])
 
 
 def test_slices_come_from_torchrls_slice_sampler_and_follow_new_demos():
