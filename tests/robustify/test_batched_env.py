@@ -24,6 +24,11 @@ def _assert_same(a, b, where):
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, msg=f"{where}: {key}")
 
 
+def demos_replayed(demos):
+    """Whether a restore replays actions (snapshots sparser than every step)."""
+    return any(int(d["snapshot_every"][0]) > 1 for d in demos)
+
+
 def _compare(task, demos, config, actions, starts, virtual):
     """Steps both stacks with the same actions (resetting done envs) and compares them."""
     envs = {
@@ -46,6 +51,8 @@ def _compare(task, demos, config, actions, starts, virtual):
             _assert_same(outs["batched"], outs["serial"], f"step {t}")
             _assert_same(tds["batched"], tds["serial"], f"after step {t}")
             dones += int(outs["batched"]["next", "done"].sum())
+        # starts restored from memory (StartSnapshots) equal the transforms' replayed ones
+        assert envs["batched"].base_env.start_states.hits > 0 or not demos_replayed(demos)
         return dones, outs["batched"]
     finally:
         for env in envs.values():

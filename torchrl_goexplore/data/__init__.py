@@ -8,6 +8,7 @@ from torchrl_goexplore.data.buffer import (
 )
 from torchrl_goexplore.data.demos import (
     DemoReplayError,
+    StartSnapshots,
     discounted_returns,
     replay_demonstration,
     restore_demo,
@@ -26,6 +27,7 @@ __all__ = [
     "reward_multiplier",
     "reward_scaling_transform",
     "DemoReplayError",
+    "StartSnapshots",
     "action_difference",
     "discounted_returns",
     "extract_atari_demo",

@@ -28,6 +28,7 @@ from torchrl_goexplore.envs.snapshot_backends import find_backend
 
 __all__ = [
     "DemoReplayError",
+    "StartSnapshots",
     "demo_snapshot",
     "discounted_returns",
     "replay_demonstration",
@@ -199,3 +200,63 @@ def restore_demo(env: Any, demo: TensorDict, i: int) -> Any:
     obs = backend.load(env, snap)
     replayed = step_actions(env, demo["action"][j:i].numpy())
     return obs if replayed is None else replayed
+
+
+class StartSnapshots:
+    """RESTOREDEMO with a memory: the state of every demonstration step restored once is
+    kept, so a later start at that step is one restore, with no actions replayed.
+
+    :func:`restore_demo` restores the stored snapshot at or before a step and replays the
+    demonstration's actions from there (up to ``snapshot_every - 1`` of them: about 8% more
+    simulator steps than the training steps on Fetch, whose short episodes restart often).
+    The backward curriculum draws its starts around one point per demonstration, so the
+    same few steps come back again and again. The kept state is the simulator's snapshot
+    after that replay (its time-limit counter included), so the env continues exactly as
+    after :func:`restore_demo`.
+
+    Args:
+        demos: the demonstrations (``restore`` takes an index into them).
+        max_entries: states kept at most (later steps are restored by replay again).
+
+    Examples:
+        >>> import numpy as np
+        >>> from torchrl_goexplore.data.extract import ArchiveTrajectory
+        >>> from torchrl_goexplore.envs.toy import CodeCorridorEnv
+        >>> make = lambda: CodeCorridorEnv(length=5)
+        >>> demo = replay_demonstration(
+        ...     make, ArchiveTrajectory(make().code.copy(), np.array([0, 0, 0, 0, 1.0]), 1.0),
+        ...     snapshot_every=4)
+        >>> starts, env = StartSnapshots([demo]), make()
+        >>> first = starts.restore(env, 0, 3)  # the snapshot of step 0, then 3 actions
+        >>> again = starts.restore(env, 0, 3)  # one restore
+        >>> bool(np.array_equal(first, again)), len(starts)
+        (True, 1)
+    """
+
+    def __init__(self, demos: list[TensorDict], max_entries: int = 4096) -> None:
+        if max_entries < 0:
+            raise ValueError(f"max_entries must be >= 0, got {max_entries}")
+        self.demos = demos
+        self.max_entries = max_entries
+        self.hits = 0  # restores served from memory
+        self._states: dict[tuple[int, int], bytes] = {}
+
+    def __len__(self) -> int:
+        return len(self._states)
+
+    def restore(self, env: Any, demo: int, i: int) -> Any:
+        """Brings ``env`` to step ``i`` of demonstration ``demo``; returns its observation.
+
+        Raises:
+            IndexError: ``i`` outside the demonstration.
+        """
+        backend = find_backend(env)
+        state = self._states.get((demo, i))
+        if state is not None:
+            self.hits += 1
+            return backend.restore(env, state)
+        obs = restore_demo(env, self.demos[demo], i)
+        replayed = demo_snapshot(self.demos[demo], i)[0] != i  # else one restore already
+        if replayed and len(self._states) < self.max_entries:
+            self._states[(demo, i)] = backend.clone(env)
+        return obs

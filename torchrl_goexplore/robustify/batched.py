@@ -26,7 +26,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded
 from torchrl.envs import EnvBase, TransformedEnv
 
-from torchrl_goexplore.data.demos import restore_demo
+from torchrl_goexplore.data.demos import StartSnapshots
 from torchrl_goexplore.envs.actions import ActionPerturbation
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.episodes import ROLES, DemoStarts, run_noops, start_settings
@@ -111,6 +111,8 @@ class RobustifyBatchedEnv(EnvBase):
         self.roles = list(roles)
         self.start_points, self.virtual_prob = start_points, virtual_prob
         self.demos = [d.select(*DEMO_KEYS, strict=False) for d in demos]
+        # one memory of restored starts for all the envs: they run the same simulator
+        self.start_states = StartSnapshots(self.demos)
         self._make_specs(task, demos, config, n)
         self.envs = [task.gym_env() for _ in range(n)]
         self.starts = [
@@ -188,7 +190,7 @@ class RobustifyBatchedEnv(EnvBase):
         starts = self.starts[b]
         i0 = starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
         if i0 is not None:
-            obs = restore_demo(env, self.demos[starts.episode.demo], i0)
+            obs = self.start_states.restore(env, starts.episode.demo, i0)
         elif self.config.noop_max:
             count = int(self._noop_rngs[b].integers(0, self.config.noop_max + 1))
             obs = run_noops(env, count) if count else obs
