@@ -14,8 +14,11 @@ and measures, in one process, one after the other:
 
 The collection ceiling is one env step plus its share of a batched forward,
 ``1 / (1 / raw + 1 / forward)`` env steps a second; the optimisation ceiling is the pure
-update's rate in collected frames a second. Prints one JSON line; ``--profile`` prints
-the top functions of one collection and one optimisation to stderr (cProfile).
+update's rate in collected frames a second. Beside it, ``*_in_situ``: the gymnasium steps
+timed inside the measured collection (``SimulatorClock``), which cost what the visited
+states cost and include the actions a restore replays, in place of the raw env's. Prints
+one JSON line; ``--profile`` prints the top functions of one collection and one
+optimisation to stderr (cProfile).
 
     python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 \
         --minibatches 4
@@ -80,6 +83,31 @@ def pure_update_frames_per_second(
     return batch[:num_envs].numel() / (time.perf_counter() - start)
 
 
+class SimulatorClock:
+    """Times every gymnasium ``step`` of the trainer's batched env during collection: what
+    the simulator costs in the states the curriculum visits (demonstration starts, the
+    object in the gripper), which random actions from the env's reset need not match, and
+    how many simulator steps a collected frame takes (restores replay actions)."""
+
+    def __init__(self, trainer: Robustifier) -> None:
+        self.seconds, self.steps = 0.0, 0
+        base = getattr(trainer.collector.env, "base_env", None)
+        self.envs = list(getattr(base, "envs", []))
+        for env in self.envs:
+            env.step = self._timed(env.step)
+
+    def _timed(self, step):
+        def timed_step(action):
+            start = time.perf_counter()
+            try:
+                return step(action)
+            finally:
+                self.seconds += time.perf_counter() - start
+                self.steps += 1
+
+        return timed_step
+
+
 def profile(fn, label: str, top: int = 15) -> None:
     """Runs ``fn`` under cProfile and prints its top functions (own time) to stderr."""
     prof = cProfile.Profile()
@@ -131,6 +159,7 @@ def main() -> None:
     if args.profile:
         profile(trainer.collect, "collection (one batch)")
         profile(lambda: trainer._optimise(trainer.collect()), "collection + optimisation")
+    clock = SimulatorClock(trainer)
     collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
     trainer.train(frames=args.iterations * trainer.frames_per_batch)
     frames = trainer.frames - frames0
@@ -138,6 +167,18 @@ def main() -> None:
     optim = frames / (trainer.optim_seconds - optim0)
     trainer.close()
     ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
+    in_collection = {}
+    if clock.steps:
+        sim_seconds_per_frame = clock.seconds / frames
+        in_collection = {
+            "simulator_steps_per_frame": round(clock.steps / frames, 3),
+            "simulator_steps_per_second_in_collection": round(clock.steps / clock.seconds, 1),
+            # the same ceiling with the simulator's cost as measured inside collection
+            "collection_ceiling_in_situ": round(1.0 / (sim_seconds_per_frame + 1.0 / forward), 1),
+        }
+        in_collection["collection_fraction_in_situ"] = round(
+            collect / in_collection["collection_ceiling_in_situ"], 3
+        )
     result = {
         "task": task.task,
         "env": task.env_id,
@@ -154,6 +195,7 @@ def main() -> None:
         "pure_update_frames_per_second": round(pure, 1),
         "optimisation_frames_per_second": round(optim, 1),
         "optimisation_fraction": round(optim / pure, 3),
+        **in_collection,
         "frames": frames,
     }
     print(json.dumps(result))
