@@ -108,6 +108,24 @@ class SimulatorClock:
         return timed_step
 
 
+def ceiling_fields(
+    raw: float, forward: float, collect: float, pure: float, optim: float, unit: str
+) -> dict[str, float]:
+    """The rates, the collection ceiling ``1 / (1 / raw + 1 / forward)`` and the two
+    fractions (``unit``: what the update's rates count, frames or steps)."""
+    ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
+    return {
+        "raw_env_steps_per_second": round(raw, 1),
+        "forward_steps_per_second": round(forward, 1),
+        "collection_ceiling": round(ceiling, 1),
+        "collection_steps_per_second": round(collect, 1),
+        "collection_fraction": round(collect / ceiling, 3),
+        f"pure_update_{unit}_per_second": round(pure, 1),
+        f"optimisation_{unit}_per_second": round(optim, 1),
+        "optimisation_fraction": round(optim / pure, 3),
+    }
+
+
 def profile(fn, label: str, top: int = 15) -> None:
     """Runs ``fn`` under cProfile and prints its top functions (own time) to stderr."""
     prof = cProfile.Profile()
@@ -166,7 +184,6 @@ def main() -> None:
     collect = frames / (trainer.collect_seconds - collect0)
     optim = frames / (trainer.optim_seconds - optim0)
     trainer.close()
-    ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
     in_collection = {}
     if clock.steps:
         sim_seconds_per_frame = clock.seconds / frames
@@ -187,14 +204,7 @@ def main() -> None:
         "epochs": args.epochs,
         "minibatches": args.minibatches,
         "threads": args.threads,
-        "raw_env_steps_per_second": round(raw, 1),
-        "forward_steps_per_second": round(forward, 1),
-        "collection_ceiling": round(ceiling, 1),
-        "collection_steps_per_second": round(collect, 1),
-        "collection_fraction": round(collect / ceiling, 3),
-        "pure_update_frames_per_second": round(pure, 1),
-        "optimisation_frames_per_second": round(optim, 1),
-        "optimisation_fraction": round(optim / pure, 3),
+        **ceiling_fields(raw, forward, collect, pure, optim, "frames"),
         **in_collection,
         "frames": frames,
     }

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 import torch
-from learning_ceiling import forward_steps_per_second
+from learning_ceiling import ceiling_fields, forward_steps_per_second
 from tensordict import TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
@@ -125,7 +125,6 @@ def main() -> None:
     archive = steps / (trainer.archive_seconds - archive0)
     optim = steps / (trainer.optim_seconds - optim0)
     trainer.close()
-    ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
     result = {
         "env": args.env,
         "cells": args.cells,
@@ -134,15 +133,8 @@ def main() -> None:
         "epochs": config.ppo.epochs,
         "minibatches": config.ppo.minibatches,
         "threads": args.threads,
-        "raw_env_steps_per_second": round(raw, 1),
-        "forward_steps_per_second": round(forward, 1),
-        "collection_ceiling": round(ceiling, 1),
-        "collection_steps_per_second": round(collect, 1),
-        "collection_fraction": round(collect / ceiling, 3),
+        **ceiling_fields(raw, forward, collect, pure, optim, "steps"),
         "archive_update_steps_per_second": round(archive, 1),
-        "pure_update_steps_per_second": round(pure, 1),
-        "optimisation_steps_per_second": round(optim, 1),
-        "optimisation_fraction": round(optim / pure, 3),
         "steps": steps,
     }
     print(json.dumps(result))
