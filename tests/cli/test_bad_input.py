@@ -159,7 +159,7 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
         "robustify --minutes -1": ([*robustify, "--minutes", "-1"], "--minutes"),
         "robustify --demos is a file": (
             ["robustify", "--demos", str(root / "a-file.txt"), *FRAMES, "--out", out],
-            "a-file.txt",
+            "a-file.txt is a file, not a `goexplore demos` folder",
         ),
         "robustify --out is a file": (
             [
@@ -238,7 +238,7 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
         ),
         "demos --archive is a file": (
             ["demos", "--archive", str(root / "a-file.txt"), "--out", out],
-            "a-file.txt",
+            "a-file.txt is a file, not an exploration run's folder",
         ),
         "report of a missing run": (["report", str(root / "nothing")], "nothing"),
         "report of a file": (["report", str(root / "a-file.txt")], "a-file.txt"),

@@ -247,6 +247,8 @@ def exploration_checkpoint(run_dir: str | Path) -> tuple[Path, dict[str, Any]]:
         CheckpointError: not a run, or no intact checkpoint (the message names the file).
     """
     run = RunFolder(run_dir, "explore")
+    if run.path.is_file():
+        raise CheckpointError(f"{run.path} is a file, not an exploration run's folder")
     if not run.path.is_dir():
         raise CheckpointError(f"{run.path} does not exist")
     if run.has_checkpoint():

@@ -33,6 +33,8 @@ def load_demos(folder: str | Path) -> tuple[list[Any], dict[str, Any]]:
 
     folder = Path(folder)
     remake = "make the folder again with `goexplore demos`"
+    if folder.is_file():
+        raise SystemExit(f"--demos {folder} is a file, not a `goexplore demos` folder")
     if not (folder / "buffer").exists():
         raise SystemExit(f"--demos {folder}: no buffer/ ({remake})")
     report = read_run_json(folder / "report.json", "--demos")
