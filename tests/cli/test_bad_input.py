@@ -135,6 +135,10 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
             ["demos", "--archive", str(root / "explore"), "--out", out, "--snapshot-every", "0"],
             "--snapshot-every",
         ),
+        "demos --snapshot-every above a demonstration's length": (
+            ["demos", "--archive", str(root / "explore"), "--out", out, "--snapshot-every", "999"],
+            "fewer than snapshot_every=999.*--snapshot-every 999",
+        ),
         "demos --archive missing": (
             ["demos", "--archive", str(root / "nothing"), "--out", out],
             "nothing",

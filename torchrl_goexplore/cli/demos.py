@@ -68,7 +68,7 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
     import torch
 
     from torchrl_goexplore.archive import Archive
-    from torchrl_goexplore.data import replay_demonstration
+    from torchrl_goexplore.data import DemoReplayError, replay_demonstration
 
     torch.set_num_threads(1)
     out = Path(args.out)
@@ -88,13 +88,19 @@ def demos(args: argparse.Namespace) -> dict[str, Any]:
     built = []
     jobs = list(zip(trajectories, tasks, factories))
     for traj, task, env_fn in tqdm(jobs, desc="replaying", unit="demo"):
-        demo = replay_demonstration(
-            env_fn,
-            traj,
-            gamma=args.gamma or task.demo_gamma,
-            snapshot_every=args.snapshot_every or task.snapshot_every,
-            until_score=args.until_score,
-        )
+        every = args.snapshot_every or task.snapshot_every
+        try:
+            demo = replay_demonstration(
+                env_fn,
+                traj,
+                gamma=args.gamma or task.demo_gamma,
+                snapshot_every=every,
+                until_score=args.until_score,
+            )
+        except (DemoReplayError, ValueError) as err:  # too short, or not what was explored
+            raise SystemExit(
+                f"goexplore demos: --archive {traj.source}: {err} (--snapshot-every {every} now)"
+            ) from None
         built.append((demo, traj.source))
     total = sum(d.batch_size[0] for d, _ in built)
     with staged_output(out, "demos", args.overwrite) as staging:
