@@ -822,6 +822,61 @@ steps a second. Measured beside other work on the 2-core machine, 16 envs, 2 SIL
      - 570
      - 537 (**0.94**)
 
-Both are under the 0.85 (collection) and 0.9 (optimisation, Fetch) targets of issue 35;
-the profile of where the rest goes (``--profile``) is not written up yet, and Montezuma's
-Revenge and policy-based Go-Explore are not measured.
+Both are under the 0.85 (collection) and 0.9 (optimisation, Fetch) targets of issue 35.
+
+Where the rest goes, measured on 2026-12-22 (one run each, beside a helper's benchmark on
+the other core), with the simulator now also timed inside the collection
+(``SimulatorClock``: every gymnasium ``step`` of the batched env) and the starts restored
+from memory (``StartSnapshots``)::
+
+    python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 --minibatches 4 --iterations 2
+    python benchmarks/learning_ceiling.py --demos runs/mr-key --iterations 2
+
+.. list-table::
+   :header-rows: 1
+
+   * - task
+     - raw env
+     - simulator in collection
+     - simulator steps a frame
+     - ceiling (raw / in situ)
+     - collection
+     - pure update
+     - optimisation
+   * - FetchPickAndPlace, 16 + 2 envs
+     - 802 steps/s
+     - 733 steps/s
+     - 1.059
+     - 746 / 650
+     - 560 (**0.75** / **0.86**)
+     - 1,126 frames/s
+     - 946 (**0.84**)
+   * - Montezuma's Revenge (first key, 83 steps), 8 + 1 envs, the paper's network
+     - 1,981
+     - 1,916
+     - 1.058
+     - 346 / 340
+     - 277 (**0.80** / **0.81**)
+     - 35.0
+     - 37.9 (**1.08**)
+
+Two things the raw env's figure does not see. The simulator steps about 6% more often than
+frames are collected: a curriculum start is restored from the stored snapshot before it
+and the demonstration's actions are replayed from there (``snapshot_every`` 10 on Fetch,
+100 on Atari); ``StartSnapshots`` keeps the state of every start restored once, which cut
+the extra steps on Fetch from 6.7-8.5% to 2.7-4.5% of a batch (one trainer, four batches
+with the memory and four without it, alternated: 2,368-2,413 against 2,458-2,491
+simulator steps for 2,304 frames, 587 against 560 frames/s), and the outputs stay
+equal to the transform stack's (``tests/robustify/test_batched_env.py`` asserts restores
+from memory happened). And on Fetch a step costs more in the curriculum's states (the block
+in the gripper, contacts) than under random actions from the reset state: 733 against 802
+steps/s here. Against the in-situ ceiling, Fetch collection is at 0.86; by the issue's
+definition (random actions from reset) at 0.75. What remains in the profile of one Fetch
+batch (cProfile, 2,304 frames): the transforms and ``TensorDict`` traffic of 128 batched
+steps (about 0.2 ms a frame), the policy beyond its bare forward, and the restores. On
+Montezuma's Revenge the network dominates (the forward alone allows 419 steps/s against
+1,981 for the emulator), and the library's update is as fast as the bare one (it runs the
+PPO and SIL terms on the rows they need; the bare pass runs every row through both
+networks). Fetch's optimisation is at 0.84 of the bare update: the loss runs the actor and
+the critic twice a minibatch (the PPO rows and the SIL rows apart), four GRU passes where
+the bare update makes two.
