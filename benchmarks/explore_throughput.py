@@ -4,6 +4,12 @@ Both do the same work on the same game: pick start cells by count weight, restor
 act with repeated random actions (frame skip 4) for up to 100 steps or the episode's end,
 read the RAM cell, and clone the state where a cell is new or better. Prints one JSON line.
 
+The weight is the collector's default selection rule (``SelectionWeights()``: ``1 /
+sqrt(seen + 1)``, ``seen`` the rollouts that reached the cell), which the plain loop
+computes in numpy itself. The two draw their actions from different generators (numpy's
+and torch's), so their archives differ as two seeds of one loop do: after 200,000 frames
+the plain loop's seeds 0 and 1 had 93 and 130 cells, the collector's seed 0 127.
+
 The machine's speed drifts by more than the gap between the two over a minute, so the two
 run in ``--rounds`` alternating rounds (plain loop first in odd rounds, the collector first
 in even ones), each from a fresh start; ``ratio`` is the median of the rounds' ratios.

@@ -28,6 +28,11 @@ NO_NEIGHBOUR = -2
 :meth:`~torchrl_goexplore.tasks.pitfall.PitfallCells.neighbours`: no room there)."""
 
 
+# 256 ** k for the 8 byte places of an int64 key, highest first
+_PLACES = 256 ** np.arange(7, -1, -1, dtype=np.int64)
+_PLACES.flags.writeable = False
+
+
 def ram_int64(obs: torch.Tensor) -> np.ndarray:
     """The console RAM as ``int64`` numpy: the cells of one state are a few dozen integer
     operations on small arrays, where numpy costs a fraction of torch's per-call overhead."""
@@ -35,10 +40,14 @@ def ram_int64(obs: torch.Tensor) -> np.ndarray:
 
 
 def pack_ram(values: list[np.ndarray], obs: torch.Tensor) -> torch.Tensor:
-    """:meth:`PackedCells._pack` of numpy fields, as a tensor on ``obs``'s device."""
-    key = np.zeros(np.shape(values[0]), dtype=np.int64)
-    for v in values:
-        key = key * 256 + np.minimum(np.maximum(v, 0), 255)
+    """:meth:`PackedCells._pack` of numpy fields (integer arrays of one shape), as a tensor
+    on ``obs``'s device."""
+    # the fields clipped together and packed by one product (exact in int64): cells are
+    # computed at every step of every batch, where each numpy call counts
+    fields = np.stack(values, axis=-1).astype(np.int64, copy=False)
+    np.maximum(fields, 0, out=fields)
+    np.minimum(fields, 255, out=fields)
+    key = fields @ _PLACES[-len(values) :]
     out = torch.from_numpy(np.asarray(key, dtype=np.int64))
     return out if obs.device.type == "cpu" else out.to(obs.device)
 

@@ -186,7 +186,18 @@ class BatchedGymEnv(EnvBase):
         return self._output(with_reward=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = tensordict.get("action").cpu().numpy()
+        self.step_arrays(tensordict.get("action").cpu().numpy())
+        return self._output(with_reward=True)
+
+    def step_arrays(self, actions: np.ndarray) -> None:
+        """``step`` on numpy: steps the sub-envs that are not done with ``actions[i]``
+        (``[B, *action_shape]``) and leaves the outputs in :attr:`buffers`, with no
+        tensordict.
+
+        The exploration kernel steps the batch this way
+        (:mod:`~torchrl_goexplore.explore.steps`), without the tensordicts and checks of
+        ``EnvBase.step``.
+        """
         self._reward[:] = 0.0
         live = np.flatnonzero(~self._done)
         if len(live):
@@ -200,8 +211,21 @@ class BatchedGymEnv(EnvBase):
             self._reward[live] = rewards
             self._terminated[live] = terminated
             self._truncated[live] = truncated
-            self._done[live] = self._terminated[live] | self._truncated[live]
-        return self._output(with_reward=True)
+            # done is terminated | truncated for every entry (a reset or restore clears
+            # all three), so one write of the whole batch sets the live entries' flags
+            np.logical_or(self._terminated, self._truncated, out=self._done)
+
+    @property
+    def buffers(self) -> dict[str, np.ndarray]:
+        """The outputs of the last reset or step, by key: each observation key,
+        ``"reward"``, ``"done"``, ``"terminated"`` (``[B]``). The arrays themselves, which
+        the next reset or step overwrites: copy what is kept."""
+        return {
+            **self._obs_buffers,
+            "reward": self._reward,
+            "done": self._done,
+            "terminated": self._terminated,
+        }
 
     def _sub_seed(self, index: int) -> int:
         if isinstance(self._seed, Sequence):

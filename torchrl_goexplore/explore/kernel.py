@@ -38,6 +38,7 @@ from torchrl_goexplore.explore.policies import (
     RepeatedRandomContinuousPolicy,
     RepeatedRandomDiscretePolicy,
 )
+from torchrl_goexplore.explore.steps import ArraySteps, TensorDictSteps, array_steps_env
 from torchrl_goexplore.seeds import stream_seed
 
 __all__ = ["ExplorationKernel"]
@@ -159,6 +160,10 @@ class ExplorationKernel:
         self.policy_keys = [k for k in writes if k not in ("action", "prev_action")]
         self.rng = np.random.default_rng(stream_seed(seed, "choices"))
         self.view: dict[int, tuple[float, int]] = {}
+        # the fast path's batched env, stepped on numpy (see explore.steps); None: TorchRL's
+        self._array_env = (
+            None if self.policy_keys else array_steps_env(self.explored, self.policy, cell_repr)
+        )
 
     # -- the env's boundary: the kernel works on [entries] tensordicts ------------------
     def _batched(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -236,13 +241,18 @@ class ExplorationKernel:
             padded[i, : len(s)] = np.frombuffer(s, dtype=np.uint8)
         td = self._reset_to(padded)
         from_steps = self.restore is None
-        key = self.explored.snapshot_key
         first_obs = {k: td.get(k).numpy()[:n].copy() for k in self.obs_keys}
         next_obs = {
             k: np.zeros((n, steps, *v.shape[1:]), dtype=v.dtype) for k, v in first_obs.items()
         }
-        if not from_steps:
-            td = td.exclude(key)
+        if self._array_env is not None:
+            stepper: TensorDictSteps | ArraySteps = ArraySteps(
+                self._array_env, self.policy, self.cell_repr
+            )
+        else:
+            stepper = TensorDictSteps(
+                self, td if from_steps else td.exclude(self.explored.snapshot_key)
+            )
 
         actions = np.zeros((n, steps, *self.action_shape), dtype=self.action_dtype)
         written: dict[Any, np.ndarray] = {}
@@ -270,20 +280,14 @@ class ExplorationKernel:
             for t in range(steps):
                 if not active.any():
                     break
-                self.policy(td)
-                out = self._batched(self.explored.step(self._unbatched(td)))
-                nxt = out.get("next")
-                act = td.get("action").numpy()
-                r = nxt.get("reward").view(b).numpy()
-                done = nxt.get("done").view(b).numpy()
-                terminated = nxt.get("terminated").view(b).numpy()
-                keys = np.where(done, DONE_CELL, self.cell_repr(out).numpy())
+                act, r, done, terminated, stepped_cells = stepper.step()
+                keys = np.where(done, DONE_CELL, stepped_cells)
 
                 # whole columns here; the steps after a rollout's end are cleared below
                 valid[:, t] = active[:n]
                 actions[:, t] = act[:n]
                 for k in self.policy_keys:
-                    value = td.get(k).detach().cpu().numpy()
+                    value = stepper.policy_output(k)
                     if k not in written:
                         written[k] = np.zeros((n, steps, *value.shape[1:]), dtype=value.dtype)
                     written[k][:, t] = value[:n]
@@ -292,13 +296,13 @@ class ExplorationKernel:
                 done_steps[:, t] = done[:n]
                 terminated_steps[:, t] = terminated[:n]
                 for k, arr in next_obs.items():
-                    arr[:, t] = nxt.get(k).numpy()[:n]
-                idx = np.flatnonzero(active)
-                score[idx] += r[idx]
-                length[idx] += 1
-
-                moved = idx[(keys[idx] != last_key[idx]) | (r[idx] != 0)]
-                last_key[idx] = keys[idx]
+                    arr[:, t] = stepper.observation(k)[:n]
+                # every entry's score and length: an inactive entry's are never read again
+                # (an entry stays inactive to the turn's end), so no mask is needed
+                score += r
+                length += 1
+                moved = np.flatnonzero(active & ((keys != last_key) | (r != 0)))
+                last_key = keys
                 snap_idx = []
                 for i in moved.tolist():
                     cell = int(keys[i])
@@ -314,18 +318,16 @@ class ExplorationKernel:
                             cand_snaps.append(i)  # the env; its snapshot replaces it below
                 if snap_idx:
                     envs = [cand_snaps[j] for j in snap_idx]
-                    arr = self._snapshots(nxt, envs)
+                    arr = self._snapshots(stepper.next_td, envs)
                     for j, a in zip(snap_idx, arr):
                         cand_snaps[j] = a[: snapshot_length(a)].tobytes()
                 if pool_prob > 0:
+                    idx = np.flatnonzero(active)
                     take = idx[self.rng.random(len(idx)) < pool_prob]
                     if len(take):
-                        frames = nxt.get(obs_key).numpy()[take]
+                        frames = stepper.observation(obs_key)[take]
                         pool.append(frames.copy())
                 active &= ~done
-                prev = td.get("prev_action") if self._policy_writes_prev else torch.from_numpy(act)
-                td = nxt.exclude("reward", "done", "terminated", "truncated")
-                td.set("prev_action", prev)
         unused = ~valid
         for arr in (actions, rewards, done_steps, terminated_steps, *written.values()):
             arr[unused] = 0

@@ -7,6 +7,7 @@ Both are ``TensorDictModuleBase`` modules: they read the previous action from
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -67,14 +68,22 @@ class RepeatedRandomDiscretePolicy(TensorDictModuleBase):
         self.in_keys = [prev_action_key]
         self.out_keys = [action_key, prev_action_key]
 
+    def draw_array(self, n: int, prev: np.ndarray | None) -> np.ndarray:
+        """The next action indices ``int64 [n]`` of ``n`` envs whose previous ones are
+        ``prev`` (``None`` at a rollout's start): :meth:`forward` on numpy, for the
+        kernel's steps without tensordicts."""
+        fresh = torch.randint(0, self.num_actions, (n,), generator=self.generator).numpy()
+        if prev is None:
+            return fresh
+        # torch's rand is float32 and compares with the float32 nearest repeat_prob
+        keep = torch.rand(n, generator=self.generator).numpy() < np.float32(self.repeat_prob)
+        return np.where(keep, prev.reshape(n), fresh)
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         n = tensordict.batch_size[0] if tensordict.batch_dims else 1
-        fresh = torch.randint(0, self.num_actions, (n,), generator=self.generator)
         prev = tensordict.get(self.prev_action_key, None)
-        if prev is not None:
-            keep = torch.rand(n, generator=self.generator) < self.repeat_prob
-            fresh = torch.where(keep, prev.view(n), fresh)
-        fresh = fresh.view(tensordict.batch_size)
+        prev = None if prev is None else prev.detach().cpu().numpy().astype(np.int64)
+        fresh = torch.from_numpy(self.draw_array(n, prev)).view(tensordict.batch_size)
         if self.one_hot_dtype is None:
             tensordict.set(self.action_key, fresh)
         else:
@@ -130,17 +139,26 @@ class RepeatedRandomContinuousPolicy(TensorDictModuleBase):
         self.in_keys = [prev_action_key]
         self.out_keys = [action_key, prev_action_key]
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        n = tensordict.batch_size[0] if tensordict.batch_dims else 1
+    def draw(self, n: int, prev: torch.Tensor | None) -> torch.Tensor:
+        """The next actions ``[n, action_dim]`` of ``n`` envs whose previous ones are
+        ``prev`` (``None`` at a rollout's start): :meth:`forward` without a tensordict."""
         noise = torch.randn(n, self.action_dim, generator=self.generator) * self.std
         fresh = torch.tanh(noise)
         if self.bounds is not None:
             low, high = self.bounds
             fresh = low + (fresh + 1) * 0.5 * (high - low)
-        prev = tensordict.get(self.prev_action_key, None)
         if prev is not None:
             keep = torch.rand(n, 1, generator=self.generator) < self.repeat_prob
             fresh = torch.where(keep, prev.view(n, self.action_dim), fresh)
+        return fresh
+
+    def draw_array(self, n: int, prev: np.ndarray | None) -> np.ndarray:
+        """:meth:`draw` on numpy arrays."""
+        return self.draw(n, None if prev is None else torch.from_numpy(prev)).numpy()
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = tensordict.batch_size[0] if tensordict.batch_dims else 1
+        fresh = self.draw(n, tensordict.get(self.prev_action_key, None))
         fresh = fresh.view(*tensordict.batch_size, self.action_dim)
         tensordict.set(self.action_key, fresh)
         tensordict.set(self.prev_action_key, fresh)
