@@ -12,7 +12,11 @@ the plain loop's seeds 0 and 1 had 93 and 130 cells, the collector's seed 0 127.
 
 The machine's speed drifts by more than the gap between the two over a minute, so the two
 run in ``--rounds`` alternating rounds (plain loop first in odd rounds, the collector first
-in even ones), each from a fresh start; ``ratio`` is the median of the rounds' ratios.
+in even ones), each from a fresh start; ``ratio`` is the median of the rounds' ratios and
+``pooled_ratio`` the ratio of all rounds' frames over all rounds' seconds. With
+``--vary-seed`` round ``r`` explores seed ``--seed + r`` in both loops, so that the
+comparison is not that of one pair of archives (and of the emulator's cost in the states
+each visits).
 
     python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
         --workers 1 --rounds 3
@@ -137,6 +141,12 @@ def main() -> None:
         "--rounds", type=int, default=3, help="alternating rounds of the two (median ratio)"
     )
     parser.add_argument(
+        "--vary-seed",
+        action="store_true",
+        help="round r explores with seed --seed + r (both loops): the two loops' archives "
+        "differ for any one seed, and so does the emulator's cost in the states they visit",
+    )
+    parser.add_argument(
         "--backend", choices=("process", "ray"), default="process", help="where workers run"
     )
     parser.add_argument(
@@ -154,26 +164,33 @@ def main() -> None:
         "rounds": [],
     }
     for index in range(args.rounds):
-        runs = {}
+        runs: dict = {"seed": args.seed + index if args.vary_seed else args.seed}
         order = ("plain_loop", "collector") if index % 2 == 0 else ("collector", "plain_loop")
         for name in order:
             if name == "plain_loop" and not args.skip_plain:
-                runs[name] = plain_loop(args.env, args.frames, args.seed, args.x_repeat)
+                runs[name] = plain_loop(args.env, args.frames, runs["seed"], args.x_repeat)
             elif name == "collector":
                 runs[name] = collector_run(
-                    args.env, args.frames, args.seed, args.workers, args.x_repeat, args.backend
+                    args.env, args.frames, runs["seed"], args.workers, args.x_repeat, args.backend
                 )
         if not args.skip_plain:
-            rate = {k: v["frames_per_second"] for k, v in runs.items()}
+            rate = {k: runs[k]["frames_per_second"] for k in ("plain_loop", "collector")}
             runs["ratio"] = rate["collector"] / rate["plain_loop"]
         result["rounds"].append(runs)
     for name in ("plain_loop", "collector"):
         rates = [r[name]["frames_per_second"] for r in result["rounds"] if name in r]
         if rates:
-            cells = result["rounds"][0][name]["cells"]  # each round runs the same work
+            cells = [r[name]["cells"] for r in result["rounds"] if name in r]
             result[name] = {"frames_per_second": statistics.median(rates), "cells": cells}
     if not args.skip_plain:
         result["ratio"] = statistics.median(r["ratio"] for r in result["rounds"])
+        # every round's frames over every round's seconds, per loop
+        pooled = {
+            name: sum(r[name]["frames"] for r in result["rounds"])
+            / sum(r[name]["seconds"] for r in result["rounds"])
+            for name in ("plain_loop", "collector")
+        }
+        result["pooled_ratio"] = pooled["collector"] / pooled["plain_loop"]
     print(json.dumps(result))
 
 
