@@ -62,8 +62,7 @@ def check_ray_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
     if target is None:
         return
     try:
-        with socket.create_connection(target, timeout=timeout):
-            pass
+        socket.create_connection(target, timeout=timeout).close()  # reachable is all we ask
     except OSError as err:
         reason = err.strerror or type(err).__name__
         raise ConnectionError(
