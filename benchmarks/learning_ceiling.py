@@ -10,7 +10,10 @@ and measures, in one process, one after the other:
 * forward + backward + Adam alone on the optimisation's minibatches (the same rows, the
   same epochs and minibatches, the recurrent modules over whole rows): a policy-gradient
   term on the collected log-probabilities and a squared value error, nothing else;
-* the library's collection and optimisation over ``--iterations`` batches.
+* the library's collection and optimisation over ``--iterations`` batches, each batch's
+  optimisation followed by the pure update on the same batch (the weights and the Adam
+  state put back after it), so that the optimisation fraction is the median over batches
+  of two rates measured side by side.
 
 The collection ceiling is one env step plus its share of a batched forward,
 ``1 / (1 / raw + 1 / forward)`` env steps a second; the optimisation ceiling is the pure
@@ -28,12 +31,16 @@ optimisation to stderr (cProfile).
 from __future__ import annotations
 
 import argparse
+import copy
 import cProfile
 import io
 import json
 import pstats
+import statistics
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -83,6 +90,33 @@ def pure_update_frames_per_second(
     return batch[:num_envs].numel() / (time.perf_counter() - start)
 
 
+@contextmanager
+def weights_put_back(trainer) -> Iterator[None]:
+    """Runs the block, then gives the trainer's actor, critic and optimiser their state of
+    before it (a pure update measured between two iterations leaves no trace)."""
+    modules = (trainer.actor, trainer.critic, trainer.optimizer)
+    states = [copy.deepcopy(m.state_dict()) for m in modules]
+    try:
+        yield
+    finally:
+        for module, state in zip(modules, states, strict=True):
+            module.load_state_dict(state)
+
+
+class BatchTap:
+    """Keeps the last batch the trainer's ``collect`` returned."""
+
+    def __init__(self, trainer) -> None:
+        self.last: TensorDictBase | None = None
+        collect = trainer.collect
+
+        def tapped(*args, **kwargs):
+            self.last = collect(*args, **kwargs)
+            return self.last
+
+        trainer.collect = tapped
+
+
 class SimulatorClock:
     """Times every gymnasium ``step`` of the trainer's batched env during collection: what
     the simulator costs in the states the curriculum visits (demonstration starts, the
@@ -109,20 +143,29 @@ class SimulatorClock:
 
 
 def ceiling_fields(
-    raw: float, forward: float, collect: float, pure: float, optim: float, unit: str
+    raw: float,
+    forward: float,
+    collect: float,
+    pure: list[float],
+    optim: list[float],
+    unit: str,
 ) -> dict[str, float]:
     """The rates, the collection ceiling ``1 / (1 / raw + 1 / forward)`` and the two
-    fractions (``unit``: what the update's rates count, frames or steps)."""
+    fractions (``unit``: what the update's rates count, frames or steps). ``pure`` and
+    ``optim`` hold one rate per batch, measured side by side: the update rates are their
+    medians, the optimisation fraction the median of their per-batch ratios."""
     ceiling = 1.0 / (1.0 / raw + 1.0 / forward)
+    ratios = [o / p for o, p in zip(optim, pure, strict=True)]
     return {
         "raw_env_steps_per_second": round(raw, 1),
         "forward_steps_per_second": round(forward, 1),
         "collection_ceiling": round(ceiling, 1),
         "collection_steps_per_second": round(collect, 1),
         "collection_fraction": round(collect / ceiling, 3),
-        f"pure_update_{unit}_per_second": round(pure, 1),
-        f"optimisation_{unit}_per_second": round(optim, 1),
-        "optimisation_fraction": round(optim / pure, 3),
+        f"pure_update_{unit}_per_second": round(statistics.median(pure), 1),
+        f"optimisation_{unit}_per_second": round(statistics.median(optim), 1),
+        "optimisation_fraction": round(statistics.median(ratios), 3),
+        "optimisation_fraction_per_batch": [round(r, 3) for r in ratios],
     }
 
 
@@ -170,19 +213,26 @@ def main() -> None:
     batch = trainer.collect()
     step = batch[:, 0].select(*trainer.policy.in_keys, strict=False)
     forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
-    update_batch = batch.exclude(*stale_actor_keys(trainer.actor))
-    compute_advantages(update_batch, trainer.loss, trainer.critic)
-    pure = pure_update_frames_per_second(trainer, update_batch, args.epochs, args.minibatches)
 
     if args.profile:
         profile(trainer.collect, "collection (one batch)")
         profile(lambda: trainer._optimise(trainer.collect()), "collection + optimisation")
     clock = SimulatorClock(trainer)
-    collect0, optim0, frames0 = trainer.collect_seconds, trainer.optim_seconds, trainer.frames
-    trainer.train(frames=args.iterations * trainer.frames_per_batch)
+    tap = BatchTap(trainer)
+    collect0, frames0 = trainer.collect_seconds, trainer.frames
+    pure, optim = [], []
+    for _ in range(args.iterations):
+        optim0 = trainer.optim_seconds
+        trainer.iteration()
+        optim.append(tap.last.numel() / (trainer.optim_seconds - optim0))
+        update_batch = tap.last.exclude(*stale_actor_keys(trainer.actor))
+        compute_advantages(update_batch, trainer.loss, trainer.critic)
+        with weights_put_back(trainer):
+            pure.append(
+                pure_update_frames_per_second(trainer, update_batch, args.epochs, args.minibatches)
+            )
     frames = trainer.frames - frames0
     collect = frames / (trainer.collect_seconds - collect0)
-    optim = frames / (trainer.optim_seconds - optim0)
     trainer.close()
     in_collection = {}
     if clock.steps:

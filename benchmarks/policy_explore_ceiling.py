@@ -12,7 +12,9 @@ iterations, then measures, in one process, one after the other:
 * forward + backward + Adam alone on the update's rows (the rows the update reads, the same
   epochs and minibatches, the recurrent modules over whole rows): a policy-gradient term
   and a squared value error, nothing else;
-* the trainer's collection, archive update and optimisation over ``--iterations`` batches.
+* the trainer's collection, archive update and optimisation over ``--iterations`` batches,
+  each batch's optimisation followed by the pure update on the same batch (the weights put
+  back after it; the optimisation fraction is the median of the per-batch ratios).
 
 Rates are env steps a second of every env of the batch (exploring envs and SIL actors),
 ``1 / (1 / raw + 1 / forward)`` the collection ceiling. Prints one JSON line.
@@ -28,7 +30,12 @@ import time
 
 import numpy as np
 import torch
-from learning_ceiling import ceiling_fields, forward_steps_per_second
+from learning_ceiling import (
+    BatchTap,
+    ceiling_fields,
+    forward_steps_per_second,
+    weights_put_back,
+)
 from tensordict import TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
@@ -113,17 +120,20 @@ def main() -> None:
     batch = trainer.collect()
     step = batch[:, 0].select(*trainer.policy.in_keys, strict=False)
     forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
-    trainer._bookkeep(batch)
-    pure = pure_update_steps_per_second(trainer, batch, batch.numel())
 
+    tap = BatchTap(trainer)
     steps0, collect0 = trainer.steps, trainer.collect_seconds
-    archive0, optim0 = trainer.archive_seconds, trainer.optim_seconds
+    archive0 = trainer.archive_seconds
+    pure, optim = [], []
     for _ in range(args.iterations):
+        optim0 = trainer.optim_seconds
         trainer.iteration()
+        optim.append(tap.last.numel() / (trainer.optim_seconds - optim0))
+        with weights_put_back(trainer):
+            pure.append(pure_update_steps_per_second(trainer, tap.last, tap.last.numel()))
     steps = trainer.steps - steps0
     collect = steps / (trainer.collect_seconds - collect0)
     archive = steps / (trainer.archive_seconds - archive0)
-    optim = steps / (trainer.optim_seconds - optim0)
     trainer.close()
     result = {
         "env": args.env,

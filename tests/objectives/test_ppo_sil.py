@@ -290,3 +290,67 @@ def test_make_value_estimator_replaces_the_estimator_and_keeps_the_option():
     loss.make_value_estimator(ValueEstimators.GAE, gamma=0.9, lmbda=0.5)
     loss.value_estimator(computed)
     torch.testing.assert_close(recorded["advantage"], computed["advantage"])
+
+
+def _recurrent_batch(rows=3, steps=6, sil_rows=2, obs_dim=5):
+    """A ``[rows + sil_rows, steps]`` batch for the Fetch networks: training rows with
+    advantages, SIL rows with replayed actions and returns, episode starts inside rows."""
+    g = torch.Generator().manual_seed(3)
+    n = rows + sil_rows
+    is_init = torch.zeros(n, steps, 1, dtype=torch.bool)
+    is_init[:, 0] = True
+    is_init[0, 3] = True
+    sil_mask = torch.zeros(n, steps, dtype=torch.bool)
+    sil_mask[rows:, :4] = True
+    return TensorDict(
+        {
+            "observation_vector": torch.randn(n, steps, obs_dim, generator=g),
+            "is_init": is_init,
+            "policy_h": torch.zeros(n, steps, 1, 128),
+            "value_h": torch.zeros(n, steps, 1, 128),
+            "action": torch.rand(n, steps, 4, generator=g) * 1.8 - 0.9,
+            "action_log_prob": torch.randn(n, steps, generator=g),
+            "state_value": torch.randn(n, steps, 1, generator=g),
+            "advantage": torch.randn(n, steps, 1, generator=g),
+            "value_target": torch.randn(n, steps, 1, generator=g),
+            "loss_mask": (torch.arange(n) < rows)[:, None].expand(n, steps).clone(),
+            "sil_mask": sil_mask,
+            "demo_action": torch.rand(n, steps, 4, generator=g) * 1.8 - 0.9,
+            "demo_return": torch.randn(n, steps, 1, generator=g) + 1.0,
+        },
+        [n, steps],
+    )
+
+
+def test_one_pass_over_all_rows_gives_the_terms_and_gradients_of_separate_passes():
+    from torchrl.modules import set_recurrent_mode
+
+    from torchrl_goexplore.modules import make_fetch_actor_critic
+
+    torch.manual_seed(0)
+    actor, critic, grus = make_fetch_actor_critic(5)
+    loss = PPOSILLoss(actor, critic, gamma=0.99)
+    loss.set_keys(sil_action="demo_action", returns="demo_return")
+    batch = _recurrent_batch()
+    calls = []
+    for gru in grus:
+        gru.register_forward_hook(lambda module, args, out: calls.append(module))
+    with set_recurrent_mode(True):
+        torch.manual_seed(1)  # the TanhNormal entropy is a one-sample estimate
+        out = loss(batch)
+        assert len(calls) == 2  # each GRU once, over all five rows
+        sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+        one_pass = {k: v.detach() for k, v in out.items() if k.startswith("loss_")}
+        grads = [p.grad.clone() for p in loss.parameters()]
+        loss.zero_grad()
+        ppo, sil = loss.split_rows(batch)
+        torch.manual_seed(1)
+        separate = ClipPPOLoss.forward(loss, ppo)
+        separate.update(loss.sil(sil))
+        separate.set("loss_l2", loss.l2_coeff * loss.l2())
+        assert len(calls) == 6  # and twice more each, on the PPO rows and the SIL rows
+        sum(v for k, v in separate.items() if k.startswith("loss_")).backward()
+    for key, value in one_pass.items():
+        assert torch.allclose(value, separate[key].detach(), atol=1e-6), key
+    for mine, theirs in zip(grads, (p.grad for p in loss.parameters()), strict=True):
+        assert torch.allclose(mine, theirs, atol=1e-6)

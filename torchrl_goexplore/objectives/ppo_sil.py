@@ -23,11 +23,15 @@ from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule
+from tensordict.nn import (
+    ProbabilisticTensorDictSequential,
+    TensorDictModule,
+    TensorDictModuleBase,
+)
 from tensordict.utils import NestedKey
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
-from torchrl_goexplore.objectives.sil import SILLoss
+from torchrl_goexplore.objectives.sil import PASS_VALUE_KEY, SILLoss
 
 __all__ = ["PPOSILLoss", "masked_standardize"]
 
@@ -48,6 +52,23 @@ def masked_standardize(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tens
     mean = (x * m).sum() / count
     std = (((x - mean) ** 2 * m).sum() / count).sqrt().clamp_min(1e-4)
     return (x - mean) / std
+
+
+class _PassValueCritic(TensorDictModuleBase):
+    """The critic, or, in a batch that holds :data:`PASS_VALUE_KEY`, the value that the
+    loss's pass over all rows already computed (written where the critic writes it)."""
+
+    def __init__(self, critic: TensorDictModuleBase, value_key: NestedKey) -> None:
+        super().__init__()
+        self.module, self.value_key = critic, value_key
+        self.in_keys, self.out_keys = list(critic.in_keys), list(critic.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        value = tensordict.get(PASS_VALUE_KEY, None)
+        if value is None:
+            return self.module(tensordict)
+        tensordict.set(self.value_key, value)
+        return tensordict
 
 
 class PPOSILLoss(ClipPPOLoss):
@@ -91,6 +112,11 @@ class PPOSILLoss(ClipPPOLoss):
     (e.g. ``value_network=None`` to read values recorded during collection, as the
     trainer does for its recurrent critics); ``bootstrap_truncated`` holds for any
     estimator.
+
+    When the batch has SIL rows, the actor and the critic run once over all of its rows
+    (the PPO rows and the SIL rows in one recurrent pass each) and both terms read their
+    outputs: split, they would run twice, and a recurrent network's cost on a CPU grows
+    with the number of passes more than with their rows.
 
     A batch that already holds the advantage is used as is; otherwise the value
     estimator computes it. The loss returns every weighted term (``loss_*``, its
@@ -165,7 +191,7 @@ class PPOSILLoss(ClipPPOLoss):
             raise TypeError(f"bootstrap_truncated must be a bool, got {bootstrap_truncated!r}")
         super().__init__(
             actor_network,
-            critic_network,
+            _PassValueCritic(critic_network, "state_value"),
             clip_epsilon=clip_epsilon,
             clip_value=clip_value,
             entropy_coeff=entropy_coeff,
@@ -215,6 +241,9 @@ class PPOSILLoss(ClipPPOLoss):
         if estimator is not None and not getattr(self, "_bootstrap_truncated", False):
             # the estimator's "terminated" entry becomes done: every episode end is terminal
             estimator.set_keys(terminated=self.tensor_keys.done)
+        critic = self._modules.get("critic_network")
+        if isinstance(critic, _PassValueCritic):
+            critic.value_key = self.tensor_keys.value
         if "sil" in self._modules:  # PPOLoss.__init__ sets keys before the SIL term exists
             self.sil.set_keys(
                 action=self.tensor_keys.sil_action,
@@ -299,6 +328,13 @@ class PPOSILLoss(ClipPPOLoss):
             self._trimmed(sil, self.tensor_keys.sil_mask),
         )
 
+    def _has_ppo_and_sil_rows(self, tensordict: TensorDictBase) -> bool:
+        mask = tensordict.get(self.tensor_keys.sil_mask, None)
+        if mask is None or tensordict.batch_dims == 0:
+            return False
+        rows = mask.reshape(tensordict.shape[0], -1).any(dim=1)
+        return bool(rows.any()) and not bool(rows.all())
+
     def _trimmed(self, group: TensorDictBase, mask_key: NestedKey | None) -> TensorDictBase:
         """``group`` without its trailing time steps that ``mask_key`` leaves out."""
         if group.batch_dims != 2 or mask_key is None or self.tensor_keys.advantage not in group:
@@ -310,6 +346,30 @@ class PPOSILLoss(ClipPPOLoss):
         end = int(used[-1]) + 1 if len(used) else 1
         return group if end == group.shape[1] else group[:, :end]
 
+    def network_outputs(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """A shallow copy of ``tensordict`` with the actor's distribution parameters and
+        the critic's value (under :data:`~torchrl_goexplore.objectives.sil.PASS_VALUE_KEY`;
+        the recorded value, which the value clip compares with, stays) of all its rows,
+        each network run once; the loss terms then read them instead of running the
+        networks."""
+        data = tensordict.copy()
+        with self.actor_network_params.to_module(self.actor_network):
+            data = self.actor_network.get_dist_params(data)
+        scratch = data.copy()  # the critic writes its value over the recorded one
+        with self.critic_network_params.to_module(self.critic_network):
+            value = self.critic_network.module(scratch).get(self.tensor_keys.value)
+        data.set(PASS_VALUE_KEY, value)
+        return data
+
+    def _get_cur_log_prob(self, tensordict: TensorDictBase, params=None):
+        if params is not None or PASS_VALUE_KEY not in tensordict.keys():
+            return super()._get_cur_log_prob(tensordict, params)
+        dist = self.actor_network.build_dist_from_params(tensordict)
+        action = tensordict.get(self.tensor_keys.action)
+        if action.requires_grad:
+            raise RuntimeError(f"tensordict stored {self.tensor_keys.action} requires grad.")
+        return dist.log_prob(action), dist, False
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """The weighted loss terms of one batch: PPO on its PPO rows, SIL on its SIL rows
         (:meth:`split_rows`), L2 on the parameters.
@@ -318,6 +378,8 @@ class PPOSILLoss(ClipPPOLoss):
             a tensordict of batch size ``[]`` with every ``loss_*`` term (their sum is the
             loss to minimise) and TorchRL's PPO diagnostics.
         """
+        if self._has_ppo_and_sil_rows(tensordict):
+            tensordict = self.network_outputs(tensordict)
         ppo, sil = self.split_rows(tensordict)
         out = super().forward(ppo)
         out.set("loss_l2", self.l2_coeff * self.l2())

@@ -26,7 +26,14 @@ from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, T
 from tensordict.utils import NestedKey
 from torchrl.objectives import LossModule
 
-__all__ = ["SILLoss"]
+__all__ = ["PASS_VALUE_KEY", "SILLoss"]
+
+#: The entry of a batch whose networks' outputs a loss computed beforehand, in one pass over
+#: all of its rows: it holds the critic's current value, and the actor's distribution
+#: parameters (``logits``, or ``loc`` and ``scale``) are then current too, so the loss terms
+#: build the distribution from them instead of running the networks again.
+#: :class:`~torchrl_goexplore.objectives.PPOSILLoss` writes it; a user's batch never holds it.
+PASS_VALUE_KEY = "_pass_state_value"
 
 
 class SILLoss(LossModule):
@@ -130,11 +137,15 @@ class SILLoss(LossModule):
         data = tensordict.copy()
         action = data.get(self.tensor_keys.action)
         returns = data.get(self.tensor_keys.returns)
-        with self.actor_network_params.to_module(self.actor_network):
-            dist = self.actor_network.get_dist(data)
+        value = data.get(PASS_VALUE_KEY, None)
+        if value is None:
+            with self.actor_network_params.to_module(self.actor_network):
+                dist = self.actor_network.get_dist(data)
+            with self.critic_network_params.to_module(self.critic_network):
+                value = self.critic_network(data).get(self.tensor_keys.value)
+        else:  # the networks already ran on these rows (see PASS_VALUE_KEY)
+            dist = self.actor_network.build_dist_from_params(data)
         log_prob = dist.log_prob(action)
-        with self.critic_network_params.to_module(self.critic_network):
-            value = self.critic_network(data).get(self.tensor_keys.value)
         value = value.reshape(returns.shape)
         advantage = (returns - value).clamp(min=0.0)
         weight = torch.ones_like(returns)
