@@ -880,3 +880,131 @@ PPO and SIL terms on the rows they need; the bare pass runs every row through bo
 networks). Fetch's optimisation is at 0.84 of the bare update: the loss runs the actor and
 the critic twice a minibatch (the PPO rows and the SIL rows apart), four GRU passes where
 the bare update makes two.
+
+One pass over the PPO and SIL rows (2026-12-22, commit dfbd9e6):
+:class:`~torchrl_goexplore.objectives.PPOSILLoss` now runs the actor and the critic once
+over all rows of a minibatch (``PPOSILLoss.network_outputs``) and both terms read those
+outputs; a test (``tests/objectives/test_ppo_sil.py``) checks that the terms and the
+gradients equal those of the separate passes (to 1e-6) and that each GRU runs once. A
+GRU's cost on this CPU grows with the number of calls more than with their rows (GRU 128
+over 128 steps, forward + backward: rows 4 + 2 apart 61.8 ms, 6 together 40.2 ms). Same
+batch, same weights, the two losses alternated on five Fetch batches (16 + 2 envs, 4
+minibatches; the exploration run beside it paused): **1,193 against 990 frames/s (1.21x)**.
+On Montezuma's Revenge (8 + 1 envs, one minibatch: one pass either way for the training
+rows, and the SIL row now computed to the full rollout length) 35 against 38 frames/s over
+three batches, within the noise.
+
+The ceiling benchmarks now measure the bare update on each measured batch right after the
+library's optimisation of it (weights and Adam state put back), and report the median of
+the per-batch ratios; measured before on separate batches, minutes apart, the ratio moved
+by 0.2 between runs on this machine. The same commands, 2026-12-22, the 50M exploration
+run of issue 34 paused (``kill -STOP``) during each measurement, nothing else running::
+
+    python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 --minibatches 4 --iterations 3
+    python benchmarks/learning_ceiling.py --demos runs/mr-key --iterations 2
+    python benchmarks/policy_explore_ceiling.py --env ALE/MontezumaRevenge-v5 --cells montezuma --fill 1 --iterations 2
+    python benchmarks/policy_explore_ceiling.py --env PointMaze_Medium-v3 --cells maze
+
+.. list-table::
+   :header-rows: 1
+
+   * - system, task
+     - raw env
+     - forward alone
+     - ceiling (raw / in situ)
+     - collection
+     - pure update
+     - optimisation (per batch)
+   * - robustification, FetchPickAndPlace, 16 + 2 envs
+     - 705 steps/s
+     - 5,433
+     - 624 / 592
+     - 537 (**0.86** / **0.91**)
+     - 1,044 frames/s
+     - 1,081 (**1.04**: 1.00, 1.04, 1.10)
+   * - robustification, Montezuma's Revenge, 8 + 1 envs, the paper's network
+     - 2,128
+     - 384
+     - 325 / 310
+     - 270 (**0.83** / **0.87**)
+     - 29.6
+     - 36.6 (**1.24**: 1.24, 1.23)
+   * - policy-based, Montezuma's Revenge, 8 + 1 envs
+     - 1,210
+     - 443
+     - 324
+     - 283 (**0.87**)
+     - 36.4 steps/s
+     - 39.5 (**1.09**: 1.08, 1.09)
+   * - policy-based, PointMaze_Medium, 8 + 1 envs
+     - 15,876
+     - 5,865
+     - 4,283
+     - 1,587 (**0.37**)
+     - 1,875
+     - 1,868 (**0.97**: 1.04, 0.95, 0.97)
+
+Optimisation is at or above 0.9 of the bare update everywhere; above 1 where the bare
+update does more than the library's (it clones each minibatch, and on Montezuma's Revenge
+copies the 9 x 128 frame stacks every epoch). Collection meets 0.85 for policy-based
+Go-Explore on Montezuma's Revenge, and for robustification measured against the simulator's
+cost inside the collection (0.87, 0.91); against the raw env with random actions from the
+reset state, the issue's definition, Fetch is at 0.86 in this run but was at 0.70 and 0.59
+in two runs of the same day (its raw env measured 880 and 963 steps/s there, 705 here:
+this figure moves most), and Montezuma's Revenge at 0.83. Policy-based Go-Explore on the
+point maze is far below (0.37): its simulator steps nine envs in 0.6 ms, and the goal
+transforms and TorchRL's per-step ``TensorDict`` work of its transform stack take about
+3.5 ms a batched step (cProfile of one batch: 1.29 s for 128 batched steps, of which 0.16 s
+in the simulator and 0.35 s in the policy); closing it needs the numpy fast path that
+exploration has (``explore/steps.py``) for the goal-conditioned env.
+
+Side by side with TorchRL's own PPO
+-----------------------------------
+
+``benchmarks/torchrl_ppo_side_by_side.py`` runs TorchRL's sota-implementations PPO script
+(``ppo_atari.py`` / ``ppo_mujoco.py`` from pytorch/rl at 0.14, a copy outside the package,
+hydra-core beside it) and then ``goexplore robustify`` at the same settings, each as its
+own command on the same machine in one run, and compares their per-batch collection and
+optimisation rates (medians over the batches after the first; agent steps a second). TorchRL's
+``Resize`` needs torchvision, whose PyPI wheel for torch 2.13 does not load on this CPU
+machine; ``--torchvision-stub`` gives the script a ``resize`` calling
+``torch.nn.functional.interpolate`` as torchvision does for tensors. 2026-12-22, the
+exploration run paused::
+
+    python benchmarks/torchrl_ppo_side_by_side.py --torchrl-ppo /tmp/trl_ppo --demos runs/mr-key --batches 6 --torchvision-stub
+    python benchmarks/torchrl_ppo_side_by_side.py --torchrl-ppo /tmp/trl_ppo --demos runs/fetch0-demos10 --batches 6
+
+.. list-table::
+   :header-rows: 1
+
+   * - settings
+     - TorchRL collection
+     - ours
+     - TorchRL optimisation
+     - ours
+   * - Montezuma's Revenge: 8 envs, 1,024 steps a batch (4,096 frames), 3 epochs, 4
+       minibatches; conv 32/64/64 + FC 512 both (TorchRL's Nature CNN on 84x84 grey
+       frames; ours on 105x80 grey frames with a GRU 512 after the FC layer, no SIL)
+     - 261 steps/s
+     - **517 (1.98x)**
+     - 84.7 steps/s
+     - **156 (1.85x)**
+   * - FetchPickAndPlace: 1 env (TorchRL's gymnasium backend runs one), 2,048 steps a
+       batch, 10 epochs, one minibatch of the whole batch (ours are whole env rows);
+       TorchRL's MLP 64 x 64 against our paper's GRU towers 256/128, ``--plain-ppo``
+     - 256
+     - 195 (0.76x)
+     - 10,455
+     - 452 (0.04x)
+
+On Atari this library's loop is faster on both sides: TorchRL's collector steps 8
+``ParallelEnv`` processes on two cores and its training recomputes GAE with the value
+network once per epoch (three passes over the batch), where the robustification loop steps
+its envs in one process and computes GAE once from the values recorded during collection.
+On Fetch at one env the comparison is not of like networks: a GRU over one 2,048-step row
+runs step after step, where TorchRL's MLP takes the 2,048 rows at once, so the 0.04x is
+the recurrent network's (the paper's Fetch policy is recurrent); and at one env both
+collectors are bound by per-step overhead (TorchRL 3.9 ms a step, ours 5.1 ms, for a
+1.1 ms simulator step). At the library's default of 16 envs the same Fetch robustification
+collects 537 steps/s (table above), 2.1x TorchRL's one-env script.
+
