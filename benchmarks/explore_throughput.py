@@ -18,6 +18,14 @@ in even ones), each from a fresh start; ``ratio`` is the median of the rounds' r
 comparison is not that of one pair of archives (and of the emulator's cost in the states
 each visits).
 
+With one worker (the collector then steps its envs in this process) every emulator step of
+both loops is timed (``EmulatorClock``): each loop's microseconds a step in the emulator
+and outside it. The two explore different archives, and an emulator step costs what its
+state costs (430-560 microseconds on Montezuma's Revenge here), so the rates' ratio moves
+with the archives as much as with the library's own work; ``ratio_at_equal_emulator_cost``
+(median over rounds) is the collector's rate against the plain loop's had both paid the
+plain loop's emulator cost a step: ``(emu + other_plain) / (emu + other_collector)``.
+
     python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
         --workers 1 --rounds 3
 """
@@ -29,12 +37,47 @@ import json
 import statistics
 import time
 
+import ale_py.env
 import numpy as np
 
 from torchrl_goexplore.envs import AtariExploreEnvFactory
 from torchrl_goexplore.explore import GoExploreCollector
 from torchrl_goexplore.tasks.montezuma import MontezumaCells
 from torchrl_goexplore.tasks.pitfall import PitfallCells
+
+
+class EmulatorClock:
+    """Times every ``step`` of the ALE gymnasium env made in this process while active."""
+
+    def __init__(self) -> None:
+        self.seconds, self.steps = 0.0, 0
+
+    def __enter__(self) -> EmulatorClock:
+        self._step = step = ale_py.env.AtariEnv.step
+        clock = self
+
+        def timed_step(env, action):
+            start = time.perf_counter()
+            try:
+                return step(env, action)
+            finally:
+                clock.seconds += time.perf_counter() - start
+                clock.steps += 1
+
+        ale_py.env.AtariEnv.step = timed_step
+        return self
+
+    def __exit__(self, *exc) -> None:
+        ale_py.env.AtariEnv.step = self._step
+
+    def split(self, seconds: float) -> dict[str, float]:
+        """Microseconds a step in the emulator and outside it, of a loop of ``seconds``."""
+        if not self.steps:
+            return {}
+        return {
+            "emulator_us_per_step": round(self.seconds / self.steps * 1e6, 2),
+            "other_us_per_step": round((seconds - self.seconds) / self.steps * 1e6, 2),
+        }
 
 
 def ram_cell(ram: np.ndarray, game: str, x_repeat: int) -> tuple[int, ...]:
@@ -167,15 +210,30 @@ def main() -> None:
         runs: dict = {"seed": args.seed + index if args.vary_seed else args.seed}
         order = ("plain_loop", "collector") if index % 2 == 0 else ("collector", "plain_loop")
         for name in order:
-            if name == "plain_loop" and not args.skip_plain:
-                runs[name] = plain_loop(args.env, args.frames, runs["seed"], args.x_repeat)
-            elif name == "collector":
-                runs[name] = collector_run(
-                    args.env, args.frames, runs["seed"], args.workers, args.x_repeat, args.backend
-                )
+            if name == "plain_loop" and args.skip_plain:
+                continue
+            with EmulatorClock() as clock:
+                if name == "plain_loop":
+                    runs[name] = plain_loop(args.env, args.frames, runs["seed"], args.x_repeat)
+                else:
+                    runs[name] = collector_run(
+                        args.env,
+                        args.frames,
+                        runs["seed"],
+                        args.workers,
+                        args.x_repeat,
+                        args.backend,
+                    )
+            runs[name].update(clock.split(runs[name]["seconds"]))
         if not args.skip_plain:
             rate = {k: runs[k]["frames_per_second"] for k in ("plain_loop", "collector")}
             runs["ratio"] = rate["collector"] / rate["plain_loop"]
+            plain, ours = runs["plain_loop"], runs["collector"]
+            if "other_us_per_step" in ours:
+                emu = plain["emulator_us_per_step"]
+                runs["ratio_at_equal_emulator_cost"] = (emu + plain["other_us_per_step"]) / (
+                    emu + ours["other_us_per_step"]
+                )
         result["rounds"].append(runs)
     for name in ("plain_loop", "collector"):
         rates = [r[name]["frames_per_second"] for r in result["rounds"] if name in r]
@@ -191,6 +249,13 @@ def main() -> None:
             for name in ("plain_loop", "collector")
         }
         result["pooled_ratio"] = pooled["collector"] / pooled["plain_loop"]
+        equal = [
+            r["ratio_at_equal_emulator_cost"]
+            for r in result["rounds"]
+            if "ratio_at_equal_emulator_cost" in r
+        ]
+        if equal:
+            result["ratio_at_equal_emulator_cost"] = statistics.median(equal)
     print(json.dumps(result))
 
 
