@@ -26,6 +26,11 @@ with the archives as much as with the library's own work; ``ratio_at_equal_emula
 (median over rounds) is the collector's rate against the plain loop's had both paid the
 plain loop's emulator cost a step: ``(emu + other_plain) / (emu + other_collector)``.
 
+With ``--replay`` (one worker) each round also replays the collector's own rollouts in a
+plain loop (``replay_loop``: the same start states and actions, the same RAM cells and
+archive rule, no TorchRL): the same emulator work, so ``replay_ratio`` (the collector's
+rate over the replay's, median over rounds) is the library's cost alone.
+
     python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
         --workers 1 --rounds 3
 """
@@ -35,13 +40,17 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import struct
 import time
 
+import ale_py
 import ale_py.env
 import numpy as np
 
 from torchrl_goexplore.envs import AtariExploreEnvFactory
+from torchrl_goexplore.envs.snapshot import decode_snapshot
 from torchrl_goexplore.explore import GoExploreCollector
+from torchrl_goexplore.explore.kernel import ExplorationKernel
 from torchrl_goexplore.tasks.montezuma import MontezumaCells
 from torchrl_goexplore.tasks.pitfall import PitfallCells
 
@@ -78,6 +87,79 @@ class EmulatorClock:
             "emulator_us_per_step": round(self.seconds / self.steps * 1e6, 2),
             "other_us_per_step": round((seconds - self.seconds) / self.steps * 1e6, 2),
         }
+
+
+class RolloutRecorder:
+    """Records the rollouts of the exploration kernels run in this process while active:
+    each turn's start snapshots and actions, and how many steps each rollout took."""
+
+    def __init__(self) -> None:
+        self.turns: list[tuple[list[bytes], np.ndarray, np.ndarray]] = []
+
+    def __enter__(self) -> RolloutRecorder:
+        self._run_turn = run_turn = ExplorationKernel._run_turn
+        recorder = self
+
+        def recorded(kernel, snapshots, *args, **kwargs):
+            out = run_turn(kernel, snapshots, *args, **kwargs)
+            recorder.turns.append((list(snapshots), out["actions"], out["valid"].sum(1)))
+            return out
+
+        ExplorationKernel._run_turn = recorded
+        return self
+
+    def __exit__(self, *exc) -> None:
+        ExplorationKernel._run_turn = self._run_turn
+
+    def rollouts(self) -> list[tuple[ale_py.ALEState | None, np.ndarray]]:
+        """``(start state, actions)`` of every rollout in order (``None``: the reset)."""
+        out = []
+        for snapshots, actions, steps in self.turns:
+            for snapshot, acts, n in zip(snapshots, actions, steps, strict=True):
+                out.append((_ale_state(snapshot), acts[: int(n)].astype(np.int64).tolist()))
+        return out
+
+
+def _ale_state(snapshot: bytes) -> ale_py.ALEState | None:
+    raw = np.frombuffer(snapshot, dtype=np.uint8)
+    if not raw.any():
+        return None
+    payload = decode_snapshot(raw)
+    (n,) = struct.unpack_from("<I", payload)
+    return ale_py.ALEState(payload[4 : 4 + n])
+
+
+def replay_loop(env_id: str, rollouts: list, seed: int, x_repeat: int) -> dict:
+    """:func:`plain_loop`'s work on given rollouts: restore each start state, step its
+    actions, read the RAM cell, keep a new or better cell's state."""
+    env = AtariExploreEnvFactory(env_id)()
+    ale = env.unwrapped.ale
+    env.reset(seed=seed)
+    reset_state = ale.cloneState()
+    archive: dict = {}
+    done_frames = 0
+    t0 = time.perf_counter()
+    for state, actions in rollouts:
+        ale.restoreState(reset_state if state is None else state)
+        score, length = 0.0, 0
+        for action in actions:
+            _, r, term, trunc, _ = env.step(action)
+            done_frames += 4
+            score += r
+            length += 1
+            if term or trunc:
+                break
+            cell = ram_cell(ale.getRAM(), env_id, x_repeat)
+            entry = archive.get(cell)
+            if entry is None or score > entry[1] or (score == entry[1] and length < entry[2]):
+                archive[cell] = [ale.cloneState(), score, length]
+    seconds = time.perf_counter() - t0
+    return {
+        "frames": done_frames,
+        "seconds": seconds,
+        "frames_per_second": done_frames / seconds,
+        "cells": len(archive),
+    }
 
 
 def ram_cell(ram: np.ndarray, game: str, x_repeat: int) -> tuple[int, ...]:
@@ -193,6 +275,11 @@ def main() -> None:
         "--backend", choices=("process", "ray"), default="process", help="where workers run"
     )
     parser.add_argument(
+        "--replay",
+        action="store_true",
+        help="also replay the collector's rollouts in a plain loop (one worker)",
+    )
+    parser.add_argument(
         "--x-repeat", type=int, default=2, help="Montezuma cells' x stretch (the default 2)"
     )
     args = parser.parse_args()
@@ -212,7 +299,7 @@ def main() -> None:
         for name in order:
             if name == "plain_loop" and args.skip_plain:
                 continue
-            with EmulatorClock() as clock:
+            with EmulatorClock() as clock, RolloutRecorder() as recorder:
                 if name == "plain_loop":
                     runs[name] = plain_loop(args.env, args.frames, runs["seed"], args.x_repeat)
                 else:
@@ -225,6 +312,15 @@ def main() -> None:
                         args.backend,
                     )
             runs[name].update(clock.split(runs[name]["seconds"]))
+            if name == "collector" and args.replay:
+                if not recorder.turns:
+                    raise SystemExit("--replay needs --workers 1 (rollouts run in-process)")
+                rollouts = recorder.rollouts()
+                recorder.turns.clear()
+                runs["replay"] = replay_loop(args.env, rollouts, runs["seed"], args.x_repeat)
+                runs["replay_ratio"] = (
+                    runs["collector"]["frames_per_second"] / runs["replay"]["frames_per_second"]
+                )
         if not args.skip_plain:
             rate = {k: runs[k]["frames_per_second"] for k in ("plain_loop", "collector")}
             runs["ratio"] = rate["collector"] / rate["plain_loop"]
@@ -249,6 +345,9 @@ def main() -> None:
             for name in ("plain_loop", "collector")
         }
         result["pooled_ratio"] = pooled["collector"] / pooled["plain_loop"]
+        replays = [r["replay_ratio"] for r in result["rounds"] if "replay_ratio" in r]
+        if replays:
+            result["replay_ratio"] = statistics.median(replays)
         equal = [
             r["ratio_at_equal_emulator_cost"]
             for r in result["rounds"]
