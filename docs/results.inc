@@ -156,6 +156,24 @@ With the current defaults (the 12M run of seed 0 above resumed: ``goexplore expl
 --resume runs/mr-wrapx2-s0 --frames 50000000``): best score **14,500** at 50.0M frames,
 2,960 cells, the 22 rooms of the 12M run and no more: level 1 was not solved by 50M frames
 on this seed (the score rose from 7,100 at 12M to 10,200 at 38.3M and 14,500 at 46.3M).
+With the current defaults on **seed 1**, two worker processes, one unbroken run
+(2026-12-22, ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames
+50000000 --seed 1 --workers 2 --out runs/mr-s1-50m``): **level 1 solved at 35.9M frames**
+(the first cell on level 2 in the history entry at 35,943,164 frames; the score went from
+9,100 to 18,300 there), after 74 minutes; at 50.0M frames **29,400**, 6,236 cells, 46
+rooms (level 1's 24 and 22 of level 2's), in 5,274 s: 9,484 frames/s on average, but the
+run was paused (``kill -STOP``) for about 25 minutes of benchmarks and shared the two
+cores with other work for much of the rest; alone it ran at 15-19k frames/s. The score
+stayed at 6,700 from 3.6M to 20.1M frames and at 9,100 from 23.9M to 35.9M (issue 34's
+table of seeds and variants: seed 0 with the defaults did not solve level 1 by 50M, seed 1
+did; seed 2 and the other variants at 50M are not run yet):
+
+.. image:: images/mr_s1_50m_progress.png
+   :width: 100%
+
+.. image:: images/mr_s1_50m_rooms.png
+   :width: 80%
+
 The two runs below predate the wrapping neighbours and the 8-pixel default; both solved
 level 1 on the same seed:
 
