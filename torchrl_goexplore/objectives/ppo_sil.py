@@ -362,6 +362,8 @@ class PPOSILLoss(ClipPPOLoss):
         return data
 
     def _get_cur_log_prob(self, tensordict: TensorDictBase, params=None):
+        """TorchRL's log-probability of the taken actions; on a batch that
+        :meth:`network_outputs` filled, from the distribution parameters it computed."""
         if params is not None or PASS_VALUE_KEY not in tensordict.keys():
             return super()._get_cur_log_prob(tensordict, params)
         dist = self.actor_network.build_dist_from_params(tensordict)
