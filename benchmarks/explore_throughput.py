@@ -153,12 +153,16 @@ def replay_loop(env_id: str, rollouts: list, seed: int, x_repeat: int) -> dict:
             entry = archive.get(cell)
             if entry is None or score > entry[1] or (score == entry[1] and length < entry[2]):
                 archive[cell] = [ale.cloneState(), score, length]
-    seconds = time.perf_counter() - t0
+    return loop_result(done_frames, time.perf_counter() - t0, len(archive))
+
+
+def loop_result(frames: int, seconds: float, cells: int) -> dict:
+    """One loop's frames, seconds, rate and archive size."""
     return {
-        "frames": done_frames,
+        "frames": frames,
         "seconds": seconds,
-        "frames_per_second": done_frames / seconds,
-        "cells": len(archive),
+        "frames_per_second": frames / seconds,
+        "cells": cells,
     }
 
 
@@ -218,13 +222,7 @@ def plain_loop(
                 if cell not in visited:
                     visited.add(cell)
                     archive[cell][3] += 1
-    seconds = time.perf_counter() - t0
-    return {
-        "frames": done_frames,
-        "seconds": seconds,
-        "frames_per_second": done_frames / seconds,
-        "cells": len(archive),
-    }
+    return loop_result(done_frames, time.perf_counter() - t0, len(archive))
 
 
 def collector_run(
@@ -247,12 +245,7 @@ def collector_run(
     seconds = time.perf_counter() - t0
     stats = collector.stats()
     collector.close()
-    return {
-        "frames": collector.frames,
-        "seconds": seconds,
-        "frames_per_second": collector.frames / seconds,
-        "cells": stats["cells"],
-    }
+    return loop_result(collector.frames, seconds, stats["cells"])
 
 
 def main() -> None:

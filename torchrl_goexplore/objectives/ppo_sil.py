@@ -306,10 +306,9 @@ class PPOSILLoss(ClipPPOLoss):
         Raises:
             ValueError: a batch without a PPO row.
         """
-        mask = tensordict.get(self.tensor_keys.sil_mask, None)
-        if mask is None or tensordict.batch_dims == 0:
+        rows = self._sil_rows(tensordict)
+        if rows is None:
             return self._trimmed(tensordict, self.loss_mask_key), None
-        rows = mask.reshape(tensordict.shape[0], -1).any(dim=1)
         count = int(rows.sum())
         if count == 0:
             return self._trimmed(tensordict, self.loss_mask_key), None
@@ -328,12 +327,16 @@ class PPOSILLoss(ClipPPOLoss):
             self._trimmed(sil, self.tensor_keys.sil_mask),
         )
 
-    def _has_ppo_and_sil_rows(self, tensordict: TensorDictBase) -> bool:
+    def _sil_rows(self, tensordict: TensorDictBase) -> torch.Tensor | None:
+        """Which rows have ``sil_mask`` steps (``None``: no mask, or no rows)."""
         mask = tensordict.get(self.tensor_keys.sil_mask, None)
         if mask is None or tensordict.batch_dims == 0:
-            return False
-        rows = mask.reshape(tensordict.shape[0], -1).any(dim=1)
-        return bool(rows.any()) and not bool(rows.all())
+            return None
+        return mask.reshape(tensordict.shape[0], -1).any(dim=1)
+
+    def _has_ppo_and_sil_rows(self, tensordict: TensorDictBase) -> bool:
+        rows = self._sil_rows(tensordict)
+        return rows is not None and bool(rows.any()) and not bool(rows.all())
 
     def _trimmed(self, group: TensorDictBase, mask_key: NestedKey | None) -> TensorDictBase:
         """``group`` without its trailing time steps that ``mask_key`` leaves out."""
