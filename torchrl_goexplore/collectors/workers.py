@@ -380,6 +380,19 @@ class WorkerGroup:
         ``(seed, w)``, as the collectors seed them at construction."""
         self.call("reseed", [(worker_seed(seed, w),) for w in range(len(self.workers))])
 
+    def random_states(self) -> list[Any]:
+        """Where each worker's draws stand (its kernel's ``random_state()``), in order."""
+        return self.call("random_state")
+
+    def load_random_states(self, states: list[Any] | None, fallback_seed: int) -> None:
+        """Continues each worker's draws from ``states`` (:meth:`random_states` of as many
+        workers), so that a resumed run draws what the unbroken one would; without them
+        (``None``, or another number of workers), :meth:`reseed` with ``fallback_seed``."""
+        if states is not None and len(states) == len(self.workers):
+            self.call("load_random_state", [(s,) for s in states])
+        else:
+            self.reseed(fallback_seed)
+
     def close(self) -> None:
         """Stops the workers, then the Ray instance this group started (once)."""
         if self._closed:

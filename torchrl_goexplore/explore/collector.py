@@ -45,7 +45,7 @@ from torchrl_goexplore.explore.dynamic import DynamicRepresentation
 from torchrl_goexplore.explore.env import EnvSource
 from torchrl_goexplore.explore.kernel import ExplorationKernel
 from torchrl_goexplore.explore.updates import update_archive
-from torchrl_goexplore.seeds import worker_seed
+from torchrl_goexplore.seeds import stream_seed, worker_seed
 
 __all__ = ["GoExploreCollector"]
 
@@ -395,7 +395,7 @@ class GoExploreCollector(BaseCollector):
         return out
 
     def counters(self) -> dict[str, Any]:
-        """Counters, RNG state and representation parameters (JSON-serialisable)."""
+        """Counters, RNG states (the collector's, each worker's), representation parameters."""
         return {
             "frames": self.frames,
             "env_steps": self.env_steps,
@@ -405,9 +405,8 @@ class GoExploreCollector(BaseCollector):
             "cell_repr": self.cell_repr.state_dict(),
             "representation_history": self.representation_history,
             "score_milestones": self.score_milestones,
-            "next_recompute": None
-            if self.dynamic_repr is None
-            else self.dynamic_repr.next_recompute,
+            "next_recompute": getattr(self.dynamic_repr, "next_recompute", None),
+            "worker_random_states": self._workers.random_states(),
         }
 
     def load_counters(self, state: dict[str, Any]) -> None:
@@ -425,13 +424,13 @@ class GoExploreCollector(BaseCollector):
             self.dynamic_repr.history = list(state.get("representation_history", []))
             if state.get("next_recompute") is not None:
                 self.dynamic_repr.next_recompute = state["next_recompute"]
+        # another number of workers splits an iteration's cells otherwise: fresh streams
+        fresh = stream_seed(self.seed, "resumed_workers") + self.iterations
+        self._workers.load_random_states(state.get("worker_random_states"), fresh)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a resume needs: :meth:`counters`, the archive and the frame pool."""
-        state: dict[str, Any] = {
-            "counters": self.counters(),
-            "archive": self.archive.state_dict(),
-        }
+        state: dict[str, Any] = {"counters": self.counters(), "archive": self.archive.state_dict()}
         if self.dynamic_repr is not None:
             state["pool"] = self.dynamic_repr.pool.data()
         return state

@@ -33,13 +33,14 @@ from torchrl.envs import EnvBase
 
 from torchrl_goexplore.cells.base import DONE_CELL, CellRepresentation
 from torchrl_goexplore.envs.snapshot import snapshot_length
+from torchrl_goexplore.explore.batches import merge_results
 from torchrl_goexplore.explore.env import EnvSource, make_exploration_env
 from torchrl_goexplore.explore.policies import (
     RepeatedRandomContinuousPolicy,
     RepeatedRandomDiscretePolicy,
 )
 from torchrl_goexplore.explore.steps import ArraySteps, TensorDictSteps, array_steps_env
-from torchrl_goexplore.seeds import stream_seed
+from torchrl_goexplore.seeds import load_random_state, random_state, stream_seed
 
 __all__ = ["ExplorationKernel"]
 
@@ -213,7 +214,6 @@ class ExplorationKernel:
         n, size = len(snapshots), self.entries
         if n <= size:
             return self._run_turn(snapshots, scores, lengths, steps, pool_prob)
-        starts = list(range(0, n, size))
         turns = [
             self._run_turn(
                 snapshots[a : a + size],
@@ -222,9 +222,11 @@ class ExplorationKernel:
                 steps,
                 pool_prob,
             )
-            for a in starts
+            for a in range(0, n, size)
         ]
-        return _concat_turns(turns, starts)
+        merged = merge_results(turns)
+        merged["steps"] = sum(t["steps"] for t in turns)
+        return merged
 
     def _run_turn(
         self,
@@ -401,6 +403,15 @@ class ExplorationKernel:
             torch.manual_seed(seed)
         self.rng = np.random.default_rng(stream_seed(seed, "choices"))
 
+    def random_state(self) -> dict[str, Any]:
+        """Where the exploration policy's draws and the frame-pool draws stand (JSON values,
+        for a checkpoint: see :func:`~torchrl_goexplore.seeds.random_state`)."""
+        return random_state(getattr(self.policy, "generator", None), self.rng)
+
+    def load_random_state(self, state: dict[str, Any]) -> None:
+        """Continues the draws from a :meth:`random_state` (a resume)."""
+        load_random_state(state, getattr(self.policy, "generator", None), self.rng)
+
     def load_policy_weights(self, weights: TensorDictBase) -> None:
         """Copies ``weights`` (``TensorDict.from_module`` of the policy) into the policy."""
         with torch.no_grad():
@@ -411,34 +422,3 @@ class ExplorationKernel:
         frames a step counts (what a remote worker sends back)."""
         cell, snap, _ = self.start()
         return cell, snap, self.action_shape, self.action_dtype, self.explored.frames_per_step
-
-
-def _concat_turns(turns: list[dict[str, Any]], starts: list[int]) -> dict[str, Any]:
-    """The results of consecutive turns as those of one :meth:`ExplorationKernel.run`."""
-    out: dict[str, Any] = {}
-    for key in ("actions", "rewards", "cells", "valid", "done", "terminated"):
-        out[key] = np.concatenate([t[key] for t in turns])
-    if turns[0]["observations"] is None:
-        out["observations"] = None
-    else:
-        first = {
-            k: np.concatenate([t["observations"][0][k] for t in turns])
-            for k in turns[0]["observations"][0]
-        }
-        nxt = {
-            k: np.concatenate([t["observations"][1][k] for t in turns])
-            for k in turns[0]["observations"][1]
-        }
-        out["observations"] = (first, nxt)
-    out["policy_outputs"] = {
-        k: np.concatenate([t["policy_outputs"][k] for t in turns])
-        for k in turns[0]["policy_outputs"]
-    }
-    out["cand_env"] = np.concatenate([t["cand_env"] + a for t, a in zip(turns, starts)])
-    for key in ("cand_step", "cand_cell", "cand_score", "cand_length"):
-        out[key] = np.concatenate([t[key] for t in turns])
-    out["cand_snapshots"] = [s for t in turns for s in t["cand_snapshots"]]
-    pools = [t["pool"] for t in turns if t["pool"] is not None]
-    out["pool"] = np.concatenate(pools) if pools else None
-    out["steps"] = sum(t["steps"] for t in turns)
-    return out
