@@ -17,10 +17,11 @@ library runs ``goexplore robustify`` with the same widths (``--widths 32,64,64 -
 --grey``; its 105x80 frames and the GRU 512 above the FC layer are the paper's network's),
 the same number of envs (8), 128 steps an env a batch (TorchRL's 4096 frames at frame skip
 4), 3 epochs and 4 minibatches, and neither SIL actors nor the SIL term. MuJoCo
-(``ppo_mujoco.py``, whose gymnasium backend runs one env, MLP 64x64): this library runs
-Fetch robustification without the curriculum (``--plain-ppo``) on one env, 2048 steps a
-batch, the same epochs, and one minibatch (its recurrent minibatches are whole env rows);
-TorchRL's minibatch is set to the whole batch to match.
+(``ppo_mujoco.py``, whose gymnasium backend runs one env, MLPs of two tanh layers of 64):
+this library runs Fetch robustification without the curriculum (``--plain-ppo``) with the
+same network (``--network mlp --hidden 64``) on one env, 2048 steps a batch, the same
+epochs, and one minibatch (its minibatches split the envs); TorchRL's minibatch is set to
+the whole batch to match.
 
 Each side runs as its own command, one after the other; the rates are the medians over
 the batches after the first (the first pays the start: env processes, allocations).
@@ -165,6 +166,7 @@ def mujoco_settings(env_id: str, demos: str, batches: int) -> tuple[list[str], l
     ours = [
         *("--demos", demos, "--frames", str(steps * batches), "--num-envs", "1"),
         *("--rollout-len", str(steps), "--epochs", str(epochs), "--minibatches", "1"),
+        *("--network", "mlp", "--hidden", "64"),
         *("--plain-ppo", "--no-sil", "--sil-envs", "0", "--eval-every", str(steps * batches * 10)),
     ]
     return torchrl, ours, steps

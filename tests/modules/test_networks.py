@@ -6,7 +6,12 @@ from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 from torchrl.modules import set_recurrent_mode
 
-from torchrl_goexplore.modules import AtariTorso, make_atari_actor_critic, make_fetch_actor_critic
+from torchrl_goexplore.modules import (
+    AtariTorso,
+    make_atari_actor_critic,
+    make_fetch_actor_critic,
+    make_mlp_gaussian_actor_critic,
+)
 
 
 def test_atari_torso_layers_follow_the_paper():
@@ -133,3 +138,24 @@ def test_fast_bfloat16_is_false_where_bfloat16_would_be_emulated(monkeypatch):
     assert fast_bfloat16("cuda") is False
     monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: False)
     assert fast_bfloat16("cpu") is False
+
+
+def test_mlp_gaussian_actor_critic_is_feed_forward_with_a_state_independent_scale():
+    torch.manual_seed(0)
+    actor, critic = make_mlp_gaussian_actor_critic(10, 4, hidden=16, init_scale=0.3)
+    linears = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linears] == [(10, 16), (16, 16), (16, 4)]
+    td = critic(actor(TensorDict({"observation_vector": torch.randn(5, 10)}, [5])))
+    assert td["action"].shape == (5, 4) and td["state_value"].shape == (5, 1)
+    # one scale for every state, init_scale at the start; the mean starts near 0
+    torch.testing.assert_close(td["scale"], torch.full((5, 4), 0.3))
+    assert float(td["loc"].detach().abs().max()) < 0.1
+    assert not any(
+        k[0].startswith("recurrent") for k in td.keys(True, True) if isinstance(k, tuple)
+    )
+    scale_params = [n for n, _ in actor.named_parameters() if "state_independent_scale" in n]
+    assert len(scale_params) == 1
+    with pytest.raises(ValueError, match="hidden"):
+        make_mlp_gaussian_actor_critic(10, 4, hidden=0)
+    with pytest.raises(ValueError, match="init_scale"):
+        make_mlp_gaussian_actor_critic(10, 4, init_scale=0.0)

@@ -82,6 +82,8 @@ def test_from_exploration_config_takes_the_runs_task():
         (dict(task="fetch", env_id="ALE/Pong-v5"), "Fetch"),
         (dict(task="fetch", env_id="FetchPickAndPlace-v4", init_scale=-1.0), "init_scale"),
         (dict(task="downscaled", env_id="ALE/Pong-v5", init_scale=0.5), "fetch tasks only"),
+        (dict(task="downscaled", env_id="ALE/Pong-v5", network="mlp"), "fetch and maze tasks"),
+        (dict(task="fetch", env_id="FetchPickAndPlace-v4", network="lstm"), "network must be one"),
     ],
 )
 def test_bad_tasks(kwargs, match):
@@ -168,3 +170,17 @@ def test_bad_observation_norm_is_refused(kwargs, match):
         RobustifyTask("fetch", "FetchPickAndPlace-v4", **kwargs)
     with pytest.raises(ValueError, match="fetch"):
         RobustifyTask("corridor", "corridor").with_observation_norm([_fetch_demo(2, 0.0)])
+
+
+def test_the_feed_forward_network_reaches_the_fetch_task_and_needs_no_recurrent_state():
+    task = RobustifyTask("fetch", "FetchPickAndPlace-v4", network="mlp", init_scale=0.5)
+    actor, critic, primers = task.make_networks()
+    assert primers == []
+    linears = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)]
+    assert linears[0].in_features == 28 and linears[0].out_features == 64
+    assert not any(isinstance(m, torch.nn.GRU) for m in critic.modules())
+    wide = RobustifyTask("fetch", "FetchPickAndPlace-v4", network="mlp", hidden=32)
+    assert [m for m in wide.make_networks()[0].modules() if isinstance(m, torch.nn.Linear)][
+        0
+    ].out_features == 32
+    assert RobustifyTask(**task.to_dict()).network == "mlp"

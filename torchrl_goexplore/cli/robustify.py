@@ -32,6 +32,7 @@ from torchrl_goexplore.options import (
 )
 from torchrl_goexplore.robustify.demos import load_demos, read_run_json
 from torchrl_goexplore.robustify.presets import PRESETS, resolve_settings
+from torchrl_goexplore.robustify.tasks import NETWORKS
 
 __all__ = ["add_commands", "robustify"]
 
@@ -155,6 +156,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
             grey=args.grey,
             conv_dtype=args.conv_dtype,
             init_scale=args.init_scale,
+            network=args.network,
         )
     except ValueError as err:
         raise SystemExit(f"robustify: {err}") from None
@@ -263,7 +265,9 @@ def add_commands(sub: Any) -> None:
         default=20_000,
         help="reported steps after which a curriculum outcome counts half (0: never fades)",
     )
-    ro.add_argument("--hidden", type=count, default=None, help="network width (Atari 800)")
+    ro.add_argument(
+        "--hidden", type=count, default=None, help="network width (Atari 800, --network mlp 64)"
+    )
     ro.add_argument("--widths", type=widths, default=None, help="Atari conv filters (64,128,128)")
     ro.add_argument(
         "--grey", action=argparse.BooleanOptionalAction, default=None, help="Atari: grey frames"
@@ -286,6 +290,13 @@ def add_commands(sub: Any) -> None:
         type=positive,
         default=None,
         help="Fetch: the policy's Gaussian scale (before the tanh) at the start (1.0)",
+    )
+    ro.add_argument(
+        "--network",
+        choices=NETWORKS,
+        default=None,
+        help="paper: the task's network in the paper; mlp (Fetch, mazes): feed-forward "
+        "MLPs of --hidden units (64), TorchRL's MuJoCo PPO network",
     )
     ro.add_argument("--no-virtual", action="store_true", help="without the virtual demo")
     ro.add_argument("--plain-ppo", action="store_true", help="control: PPO from the start")

@@ -11,6 +11,7 @@ from torchrl_goexplore.modules.policies import (
     make_atari_actor_critic,
     make_fetch_actor_critic,
     make_mlp_actor_critic,
+    make_mlp_gaussian_actor_critic,
 )
 
 __all__ = [
@@ -22,4 +23,5 @@ __all__ = [
     "make_fetch_actor_critic",
     "make_goal_conditioned_actor_critic",
     "make_mlp_actor_critic",
+    "make_mlp_gaussian_actor_critic",
 ]

@@ -3,7 +3,8 @@
 * Atari: 4 stacked RGB 105x80 frames (12 channels) -> conv 64@8/4, 128@4/2, 128@3/1 ->
   FC 800 + LayerNorm -> GRU 800 -> policy logits and value (a shared torso).
 * Fetch: separate policy and value towers, each FC 256 -> FC 128 + LayerNorm -> GRU 128,
-  with a tanh-Gaussian policy.
+  with a tanh-Gaussian policy; or, without memory, the feed-forward tanh-Gaussian MLPs of
+  TorchRL's MuJoCo PPO (:func:`make_mlp_gaussian_actor_critic`).
 
 Both use TorchRL's :class:`~torchrl.modules.GRUModule`, so the hidden state travels in the
 tensordict (``recurrent_state_*`` keys, added to an env by ``make_tensordict_primer()``), and
@@ -15,7 +16,12 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from tensordict.nn import (
+    AddStateIndependentNormalScale,
+    TensorDictModule,
+    TensorDictModuleBase,
+    TensorDictSequential,
+)
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.modules import GRUModule, ProbabilisticActor, TanhNormal
@@ -29,6 +35,7 @@ __all__ = [
     "make_atari_actor_critic",
     "make_fetch_actor_critic",
     "make_mlp_actor_critic",
+    "make_mlp_gaussian_actor_critic",
     "recurrent_actor_critic",
 ]
 
@@ -325,4 +332,57 @@ def make_mlp_actor_critic(
         return_log_prob=True,
     )
     critic = TensorDictModule(mlp(1), [obs_key], ["state_value"])
+    return actor, critic
+
+
+def make_mlp_gaussian_actor_critic(
+    obs_dim: int,
+    action_dim: int,
+    hidden: int = 64,
+    init_scale: float = 1.0,
+    obs_key: str = "observation_vector",
+) -> tuple[ProbabilisticActor, TensorDictModule]:
+    """A feed-forward tanh-Gaussian actor and critic, the network of TorchRL's MuJoCo PPO:
+    separate MLPs of two ``tanh`` layers of ``hidden`` units; the Gaussian's scale (before
+    the tanh) is one learned parameter per action entry, independent of the state,
+    ``init_scale`` at the start (a biased softplus of zero).
+
+    Orthogonal weights and zero biases, the policy mean's layer scaled by 0.01 (actions
+    start near the middle of their range) and the hidden layers by sqrt(2), as PPO
+    implementations commonly start.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> actor, critic = make_mlp_gaussian_actor_critic(28, 4)
+        >>> td = critic(actor(TensorDict({"observation_vector": torch.zeros(3, 28)}, [3])))
+        >>> td["action"].shape, td["state_value"].shape, bool(td["action"].abs().max() <= 1)
+        (torch.Size([3, 4]), torch.Size([3, 1]), True)
+        >>> round(float(td["scale"][0, 0]), 4)
+        1.0
+    """
+    if obs_dim < 1 or action_dim < 1 or hidden < 1:
+        raise ValueError(
+            f"obs_dim, action_dim and hidden must be >= 1, got {obs_dim}, {action_dim}, {hidden}"
+        )
+    if not init_scale > 0:
+        raise ValueError(f"init_scale must be > 0, got {init_scale}")
+
+    def mlp(out: int, last_gain: float) -> nn.Sequential:
+        layers = [nn.Linear(obs_dim, hidden), nn.Linear(hidden, hidden), nn.Linear(hidden, out)]
+        for layer, gain in zip(layers, (2**0.5, 2**0.5, last_gain)):
+            nn.init.orthogonal_(layer.weight, gain)
+            nn.init.zeros_(layer.bias)
+        return nn.Sequential(layers[0], nn.Tanh(), layers[1], nn.Tanh(), layers[2])
+
+    mapping = f"biased_softplus_{float(init_scale)}"
+    policy = nn.Sequential(
+        mlp(action_dim, 0.01), AddStateIndependentNormalScale(action_dim, scale_mapping=mapping)
+    )
+    actor = ProbabilisticActor(
+        TensorDictModule(policy, [obs_key], ["loc", "scale"]),
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
+        return_log_prob=True,
+    )
+    critic = TensorDictModule(mlp(1, 1.0), [obs_key], ["state_value"])
     return actor, critic

@@ -41,6 +41,7 @@ BASE: dict[str, Any] = {
     "conv_dtype": "float32",
     "obs_norm": False,
     "init_scale": 1.0,
+    "network": "paper",
     "bootstrap_truncated": False,
     "eval_every": None,
     "eval_episodes": 10,

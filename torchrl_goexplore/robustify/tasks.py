@@ -30,7 +30,10 @@ from torchrl_goexplore.learning.update import collection_policy
 from torchrl_goexplore.modules.step_policy import StepPolicy
 from torchrl_goexplore.tasks import Task, get_task
 
-__all__ = ["RobustifyTask", "make_networks"]
+__all__ = ["NETWORKS", "RobustifyTask", "make_networks"]
+
+#: Robustification networks: the task's network in the paper, or feed-forward MLPs.
+NETWORKS = ("paper", "mlp")
 
 
 @dataclass
@@ -58,6 +61,10 @@ class RobustifyTask:
         obs_clip: bound of the standardised inputs.
         init_scale: Fetch only: the policy's Gaussian scale (before the tanh) at the start
             of training (:func:`~torchrl_goexplore.modules.make_fetch_actor_critic`).
+        network: one of :data:`NETWORKS`: ``"paper"``, the task's network in the paper;
+            ``"mlp"`` (Fetch and the mazes), feed-forward MLPs of ``hidden`` units (64), the
+            network of TorchRL's MuJoCo PPO
+            (:func:`~torchrl_goexplore.tasks.fetch.goal_env_networks`).
 
     Examples:
         >>> task = RobustifyTask("corridor", "corridor", corridor={"length": 5})
@@ -82,6 +89,7 @@ class RobustifyTask:
     obs_scale: tuple[float, ...] | None = None
     obs_clip: float = 5.0
     init_scale: float = 1.0
+    network: str = "paper"
 
     def __post_init__(self) -> None:
         from torchrl_goexplore.modules.policies import CONV_DTYPES
@@ -94,6 +102,8 @@ class RobustifyTask:
                 f"conv_dtype must be one of {tuple(CONV_DTYPES)}, got {self.conv_dtype!r}"
             )
         spec.check_env(self.env_id)
+        if self.network not in NETWORKS:
+            raise ValueError(f"network must be one of {NETWORKS}, got {self.network!r}")
         if not self.init_scale > 0:
             raise ValueError(f"init_scale must be > 0, got {self.init_scale}")
         self.init_scale = float(self.init_scale)

@@ -202,11 +202,17 @@ class Task:
 
     def check_robustify_settings(self, settings: Any) -> None:
         """Refuses network or input settings the task does not use (``ValueError``): by
-        default the Fetch ones (the policy's initial spread, standardised inputs)."""
+        default the Fetch ones (the policy's initial spread, standardised inputs, the
+        feed-forward network)."""
         if settings.init_scale != 1.0:
             raise ValueError(f"init_scale applies to fetch tasks only, got {self.name!r}")
         if settings.obs_loc is not None or settings.obs_scale is not None:
             raise ValueError(f"obs_loc / obs_scale apply to fetch tasks only, got {self.name!r}")
+        if settings.network != "paper":
+            raise ValueError(
+                f"network {settings.network!r} applies to fetch and maze tasks only, "
+                f"got {self.name!r} (whose network is the paper's)"
+            )
 
     def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
         """``(actor, critic, primers)`` of robustification; primers add the recurrent state."""

@@ -19,7 +19,14 @@ from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.options import positive
 from torchrl_goexplore.tasks.base import Task, TaskError
 
-__all__ = ["FetchCells", "FetchTask", "goal_env_inputs", "goal_env_states", "success_summary"]
+__all__ = [
+    "FetchCells",
+    "FetchTask",
+    "goal_env_inputs",
+    "goal_env_networks",
+    "goal_env_states",
+    "success_summary",
+]
 
 
 def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
@@ -42,6 +49,32 @@ def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
             ClipTransform(in_keys=key, low=-settings.obs_clip, high=settings.obs_clip),
         ]
     return transforms
+
+
+def goal_env_networks(
+    settings: Any, obs_dim: int, action_dim: int
+) -> tuple[nn.Module, nn.Module, list[Transform]]:
+    """``(actor, critic, primers)`` of a goal env's robustification, reading
+    ``"observation_vector"``: the paper's MLP-GRU towers
+    (:func:`~torchrl_goexplore.modules.make_fetch_actor_critic`), or with
+    ``settings.network == "mlp"`` the feed-forward MLPs of ``settings.hidden`` units (64)
+    of TorchRL's MuJoCo PPO (:func:`~torchrl_goexplore.modules.make_mlp_gaussian_actor_critic`),
+    which need no recurrent state."""
+    from torchrl_goexplore.modules.policies import (
+        make_fetch_actor_critic,
+        make_mlp_gaussian_actor_critic,
+    )
+
+    if settings.network == "mlp":
+        hidden = settings.hidden or 64
+        actor, critic = make_mlp_gaussian_actor_critic(
+            obs_dim, action_dim, hidden, init_scale=settings.init_scale
+        )
+        return actor, critic, []
+    actor, critic, grus = make_fetch_actor_critic(
+        obs_dim, action_dim, init_scale=settings.init_scale
+    )
+    return actor, critic, [g.make_tensordict_primer() for g in grus]
 
 
 def success_summary(archive: Archive, milestones: list[Any]) -> dict[str, Any]:
@@ -232,7 +265,8 @@ class FetchTask(Task):
         return goal_env_states(("observation", "desired_goal"), demos)
 
     def check_robustify_settings(self, settings: Any) -> None:
-        """Fetch uses every setting (its inputs may be standardised, its spread set)."""
+        """Fetch uses every setting (its inputs may be standardised, its spread set, its
+        network feed-forward)."""
 
     def robustify_defaults(self) -> dict[str, Any]:
         return dict(
@@ -260,8 +294,6 @@ class FetchTask(Task):
         }
 
     def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
-        from torchrl_goexplore.modules.policies import make_fetch_actor_critic
-
         env = self.robustify_env(settings)
         try:
             space = env.observation_space
@@ -269,7 +301,4 @@ class FetchTask(Task):
             actions = int(env.action_space.shape[0])
         finally:
             env.close()
-        actor, critic, grus = make_fetch_actor_critic(
-            obs_dim, actions, init_scale=settings.init_scale
-        )
-        return actor, critic, [g.make_tensordict_primer() for g in grus]
+        return goal_env_networks(settings, obs_dim, actions)

@@ -26,7 +26,12 @@ from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
-from torchrl_goexplore.tasks.fetch import goal_env_inputs, goal_env_states, success_summary
+from torchrl_goexplore.tasks.fetch import (
+    goal_env_inputs,
+    goal_env_networks,
+    goal_env_states,
+    success_summary,
+)
 
 __all__ = ["DEFAULT_SPLIT", "MAZE_INPUTS", "MazeCells", "MazeTask", "default_split"]
 
@@ -260,7 +265,8 @@ class MazeTask(Task):
         return goal_env_states(MAZE_INPUTS, demos)
 
     def check_robustify_settings(self, settings: Any) -> None:
-        """The mazes use every setting (standardised inputs, the policy's spread)."""
+        """The mazes use every setting (standardised inputs, the policy's spread, a
+        feed-forward network)."""
 
     def robustify_defaults(self) -> dict[str, Any]:
         return dict(
@@ -292,19 +298,13 @@ class MazeTask(Task):
         }
 
     def robustify_networks(self, settings: Any) -> tuple[nn.Module, nn.Module, list[Transform]]:
-        from torchrl_goexplore.modules.policies import make_fetch_actor_critic
-
         env = self.robustify_env(settings)
         try:
-            space = env.observation_space
-            obs_dim = sum(space[k].shape[0] for k in MAZE_INPUTS)
+            obs_dim = sum(env.observation_space[k].shape[0] for k in MAZE_INPUTS)
             actions = int(env.action_space.shape[0])
         finally:
             env.close()
-        actor, critic, grus = make_fetch_actor_critic(
-            obs_dim, actions, init_scale=settings.init_scale
-        )
-        return actor, critic, [g.make_tensordict_primer() for g in grus]
+        return goal_env_networks(settings, obs_dim, actions)
 
     # -- policy-based Go-Explore ---------------------------------------------------------
     # The goal cells are the maze cells (split 1: one per maze cell, their one-hot goal the
