@@ -19,6 +19,7 @@ from torchrl_goexplore.envs.snapshot import decode_snapshot  # noqa: E402
 
 __all__ = [
     "plot_cell_grids",
+    "plot_compared_runs",
     "plot_policy_explore",
     "plot_progress",
     "plot_robustify",
@@ -65,6 +66,61 @@ def plot_progress(history: list[dict[str, Any]], path: str | Path) -> None:
     if history and history[-1].get("max_score") is not None:
         panels.append(("max_score", "best end-of-episode score"))
     fig, _ = _history_panels(history, frames, panels)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def held_values(history: list[dict[str, Any]], key: str, frames: np.ndarray) -> np.ndarray:
+    """``key`` of the history at each of ``frames``: the value of the last record at or
+    before it (a run's best score or cell count holds until the next record); ``nan``
+    before the first record, past the last one and where the record has no value.
+
+    Examples:
+        >>> history = [{"frames": 10, "cells": 3}, {"frames": 20, "cells": 5}]
+        >>> held_values(history, "cells", np.array([5, 10, 15, 20, 25])).tolist()
+        [nan, 3.0, 3.0, 5.0, nan]
+    """
+    at = np.array([h["frames"] for h in history], dtype=np.float64)
+    values = np.array(
+        [np.nan if h.get(key) is None else float(h[key]) for h in history], dtype=np.float64
+    )
+    index = np.searchsorted(at, frames, side="right") - 1
+    out = np.where(index >= 0, values[np.clip(index, 0, None)], np.nan)
+    return np.where(frames > at[-1], np.nan, out)
+
+
+def plot_compared_runs(
+    histories: dict[str, list[dict[str, Any]]], path: str | Path, points: int = 400
+) -> None:
+    """Runs of one setting (seeds, say) on one picture: each run's curve, and the median and
+    the range over the runs, of cells, rooms (when known) and the best end-of-episode
+    score against frames. Where a run has ended, the median and range are over the runs
+    still going.
+
+    Raises:
+        ValueError: no history, or one without records.
+    """
+    if not histories or any(not h for h in histories.values()):
+        raise ValueError("plot_compared_runs needs at least one history, none of them empty")
+    last = max(h[-1]["frames"] for h in histories.values())
+    frames = np.linspace(0.0, float(last), points)
+    panels = [("cells", "cells"), ("rooms", "rooms"), ("max_score", "best end-of-episode score")]
+    panels = [p for p in panels if any(h[-1].get(p[0]) is not None for h in histories.values())]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels), 3.4))
+    for ax, (key, title) in zip(np.atleast_1d(axes), panels):
+        curves = np.stack([held_values(h, key, frames) for h in histories.values()])
+        going = ~np.isnan(curves).all(0)
+        with np.errstate(all="ignore"):
+            low, mid, high = (np.nanpercentile(curves[:, going], q, axis=0) for q in (0, 50, 100))
+        ax.fill_between(frames[going], low, high, alpha=0.2, color="C0", label="range")
+        ax.plot(frames[going], mid, color="C0", lw=2, label="median")
+        for i, (label, curve) in enumerate(zip(histories, curves)):
+            ax.plot(frames, curve, lw=0.8, color=f"C{i + 1}", label=label)
+        _frames_axis(ax)
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

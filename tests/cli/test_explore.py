@@ -121,6 +121,29 @@ def test_plot_redraws(run_dir, tmp_path, capsys):
     assert "wrote pictures" in capsys.readouterr().out
 
 
+def test_plot_compares_runs_and_saved_histories(run_dir, tmp_path, capsys):
+    history = json.loads((run_dir / "history.json").read_text())
+    saved = tmp_path / "other seed.json"
+    saved.write_text(json.dumps([dict(h, cells=h["cells"] + 5) for h in history[:-1]]))
+    out = tmp_path / "seeds.png"
+    assert main(["plot", str(run_dir), str(saved), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert f"wrote {out} (2 runs)" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="exists: replace it with --overwrite"):
+        main(["plot", str(run_dir), "--out", str(out)])
+    assert main(["plot", str(run_dir), "--out", str(out), "--overwrite"]) == 0
+    with pytest.raises(SystemExit, match="several need --out"):
+        main(["plot", str(run_dir), str(saved)])
+    (tmp_path / "empty.json").write_text("[]")
+    for bad, match in [
+        (tmp_path / "nowhere", "does not exist"),
+        (tmp_path / "empty.json", "no history"),
+    ]:
+        with pytest.raises(SystemExit, match=match):
+            main(["plot", str(run_dir), str(bad), "--out", str(tmp_path / "x.png")])
+        assert not (tmp_path / "x.png").exists()
+
+
 def test_bad_cells_choice(tmp_path, capsys):
     with pytest.raises(SystemExit) as err:
         main(

@@ -29,7 +29,15 @@ from torchrl_goexplore.explore.run import (
 )
 from torchrl_goexplore.loggers import LOGGERS
 from torchrl_goexplore.options import count, count_or_zero, positive
-from torchrl_goexplore.runs import RunFolder, check_writable, read_json, trim_csv_logs
+from torchrl_goexplore.runs import (
+    CheckpointError,
+    RunFolder,
+    RunFolderError,
+    check_writable,
+    read_json,
+    staged_file,
+    trim_csv_logs,
+)
 from torchrl_goexplore.tasks import TaskError, get_task
 
 
@@ -206,11 +214,37 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
             collector.close()
 
 
+def _history_of(path: Path) -> tuple[str, list[dict[str, Any]]]:
+    """A run's label and history: a run folder (labelled with its seed) or a saved
+    ``history.json`` (labelled with its file name)."""
+    if path.is_file():
+        history = read_json(path, expect=list)
+        label = path.stem
+    else:
+        checkpoint, config = exploration_checkpoint(path)
+        history = read_json(checkpoint / "history.json", expect=list)
+        label = f"{path.name} (seed {config.get('seed')})"
+    if not isinstance(history, list) or not history:
+        raise CheckpointError(f"{path}: no history records to plot")
+    return label, history
+
+
 def plot(args: argparse.Namespace) -> None:
     from torchrl_goexplore.archive import Archive
-    from torchrl_goexplore.plot import plot_progress
+    from torchrl_goexplore.plot import plot_compared_runs, plot_progress
 
-    out = Path(args.run)
+    if args.out is not None:
+        try:
+            histories = dict(_history_of(Path(run)) for run in args.run)
+            with staged_file(args.out, args.overwrite) as staging:
+                plot_compared_runs(histories, staging)
+        except (CheckpointError, RunFolderError) as err:
+            raise SystemExit(f"goexplore plot: {err}") from None
+        print(f"wrote {args.out} ({len(histories)} runs)")
+        return
+    if len(args.run) != 1:
+        raise SystemExit("goexplore plot: one run redraws its pictures; several need --out")
+    out = Path(args.run[0])
     checkpoint, config = exploration_checkpoint(out)
     task = run_task(config)
     history = json.loads((checkpoint / "history.json").read_text())
@@ -309,6 +343,16 @@ def add_commands(sub: Any) -> None:
     )
     ex.add_argument("--logger", choices=LOGGERS, default=None, help="experiment logger (csv)")
     ex.set_defaults(func=explore)
-    pl = sub.add_parser("plot", help="redraw the pictures of a run")
-    pl.add_argument("run")
+    pl = sub.add_parser("plot", help="redraw the pictures of a run, or compare runs")
+    pl.add_argument(
+        "run", nargs="+", help="a run folder (with --out: run folders or history.json files)"
+    )
+    pl.add_argument(
+        "--out",
+        metavar="PNG",
+        default=None,
+        help="draw one picture comparing the runs (each curve, their median and range) "
+        "instead of redrawing a run's pictures",
+    )
+    pl.add_argument("--overwrite", action="store_true", help="replace the --out picture")
     pl.set_defaults(func=plot)
