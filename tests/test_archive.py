@@ -246,6 +246,33 @@ def test_montezuma_neighbours_wrap_into_adjacent_rooms():
         assert w[a.row(key)] == pytest.approx(expected), name
 
 
+def test_montezuma_neighbours_in_the_same_room_when_not_wrapped():
+    cells = MontezumaCells()
+    a = Archive(MontezumaSelectionWeights(wrap_neighbours=False), fields_fn=cells.decode)
+    layout = {
+        "room1_column0": mz_key(0, 1, 0, 0, 5),
+        "room1_column1": mz_key(0, 1, 0, 1, 5),
+        "room2_column9": mz_key(0, 2, 0, 9, 5),
+        "room2_column3": mz_key(0, 2, 0, 3, 6),
+    }
+    for key in layout.values():
+        a.offer(key, 0.0, 1, b"x", -1)
+    w = a.selection_weights()
+    missing = {
+        "room1_column0": 0,  # column 0 has its left neighbour; x=1 is known
+        "room1_column1": 1,  # x=2 unknown (wrapped: room 2's column 0, unknown too)
+        "room2_column9": 2,  # x=8 unknown, x=10 is no cell
+        "room2_column3": 2,  # x=2 and x=4 unknown
+    }
+    for name, key in layout.items():
+        assert w[a.row(key)] == pytest.approx(1.0 + 0.1 * missing[name] + 1.0), name
+    wrapped = Archive(MontezumaSelectionWeights(), fields_fn=cells.decode)
+    for key in layout.values():
+        wrapped.offer(key, 0.0, 1, b"x", -1)
+    # wrapped, column 0's left neighbour is room 0's column 9, which is unknown
+    assert wrapped.selection_weights()[a.row(layout["room1_column0"])] == pytest.approx(2.1)
+
+
 def test_montezuma_level_factor_and_weights_parameters():
     cells = MontezumaCells()
     weights = MontezumaSelectionWeights(

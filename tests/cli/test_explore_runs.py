@@ -131,7 +131,14 @@ def test_resume_keeps_every_option(run_copy):
 
 @pytest.mark.parametrize(
     ("flag", "value"),
-    [("--cells", "pitfall"), ("--env", "ALE/Pitfall-v5"), ("--seed", "3"), ("--steps", "50")],
+    [
+        ("--cells", "pitfall"),
+        ("--env", "ALE/Pitfall-v5"),
+        ("--seed", "3"),
+        ("--steps", "50"),
+        ("--edge-neighbours", "same-room"),
+        ("--counter-reset", "store"),
+    ],
 )
 def test_fixed_options_cannot_change_on_resume(run_copy, flag, value):
     before = _digests(run_copy)
@@ -139,6 +146,16 @@ def test_fixed_options_cannot_change_on_resume(run_copy, flag, value):
     with pytest.raises(SystemExit, match=f"{flag} cannot change on resume"):
         main(argv)
     assert _digests(run_copy) == before
+
+
+def test_the_selection_rule_variants_reach_the_archive(tmp_path):
+    out = tmp_path / "variants"
+    assert _explore(out, 2000, "--edge-neighbours", "same-room", "--counter-reset", "store") == 0
+    weights = Archive.load(out / "archive.npz").weights
+    assert weights.wrap_neighbours is False and weights.reset_after_iteration is False
+    assert weights.reset_on_improve is True
+    config = json.loads((out / "run.json").read_text())
+    assert config["edge_neighbours"] == "same-room" and config["counter_reset"] == "store"
 
 
 def test_same_value_of_a_fixed_option_is_accepted_on_resume(run_copy):

@@ -1,8 +1,9 @@
 """update_archive and count_seen: an iteration's candidates into the archive."""
 
 import numpy as np
+import pytest
 
-from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.archive import Archive, SelectionWeights
 from torchrl_goexplore.explore.updates import count_seen, update_archive
 
 
@@ -43,3 +44,14 @@ def test_seen_counts_one_visit_per_rollout():
     count_seen(archive, np.array([[5, 5, 0], [9, 5, 5]]), np.ones((2, 3), bool))
     assert archive.seen[archive.row(5)] == 2  # twice in the first rollout: one visit
     assert archive.seen[archive.row(0)] == 1  # 9 is not in the archive: not counted
+
+
+@pytest.mark.parametrize(("after_iteration", "seen"), [(True, 0), (False, 1)])
+def test_stored_cells_counters_restart_after_the_iteration_or_at_the_store(after_iteration, seen):
+    weights = SelectionWeights(reset_on_improve=True, reset_after_iteration=after_iteration)
+    archive = Archive(weights)
+    archive.add_start(0, b"start")
+    # the rollout stores cell 5 at its second step and visits it after: one visit counted
+    update_archive(archive, np.array([0]), _batch([0], [1], [5], [0.0]), 100)
+    assert archive.seen[archive.row(5)] == seen
+    assert archive.seen[archive.row(0)] == 1  # not stored this iteration: its visit counts

@@ -78,6 +78,10 @@ class SelectionWeights(SelectionRule):
     Attributes:
         seen, chosen, chosen_since_new: ``w_k`` of ``sum_k w_k / sqrt(n_k + 1)``.
         reset_on_improve: reset a cell's counters when its entry is improved.
+        reset_after_iteration: with ``reset_on_improve``, reset the counters of the cells an
+            exploration iteration stored once more after the iteration's visits are counted,
+            as the published runs do (``False``: only when stored, so the visits of the
+            rollouts that stored a cell count).
 
     Examples:
         >>> from torchrl_goexplore.archive import Archive
@@ -86,8 +90,9 @@ class SelectionWeights(SelectionRule):
         >>> a.add_seen(a.cells, np.array([3, 0]))
         >>> SelectionWeights(seen=1.0)(a).round(3).tolist()
         [0.5, 1.0]
-        >>> SelectionWeights.from_dict(SelectionWeights(seen=2.0).to_dict())
-        SelectionWeights(seen=2.0, chosen=0.0, chosen_since_new=0.0, reset_on_improve=False)
+        >>> rule = SelectionWeights(seen=2.0, reset_on_improve=True)
+        >>> SelectionWeights.from_dict(rule.to_dict()) == rule
+        True
     """
 
     kind: ClassVar[str] = "counts"
@@ -96,6 +101,7 @@ class SelectionWeights(SelectionRule):
     chosen: float = 0.0
     chosen_since_new: float = 0.0
     reset_on_improve: bool = False
+    reset_after_iteration: bool = True
 
     def __post_init__(self) -> None:
         for name in ("seen", "chosen", "chosen_since_new"):

@@ -76,7 +76,8 @@ def update_archive(
             archive.add_finished(entry, score, int(start_length[env] + t + 1))
     archive.mark_chosen(rows, found_new)
     count_seen(archive, batch["cells"], batch["valid"])
-    if archive.weights.reset_on_improve and changes:
+    weights = archive.weights
+    if weights.reset_on_improve and weights.reset_after_iteration and changes:
         # as the reference does: cells stored this iteration start again from zero
         # counts, including the visits of the rollouts that stored them
         archive.reset_counters(np.unique([c for c, _, _ in changes]))

@@ -248,6 +248,10 @@ class MontezumaSelectionWeights(SelectionWeights):
         neighbour_weight: weight of each missing horizontal neighbour.
         more_keys_weight: bonus when no cell at the same place holds more keys.
         level_factor: multiplier per level below the highest one reached.
+        wrap_neighbours: the outermost column's outer neighbours are in the adjacent room
+            (``False``: every neighbour is the next column of the same room, and a cell in
+            column 0 has its left one; then the rightmost column always misses its right
+            neighbour and the leftmost, unless in column 0, its left one).
 
     Examples:
         >>> from torchrl_goexplore.archive import Archive
@@ -265,6 +269,7 @@ class MontezumaSelectionWeights(SelectionWeights):
     neighbour_weight: float = 0.1
     more_keys_weight: float = 1.0
     level_factor: float = 0.1
+    wrap_neighbours: bool = True
 
     def __call__(self, archive: Archive) -> np.ndarray:
         weight = self.counts(archive) + self.bonus(archive)
@@ -285,7 +290,14 @@ class MontezumaSelectionWeights(SelectionWeights):
             i = np.searchsorted(present, k).clip(max=max(len(present) - 1, 0))
             return (present[i] == k) if len(present) else np.zeros(len(k), dtype=bool)
 
-        missing = _missing_side(keys, f, valid, has, -1) + _missing_side(keys, f, valid, has, +1)
+        if self.wrap_neighbours:
+            missing = _missing_side(keys, f, valid, has, -1) + _missing_side(
+                keys, f, valid, has, +1
+            )
+        else:
+            step = np.int64(1 << _X_SHIFT)
+            left = np.where(f["x"] > 0, has(keys - step), True)
+            missing = (~left).astype(np.float64) + (~has(keys + step)).astype(np.float64)
         place = keys & ~np.int64(0xFF << _KEYS_SHIFT)  # key without the keys field
         order = np.argsort(place, kind="stable")
         uniq, inverse = np.unique(place[order], return_inverse=True)
@@ -336,8 +348,9 @@ class MontezumaTask(RamCellsTask):
 
     Options of ``goexplore explore``: ``--x-repeat`` (x stretched before the 16-pixel grid;
     2, the paper's 8-pixel columns: 12M frames, seeds 0-2, median best score 7,100 against
-    5,700 with 16-pixel columns), ``--cell-lives`` (the spare lives a field of the cell) and
-    ``--generic-weights`` (count weights only).
+    5,700 with 16-pixel columns), ``--cell-lives`` (the spare lives a field of the cell),
+    ``--generic-weights`` (count weights only), ``--edge-neighbours`` and ``--counter-reset``
+    (the selection rule's variants, :class:`MontezumaSelectionWeights`).
     """
 
     name: ClassVar[str] = "montezuma"
@@ -361,6 +374,20 @@ class MontezumaTask(RamCellsTask):
             help="montezuma: the spare lives are a field of the cell (use with --keep-lives)",
         )
         parser.add_argument(
+            "--edge-neighbours",
+            choices=("wrap", "same-room"),
+            default=None,
+            help="montezuma: the outermost column's outer neighbours are in the adjacent room "
+            "(wrap, the default) or the next column of the same room (same-room)",
+        )
+        parser.add_argument(
+            "--counter-reset",
+            choices=("iteration", "store"),
+            default=None,
+            help="montezuma: a stored cell's counters restart after the iteration's visits "
+            "(iteration, the default, as the published runs) or when stored (store)",
+        )
+        parser.add_argument(
             "--generic-weights",
             action="store_const",
             const=True,
@@ -373,6 +400,8 @@ class MontezumaTask(RamCellsTask):
             "x_repeat": "montezuma_cells.x_repeat",
             "cell_lives": "montezuma_cells.lives",
             "generic_weights": "generic_weights",
+            "edge_neighbours": "edge_neighbours",
+            "counter_reset": "counter_reset",
         }
 
     def explore_options(self, args: argparse.Namespace) -> dict[str, Any]:
@@ -382,11 +411,19 @@ class MontezumaTask(RamCellsTask):
         return {
             "montezuma_cells": {"x_repeat": x_repeat, "lives": bool(args.cell_lives)},
             "generic_weights": bool(args.generic_weights),
+            "edge_neighbours": args.edge_neighbours or "wrap",
+            "counter_reset": args.counter_reset or "iteration",
         }
 
     def selection(self, config: dict[str, Any]) -> SelectionWeights:
-        rule = SelectionWeights if config.get("generic_weights") else MontezumaSelectionWeights
-        return rule(reset_on_improve=True)
+        after = config.get("counter_reset", "iteration") == "iteration"
+        if config.get("generic_weights"):
+            return SelectionWeights(reset_on_improve=True, reset_after_iteration=after)
+        return MontezumaSelectionWeights(
+            reset_on_improve=True,
+            reset_after_iteration=after,
+            wrap_neighbours=config.get("edge_neighbours", "wrap") == "wrap",
+        )
 
     def end_on_death(self) -> bool:
         return True  # SI 19: Montezuma's Revenge ends at the first lost life
