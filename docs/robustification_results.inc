@@ -894,6 +894,22 @@ On Montezuma's Revenge (8 + 1 envs, one minibatch: one pass either way for the t
 rows, and the SIL row now computed to the full rollout length) 35 against 38 frames/s over
 three batches, within the noise.
 
+Fetch robustification with the defaults after the one-pass loss (issue 35's "unchanged"
+target), 2026-12-24, the demonstrations made again with the commands of the preset
+section above (first success at 4,775 steps; the same ten lengths 54, 96, 115, 191, 78,
+96, 67, 56, 65, 65), on one core beside a 50M exploration run::
+
+    goexplore robustify --demos runs/fetch0-demos10 --frames 1000000 --seed 0 --out runs/fetch-s0
+    goexplore evaluate --checkpoint runs/fetch-s0 --episodes 100 --out runs/fetch-s0-eval
+
+**0.92 (95% CI 0.86-0.96)** from the true start over 100 episodes, sampling its actions
+(the split loss, same seed and demonstrations: 0.88, 0.81-0.94); start points at the end
+0, 0, 0, 100, 0, 0, 0, 0, 0, 0; 1,002,240 steps in 2,611 s (collection 563 frames/s,
+optimisation 1,206, both shared with the exploration run).
+
+.. image:: images/fetch_onepass_s0_evaluation.png
+   :width: 70%
+
 The ceiling benchmarks now measure the bare update on each measured batch right after the
 library's optimisation of it (weights and Adam state put back), and report the median of
 the per-batch ratios; measured before on separate batches, minutes apart, the ratio moved
