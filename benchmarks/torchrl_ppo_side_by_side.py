@@ -21,7 +21,8 @@ the same number of envs (8), 128 steps an env a batch (TorchRL's 4096 frames at 
 this library runs Fetch robustification without the curriculum (``--plain-ppo``) with the
 same network (``--network mlp --hidden 64``) on one env, 2048 steps a batch, the same
 epochs, and one minibatch (its minibatches split the envs); TorchRL's minibatch is set to
-the whole batch to match.
+the whole batch to match. Both sides compute GAE with TorchRL's vectorized recursion
+(the scripts' ``vectorized=True``; this library's ``--vectorized-gae``).
 
 Each side runs as its own command, one after the other; the rates are the medians over
 the batches after the first (the first pays the start: env processes, allocations).
@@ -148,6 +149,7 @@ def atari_settings(env_id: str, demos: str, batches: int) -> tuple[list[str], li
         *("--rollout-len", str(rollout), "--epochs", str(epochs)),
         *("--minibatches", str(minibatches), "--widths", "32,64,64", "--hidden", "512"),
         *("--grey", "--no-sil", "--sil-envs", "0", "--eval-every", str(steps * batches * 10)),
+        "--vectorized-gae",
     ]
     return torchrl, ours, steps
 
@@ -166,7 +168,7 @@ def mujoco_settings(env_id: str, demos: str, batches: int) -> tuple[list[str], l
     ours = [
         *("--demos", demos, "--frames", str(steps * batches), "--num-envs", "1"),
         *("--rollout-len", str(steps), "--epochs", str(epochs), "--minibatches", "1"),
-        *("--network", "mlp", "--hidden", "64"),
+        *("--network", "mlp", "--hidden", "64", "--vectorized-gae"),
         *("--plain-ppo", "--no-sil", "--sil-envs", "0", "--eval-every", str(steps * batches * 10)),
     ]
     return torchrl, ours, steps

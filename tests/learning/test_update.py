@@ -1,10 +1,14 @@
-"""robustify.learning: the thread limit of collection, loading the learner from a checkpoint."""
+"""learning.update: the thread limit of collection, loading the learner from a checkpoint,
+the GAE estimator's options."""
 
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.modules import MLP, ValueOperator
 
+from torchrl_goexplore.learning import PPOConfig, make_loss
 from torchrl_goexplore.learning.update import load_learner_state, next_batch
+from torchrl_goexplore.modules import make_mlp_actor_critic
 
 
 def test_next_batch_limits_threads_while_collecting_and_restores_them():
@@ -67,3 +71,27 @@ def test_load_learner_state_restores_weights_and_optimizer_at_the_new_rate():
     assert torch.equal(other_critic.bias, critic.bias)
     assert other_optimizer.state_dict()["state"][0]["step"] == 1
     assert [g["lr"] for g in other_optimizer.param_groups] == [5e-4]
+
+
+def test_vectorized_gae_is_an_option_close_to_the_loop():
+    torch.manual_seed(0)
+    actor, _ = make_mlp_actor_critic(3, 2)
+    critic = ValueOperator(MLP(out_features=1, num_cells=[8]), in_keys=["observation"])
+    rows, steps = 3, 300
+    done = torch.rand(rows, steps, 1) < 0.02
+    batch = TensorDict(
+        {
+            "state_value": torch.randn(rows, steps, 1),
+            ("next", "state_value"): torch.randn(rows, steps, 1),
+            ("next", "reward"): (torch.rand(rows, steps, 1) < 0.1).float(),
+            ("next", "done"): done,
+            ("next", "terminated"): done,
+        },
+        [rows, steps],
+    )
+    advantages = {}
+    for vectorized in (False, True):
+        loss = make_loss(actor, critic, PPOConfig(gamma=0.99, vectorized_gae=vectorized))
+        assert loss.value_estimator.vectorized is vectorized
+        advantages[vectorized] = loss.value_estimator(batch.clone())["advantage"]
+    torch.testing.assert_close(advantages[True], advantages[False], atol=1e-4, rtol=0)

@@ -31,8 +31,10 @@ def test_fetch_robustifies_with_the_feed_forward_network(fetch_demos, tmp_path):
     out = tmp_path / "mlp"
     argv = ["robustify", "--demos", str(fetch_demos), "--out", str(out), "--frames", "96"]
     ppo = ["--num-envs", "2", "--sil-envs", "1", "--rollout-len", "16", "--minibatches", "2"]
-    assert main(argv + ppo + ["--network", "mlp", "--hidden", "32", "--eval-every", "100000"]) == 0
+    network = ["--network", "mlp", "--hidden", "32", "--vectorized-gae"]
+    assert main(argv + ppo + network + ["--eval-every", "100000"]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["ppo"]["vectorized_gae"] is True
     assert summary["task"]["network"] == "mlp" and summary["task"]["hidden"] == 32
     assert summary["frames"] == 96  # 3 envs (2 + 1 SIL) x 16 steps a batch
     state = torch.load(out / "checkpoint.pt", weights_only=True)

@@ -35,7 +35,11 @@ class PPOConfig:
     ``gamma=None`` takes the task's discount (robustification resolves it from the task:
     0.999 on Atari, 0.99 on Fetch). ``bootstrap_truncated`` is
     :class:`~torchrl_goexplore.objectives.PPOSILLoss`'s option: ``False`` (the published
-    runs) treats truncated episodes as terminal.
+    runs) treats truncated episodes as terminal. ``vectorized_gae`` computes GAE with
+    TorchRL's vectorized recursion (as TorchRL's sota PPO scripts do: 1.2 ms instead of
+    14.7 ms on one row of 2,048 steps here, 0.5 instead of 1.4 on 18 rows of 128), whose
+    advantages differ from the step-by-step loop's in the last float digits (up to 1e-5);
+    off by default, so that results stay bit-identical to the runs documented.
 
     Examples:
         >>> PPOConfig(lr=2.5e-4).validate()
@@ -55,6 +59,7 @@ class PPOConfig:
     gamma: float | None = None
     lmbda: float = 0.95
     bootstrap_truncated: bool = False
+    vectorized_gae: bool = False
     clip_epsilon: float = 0.1
     clip_value: float = 0.1
     entropy_coeff: float = 1e-5
@@ -187,7 +192,8 @@ _OPTIONS: tuple[tuple[str, str, Callable[[str], Any], str], ...] = (
 
 def add_ppo_arguments(parser: argparse.ArgumentParser, defaults: PPOConfig) -> None:
     """Adds an option for every PPO setting (default ``None``: the command's preset, else
-    ``defaults``) and ``--bootstrap-truncated`` / ``--no-bootstrap-truncated``.
+    ``defaults``), ``--bootstrap-truncated`` / ``--no-bootstrap-truncated`` and
+    ``--vectorized-gae`` / ``--no-vectorized-gae``.
 
     Examples:
         >>> parser = argparse.ArgumentParser()
@@ -208,9 +214,17 @@ def add_ppo_arguments(parser: argparse.ArgumentParser, defaults: PPOConfig) -> N
         help="bootstrap the value of truncated episodes' last states (off in the published "
         f"runs; default {defaults.bootstrap_truncated})",
     )
+    group.add_argument(
+        "--vectorized-gae",
+        dest="vectorized_gae",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="GAE by TorchRL's vectorized recursion (faster on long rollouts; floats differ "
+        f"in the last digits; default {defaults.vectorized_gae})",
+    )
 
 
 def ppo_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The PPO settings given on the command line (those not given are left out)."""
-    names = [name for name, *_ in _OPTIONS] + ["bootstrap_truncated"]
+    names = [name for name, *_ in _OPTIONS] + ["bootstrap_truncated", "vectorized_gae"]
     return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}

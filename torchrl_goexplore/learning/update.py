@@ -173,7 +173,11 @@ def make_loss(actor: nn.Module, critic: nn.Module, ppo: PPOConfig) -> PPOSILLoss
     )
     loss.set_keys(sil_action="demo_action", returns="demo_return")
     loss.make_value_estimator(
-        ValueEstimators.GAE, gamma=ppo.gamma, lmbda=ppo.lmbda, value_network=None
+        ValueEstimators.GAE,
+        gamma=ppo.gamma,
+        lmbda=ppo.lmbda,
+        value_network=None,
+        vectorized=ppo.vectorized_gae,
     )
     return loss
 
