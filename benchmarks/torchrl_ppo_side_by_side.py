@@ -100,9 +100,11 @@ def torchrl_rates(
     in runs of under 1000 batches) as agent steps a second."""
     out = work / "torchrl"
     # the script makes its env with gymnasium.make, for which gymnasium-robotics must have
-    # registered its envs first
+    # registered its envs first; its utils_*.py import from the script's folder after Hydra
+    # has changed the working directory
     launch = (
         "import runpy, sys, gymnasium_robotics; "
+        f"sys.path.insert(0, {str(script.parent.resolve())!r}); "
         f"runpy.run_path({script.name!r}, run_name='__main__')"
     )
     command = [sys.executable, "-c", launch, *overrides, "logger.backend=csv"]
@@ -149,7 +151,7 @@ def atari_settings(env_id: str, demos: str, batches: int) -> tuple[list[str], li
         *("--rollout-len", str(rollout), "--epochs", str(epochs)),
         *("--minibatches", str(minibatches), "--widths", "32,64,64", "--hidden", "512"),
         *("--grey", "--no-sil", "--sil-envs", "0", "--eval-every", str(steps * batches * 10)),
-        "--vectorized-gae",
+        *("--vectorized-gae", "--conv-dtype", "float32"),  # TorchRL's float32 convolutions
     ]
     return torchrl, ours, steps
 

@@ -990,6 +990,14 @@ exploration run paused::
     python benchmarks/torchrl_ppo_side_by_side.py --torchrl-ppo /tmp/trl_ppo --demos runs/mr-key --batches 6 --torchvision-stub
     python benchmarks/torchrl_ppo_side_by_side.py --torchrl-ppo /tmp/trl_ppo --demos runs/fetch0-demos10 --batches 6
 
+(``/tmp/trl_ppo``: ``sota-implementations/ppo`` of pytorch/rl; hydra-core installed with
+``pip install --target /tmp/trl_deps hydra-core omegaconf`` and given with
+``--python-path /tmp/trl_deps``. The Fetch demonstrations of 2026-12-24 are those of the
+preset section; the Montezuma demonstration ``runs/mr-key`` of that day is a 94-step
+trajectory to the first key from ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells
+montezuma --frames 400000 --seed 2 --out runs/mr1`` and ``goexplore demos --archive
+runs/mr1 --until-score 100 --snapshot-every 10 --out runs/mr-key``.)
+
 .. list-table::
    :header-rows: 1
 
@@ -1023,4 +1031,40 @@ the recurrent network's (the paper's Fetch policy is recurrent); and at one env 
 collectors are bound by per-step overhead (TorchRL 3.9 ms a step, ours 5.1 ms, for a
 1.1 ms simulator step). At the library's default of 16 envs the same Fetch robustification
 collects 537 steps/s (table above), 2.1x TorchRL's one-env script.
+
+**Like networks, 2026-12-24** (another machine than 2026-12-22's: an AMD EPYC with
+AVX-512 and bfloat16; nothing else running). Fetch now runs with TorchRL's MuJoCo network
+(``--network mlp --hidden 64``: two tanh layers of 64 units, a state-independent scale, no
+recurrent state), and both sides compute GAE with TorchRL's vectorized recursion
+(``--vectorized-gae``; the scripts pass ``vectorized=True``, and the step-by-step loop that
+TorchRL's GAE otherwise runs costs 14.7 ms on one row of 2,048 steps, more than a quarter
+of Fetch's optimisation of a batch). On Atari this library's side runs float32
+convolutions (``--conv-dtype float32``), as TorchRL's do; its preset would pick bfloat16 on
+this CPU. Three runs of each command, one after the other (ratios: ours / TorchRL's):
+
+.. list-table::
+   :header-rows: 1
+
+   * - settings
+     - TorchRL collection
+     - ours
+     - TorchRL optimisation
+     - ours
+   * - FetchPickAndPlace, 1 env, 2,048 steps a batch, 10 epochs, one minibatch, MLP 64 x 64
+       both
+     - 360, 456, 413 steps/s
+     - 486, 476, 446 (**1.35x, 1.05x, 1.08x**)
+     - 16,401, 15,276, 14,847
+     - 22,476, 19,998, 18,023 (**1.37x, 1.31x, 1.21x**)
+   * - Montezuma's Revenge, the settings of the table above, float32 both (two runs)
+     - 274, 269
+     - 642, 702 (**2.34x, 2.61x**)
+     - 120, 112
+     - 236, 261 (**1.96x, 2.33x**)
+
+Before the vectorized GAE was an option (the same day, the same Fetch command otherwise),
+this library's optimisation was at 0.94x, 0.89x and 0.80x of TorchRL's: both ran the same
+network and ``ClipPPOLoss``, and the difference was GAE's recursion. With bfloat16
+convolutions (the preset on this CPU) the Atari ratios were 2.58x / 3.74x (collection) and
+2.44x / 2.97x (optimisation).
 
