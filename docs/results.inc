@@ -150,6 +150,59 @@ wrapping neighbours stayed at 79 cells in room 1 from 1.8M to 2.3M frames, holdi
 first key but not past the rolling skull (one stored state per cell, and with it one
 position of the skull), before it went on.
 
+**Montezuma's Revenge, domain knowledge, 50M frames, the defaults on three seeds**
+(8-pixel columns, the wrapping neighbours, counters reset after the iteration; two worker
+processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames
+50000000 --seed S --workers 2 --out runs/mr-sS-50m``, seed 0 a 12M run resumed):
+
+.. list-table::
+   :header-rows: 1
+
+   * - seed
+     - level 1 solved (first cell on level 2)
+     - at 50M frames: best score, cells, rooms
+     - wall time, frames/s
+   * - 0
+     - **not by 50M**
+     - 14,500; 2,960 cells; 22 rooms of level 1
+     - one worker to 12M, then resumed (before the resumes were bit-exact)
+   * - 1
+     - **35.9M frames** (74 minutes)
+     - 29,400; 6,236 cells; 46 rooms (24 + 22 of level 2)
+     - 5,274 s (9,484 frames/s; paused and shared, 15-19k alone)
+   * - 2
+     - **40.7M frames** (the cell's ``found_at`` 40,729,428)
+     - 26,300 (best cell 28,500); 5,483 cells; 44 rooms (24 + 20 of level 2)
+     - 4,490 s (11,139 frames/s, shared with other runs throughout; 30k alone)
+
+**Issue 34's target is met: level 1 solved within 50M frames on two of the three seeds
+(1 and 2), the median frames to level 1 40.7M** (the median of 35.9M, 40.7M and more than
+50M), below the preprint's 57.6M on average. The median score at 50M frames is 26,300.
+The defaults were kept: the variants (16-pixel columns, ``--edge-neighbours same-room``,
+``--counter-reset store``) have one seed each at 50M (seed 0, below), so the measured
+choice among them over three seeds is not made yet. The histories of the runs whose
+folders survive are in ``docs/data/mr_50m/`` (seed 2's, ``seed2_defaults.json``), for
+``goexplore plot ... --out`` comparisons.
+
+Seed 2 (2026-12-24): the score stayed at 6,700 from 5.4M to 9.0M frames and at 13,500 from
+31.2M to 40.7M, with 22 rooms from 5.3M frames; the last two rooms of level 1 and the
+first cell of level 2 came within 0.1M frames at 40.7M, and the score went from 13,500 to
+20,500 by 41.2M:
+
+.. image:: images/mr_s2_50m_progress.png
+   :width: 100%
+
+.. image:: images/mr_s2_50m_rooms.png
+   :width: 80%
+
+**A 50M run assembled from resumes equals the unbroken one** (issue 34, item 4): seed 2's
+checkpoint at 40,285,992 frames, copied while the unbroken run went on, resumed with
+``goexplore explore --resume runs/mr-s2-resumed --frames 45000000``, stopped there and
+resumed again with ``--frames 50000000``: at 50,015,120 frames its ``archive.npz`` equals
+the unbroken run's in every array (5,484 rows, the trajectory log, the snapshots); its
+history has one record more (the stop at 45M). Same machine and day; a resume on another
+machine is not measured.
+
 **Montezuma's Revenge, domain knowledge, 50M frames**, seed 0:
 
 With the current defaults (the 12M run of seed 0 above resumed: ``goexplore explore
@@ -165,8 +218,7 @@ rooms (level 1's 24 and 22 of level 2's), in 5,274 s: 9,484 frames/s on average,
 run was paused (``kill -STOP``) for about 25 minutes of benchmarks and shared the two
 cores with other work for much of the rest; alone it ran at 15-19k frames/s. The score
 stayed at 6,700 from 3.6M to 20.1M frames and at 9,100 from 23.9M to 35.9M (issue 34's
-table of seeds and variants: seed 0 with the defaults did not solve level 1 by 50M, seed 1
-did; seed 2 and the other variants at 50M are not run yet):
+table of seeds above):
 
 .. image:: images/mr_s1_50m_progress.png
    :width: 100%
