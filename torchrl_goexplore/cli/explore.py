@@ -224,7 +224,7 @@ def _history_of(path: Path) -> tuple[str, list[dict[str, Any]]]:
         checkpoint, config = exploration_checkpoint(path)
         history = read_json(checkpoint / "history.json", expect=list)
         label = f"{path.name} (seed {config.get('seed')})"
-    if not isinstance(history, list) or not history:
+    if not history:
         raise CheckpointError(f"{path}: no history records to plot")
     return label, history
 
