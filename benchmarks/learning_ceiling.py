@@ -17,7 +17,11 @@ and measures, in one process, one after the other:
 
 The collection ceiling is one env step plus its share of a batched forward,
 ``1 / (1 / raw + 1 / forward)`` env steps a second; the optimisation ceiling is the pure
-update's rate in collected frames a second. Beside it, ``*_in_situ``: the gymnasium steps
+update's rate in collected frames a second. ``collection_fraction_beside``: the median
+over ``--collect-batches`` batches of each one's collection against the ceiling measured
+again right before it (``--raw-steps-per-batch`` raw env steps and as many forward env
+steps), two rates taken seconds apart rather than minutes, as the machine's speed drifts. Beside it,
+``*_in_situ``: the gymnasium steps
 timed inside the measured collection (``SimulatorClock``), which cost what the visited
 states cost and include the actions a restore replays, in place of the raw env's. Prints
 one JSON line; ``--profile`` prints the top functions of one collection and one
@@ -31,6 +35,7 @@ optimisation to stderr (cProfile).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import cProfile
 import io
@@ -41,6 +46,7 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 import torch
@@ -49,6 +55,7 @@ from tensordict import TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
 from torchrl_goexplore.learning import PPOConfig, stale_actor_keys
+from torchrl_goexplore.learning.trainer import frozen_heap
 from torchrl_goexplore.learning.update import compute_advantages
 from torchrl_goexplore.robustify import Robustifier, RobustifyConfig, RobustifyTask
 from torchrl_goexplore.robustify.demos import load_demos
@@ -169,6 +176,38 @@ def ceiling_fields(
     }
 
 
+def batch_ceiling(raw_env: RawEnv, raw_steps: int, policy, step: TensorDictBase) -> float:
+    """The collection ceiling measured anew: ``raw_steps`` raw env steps and as many
+    env steps of the policy's forward alone."""
+    raw = raw_env.frames_per_second(raw_steps)
+    forward = forward_steps_per_second(policy, step, max(1, raw_steps // step.numel()))
+    return 1.0 / (1.0 / raw + 1.0 / forward)
+
+
+def collection_beside_ceiling(
+    trainer, raw_env: RawEnv, step: TensorDictBase, batches: int, raw_steps: int
+) -> list[float]:
+    """Collection as a fraction of the ceiling measured right before it, for each of
+    ``batches`` batches collected one after the other (no update between them: the
+    collection's work does not depend on the weights)."""
+    fractions = []
+    for _ in range(batches):
+        ceiling = batch_ceiling(raw_env, raw_steps, trainer.policy, step)
+        start = time.perf_counter()
+        frames = trainer.collect(reuse=True).numel()
+        fractions.append(frames / (time.perf_counter() - start) / ceiling)
+    return fractions
+
+
+def beside_fields(fractions: list[float]) -> dict[str, Any]:
+    """Collection as a fraction of the ceiling measured right before each batch: the
+    median and the per-batch values."""
+    return {
+        "collection_fraction_beside": round(statistics.median(fractions), 3),
+        "collection_fraction_beside_per_batch": [round(f, 3) for f in fractions],
+    }
+
+
 def profile(fn, label: str, top: int = 15) -> None:
     """Runs ``fn`` under cProfile and prints its top functions (own time) to stderr."""
     prof = cProfile.Profile()
@@ -191,6 +230,18 @@ def main() -> None:
     parser.add_argument("--minibatches", type=int, default=1)
     parser.add_argument("--raw-steps", type=int, default=2000)
     parser.add_argument("--forward-repeats", type=int, default=200)
+    parser.add_argument(
+        "--collect-batches",
+        type=int,
+        default=8,
+        help="batches collected, each right after the ceiling is measured again",
+    )
+    parser.add_argument(
+        "--raw-steps-per-batch",
+        type=int,
+        default=1000,
+        help="raw env steps (and as many forward env steps) right before each batch",
+    )
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--profile", action="store_true")
     args = parser.parse_args()
@@ -206,10 +257,12 @@ def main() -> None:
     )
     trainer = Robustifier(task, demos, config)
     trainer.train(frames=trainer.frames_per_batch)  # warm-up: first resets, allocations
+    # the setup's objects out of the garbage collector's walks, as the command line has them
+    heap = contextlib.ExitStack()
+    heap.enter_context(frozen_heap())
 
     raw_env = RawEnv(task)
     raw = raw_env.frames_per_second(args.raw_steps)
-    raw_env.close()
     batch = trainer.collect()
     step = batch[:, 0].select(*trainer.policy.in_keys, strict=False)
     forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
@@ -217,6 +270,9 @@ def main() -> None:
     if args.profile:
         profile(trainer.collect, "collection (one batch)")
         profile(lambda: trainer._optimise(trainer.collect()), "collection + optimisation")
+    beside = collection_beside_ceiling(
+        trainer, raw_env, step, args.collect_batches, args.raw_steps_per_batch
+    )
     clock = SimulatorClock(trainer)
     tap = BatchTap(trainer)
     collect0, frames0 = trainer.collect_seconds, trainer.frames
@@ -233,7 +289,9 @@ def main() -> None:
             )
     frames = trainer.frames - frames0
     collect = frames / (trainer.collect_seconds - collect0)
+    raw_env.close()
     trainer.close()
+    heap.close()
     in_collection = {}
     if clock.steps:
         sim_seconds_per_frame = clock.seconds / frames
@@ -255,6 +313,7 @@ def main() -> None:
         "minibatches": args.minibatches,
         "threads": args.threads,
         **ceiling_fields(raw, forward, collect, pure, optim, "frames"),
+        **beside_fields(beside),
         **in_collection,
         "frames": frames,
     }

@@ -25,6 +25,7 @@ Rates are env steps a second of every env of the batch (exploring envs and SIL a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
 
@@ -39,6 +40,7 @@ from learning_ceiling import (
 from tensordict import TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
+from torchrl_goexplore.learning.trainer import frozen_heap
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 
@@ -115,6 +117,9 @@ def main() -> None:
     trainer = PolicyExplorer(config)
     for _ in range(args.fill):  # goals in the archive, first resets, allocations
         trainer.iteration()
+    # the setup's objects out of the garbage collector's walks, as the command line has them
+    heap = contextlib.ExitStack()
+    heap.enter_context(frozen_heap())
 
     raw = raw_env_steps_per_second(trainer, args.raw_steps, args.seed)
     batch = trainer.collect()
@@ -135,6 +140,7 @@ def main() -> None:
     collect = steps / (trainer.collect_seconds - collect0)
     archive = steps / (trainer.archive_seconds - archive0)
     trainer.close()
+    heap.close()
     result = {
         "env": args.env,
         "cells": args.cells,

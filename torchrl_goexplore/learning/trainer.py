@@ -18,9 +18,11 @@ shutdown of collector and env. Robustification
 from __future__ import annotations
 
 import abc
+import gc
 import math
 import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -30,7 +32,35 @@ from torchrl_goexplore.envs.threads import keep_torch_threads
 from torchrl_goexplore.learning.update import load_learner_state, next_batch
 from torchrl_goexplore.runs import CheckpointError, RunFolder
 
-__all__ = ["LearningLoop"]
+__all__ = ["LearningLoop", "frozen_heap"]
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Runs the block with the objects that exist at its start left out of Python's
+    cyclic garbage collection (``gc.freeze``), then puts them back.
+
+    A trainer's setup leaves some 400k tracked objects (simulators, demonstrations,
+    networks, specs) that live as long as the run; without this, every full collection
+    walks them again (0.28 s every few batches on Fetch, about 2-3% of its collection).
+    Objects made inside the block are collected as usual.
+
+    Examples:
+        >>> import gc
+        >>> with frozen_heap():
+        ...     gc.get_freeze_count() > 0
+        True
+        >>> gc.get_freeze_count()
+        0
+    """
+    frozen_before = gc.get_freeze_count() > 0  # someone else's freeze is theirs to undo
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        if not frozen_before:
+            gc.unfreeze()
 
 
 class LearningLoop(abc.ABC):
@@ -76,6 +106,9 @@ class LearningLoop(abc.ABC):
     history: list[dict[str, Any]]
     _iterator: Iterator[TensorDictBase] | None
     _row_order: Any
+    #: the collector yields its own buffer (TorchRL's ``return_same_td``), which its next
+    #: batch overwrites
+    _yields_buffer: bool = False
     _last_checkpoint: float
 
     @abc.abstractmethod
@@ -206,7 +239,8 @@ class LearningLoop(abc.ABC):
         collector and env are closed in any case; returns :meth:`summary`."""
         try:
             try:
-                self.train(frames=frames, minutes=minutes, progress=progress)
+                with frozen_heap():
+                    self.train(frames=frames, minutes=minutes, progress=progress)
             except KeyboardInterrupt:
                 print("interrupted: writing the checkpoint")
                 self.save()
@@ -214,14 +248,23 @@ class LearningLoop(abc.ABC):
         finally:
             self.close()
 
-    def collect(self) -> TensorDictBase:
+    def collect(self, *, reuse: bool = False) -> TensorDictBase:
         """The next training batch, its rows in the one-process order (workers' batches
-        come concatenated in their own)."""
+        come concatenated in their own).
+
+        Args:
+            reuse: the batch may be the collector's own buffer, valid until the next
+                collection overwrites it (what :meth:`iteration` takes: it is done with a
+                batch before the next; it saves the copy of every batch that TorchRL's
+                collector makes by default); ``False``: a batch the caller may keep.
+        """
         if self._iterator is None:
             self._iterator = iter(self.collector)
         batch = next_batch(self._iterator, self.config.collect_threads)
         if self._row_order is not None:
             batch = batch[self._row_order]
+        elif self._yields_buffer and not reuse:
+            batch = batch.clone()
         return batch
 
     def log(self, stats: dict[str, Any]) -> None:

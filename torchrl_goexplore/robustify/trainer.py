@@ -141,8 +141,10 @@ class Robustifier(LearningLoop):
                 self.policy,
                 frames_per_batch=self.env.batch_size[0] * cfg.ppo.rollout_len,
                 total_frames=-1,
+                return_same_td=True,
                 **devices,
             )
+            self._yields_buffer = True
         self._iterator: Any = None
         self.frames = 0
         self.policy_frames = 0
@@ -222,7 +224,7 @@ class Robustifier(LearningLoop):
         """One batch: collect, report the episodes to the curriculum, optimise, evaluate
         when due."""
         t0 = time.monotonic()
-        batch = self.collect()
+        batch = self.collect(reuse=True)
         t1 = time.monotonic()
         self._report_outcomes(batch)
         stats = self._optimise(batch)
