@@ -351,3 +351,17 @@ def test_evaluation_and_close_keep_the_torch_thread_count():
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_collect_copies_unless_reused():
+    """``collect()`` gives a batch the next collection leaves alone; ``reuse=True`` gives
+    the collector's buffer, which the next collection overwrites (what ``iteration`` takes)."""
+    trainer = Robustifier(TASK, [_demo()], _config())
+    kept = trainer.collect()
+    kept_steps = kept["next", "episode_steps"].clone()
+    buffer = trainer.collect(reuse=True)
+    assert not torch.equal(buffer["next", "episode_steps"], kept_steps)  # the episodes went on
+    assert torch.equal(kept["next", "episode_steps"], kept_steps)
+    again = trainer.collect(reuse=True)
+    assert again["observation"].data_ptr() == buffer["observation"].data_ptr()
+    trainer.close()
