@@ -974,6 +974,81 @@ transforms and TorchRL's per-step ``TensorDict`` work of its transform stack tak
 in the simulator and 0.35 s in the policy); closing it needs the numpy fast path that
 exploration has (``explore/steps.py``) for the goal-conditioned env.
 
+The ceiling beside each batch, 2026-12-24
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+On 2026-12-24's machine (a 2-core AMD EPYC with AVX-512 and bf16, where the policy's
+convolutions run in bf16 and the forward pass is twice 12-22's) the speed of the same work
+moved by up to 30% from one batch to the next, with the exploration run paused
+(``kill -STOP``) and nothing else running: the raw env and the collection, measured minutes
+apart, no longer compare. ``learning_ceiling.py`` now also collects ``--collect-batches``
+batches one after the other, each right after the ceiling is measured again (1,000 raw env
+steps and as many forward env steps), and reports the median of the per-batch fractions
+(``collection_fraction_beside``). Two changes to the loop were measured that way, each
+before and after in one pause of the exploration run:
+
+* the in-process collector now yields its own buffer (TorchRL's ``return_same_td``) and
+  :meth:`~torchrl_goexplore.robustify.Robustifier.iteration` takes it as it is, where
+  TorchRL's collector copies every batch by default (0.095 s of a 2.5 s Montezuma batch in
+  ``cProfile``); ``collect()`` still returns a copy the caller may keep
+  (``tests/robustify/test_trainer.py``);
+* :meth:`~torchrl_goexplore.learning.trainer.LearningLoop.train_and_close` (the command
+  line's loop) runs with the setup's ~400k objects frozen out of the garbage collector
+  (:func:`~torchrl_goexplore.learning.trainer.frozen_heap`): on Fetch a full collection
+  walked them for 0.28 s every third batch or so.
+
+::
+
+    python benchmarks/learning_ceiling.py --demos runs/mr-key --iterations 1 --collect-batches 10
+    python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 --minibatches 4 --iterations 1 --collect-batches 12
+
+.. list-table::
+   :header-rows: 1
+
+   * - task
+     - raw env
+     - simulator in collection
+     - forward alone
+     - collection / ceiling beside (median; range)
+     - in situ
+   * - Montezuma's Revenge, 8 + 1 envs, before
+     - 3,478 steps/s
+     - 3,016
+     - 763
+     - **0.800** (0.780-0.833)
+     - 0.758
+   * - Montezuma's Revenge, after (buffer kept)
+     - 3,558
+     - 3,057
+     - 839
+     - **0.836** (0.755-0.844)
+     - 0.721
+   * - FetchPickAndPlace, 16 + 2 envs, before
+     - 1,436
+     - 969
+     - 22,344
+     - **0.606** (0.521-0.789)
+     - 0.826
+   * - FetchPickAndPlace, after (buffer kept, heap frozen)
+     - 1,288
+     - 669
+     - 19,810
+     - **0.613** (0.453-0.723)
+     - 0.822
+
+(The in-situ column divides the collection of the one trained batch after the ten by the
+simulator's cost in it; with one batch it moves with the machine as the table shows.)
+Montezuma's Revenge gains the 0.036 the copy cost and is at 0.84, under the 0.85 of
+issue 35; Fetch's change is inside the noise. On Fetch the raw-env ceiling cannot be met
+by any loop: MuJoCo steps the curriculum's states (the block in the gripper, contacts)
+at 669-969 steps/s against 1,288-1,436 for random actions from the reset state, so with no
+overhead at all collection would reach 1 / (1.026 / 969 + 1 / 22,344) = 906 steps/s, 0.67
+of the raw ceiling of 1,349. Against the simulator's cost in the states it visits, Fetch
+collection is at 0.82-0.83; the rest (0.23 ms a frame) is TorchRL's per-step tensordict
+work of 128 batched steps, the batched env's per-env Python (action perturbation,
+curriculum bookkeeping: about 0.6 ms a batched step) and the restores of the curriculum's
+starts.
+
 Side by side with TorchRL's own PPO
 -----------------------------------
 
