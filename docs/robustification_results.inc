@@ -995,7 +995,9 @@ before and after in one pause of the exploration run:
 * :meth:`~torchrl_goexplore.learning.trainer.LearningLoop.train_and_close` (the command
   line's loop) runs with the setup's ~400k objects frozen out of the garbage collector
   (:func:`~torchrl_goexplore.learning.trainer.frozen_heap`): on Fetch a full collection
-  walked them for 0.28 s every third batch or so.
+  walked them for 0.28-0.34 s once every 3-6 batches. Timed with ``gc.callbacks`` over six
+  Fetch iterations each (16 + 2 envs): 0.374 s in the collector (84 collections, one full)
+  without, 0.031 s (82, none full) with.
 
 ::
 
