@@ -179,10 +179,49 @@ processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma -
 (1 and 2), the median frames to level 1 40.7M** (the median of 35.9M, 40.7M and more than
 50M), below the preprint's 57.6M on average. The median score at 50M frames is 26,300.
 The defaults were kept: the variants (16-pixel columns, ``--edge-neighbours same-room``,
-``--counter-reset store``) have one seed each at 50M (seed 0, below), so the measured
-choice among them over three seeds is not made yet. The histories of the runs whose
-folders survive are in ``docs/data/mr_50m/`` (seed 2's, ``seed2_defaults.json``), for
+``--counter-reset store``) are measured on seed 0 only so far (the seed the defaults did
+not solve), so the measured choice among them over three seeds is not made yet. The
+histories of the runs whose folders survive are in ``docs/data/mr_50m/`` (seed 2's,
+``seed2_defaults.json``; the variants' ``seed0_<variant>.json``), for
 ``goexplore plot ... --out`` comparisons.
+
+**The variants on seed 0, two workers, 50M frames** (2026-12-24; the rules of the runs
+that solved level 1 on seed 0 before 12-16, each run stopped at its first level-2 cell
+where it finds one, which ``--resume`` continues bit-exactly)::
+
+    goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --workers 2 --edge-neighbours same-room --counter-reset store --out runs/mr-b-s0
+
+.. list-table::
+   :header-rows: 1
+
+   * - variant
+     - level 1 solved
+     - at the end: best score, cells, rooms
+     - wall time, frames/s
+   * - defaults (8-pixel columns, wrap, counters reset after the iteration)
+     - not by 50M
+     - 14,500; 2,960 cells; 22 rooms
+     - (one worker to 12M, then resumed; see below)
+   * - ``--edge-neighbours same-room --counter-reset store`` (8-pixel columns)
+     - **not by 50M**
+     - 12,500; 3,042 cells; 22 rooms (score at 12,500 from 24.0M frames)
+     - 4,095 s (12,210 frames/s; paused about 10 minutes for benchmarks, shared with
+       profiling)
+   * - ``--x-repeat 1 --edge-neighbours same-room --counter-reset store`` (16-pixel columns)
+     - **41.6M frames** (the first history entry on level 2 at 41,577,236; the run stopped
+       there)
+     - 17,500 (a cell of level 2); 1,902 cells; 24 rooms + 1 of level 2 at 41.67M
+     - 2,194 s to 41.67M (18,994 frames/s, alone)
+
+On this seed with two workers the 8-pixel rules of before 12-16 do no better than the
+defaults (both stay in level 1's 22 rooms), while the same rules with 16-pixel columns
+solve level 1 at 41.6M frames, the first setting to solve seed 0 with two workers. (The
+one-worker 8-pixel run below, with the rules of before 12-16, solved it at 32.1M: the
+worker count changes every draw, so it is another sample of the same seed number.) The
+16-pixel run is one seed; seeds 1 and 2 of it, and a fresh two-worker run of the defaults
+on seed 0, decide the defaults::
+
+    goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --workers 2 --x-repeat 1 --edge-neighbours same-room --counter-reset store --out runs/mr-c-s0
 
 Seed 2 (2026-12-24): the score stayed at 6,700 from 5.4M to 9.0M frames and at 13,500 from
 31.2M to 40.7M, with 22 rooms from 5.3M frames; the last two rooms of level 1 and the

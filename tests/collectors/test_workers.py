@@ -159,3 +159,16 @@ def test_a_killed_ray_worker_is_reported(local_ray):
             worker.result()
     finally:
         worker.close()
+
+
+def test_a_result_left_unread_is_not_taken_for_the_next_calls():
+    """An interrupt while the driver waits (Ctrl-C in a collector's iteration) leaves a
+    worker's answer in its pipe; the next call must get its own answer, not that one."""
+    worker = ProcessWorker(ExplorationKernel, 0, _kwargs(), timeout=120)
+    try:
+        worker.submit("random_state")  # its answer is never read
+        worker.submit("start_cell")
+        cell, snapshot, *_ = worker.result()
+        assert isinstance(snapshot, bytes) and isinstance(cell, int)
+    finally:
+        worker.close()

@@ -183,12 +183,18 @@ class ProcessWorker(Worker):
         self.proc = ctx.Process(target=_serve, args=(child, payload), daemon=True)
         self.proc.start()
         child.close()
+        self._awaiting = False  # a call was sent whose result has not been read
 
     def submit(self, method: str, *args: Any) -> None:
+        if self._awaiting:
+            # the last call's result was never read (an interrupt in the caller's wait):
+            # read it now, or this call would receive it as its own
+            self.result()
         try:
             self.conn.send((method, args))
         except (BrokenPipeError, OSError) as err:
             raise self._died() from err
+        self._awaiting = True
 
     def _died(self) -> WorkerError:
         self.proc.join(timeout=1)
@@ -211,6 +217,7 @@ class ProcessWorker(Worker):
             status, value = self.conn.recv()
         except (EOFError, OSError) as err:
             raise self._died() from err
+        self._awaiting = False
         if status == "error":
             raise WorkerError(f"worker {self.index} failed:\n{value}")
         return value

@@ -175,19 +175,25 @@ def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: 
     logger = make_logger(config.get("logger", "csv"), run.path, "logs")
     bar = tqdm(total=config["frames"], initial=collector.frames, unit="frame", unit_scale=True)
     status = "finished"
-    # SIGTERM (e.g. a job scheduler's time limit) ends the run like Ctrl-C: with a checkpoint
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # SIGTERM (a job scheduler's time limit) and a first Ctrl-C end the run after the
+    # iteration in flight, with a checkpoint: the workers' draws then stand where the archive
+    # does, so a resume continues bit-exactly; a second Ctrl-C stops at once
+    stop = StopRequest()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         if not run.has_checkpoint():
             commit_checkpoint(collector, config, run)
         try:
-            _explore_loop(collector, config, run, logger, bar)
+            _explore_loop(collector, config, run, logger, bar, stop)
         except KeyboardInterrupt:
+            stop.requested = True
+        if stop.requested:
             status = "interrupted"
         _log(logger, collector, collector.stats())
         summary = commit_checkpoint(collector, config, run, status)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         bar.close()
         collector.close()
     if collector.history:
@@ -198,14 +204,35 @@ def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: 
     return summary
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+class StopRequest:
+    """A signal handler that asks the run loop to stop after the iteration in flight.
+
+    The first SIGTERM or SIGINT marks :attr:`requested`; a second SIGINT raises
+    ``KeyboardInterrupt`` at once.
+
+    Examples:
+        >>> import signal
+        >>> stop = StopRequest()
+        >>> stop(signal.SIGTERM, None)
+        >>> stop.requested
+        True
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
 
 
-def _explore_loop(collector, config, run, logger, bar) -> None:
+def _explore_loop(collector, config, run, logger, bar, stop_request: StopRequest) -> None:
     last_checkpoint = time.monotonic()
     show_success = run_task(config).progress_postfix_success()
     for _ in collector:
+        if stop_request.requested:
+            break
         bar.update(collector.frames - bar.n)
         stats = collector.stats()
         bar.set_postfix(explore_postfix(stats, fetch=show_success))
