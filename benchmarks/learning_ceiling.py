@@ -20,12 +20,11 @@ The collection ceiling is one env step plus its share of a batched forward,
 update's rate in collected frames a second. ``collection_fraction_beside``: the median
 over ``--collect-batches`` batches of each one's collection against the ceiling measured
 again right before it (``--raw-steps-per-batch`` raw env steps and as many forward env
-steps), two rates taken seconds apart rather than minutes, as the machine's speed drifts. Beside it,
-``*_in_situ``: the gymnasium steps
-timed inside the measured collection (``SimulatorClock``), which cost what the visited
-states cost and include the actions a restore replays, in place of the raw env's. Prints
-one JSON line; ``--profile`` prints the top functions of one collection and one
-optimisation to stderr (cProfile).
+steps), two rates taken seconds apart rather than minutes, as the machine's speed
+drifts. Beside it, ``*_in_situ``: the gymnasium steps timed inside the measured
+collection (``SimulatorClock``), which cost what the visited states cost and include the
+actions a restore replays, in place of the raw env's. Prints one JSON line; ``--profile``
+prints the top functions of one collection and one optimisation to stderr (cProfile).
 
     python benchmarks/learning_ceiling.py --demos runs/fetch0-demos10 --num-envs 16 --sil-envs 2 \
         --minibatches 4

@@ -42,7 +42,8 @@ def frozen_heap() -> Iterator[None]:
 
     A trainer's setup leaves some 400k tracked objects (simulators, demonstrations,
     networks, specs) that live as long as the run; without this, every full collection
-    walks them again (0.28 s every few batches on Fetch, about 2-3% of its collection).
+    walks them again (on Fetch, 16 + 2 envs: 0.28-0.34 s once every 3-6 batches; 0.374 s
+    of collection over six iterations without, 0.031 s with).
     Objects made inside the block are collected as usual.
 
     Examples:
