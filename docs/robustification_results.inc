@@ -1051,6 +1051,22 @@ work of 128 batched steps, the batched env's per-env Python (action perturbation
 curriculum bookkeeping: about 0.6 ms a batched step) and the restores of the curriculum's
 starts.
 
+A curriculum start on Montezuma's Revenge no longer resets the emulator before restoring
+the demonstration's state: ALE's reset runs about 17 emulator steps (5 ms), and the
+restored state holds the episode's frame counters, so where the gymnasium env is a bare
+``AtariEnv`` without sticky actions (:meth:`SnapshotBackend.restore_starts_episode
+<torchrl_goexplore.envs.snapshot.SnapshotBackend.restore_starts_episode>`) the batched env
+restores alone; each env's first reset, seeded resets and starts from the true start still
+reset. The episodes are the same (``tests/robustify/test_batched_env.py`` compares every
+step with the transform stack, which resets first, and counts the resets). The profile of
+2026-12-24 put those resets at 1.7% of a batch. Measured 2026-12-25 (the exploration run
+paused, two rounds alternating the code before and after, ``learning_ceiling.py --demos
+runs/mr-key --iterations 1 --collect-batches 10`` as above): ``collection_fraction_beside``
+0.849 and 0.803 before, 0.826 and 0.835 after; the 20 per-batch fractions of each side
+have medians 0.829 and 0.835, ranges 0.71-0.98 and 0.70-1.06, and the raw env moved from
+3,072 to 2,044 steps/s between the rounds. The change is under the machine's noise that
+day; Montezuma's Revenge stays at about 0.83-0.84 of the ceiling.
+
 Side by side with TorchRL's own PPO
 -----------------------------------
 

@@ -173,6 +173,38 @@ def test_ale_backend_round_trip_ram():
     np.testing.assert_array_equal(backend.observation(env), ram)
 
 
+def test_ale_restore_alone_continues_as_after_a_reset():
+    env = make_atari("ALE/MontezumaRevenge-v5")
+    backend = ALEBackend()
+    assert backend.restore_starts_episode(env)
+    snap = backend.snapshot(_stepped(env, [0, 3, 3, 11] * 15))
+    actions = [3, 3, 1, 4, 11, 0] * 10
+
+    def continuation():
+        out = [env.step(a)[:2] for a in actions]
+        ale = env.unwrapped.ale
+        return out, ale.getEpisodeFrameNumber(), ale.getFrameNumber()
+
+    _stepped(env, [5] * 200)  # somewhere else, mid-episode
+    backend.load(env, snap)
+    alone = continuation()
+    env.reset()
+    backend.load(env, snap)
+    after_reset = continuation()
+    for (obs_a, r_a), (obs_b, r_b) in zip(alone[0], after_reset[0], strict=True):
+        np.testing.assert_array_equal(obs_a, obs_b)
+        assert r_a == r_b
+    assert alone[1:] == after_reset[1:]
+
+
+def test_ale_restore_alone_refused_with_sticky_actions_or_wrappers():
+    backend = ALEBackend()
+    sticky = make_atari("ALE/MontezumaRevenge-v5", repeat_action_probability=0.25)
+    assert not backend.restore_starts_episode(sticky)
+    limited = gym.wrappers.TimeLimit(make_atari("ALE/MontezumaRevenge-v5"), 100)
+    assert not backend.restore_starts_episode(limited)
+
+
 def test_ale_fingerprint_distinguishes_games():
     backend = ALEBackend()
     pong, mr = make_atari("ALE/Pong-v5"), make_atari("ALE/MontezumaRevenge-v5")

@@ -29,14 +29,30 @@ def demos_replayed(demos):
     return any(int(d["snapshot_every"][0]) > 1 for d in demos)
 
 
-def _compare(task, demos, config, actions, starts, virtual):
-    """Steps both stacks with the same actions (resetting done envs) and compares them."""
+def _count_resets(envs):
+    """Counts the gymnasium resets of ``envs`` in the list it returns (one entry per env)."""
+    counts = [0] * len(envs)
+    for b, env in enumerate(envs):
+
+        def counted(*args, _reset=env.reset, _b=b, **kwargs):
+            counts[_b] += 1
+            return _reset(*args, **kwargs)
+
+        env.reset = counted
+    return counts
+
+
+def _compare(task, demos, config, actions, starts, virtual, resets=None):
+    """Steps both stacks with the same actions (resetting done envs) and compares them;
+    ``resets`` (a list) receives the batched env's gymnasium resets of each env."""
     envs = {
         stack: make_robustify_env(
             task, demos, torch.tensor(starts), torch.tensor([virtual]), config, stack=stack
         )
         for stack in ("batched", "serial")
     }
+    if resets is not None:
+        counts = _count_resets(envs["batched"].base_env.envs)
     try:
         assert isinstance(envs["batched"].base_env, RobustifyBatchedEnv)
         for name in ("full_observation_spec", "full_action_spec", "full_done_spec"):
@@ -53,6 +69,8 @@ def _compare(task, demos, config, actions, starts, virtual):
             dones += int(outs["batched"]["next", "done"].sum())
         # starts restored from memory (StartSnapshots) equal the transforms' replayed ones
         assert envs["batched"].base_env.start_states.hits > 0 or not demos_replayed(demos)
+        if resets is not None:
+            resets[:] = counts
         return dones, outs["batched"]
     finally:
         for env in envs.values():
@@ -93,9 +111,14 @@ def test_montezuma_same_as_serial_stack():
     config = RobustifyConfig(num_envs=2, num_sil_envs=1, warmup=8, noop_max=6, seed=2)
     config = config.resolved(task)
     actions = [torch.as_tensor(rng.integers(0, 18, 3)) for _ in range(70)]
-    dones, out = _compare(task, [demo], config, actions, [40], virtual=0.5)
+    resets = []
+    dones, out = _compare(task, [demo], config, actions, [40], virtual=0.5, resets=resets)
     assert dones >= 3
     assert out["next", "pixels"].shape == (3, 12, 105, 80)  # 4 stacked RGB frames
+    # a demonstration start restores without the ALE reset before it (the serial stack
+    # resets first), and the episodes are the same
+    assert sum(resets) < dones + 3
+    assert all(r >= 1 for r in resets)
 
 
 def test_robustify_env_checks_its_arguments():

@@ -222,6 +222,12 @@ class SnapshotBackend(abc.ABC):
         """A fixed snapshot size (bytes) that holds any snapshot of ``env``."""
         return 16384
 
+    def restore_starts_episode(self, env: Any) -> bool:
+        """Whether a restore alone puts ``env`` where a reset and then the restore would,
+        with no random stream left where the reset would have left it: then a caller that
+        restores right after a reset may skip the reset. ``False`` unless a backend knows."""
+        return False
+
     def snapshot(self, env: Any, size: int | None = None) -> np.ndarray:
         """Clones ``env`` into a snapshot array (see :func:`encode_snapshot`)."""
         return encode_snapshot(

@@ -108,6 +108,13 @@ class ALEBackend(SnapshotBackend):
         """16 kB for RAM observations, 64 kB with the screen of pixel observations."""
         return 16384 if self._obs_type(env) == "ram" else 65536
 
+    def restore_starts_episode(self, env: Any) -> bool:
+        """``True`` for a bare ``AtariEnv`` without sticky actions: the state holds the
+        episode's frame counters, and ALE's reset draws only the sticky-action stream (a
+        wrapper may keep episode state of its own, such as a time limit's count)."""
+        u = _unwrapped(env)
+        return env is u and float(u.ale.getFloat("repeat_action_probability")) == 0.0
+
     def clone(self, env: Any) -> bytes:
         u = _unwrapped(env)
         state = u.ale.cloneState().serialize()

@@ -28,6 +28,7 @@ from torchrl.envs import EnvBase, TransformedEnv
 
 from torchrl_goexplore.data.demos import StartSnapshots
 from torchrl_goexplore.envs.actions import ActionPerturbation
+from torchrl_goexplore.envs.snapshot_backends import find_backend
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.episodes import ROLES, DemoStarts, run_noops, start_settings
 from torchrl_goexplore.robustify.single_env import make_train_env
@@ -115,6 +116,10 @@ class RobustifyBatchedEnv(EnvBase):
         self.start_states = StartSnapshots(self.demos)
         self._make_specs(task, demos, config, n)
         self.envs = [task.gym_env() for _ in range(n)]
+        # where a restore alone starts an episode, a curriculum start skips the reset before
+        # it (an ALE reset costs about 17 emulator steps); each env's first reset still runs
+        self._restore_skips_reset = [find_backend(e).restore_starts_episode(e) for e in self.envs]
+        self._was_reset = [False] * n
         self.starts = [
             DemoStarts(
                 demos, role=role, seed=stream_seed(seed, "choices"), **start_settings(config)
@@ -185,10 +190,13 @@ class RobustifyBatchedEnv(EnvBase):
     def _reset_one(self, b: int) -> None:
         env = self.envs[b]
         seed, self._reset_seeds[b] = self._reset_seeds[b], None
-        obs, _ = env.reset() if seed is None else env.reset(seed=seed)
         self.perturbations[b].reset()
         starts = self.starts[b]
         i0 = starts.begin(self.start_points, float(self.virtual_prob.reshape(-1)[0]))
+        restore_alone = i0 is not None and seed is None and self._was_reset[b]
+        if not (restore_alone and self._restore_skips_reset[b]):
+            obs, _ = env.reset() if seed is None else env.reset(seed=seed)
+            self._was_reset[b] = True
         if i0 is not None:
             obs = self.start_states.restore(env, starts.episode.demo, i0)
         elif self.config.noop_max:
