@@ -57,6 +57,29 @@ def test_success_reward_and_termination_at_the_goal():
     assert far.step(np.zeros(2))[1:4] == (0.0, False, False)
 
 
+@pytest.mark.parametrize("end", [True, False])
+def test_an_ant_off_the_floor_ends_the_episode(end):
+    import mujoco
+
+    env = MazeEnvFactory("AntMaze_UMaze-v5", end_when_unhealthy=end)()
+    env.reset()
+    assert not env.step(np.zeros(8))[2]  # standing: healthy
+    ant = env.unwrapped.ant_env
+    ant.data.qpos[2] = 2.5  # the torso above the 2 m walls, as held torques throw it
+    mujoco.mj_forward(ant.model, ant.data)
+    _, reward, terminated, truncated, _ = env.step(np.zeros(8))
+    assert (reward, terminated, truncated) == (0.0, end, False)
+
+
+def test_healthy_end_needs_an_ant():
+    inner = MazeEnvFactory("PointMaze_UMaze-v3")().env
+    with pytest.raises(ValueError, match="end_when_unhealthy needs an AntMaze"):
+        FixedRouteWrapper(inner, (3, 1), (1, 1), seed=0, end_when_unhealthy=True)
+    point = MazeEnvFactory("PointMaze_UMaze-v3", end_when_unhealthy=True)()  # ignored there
+    point.reset()
+    assert not point.step(np.zeros(2))[2]
+
+
 def test_time_limit_defaults_to_the_env():
     assert MazeEnvFactory("PointMaze_Large-v3").time_limit() == 800
     env = MazeEnvFactory("PointMaze_UMaze-v3", max_episode_steps=5)()

@@ -5,8 +5,12 @@ reset options name them, and add uniform noise (a quarter of a maze cell) to bot
 Go-Explore a run has one start and one goal: :class:`FixedRouteWrapper` resets every
 episode with the run's seed and route, so every reset lands on the same start position
 and the same goal, and the episode ends on success (the maze's own ``continuing_task=False``:
-reward 1 and ``terminated`` within 0.45 of the goal, reward 0 elsewhere).
-:class:`MazeEnvFactory` builds that env, picklable for exploration workers.
+reward 1 and ``terminated`` within 0.45 of the goal, reward 0 elsewhere). On AntMaze it
+also ends the episode where the ant leaves the height range of gymnasium's Ant
+(``healthy_z_range``, 0.2-1.0 m for the torso), which AntMaze itself ignores: held, saturated
+random torques throw the ant up to 2.7 m, over the 2 m walls, and exploration then maps the
+floor around the maze. :class:`MazeEnvFactory` builds that env, picklable for exploration
+workers.
 """
 
 from __future__ import annotations
@@ -66,6 +70,12 @@ class FixedRouteWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         start, goal: ``(row, column)`` cells of the maze map.
         seed: the reset seed that fixes the start and goal positions.
         start_seed: when given, the seed of a generator of per-episode start noise.
+        end_when_unhealthy: AntMaze: ``terminated`` where the inner Ant is not
+            ``is_healthy`` (its torso outside ``healthy_z_range``, or a state not finite).
+
+    Raises:
+        ValueError: a cell outside the maze or in a wall; ``end_when_unhealthy`` on a maze
+            without an ant.
     """
 
     def __init__(
@@ -75,11 +85,22 @@ class FixedRouteWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         goal: tuple[int, int],
         seed: int,
         start_seed: int | None = None,
+        end_when_unhealthy: bool = False,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
-            self, start=start, goal=goal, seed=seed, start_seed=start_seed
+            self,
+            start=start,
+            goal=goal,
+            seed=seed,
+            start_seed=start_seed,
+            end_when_unhealthy=end_when_unhealthy,
         )
         gym.Wrapper.__init__(self, env)
+        self._ant = getattr(env.unwrapped, "ant_env", None) if end_when_unhealthy else None
+        if end_when_unhealthy and self._ant is None:
+            raise ValueError(
+                f"end_when_unhealthy needs an AntMaze env, got {type(env.unwrapped).__name__}"
+            )
         maze = env.unwrapped.maze
         for name, cell in (("start", start), ("goal", goal)):
             row, col = cell
@@ -108,7 +129,12 @@ class FixedRouteWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, info
 
     def step(self, action):
-        return self.env.step(np.asarray(action, dtype=np.float64))
+        obs, reward, terminated, truncated, info = self.env.step(
+            np.asarray(action, dtype=np.float64)
+        )
+        if self._ant is not None and not self._ant.is_healthy:
+            terminated = True
+        return obs, reward, terminated, truncated, info
 
 
 @dataclass
@@ -121,6 +147,8 @@ class MazeEnvFactory:
         max_episode_steps: the time limit (``None``: the env's, 800 for PointMaze_Large).
         start, goal: ``(row, column)`` cells; ``None``: the layout's :data:`MAZE_ROUTES`.
         start_seed: draw the start's noise afresh at every reset from this seed.
+        end_when_unhealthy: AntMaze only (ignored on PointMaze): end the episode where the
+            ant's torso leaves 0.2-1.0 m (see :class:`FixedRouteWrapper`).
 
     Examples:
         >>> env = MazeEnvFactory("PointMaze_Large-v3", seed=0)()
@@ -138,6 +166,7 @@ class MazeEnvFactory:
     start: tuple[int, int] | None = None
     goal: tuple[int, int] | None = None
     start_seed: int | None = None
+    end_when_unhealthy: bool = True
     kwargs: dict[str, Any] = field(default_factory=dict)
 
     def route(self) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -166,4 +195,7 @@ class MazeEnvFactory:
             disable_env_checker=True,
             **self.kwargs,
         )
-        return FixedRouteWrapper(env, start, goal, self.seed, self.start_seed)
+        ant = self.env_id.startswith("AntMaze_")
+        return FixedRouteWrapper(
+            env, start, goal, self.seed, self.start_seed, self.end_when_unhealthy and ant
+        )
