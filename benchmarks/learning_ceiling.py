@@ -267,8 +267,9 @@ def main() -> None:
     forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
 
     if args.profile:
-        profile(trainer.collect, "collection (one batch)")
-        profile(lambda: trainer._optimise(trainer.collect()), "collection + optimisation")
+        # the training loop's collection: the collector's own buffer, no copy
+        profile(lambda: trainer.collect(reuse=True), "collection (one batch)")
+        profile(lambda: trainer._optimise(trainer.collect(reuse=True)), "collection + optimisation")
     beside = collection_beside_ceiling(
         trainer, raw_env, step, args.collect_batches, args.raw_steps_per_batch
     )

@@ -1067,6 +1067,20 @@ have medians 0.829 and 0.835, ranges 0.71-0.98 and 0.70-1.06, and the raw env mo
 3,072 to 2,044 steps/s between the rounds. The change is under the machine's noise that
 day; Montezuma's Revenge stays at about 0.83-0.84 of the ceiling.
 
+Where the rest of a Montezuma's Revenge batch goes after these changes (``python
+benchmarks/learning_ceiling.py --demos runs/mr-key --iterations 1 --profile``, the
+collection profiled as the training loop runs it, with the collector's own buffer;
+2026-12-25, beside a two-worker exploration run): 2.71 s for a batch of 9 x 128 steps, of
+which the policy's convolutions 0.63 s, its linear layers 0.39 s and its GRU 0.33 s (50%),
+ALE 0.43 s (16%), and two layout changes of the frames 0.13 s (5%): ``DownsampleFrames``
+writes channel-first frames because TorchRL's ``CatFrames`` stacks into a channel-first
+buffer whatever it is given, and the policy turns the stack back to channels-last for
+oneDNN's convolutions (0.34 ms a step of 9 envs in isolation; the bf16 convolutions on a
+channel-first input cost the same 3.4 ms with the change folded in, the float32 ones 10.4
+against 6.1 ms). Keeping the frames channels-last from the emulator to the network would
+need a frame stack of our own in place of ``CatFrames``; at 2-5% of a batch, inside the
+day's noise, it is not done.
+
 Side by side with TorchRL's own PPO
 -----------------------------------
 
