@@ -31,8 +31,17 @@ plain loop (``replay_loop``: the same start states and actions, the same RAM cel
 archive rule, no TorchRL): the same emulator work, so ``replay_ratio`` (the collector's
 rate over the replay's, median over rounds) is the library's cost alone.
 
+With ``--scaling`` the rounds compare the collector with ``--workers`` workers (on
+``--backend``) against one worker in this process instead of the plain loop, same seed in a
+round, the order alternating; ``scaling`` is the median of the rounds' rate ratios and
+``pooled_scaling`` that of their pooled rates. One worker and two explore different
+archives from the same seed (the workers' draws differ), so with ``--vary-seed`` the
+figure is not that of one pair of archives.
+
     python benchmarks/explore_throughput.py --env ALE/MontezumaRevenge-v5 --frames 400000 \
         --workers 1 --rounds 3
+    python benchmarks/explore_throughput.py --frames 1200000 --workers 2 --backend ray \
+        --scaling --vary-seed --rounds 4
 """
 
 from __future__ import annotations
@@ -248,6 +257,39 @@ def collector_run(
     return loop_result(collector.frames, seconds, stats["cells"])
 
 
+def scaling(args: argparse.Namespace) -> dict:
+    """Rounds of one in-process worker against ``args.workers`` workers (alternating)."""
+    names = {"one_worker": 1, "workers": args.workers}
+    rounds = []
+    for index in range(args.rounds):
+        seed = args.seed + index if args.vary_seed else args.seed
+        runs: dict = {"seed": seed}
+        order = list(names) if index % 2 == 0 else list(reversed(names))
+        for name in order:
+            backend = args.backend if names[name] > 1 else "process"
+            runs[name] = collector_run(
+                args.env, args.frames, seed, names[name], args.x_repeat, backend
+            )
+        runs["ratio"] = (
+            runs["workers"]["frames_per_second"] / runs["one_worker"]["frames_per_second"]
+        )
+        rounds.append(runs)
+    pooled = {
+        name: sum(r[name]["frames"] for r in rounds) / sum(r[name]["seconds"] for r in rounds)
+        for name in names
+    }
+    return {
+        "env": args.env,
+        "workers": args.workers,
+        "backend": args.backend,
+        "frames_requested": args.frames,
+        "x_repeat": args.x_repeat,
+        "rounds": rounds,
+        "scaling": statistics.median(r["ratio"] for r in rounds),
+        "pooled_scaling": pooled["workers"] / pooled["one_worker"],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ALE/MontezumaRevenge-v5")
@@ -275,9 +317,19 @@ def main() -> None:
     parser.add_argument(
         "--x-repeat", type=int, default=2, help="Montezuma cells' x stretch (the default 2)"
     )
+    parser.add_argument(
+        "--scaling",
+        action="store_true",
+        help="compare --workers workers with one in-process worker instead of the plain loop",
+    )
     args = parser.parse_args()
     if args.rounds < 1:
         raise SystemExit(f"--rounds must be >= 1, got {args.rounds}")
+    if args.scaling:
+        if args.workers < 2:
+            raise SystemExit(f"--scaling needs --workers >= 2, got {args.workers}")
+        print(json.dumps(scaling(args)))
+        return
     result = {
         "env": args.env,
         "workers": args.workers,
