@@ -178,50 +178,77 @@ processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma -
 **Issue 34's target is met: level 1 solved within 50M frames on two of the three seeds
 (1 and 2), the median frames to level 1 40.7M** (the median of 35.9M, 40.7M and more than
 50M), below the preprint's 57.6M on average. The median score at 50M frames is 26,300.
-The defaults were kept: the variants (16-pixel columns, ``--edge-neighbours same-room``,
-``--counter-reset store``) are measured on seed 0 only so far (the seed the defaults did
-not solve), so the measured choice among them over three seeds is not made yet. The
-histories of the runs whose folders survive are in ``docs/data/mr_50m/`` (seed 2's,
-``seed2_defaults.json``; the variants' ``seed0_<variant>.json``), for
-``goexplore plot ... --out`` comparisons.
 
-**The variants on seed 0, two workers, 50M frames** (2026-12-24; the rules of the runs
-that solved level 1 on seed 0 before 12-16, each run stopped at its first level-2 cell
-where it finds one, which ``--resume`` continues bit-exactly)::
+**The defaults against the rules of the runs that solved level 1 before 12-16** (two
+workers, 50M frames, each run stopped at its first level-2 cell where it finds one, which
+``--resume`` continues bit-exactly; seed 1 of ``x-repeat 1`` was started on 12-24 and
+resumed on 12-25 from its checkpoint at 633k frames, its progress line at 776k-951k frames
+the same as the interrupted process's)::
 
+    goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed S --workers 2 --x-repeat 1 --edge-neighbours same-room --counter-reset store --out runs/mr-c-sS
     goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --workers 2 --edge-neighbours same-room --counter-reset store --out runs/mr-b-s0
 
 .. list-table::
    :header-rows: 1
 
-   * - variant
+   * - variant, seed
      - level 1 solved
      - at the end: best score, cells, rooms
      - wall time, frames/s
-   * - defaults (8-pixel columns, wrap, counters reset after the iteration)
+   * - defaults (8-pixel columns, wrap, counters reset after the iteration), seed 0
      - not by 50M
      - 14,500; 2,960 cells; 22 rooms
      - (one worker to 12M, then resumed; see below)
-   * - ``--edge-neighbours same-room --counter-reset store`` (8-pixel columns)
-     - **not by 50M**
-     - 12,500; 3,042 cells; 22 rooms (score at 12,500 from 24.0M frames)
-     - 4,095 s (12,210 frames/s; paused about 10 minutes for benchmarks, shared with
-       profiling)
-   * - ``--x-repeat 1 --edge-neighbours same-room --counter-reset store`` (16-pixel columns)
+   * - defaults, seed 1
+     - **35.9M frames**
+     - 29,400; 6,236 cells; 46 rooms
+     - (the table above)
+   * - defaults, seed 2
+     - **40.7M frames**
+     - 26,300; 5,483 cells; 44 rooms
+     - (the table above)
+   * - ``--x-repeat 1 --edge-neighbours same-room --counter-reset store`` (16-pixel
+       columns), seed 0
      - **41.6M frames** (the first history entry on level 2 at 41,577,236; the run stopped
        there)
      - 17,500 (a cell of level 2); 1,902 cells; 24 rooms + 1 of level 2 at 41.67M
      - 2,194 s to 41.67M (18,994 frames/s, alone)
+   * - the same, seed 1
+     - **not by 50M**
+     - 11,500 (from 37.7M frames); 1,626 cells; 22 rooms (from 3.2M frames)
+     - about 53 minutes of running (15.7k frames/s, beside benchmarks, and paused 8
+       minutes for one)
+   * - the same, seed 2
+     - **not by 50M**
+     - 13,500 (from 46.7M frames); 1,624 cells; 22 rooms (from 10.1M frames)
+     - 3,401 s (14,706 frames/s; beside the test suite and ``make demo`` for 30 minutes)
+   * - ``--edge-neighbours same-room --counter-reset store`` (8-pixel columns), seed 0
+     - **not by 50M**
+     - 12,500; 3,042 cells; 22 rooms (score at 12,500 from 24.0M frames)
+     - 4,095 s (12,210 frames/s; paused about 10 minutes for benchmarks, shared with
+       profiling)
 
-On this seed with two workers the 8-pixel rules of before 12-16 do no better than the
-defaults (both stay in level 1's 22 rooms), while the same rules with 16-pixel columns
-solve level 1 at 41.6M frames, the first setting to solve seed 0 with two workers. (The
-one-worker 8-pixel run below, with the rules of before 12-16, solved it at 32.1M: the
-worker count changes every draw, so it is another sample of the same seed number.) The
-16-pixel run is one seed; seeds 1 and 2 of it, and a fresh two-worker run of the defaults
-on seed 0, decide the defaults::
+**The defaults stay, by the measured rule** (the variant that solves level 1 on the most
+seeds, ties to fewer frames): the defaults solve level 1 on two of three seeds (median
+40.7M frames), the 16-pixel rules of before 12-16 on one (seed 0, 41.6M), and the 8-pixel
+rules of before 12-16 not on seed 0. On seeds 1 and 2 the 16-pixel rules stay in level
+1's 22 rooms with a third of the defaults' cells (1,624-1,626 against 5,483-6,236 for the
+defaults, which reached level 2 there), climbing the score in steps (seed 1: 5,700 from 8.0M
+to 29.3M frames, then 6,000 to 11,500 by 37.7M; seed 2: 7,100 from 18.6M to 32.2M, then
+8,000 to 13,500 by 46.7M). Whatever seeds 0 of the defaults (with two workers from the
+start) and 1 and 2 of the 8-pixel rules of before 12-16 give, the defaults keep at least
+the count of the 16-pixel variant with fewer frames; the 8-pixel variant could tie the
+defaults only by solving seeds 1 and 2 (not run yet). (The one-worker 8-pixel run below,
+with the rules of before 12-16, solved seed 0 at 32.1M: the worker count changes every
+draw, so it is another sample of the same seed number.) The histories are in
+``docs/data/mr_50m/`` (``seed2_defaults.json``; the variants'
+``seedS_<variant>.json``), for ``goexplore plot ... --out`` comparisons. The 16-pixel
+variant's three seeds (``goexplore plot docs/data/mr_50m/seed{0,1,2}_x1_same-room_store.json
+--out docs/images/mr_50m_x1_seeds.png``: each curve, their median and range; seed 0 stops
+at its level-2 cell at 41.7M frames):
 
-    goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --workers 2 --x-repeat 1 --edge-neighbours same-room --counter-reset store --out runs/mr-c-s0
+.. image:: images/mr_50m_x1_seeds.png
+   :width: 100%
 
 Seed 2 (2026-12-24): the score stayed at 6,700 from 5.4M to 9.0M frames and at 13,500 from
 31.2M to 40.7M, with 22 rooms from 5.3M frames; the last two rooms of level 1 and the
