@@ -250,7 +250,7 @@ at its level-2 cell at 41.7M frames):
 .. image:: images/mr_50m_x1_seeds.png
    :width: 100%
 
-Seed 2 (2026-12-24): the score stayed at 6,700 from 5.4M to 9.0M frames and at 13,500 from
+The defaults' seed 2 (2026-12-24): the score stayed at 6,700 from 5.4M to 9.0M frames and at 13,500 from
 31.2M to 40.7M, with 22 rooms from 5.3M frames; the last two rooms of level 1 and the
 first cell of level 2 came within 0.1M frames at 40.7M, and the score went from 13,500 to
 20,500 by 41.2M:
