@@ -153,7 +153,8 @@ position of the skull), before it went on.
 **Montezuma's Revenge, domain knowledge, 50M frames, the defaults on three seeds**
 (8-pixel columns, the wrapping neighbours, counters reset after the iteration; two worker
 processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames
-50000000 --seed S --workers 2 --out runs/mr-sS-50m``, seed 0 a 12M run resumed):
+50000000 --seed S --workers 2 --out runs/mr-sS-50m``; seed 0 run again on 2026-12-25 with two
+workers from the start, and stopped at its first level-2 cell):
 
 .. list-table::
    :header-rows: 1
@@ -163,9 +164,12 @@ processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma -
      - at 50M frames: best score, cells, rooms
      - wall time, frames/s
    * - 0
-     - **not by 50M**
-     - 14,500; 2,960 cells; 22 rooms of level 1
-     - one worker to 12M, then resumed (before the resumes were bit-exact)
+     - **28.3M frames** (the first history entry on level 2 at 28,268,912; the run stopped
+       at 28.56M)
+     - at 28.56M: 18,500; 3,421 cells; 24 rooms + level 2
+     - 1,502 s to 28.56M (19,018 frames/s, alone). An earlier run of seed 0 (one worker to
+       12M, then resumed with two, before the resumes were bit-exact) had not solved it by
+       50M: 14,500, 2,960 cells, 22 rooms
    * - 1
      - **35.9M frames** (74 minutes)
      - 29,400; 6,236 cells; 46 rooms (24 + 22 of level 2)
@@ -175,9 +179,15 @@ processes; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma -
      - 26,300 (best cell 28,500); 5,483 cells; 44 rooms (24 + 20 of level 2)
      - 4,490 s (11,139 frames/s, shared with other runs throughout; 30k alone)
 
-**Issue 34's target is met: level 1 solved within 50M frames on two of the three seeds
-(1 and 2), the median frames to level 1 40.7M** (the median of 35.9M, 40.7M and more than
-50M), below the preprint's 57.6M on average. The median score at 50M frames is 26,300.
+**Issue 34's target is met: level 1 solved within 50M frames on all three seeds, the
+median frames to level 1 35.9M** (28.3M, 35.9M, 40.7M), below the preprint's 57.6M on
+average. Seeds 0 and 2 of the defaults (``goexplore plot
+docs/data/mr_50m/seed0_defaults.json docs/data/mr_50m/seed2_defaults.json --out
+docs/images/mr_50m_defaults_seeds.png``; seed 0 stops at 28.56M, seed 1's history is not
+kept):
+
+.. image:: images/mr_50m_defaults_seeds.png
+   :width: 100%
 
 **The defaults against the rules of the runs that solved level 1 before 12-16** (two
 workers, 50M frames, each run stopped at its first level-2 cell where it finds one, which
@@ -196,9 +206,9 @@ the same as the interrupted process's)::
      - at the end: best score, cells, rooms
      - wall time, frames/s
    * - defaults (8-pixel columns, wrap, counters reset after the iteration), seed 0
-     - not by 50M
-     - 14,500; 2,960 cells; 22 rooms
-     - (one worker to 12M, then resumed; see below)
+     - **28.3M frames**
+     - 18,500 at 28.56M; 3,421 cells; 24 rooms + level 2
+     - (the table above)
    * - defaults, seed 1
      - **35.9M frames**
      - 29,400; 6,236 cells; 46 rooms
@@ -229,20 +239,18 @@ the same as the interrupted process's)::
        profiling)
 
 **The defaults stay, by the measured rule** (the variant that solves level 1 on the most
-seeds, ties to fewer frames): the defaults solve level 1 on two of three seeds (median
-40.7M frames), the 16-pixel rules of before 12-16 on one (seed 0, 41.6M), and the 8-pixel
+seeds, ties to fewer frames): the defaults solve level 1 on all three seeds (median
+35.9M frames), the 16-pixel rules of before 12-16 on one (seed 0, 41.6M), and the 8-pixel
 rules of before 12-16 not on seed 0. On seeds 1 and 2 the 16-pixel rules stay in level
 1's 22 rooms with a third of the defaults' cells (1,624-1,626 against 5,483-6,236 for the
 defaults, which reached level 2 there), climbing the score in steps (seed 1: 5,700 from 8.0M
 to 29.3M frames, then 6,000 to 11,500 by 37.7M; seed 2: 7,100 from 18.6M to 32.2M, then
-8,000 to 13,500 by 46.7M). Whatever seeds 0 of the defaults (with two workers from the
-start) and 1 and 2 of the 8-pixel rules of before 12-16 give, the defaults keep at least
-the count of the 16-pixel variant with fewer frames; the 8-pixel variant could tie the
-defaults only by solving seeds 1 and 2 (not run yet). (The one-worker 8-pixel run below,
+8,000 to 13,500 by 46.7M). No other variant can reach the defaults' three seeds: the 8-pixel rules of before
+12-16 already failed seed 0 (seeds 1 and 2 of it are not run). (The one-worker 8-pixel run below,
 with the rules of before 12-16, solved seed 0 at 32.1M: the worker count changes every
 draw, so it is another sample of the same seed number.) The histories are in
-``docs/data/mr_50m/`` (``seed2_defaults.json``; the variants'
-``seedS_<variant>.json``), for ``goexplore plot ... --out`` comparisons. The 16-pixel
+``docs/data/mr_50m/`` (``seed0_defaults.json`` and ``seed2_defaults.json``; the variants'
+``seedS_<variant>.json``; seed 1's run of the defaults predates them), for ``goexplore plot ... --out`` comparisons. The 16-pixel
 variant's three seeds (``goexplore plot docs/data/mr_50m/seed{0,1,2}_x1_same-room_store.json
 --out docs/images/mr_50m_x1_seeds.png``: each curve, their median and range; seed 0 stops
 at its level-2 cell at 41.7M frames):
@@ -271,10 +279,14 @@ machine is not measured.
 
 **Montezuma's Revenge, domain knowledge, 50M frames**, seed 0:
 
-With the current defaults (the 12M run of seed 0 above resumed: ``goexplore explore
---resume runs/mr-wrapx2-s0 --frames 50000000``): best score **14,500** at 50.0M frames,
-2,960 cells, the 22 rooms of the 12M run and no more: level 1 was not solved by 50M frames
-on this seed (the score rose from 7,100 at 12M to 10,200 at 38.3M and 14,500 at 46.3M).
+With the current defaults and two workers from the start (2026-12-25, ``goexplore explore
+--env ALE/MontezumaRevenge-v5 --cells montezuma --frames 50000000 --seed 0 --workers 2 --out
+runs/mr-d-s0``, alone on the machine): **level 1 solved at 28.3M frames** (25 minutes); the
+22 rooms of level 1 by 4.0M frames, the score at 5,700 from 4.0M to 18.2M frames and at
+7,100 from 22.6M to 28.3M, then 17,500 at the first level-2 cell and 18,500 at 28.5M. The
+earlier run of the same seed number, one worker to 12M frames and then resumed with two
+(``goexplore explore --resume runs/mr-wrapx2-s0 --frames 50000000``), had not solved it by
+50M: best score 14,500, 2,960 cells, 22 rooms (the worker count changes every draw).
 With the current defaults on **seed 1**, two worker processes, one unbroken run
 (2026-12-22, ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames
 50000000 --seed 1 --workers 2 --out runs/mr-s1-50m``): **level 1 solved at 35.9M frames**
