@@ -287,6 +287,12 @@ runs/mr-d-s0``, alone on the machine): **level 1 solved at 28.3M frames** (25 mi
 earlier run of the same seed number, one worker to 12M frames and then resumed with two
 (``goexplore explore --resume runs/mr-wrapx2-s0 --frames 50000000``), had not solved it by
 50M: best score 14,500, 2,960 cells, 22 rooms (the worker count changes every draw).
+The rooms of the fastest seed at its stop, 28.56M frames (level 1's 24 and the first room
+of level 2):
+
+.. image:: images/mr_s0_defaults_rooms.png
+   :width: 80%
+
 With the current defaults on **seed 1**, two worker processes, one unbroken run
 (2026-12-22, ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells montezuma --frames
 50000000 --seed 1 --workers 2 --out runs/mr-s1-50m``): **level 1 solved at 35.9M frames**
