@@ -165,9 +165,9 @@ workers from the start, and stopped at its first level-2 cell):
      - wall time, frames/s
    * - 0
      - **28.3M frames** (the first history entry on level 2 at 28,268,912; the run stopped
-       at 28.56M)
-     - at 28.56M: 18,500; 3,421 cells; 24 rooms + level 2
-     - 1,502 s to 28.56M (19,018 frames/s, alone). An earlier run of seed 0 (one worker to
+       at 28.56M and was resumed to 50M)
+     - 28,300 (best cell 49,500); 6,062 cells; 46 rooms (24 + 22 of level 2)
+     - 2,563 s (19,511 frames/s, alone). An earlier run of seed 0 (one worker to
        12M, then resumed with two, before the resumes were bit-exact) had not solved it by
        50M: 14,500, 2,960 cells, 22 rooms
    * - 1
@@ -181,9 +181,9 @@ workers from the start, and stopped at its first level-2 cell):
 
 **Issue 34's target is met: level 1 solved within 50M frames on all three seeds, the
 median frames to level 1 35.9M** (28.3M, 35.9M, 40.7M), below the preprint's 57.6M on
-average. Seeds 0 and 2 of the defaults (``goexplore plot
+average; at 50M frames the median score is 28,300 (26,300, 28,300, 29,400), 44-46 rooms. Seeds 0 and 2 of the defaults (``goexplore plot
 docs/data/mr_50m/seed0_defaults.json docs/data/mr_50m/seed2_defaults.json --out
-docs/images/mr_50m_defaults_seeds.png``; seed 0 stops at 28.56M, seed 1's history is not
+docs/images/mr_50m_defaults_seeds.png``; seed 0 to 50M, seed 1's history is not
 kept):
 
 .. image:: images/mr_50m_defaults_seeds.png
