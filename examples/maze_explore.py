@@ -40,6 +40,7 @@ SPLIT = 1  # cells along a maze cell's side
 CELLS_PER_ITERATION = 16
 STEPS_PER_ROLLOUT = 50
 NUM_DEMOS = 10
+GAMMA = 0.999  # discount of the demonstrations' returns: 300-450 steps to the reward
 # ---------------------------------------------------------------------------------------
 
 make_env = MazeEnvFactory(ENV_ID, seed=SEED)  # picklable: workers can build it too
@@ -98,7 +99,9 @@ plot_maze_cells(archive, cells, OUT / "archive.png", make_env.route())
 # ---- demonstrations: the shortest success first, then the most different (SI 15.1) ----
 if summary["success"]:
     trajectories = extract_robotics_demos(archive, count=NUM_DEMOS, source=str(OUT))
-    demos = [replay_demonstration(make_env, t, gamma=0.99, snapshot_every=10) for t in trajectories]
+    demos = [
+        replay_demonstration(make_env, t, gamma=GAMMA, snapshot_every=10) for t in trajectories
+    ]
     buffer = DemoBuffer(sum(d.batch_size[0] for d in demos), scratch_dir=OUT / "demos_scratch")
     for demo in demos:
         buffer.add_demo(demo, source=str(OUT))

@@ -1,10 +1,12 @@
-"""The domain cells of one state or a batch: computed on numpy, the keys of the torch formula."""
+"""The domain and maze cells of one state or a batch: computed on numpy, the keys of the torch
+formula."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
+from torchrl_goexplore.tasks.maze import MazeCells
 from torchrl_goexplore.tasks.montezuma import MontezumaCells
 from torchrl_goexplore.tasks.pitfall import PitfallCells
 
@@ -59,3 +61,27 @@ def test_cells_match_the_torch_formula_for_any_shape(cells, reference) -> None:
         expected = reference(obs, cells)
         assert keys.dtype == torch.int64 and keys.shape == obs.shape[:-1]
         assert torch.equal(keys, expected)
+
+
+def maze_reference(xy: torch.Tensor, cells: MazeCells) -> torch.Tensor:
+    xy = xy.to(torch.float64)
+    per = cells.scaling / cells.split
+    col = torch.floor((xy[..., 0] + cells.x_center) / per)
+    row = torch.floor((cells.y_center - xy[..., 1]) / per)
+    return _pack([row, col])
+
+
+@pytest.mark.parametrize(("scaling", "split"), [(1.0, 1), (1.0, 3), (4.0, 8)])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_maze_cells_match_the_torch_formula(scaling, split, dtype) -> None:
+    walls = [[1] * 12] + [[1] + [0] * 10 + [1] for _ in range(7)] + [[1] * 12]
+    cells = MazeCells(walls, scaling=scaling, split=split)
+    gen = torch.Generator().manual_seed(0)
+    # positions inside the maze, past its walls (clamped keys) and on the cells' edges
+    xy = (torch.rand(2990, 2, generator=gen, dtype=torch.float64) - 0.5) * 16 * scaling
+    edges = torch.arange(-6, 7, dtype=torch.float64) * scaling / split
+    xy = torch.cat([xy, torch.stack([edges, edges.flip(0)], -1)]).to(dtype)
+    for obs in (xy, xy[5], xy.reshape(-1, 13, 2)[:, ::2]):
+        keys = cells.cells(obs)
+        assert keys.dtype == torch.int64 and keys.shape == obs.shape[:-1]
+        assert torch.equal(keys, maze_reference(obs, cells))

@@ -101,3 +101,5 @@ def test_explore_finds_the_goal_then_demos_and_robustify(tmp_path, monkeypatch):
     trained = json.loads((rob / "summary.json").read_text())
     assert trained["task"]["task"] == "maze" and trained["task"]["max_episode_steps"] == 300
     assert len(trained["task"]["obs_loc"]) == 4 + 2 + 2  # the measured preset standardises
+    # the SIL returns stored with the demonstrations use the discount the run trains with
+    assert report["gamma"] == trained["config"]["ppo"]["gamma"] == 0.999

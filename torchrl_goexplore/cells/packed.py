@@ -40,8 +40,8 @@ def ram_int64(obs: torch.Tensor) -> np.ndarray:
 
 
 def pack_ram(values: list[np.ndarray], obs: torch.Tensor) -> torch.Tensor:
-    """:meth:`PackedCells._pack` of numpy fields (integer arrays of one shape), as a tensor
-    on ``obs``'s device."""
+    """:meth:`PackedCells._pack` of numpy fields (integer-valued arrays of one shape), as a
+    tensor on ``obs``'s device."""
     # the fields clipped together and packed by one product (exact in int64): cells are
     # computed at every step of every batch, where each numpy call counts
     fields = np.stack(values, axis=-1).astype(np.int64, copy=False)

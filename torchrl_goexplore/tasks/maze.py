@@ -21,7 +21,7 @@ from torchrl.envs import Transform
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
+from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.options import count
@@ -104,11 +104,13 @@ class MazeCells(PackedCells):
         self.y_center = rows / 2 * self.scaling
 
     def cells(self, obs: torch.Tensor) -> torch.Tensor:
-        xy = obs.detach().to(torch.float64)
+        # numpy: a batch of positions is a few operations on small arrays, where each
+        # torch call's overhead would cost more than the arithmetic (every step of a batch)
+        xy = np.asarray(obs.detach().cpu().numpy(), dtype=np.float64)
         per = self.scaling / self.split
-        col = torch.floor((xy[..., 0] + self.x_center) / per)
-        row = torch.floor((self.y_center - xy[..., 1]) / per)
-        return self._pack([row, col])
+        col = np.floor((xy[..., 0] + self.x_center) / per)
+        row = np.floor((self.y_center - xy[..., 1]) / per)
+        return pack_ram([row, col], obs)
 
     def maze_cell(self, keys: np.ndarray) -> np.ndarray:
         """``(row, column)`` of the maze map of each key, ``int64 [..., 2]``."""
@@ -175,7 +177,9 @@ class MazeTask(Task):
     cells_per_iteration: ClassVar[int] = 16
     steps: ClassVar[int] = 50
     record_finished_min_score: ClassVar[float | None] = 1.0
-    demo_gamma: ClassVar[float] = 0.99
+    # a demonstration of PointMaze_Large is 300-450 steps to the one reward: 0.99 leaves
+    # 0.99 ** 400 = 0.018 of it at the start, 0.999 leaves 0.67
+    demo_gamma: ClassVar[float] = 0.999
     snapshot_every: ClassVar[int] = 10
     video_fps: ClassVar[float] = 10.0  # PointMaze and AntMaze step 0.1 s and 0.05 s
     # from above, the maze's rows as on its map (row 0 at the top)
@@ -269,8 +273,12 @@ class MazeTask(Task):
         feed-forward network)."""
 
     def robustify_defaults(self) -> dict[str, Any]:
+        """Fetch's, with the discount of the demonstrations (:attr:`demo_gamma`): with 0.99
+        the curriculum of PointMaze_Large stalled 19-67 steps after the demonstrations'
+        beginnings on training seed 1 (0.00 from the true start at 1M steps); with 0.999 it
+        reached the start on most demonstrations by 400k steps (docs, robot mazes)."""
         return dict(
-            gamma=0.99, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,
+            gamma=self.demo_gamma, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,
             noise_std=0.1, noop_max=0, reward_c=None, success_score=1.0,
         )  # fmt: skip
 
