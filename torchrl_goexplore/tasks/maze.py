@@ -276,7 +276,7 @@ class MazeTask(Task):
         """Fetch's, with the discount of the demonstrations (:attr:`demo_gamma`): with 0.99
         the curriculum of PointMaze_Large stalled 19-67 steps after the demonstrations'
         beginnings on training seed 1 (0.00 from the true start at 1M steps); with 0.999 it
-        reached the start on most demonstrations by 400k steps (docs, robot mazes)."""
+        reached the start on 8 of 10 demonstrations by 500k steps (docs, robot mazes)."""
         return dict(
             gamma=self.demo_gamma, lag_window=10, extra_coef=4.0, spread=40, sticky_prob=0.25,
             noise_std=0.1, noop_max=0, reward_c=None, success_score=1.0,
@@ -287,7 +287,8 @@ class MazeTask(Task):
         standardised inputs) with the entropy bonus 1e-3 and the rate 2.5e-4: with Fetch's
         1e-5 and 5e-4 the tanh-Gaussian policy of PointMaze_Large collapsed onto the action
         bounds (entropy -5, KL 0.5 an update) and no evaluation succeeded in 417k steps;
-        with these, 0.77 from the true start after 1M steps (seed 0; docs, robot mazes).
+        with these and the discount 0.999, 1.00, 0.92 and 0.82 from the true start after
+        1M steps on training seeds 0, 1 and 2 (docs, robot mazes).
         ``"paper"``: the shared published settings."""
         if preset == "paper":
             return {}
