@@ -360,6 +360,24 @@ pitfall --frames 12000000 --seed S``):
   met). Seeds 0 and 1 were measured in an earlier session whose output folders were lost
   with its machine; seed 2 in the next one.
 
+**Pitfall, domain knowledge, 50M frames, the defaults, seed 0, two workers** (issue 34;
+2026-12-25, ``goexplore explore --env ALE/Pitfall-v5 --cells pitfall --frames 50000000
+--seed 0 --workers 2 --out runs/pf-s0-50m``): **42 rooms, 3,373 cells, best score 6,652**
+at 50,013,740 frames, in 5,056 s (9,892 frames/s, beside three PointMaze robustification
+runs and tests on the 2-core machine throughout; 14-19k frames/s in its first minutes).
+Rooms 21 by 1.7M frames, 25 by 9.1M, 36 by 25.0M, 41 by 30.1M and 42 from 44.3M; the best
+score 1,800 from 4.6M frames, 1,975 from 27.2M and 6,652 from 45.2M (at 12M frames: 25
+rooms, 2,016 cells, 1,800; the one-worker 12M run above is another sample of the seed
+number). The published exploration run found all 255 rooms in 1B frames; 50M frames here
+reach 42 of them, with the rate of new rooms falling (one room in the last 20M frames).
+The history is ``docs/data/pitfall_50m/seed0_defaults.json``.
+
+.. image:: images/pitfall_50m_s0_progress.png
+   :width: 100%
+
+.. image:: images/pitfall_50m_s0_rooms.png
+   :width: 80%
+
 **Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
 seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
 12000000 --seed 0``):
