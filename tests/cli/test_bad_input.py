@@ -155,6 +155,10 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
         ),
         "robustify --widths a,b": ([*robustify, "--widths", "a,b"], "--widths"),
         "robustify --lr -1": ([*robustify, "--lr", "-1"], "--lr"),
+        "robustify --gamma other than the demos'": (
+            [*robustify, "--gamma", "0.5"],
+            r"--gamma 0\.5 differs.*demonstrations.*--gamma 0\.99",
+        ),
         "robustify --seed -1": ([*robustify, "--seed", "-1"], "--seed"),
         "robustify --workers 64": (
             [*robustify, *SMALL_LEARNER, "--workers", "64"],

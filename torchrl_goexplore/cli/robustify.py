@@ -88,6 +88,18 @@ def _config_from_args(args: argparse.Namespace, report: dict[str, Any], task: An
     )
 
 
+def _check_discount(gamma: float, report: dict[str, Any]) -> None:
+    """Refuses a discount other than the one the demonstrations' returns were stored with:
+    SIL compares those returns with the values the run learns at its own discount."""
+    stored = report.get("gamma")
+    if stored is not None and float(stored) != float(gamma):
+        raise ValueError(
+            f"--gamma {gamma} differs from the discount of the demonstrations' returns "
+            f"({stored}, in their report.json): give --gamma {stored}, or extract them again "
+            f"with goexplore demos --gamma {gamma}"
+        )
+
+
 #: Options a resumed run may change; any other must repeat the stored value.
 RESUMABLE = (
     "frames", "minutes", "lr", "threads", "workers", "backend", "address", "device",
@@ -165,6 +177,7 @@ def robustify(args: argparse.Namespace) -> dict[str, Any]:
     try:
         config = _config_from_args(args, report, task)
         config.validate()
+        _check_discount(config.resolved(task).ppo.gamma, report)
         if config.backend == "ray" and config.ray_address is not None:
             check_ray_address(config.ray_address)  # before the folder is written
     except (ValueError, ConnectionError) as err:
