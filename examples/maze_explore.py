@@ -25,7 +25,7 @@ from torchrl_goexplore.data import DemoBuffer, extract_robotics_demos, replay_de
 from torchrl_goexplore.envs.maze import MazeEnvFactory
 from torchrl_goexplore.explore import GoExploreCollector, save_collector
 from torchrl_goexplore.plot import plot_maze_cells
-from torchrl_goexplore.tasks import MazeCells
+from torchrl_goexplore.tasks import MazeCells, MazeTask
 
 # ---- configuration -------------------------------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -40,7 +40,7 @@ SPLIT = 1  # cells along a maze cell's side
 CELLS_PER_ITERATION = 16
 STEPS_PER_ROLLOUT = 50
 NUM_DEMOS = 10
-GAMMA = 0.999  # discount of the demonstrations' returns: 300-450 steps to the reward
+GAMMA = MazeTask.demo_gamma  # the returns' discount, the one robustification trains with
 # ---------------------------------------------------------------------------------------
 
 make_env = MazeEnvFactory(ENV_ID, seed=SEED)  # picklable: workers can build it too
