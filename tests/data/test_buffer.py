@@ -123,9 +123,26 @@ def test_minari_export(tmp_path, fetch_success_archive):
     if not loaded.any():
         # torchrl 0.14.1 fills the dataset's tensordict in memory, then writes its storage
         # with memmap_like (minari_data.py, _download_and_preproc), which keeps the
-        # structure and drops the values: every action reads 0. Any other mismatch fails.
+        # structure and drops the values: every action reads 0. With that one call writing
+        # the values (memmap), the same export reads back exactly: the gap is TorchRL's.
+        from tensordict import TensorDict
+
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(TensorDict, "memmap_like", _memmap_with_values)
+            fixed = MinariExperienceReplay(
+                "goexplore/test-v0",
+                batch_size=8,
+                root=tmp_path / "fixed",
+                load_from_local_minari=True,
+            )
+        assert torch.equal(fixed[:]["action"][: len(buf.demo(0))], buf.demo(0)["action"])
         pytest.xfail("torchrl 0.14.1 MinariExperienceReplay stores zeros (memmap_like)")
     assert torch.equal(loaded, buf.demo(0)["action"])
+
+
+def _memmap_with_values(td, prefix=None, *args, **kwargs):
+    """``memmap_like`` as TorchRL's Minari loader needs it: the values written too."""
+    return td.memmap(prefix, existsok=True)
 
 
 def test_slices_come_from_torchrls_slice_sampler_and_follow_new_demos():
