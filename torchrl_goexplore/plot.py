@@ -126,17 +126,20 @@ def plot_compared_runs(
     plt.close(fig)
 
 
-def room_screens(archive: Archive, env_id: str) -> dict[tuple[int, int], np.ndarray]:
+def room_screens(
+    archive: Archive, env_id: str, fields: dict[str, np.ndarray] | None = None
+) -> dict[tuple[int, int], np.ndarray]:
     """One RGB screen per (level, room): the highest-scoring cell of the room, restored.
 
     ALE does not restore the screen with the state, so one NOOP frame is emulated after the
-    restore to draw it.
+    restore to draw it. ``fields``: each row's ``room`` (and ``level``) where the archive's
+    own cells do not decode to rooms (see :func:`~torchrl_goexplore.tasks.atari.domain_fields`).
     """
     import ale_py
 
     from torchrl_goexplore.envs.atari import make_atari
 
-    fields = archive.fields()
+    fields = archive.fields() if fields is None else fields
     if "room" not in fields:
         raise ValueError("room pictures need cells that know rooms (montezuma or pitfall)")
     env = make_atari(env_id, obs_type="rgb", frameskip=1)
@@ -157,13 +160,20 @@ def room_screens(archive: Archive, env_id: str) -> dict[tuple[int, int], np.ndar
     return screens
 
 
-def plot_rooms(archive: Archive, env_id: str, path: str | Path, montezuma: bool) -> int:
-    """Draws the rooms found (Montezuma's pyramid layout per level, else a grid).
+def plot_rooms(
+    archive: Archive,
+    env_id: str,
+    path: str | Path,
+    montezuma: bool,
+    fields: dict[str, np.ndarray] | None = None,
+) -> int:
+    """Draws the rooms found (Montezuma's pyramid layout per level, else a grid);
+    ``fields`` as in :func:`room_screens`.
 
     Returns:
         the number of (level, room) pairs drawn.
     """
-    screens = room_screens(archive, env_id)
+    screens = room_screens(archive, env_id, fields)
     keys = sorted(screens)
     if montezuma:
         levels = sorted({lv for lv, _ in keys})

@@ -129,7 +129,8 @@ def summarize(collector: GoExploreCollector, config: dict[str, Any]) -> dict[str
     summary["score_milestones"] = collector.score_milestones
     if collector.representation_history:
         summary["representation_history"] = collector.representation_history
-    summary.update(run_task(config).summary(collector.archive, collector.score_milestones))
+    task = run_task(config)
+    summary.update(task.summary(collector.archive, collector.score_milestones, config))
     return summary
 
 

@@ -21,6 +21,7 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch
 from torch import nn
 from torchrl.envs import CatFrames, Transform
 
@@ -34,10 +35,13 @@ from torchrl_goexplore.envs.atari import (
     PolicyExploreGymFactory,
     check_atari_id,
     is_atari,
+    make_atari,
 )
 from torchrl_goexplore.envs.frames import DownsampleFrames
+from torchrl_goexplore.envs.snapshot_backends import ALEBackend
 from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
+from torchrl_goexplore.tasks.registry import task_classes
 
 __all__ = [
     "RECOMPUTE_EVERY_STEPS",
@@ -45,6 +49,8 @@ __all__ = [
     "DownscaledAtariTask",
     "RamCellsTask",
     "count_rooms",
+    "domain_fields",
+    "domain_task",
 ]
 
 # The paper recomputes the downscaling every 10M steps of runs billions of frames long; in a
@@ -275,12 +281,55 @@ class RamCellsTask(AtariTask):
         return plot_cell_grids(keys, fields, archive.action_count, path, goal=goal) > 0
 
 
+def domain_task(env_id: str) -> RamCellsTask | None:
+    """The task whose RAM cells know the game of ``env_id``; ``None`` for other games.
+
+    Examples:
+        >>> domain_task("ALE/MontezumaRevenge-v5").name, domain_task("ALE/Pong-v5")
+        ('montezuma', None)
+    """
+    for cls in task_classes().values():
+        if issubclass(cls, RamCellsTask) and any(g in env_id for g in cls.cells_class.games):
+            return cls()
+    return None
+
+
+def domain_fields(archive: Archive, env_id: str, cells: PackedCells) -> dict[str, np.ndarray]:
+    """The fields of the RAM cells ``cells`` in every archive row's stored state: each
+    snapshot restored in a RAM env of the game and its RAM read by the cells (the
+    end-of-episode row, which stores no state, reads zeros).
+
+    A run on generic cells (downscaled frames) is so counted in the game's own terms, the
+    rooms and levels its archive reached.
+
+    Raises:
+        SnapshotError: a snapshot not made in ``env_id``'s game.
+    """
+    env = make_atari(env_id, obs_type="ram", frameskip=1)
+    env.reset(seed=0)
+    backend = ALEBackend()
+    rams = np.zeros((len(archive), 128), dtype=np.uint8)
+    try:
+        for row in np.flatnonzero(archive.cells != DONE_CELL):
+            rams[row] = backend.load(env, archive.snapshots[row])
+    finally:
+        env.close()
+    return cells.decode(cells.cells(torch.from_numpy(rams)).numpy())
+
+
 class DownscaledAtariTask(AtariTask):
-    """Any Atari game, cells from downscaled grey frames searched during the run (SI 3.2)."""
+    """Any Atari game, cells from downscaled grey frames searched during the run (SI 3.2).
+
+    On a game that has domain cells (Montezuma's Revenge, Pitfall) the run's summary counts
+    the rooms (and levels) its archive's states are in, and its picture is the rooms found,
+    both read through those cells (:func:`domain_fields`).
+    """
 
     name: ClassVar[str] = "downscaled"
     description: ClassVar[str] = "any ALE game, dynamic downscaled-frame cells (SI 3.2)"
     explore_obs_type: ClassVar[str] = "grayscale"
+    archive_picture: ClassVar[str] = "rooms.png"
+    archive_title: ClassVar[str] = "Rooms found"
 
     def add_explore_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
@@ -315,3 +364,29 @@ class DownscaledAtariTask(AtariTask):
             recompute_interval_steps=config.get("recompute_every") or RECOMPUTE_EVERY_STEPS,
             max_cells=config.get("recompute_cells") or defaults.max_cells,
         )
+
+    def summary(
+        self, archive: Archive, milestones: list[Any], config: dict[str, Any]
+    ) -> dict[str, Any]:
+        domain = domain_task(config["env"])
+        if domain is None or len(archive) == 0:
+            return {}
+        fields = domain_fields(archive, config["env"], domain.cells_class())
+        valid = archive.cells != DONE_CELL
+        rooms = fields["room"][valid]
+        out = {"rooms_by": domain.name, "rooms": int(len(np.unique(rooms)))}
+        if "level" in fields:
+            levels = fields["level"][valid]
+            out["levels"] = int(levels.max()) + 1
+            out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
+        return out
+
+    def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
+        domain = domain_task(config["env"])
+        if domain is None or len(archive) == 0:
+            return False
+        from torchrl_goexplore.plot import plot_rooms
+
+        fields = domain_fields(archive, config["env"], domain.cells_class())
+        plot_rooms(archive, config["env"], path, montezuma=domain.pyramid, fields=fields)
+        return True

@@ -147,8 +147,11 @@ class Task:
         """The schedule of the representation search, for tasks whose cells are learned."""
         return None
 
-    def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
-        """Task-specific entries of an exploration run's ``summary.json``."""
+    def summary(
+        self, archive: Archive, milestones: list[Any], config: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Task-specific entries of an exploration run's ``summary.json`` (``config``: the
+        run's configuration)."""
         return {}
 
     def progress_postfix_success(self) -> bool:

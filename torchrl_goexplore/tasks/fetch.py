@@ -236,7 +236,9 @@ class FetchTask(Task):
     def explore_cells(self, config: dict[str, Any]) -> FetchCells:
         return FetchCells(grid=config.get("fetch_grid") or 0.08)
 
-    def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
+    def summary(
+        self, archive: Archive, milestones: list[Any], config: dict[str, Any]
+    ) -> dict[str, Any]:
         return success_summary(archive, milestones)
 
     def progress_postfix_success(self) -> bool:

@@ -236,7 +236,9 @@ class MazeTask(Task):
     def end_on_life_loss(self) -> bool:
         return False
 
-    def summary(self, archive: Archive, milestones: list[Any]) -> dict[str, Any]:
+    def summary(
+        self, archive: Archive, milestones: list[Any], config: dict[str, Any]
+    ) -> dict[str, Any]:
         return success_summary(archive, milestones)
 
     def progress_postfix_success(self) -> bool:
