@@ -70,6 +70,10 @@ def test_train_saves_at_the_end_and_rates_count(tmp_path):
     loop.train(frames=30)
     assert loop.frames == 30 and loop.written == [tmp_path / "run"]
     assert loop.rates()["frames_per_second"] == pytest.approx(10.0)
+    # no optimisation ran (every step explored): no rate, rather than frames / 1e-9
+    assert loop.rates()["optim_frames_per_second"] is None
+    loop.optim_seconds = 2.0
+    assert loop.rates()["optim_frames_per_second"] == pytest.approx(15.0)
     with pytest.raises(ValueError, match="no output folder"):
         _Loop().save()
 

@@ -179,13 +179,18 @@ class LearningLoop(abc.ABC):
 
     def rates(self) -> dict[str, Any]:
         """Frames and seconds so far, and frames per second overall, of collection and of
-        optimisation (the figures of a summary)."""
+        optimisation (the figures of a summary; ``None`` for a phase that has not run, such
+        as the optimisation of a policy-based run whose steps all explored)."""
+
+        def per_second(seconds: float) -> float | None:
+            return self.frames / seconds if seconds > 0 else None
+
         return {
             "frames": self.frames,
             "seconds": self.seconds,
-            "frames_per_second": self.frames / max(self.seconds, 1e-9),
-            "collect_frames_per_second": self.frames / max(self.collect_seconds, 1e-9),
-            "optim_frames_per_second": self.frames / max(self.optim_seconds, 1e-9),
+            "frames_per_second": per_second(self.seconds),
+            "collect_frames_per_second": per_second(self.collect_seconds),
+            "optim_frames_per_second": per_second(self.optim_seconds),
         }
 
     def close(self) -> None:
