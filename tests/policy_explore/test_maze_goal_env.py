@@ -128,9 +128,28 @@ def test_the_trainer_reports_the_maze_progress(explorer):
 def test_the_goal_cell_and_the_terminal_goal():
     task = get_task("maze")
     cells = make_cells("maze", UMAZE)
-    goal = task.goal_terminal_cell(UMAZE)
+    goal = task.goal_terminal_cell(maze_config())
     assert {k: int(v) for k, v in cells.decode(goal).items()} == {"row": 1, "col": 1}
     assert goal != DONE_CELL and task.goal_success_score() == 1.0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_antmaze_goals_are_exploration_cells_and_the_terminal_one_holds_the_goal(seed):
+    # 4 m maze cells: the goal cells split them 8 x 8 as exploration does, and the
+    # terminal goal is the sub-cell of the seed's goal position, inside the goal's maze cell
+    from torchrl_goexplore.envs.maze import MazeEnvFactory
+
+    ant = "AntMaze_UMaze-v5"
+    task = get_task("maze")
+    cells = make_cells("maze", ant)
+    assert cells.split == 8 and cells.one_hot_size == 2 * 5 * 8 + 2
+    config = PolicyExploreConfig.for_task("maze", ant, seed=seed)
+    goal = task.goal_terminal_cell(config)
+    env = MazeEnvFactory(ant, seed=seed)()
+    position = env.reset()[0]["desired_goal"]
+    env.close()
+    assert goal == int(cells.cells(torch.as_tensor(position)[None])[0])
+    assert cells.maze_cell(np.array([goal])).tolist() == [[1, 1]]
 
 
 def test_a_success_from_within_the_goal_cell_ends_the_terminal_goals_trajectory():

@@ -116,7 +116,7 @@ def _goal_transforms(
         fixed_goal=fixed_goal,
         draw=[draw_sil_goal if s else None for s in sil],
         seed=[stream_seed(seed, "choices") for seed in seeds],
-        terminal_goal=task.goal_terminal_cell(config.env_id),
+        terminal_goal=task.goal_terminal_cell(config),
     )
     return [
         ExecutedAction(),

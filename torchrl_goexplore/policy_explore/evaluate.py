@@ -130,7 +130,7 @@ def evaluate_actor(
     if episodes < 1 or num_envs < 1:
         raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
     task = run_task(config)
-    terminal = task.goal_terminal_cell(config.env_id)
+    terminal = task.goal_terminal_cell(config)
     success = task.goal_success_score()
     if config.plain_ppo:
         target, fixed_goal = DONE_CELL, None  # FixedGoal's goal

@@ -269,11 +269,11 @@ class Task:
         """The frames a step of a goal env counts (:attr:`frames_per_step`)."""
         return self.frames_per_step
 
-    def goal_terminal_cell(self, env_id: str) -> int | None:
+    def goal_terminal_cell(self, config: Any) -> int | None:
         """The cell that the end-of-episode cell stands for as a goal, for a task whose
-        episodes end in their success (the maze's goal cell): ``evaluate --goal best``
-        then returns to the end-of-episode cell when it scores best. ``None``: the
-        end-of-episode cell is no goal."""
+        episodes end in their success (the maze's goal cell) in the run of ``config``:
+        ``evaluate --goal best`` then returns to the end-of-episode cell when it scores
+        best. ``None``: the end-of-episode cell is no goal."""
         return None
 
     def goal_success_score(self) -> float | None:

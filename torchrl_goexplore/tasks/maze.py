@@ -318,10 +318,11 @@ class MazeTask(Task):
         return goal_env_networks(settings, obs_dim, actions)
 
     # -- policy-based Go-Explore ---------------------------------------------------------
-    # The goal cells are the maze cells (split 1: one per maze cell, their one-hot goal the
-    # row and the column); the network reads the observation, the position and the goal
-    # position concatenated; a success ends the episode in the end-of-episode cell, which
-    # stands for the goal's maze cell as a goal (evaluate --goal best returns there).
+    # The goal cells are exploration's (default_split: PointMaze one per maze cell, AntMaze
+    # 8 x 8 a maze cell; the one-hot goal is the row and the column); the network reads the
+    # observation, the position and the goal position concatenated; a success ends the
+    # episode in the end-of-episode cell, which stands for the cell of the goal position as
+    # a goal (evaluate --goal best returns there).
     def goal_defaults(self) -> dict[str, Any]:
         """Settings scaled to a maze episode (300 steps in UMaze, a maze cell a few steps
         apart at full thrust) instead of an Atari one (thousands of frames): an MLP-GRU of
@@ -352,7 +353,7 @@ class MazeTask(Task):
     def goal_cells(self, env_id: str) -> MazeCells:
         env = MazeEnvFactory(env_id)()
         try:
-            return _goal_cells_of(env)
+            return _goal_cells_of(env, env_id)
         finally:
             env.close()
 
@@ -387,7 +388,7 @@ class MazeTask(Task):
             space = env.observation_space
             obs_dim = sum(space[k].shape[0] for k in MAZE_INPUTS)
             actions = env.action_space
-            goal_size = _goal_cells_of(env).one_hot_size
+            goal_size = _goal_cells_of(env, config.env_id).one_hot_size
         finally:
             env.close()
         low, high = np.unique(actions.low), np.unique(actions.high)
@@ -402,23 +403,25 @@ class MazeTask(Task):
             high=float(high[0]),
         )
 
-    def goal_terminal_cell(self, env_id: str) -> int:
-        """The goal's maze cell (the success ends the episode there)."""
-        return _goal_key(self.goal_cells(env_id), env_id)
+    def goal_terminal_cell(self, config: Any) -> int:
+        """The cell of the run's goal position (the success ends the episode there)."""
+        return _goal_key(self.goal_cells(config.env_id), config)
 
     def goal_success_score(self) -> float:
         return 1.0  # the maze's sparse reward, paid once, at the goal
 
     def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
         """``success``: an episode reached the env's goal (reward 1, the end-of-episode
-        cell scores 1); ``goal_cell_found``: the archive holds the goal's maze cell;
-        ``success_found_at``: the frames when the first success was found (``None``
+        cell scores 1); ``goal_cell_found``: the archive holds a cell of the goal's maze
+        cell; ``success_found_at``: the frames when the first success was found (``None``
         before)."""
         done = archive.cells == DONE_CELL
         success = bool(done.any() and archive.score[done].max() >= 1)
+        goal = np.array(MazeEnvFactory(config.env_id).route()[1])
+        in_goal = (cells.maze_cell(archive.cells[~done]) == goal).all(-1)
         return {
             "success": success,
-            "goal_cell_found": _goal_key(cells, config.env_id) in archive,
+            "goal_cell_found": bool(in_goal.any()),
             "success_found_at": int(archive.found_at[done][0]) if success else None,
         }
 
@@ -428,13 +431,18 @@ class MazeTask(Task):
         return plot_maze_cells(archive, cells, path, MazeEnvFactory(config.env_id).route())
 
 
-def _goal_cells_of(env: gym.Env) -> MazeCells:
-    """The goal cells of a maze env: one per maze cell."""
+def _goal_cells_of(env: gym.Env, env_id: str) -> MazeCells:
+    """The goal cells of a maze env: exploration's grid (:func:`default_split`)."""
     maze = env.unwrapped.maze
-    return MazeCells(maze.maze_map, maze.maze_size_scaling)
+    return MazeCells(maze.maze_map, maze.maze_size_scaling, default_split(env_id))
 
 
-def _goal_key(cells: MazeCells, env_id: str) -> int:
-    """The key of the maze cell of ``env_id``'s goal."""
-    row, col = MazeEnvFactory(env_id).route()[1]
-    return int(cells.encode({"row": row, "col": col}))
+def _goal_key(cells: MazeCells, config: Any) -> int:
+    """The key of the cell of the goal position of ``config``'s run (its seed places the
+    goal within the goal's maze cell)."""
+    env = MazeEnvFactory(config.env_id, seed=config.seed)()
+    try:
+        obs, _ = env.reset()
+    finally:
+        env.close()
+    return int(cells.cells(torch.as_tensor(obs["desired_goal"])[None])[0])
