@@ -17,7 +17,14 @@ Each side's time per step is also split into MuJoCo's integration (the time insi
 ``mujoco.mj_step``, timed by a thin wrapper around it) and everything else (the env's
 Python, observations, and on the collector's side restores, snapshots, cells and the
 archive): the first depends on the actions taken, the second is each side's own cost.
-Prints one JSON line.
+
+``--replayed`` also runs the collector on envs whose ``step`` replays the raw env's own
+recorded steps (observations, rewards, ends) instead of simulating (resets and restores
+still go to the simulator): the time it takes a step, less a plain loop over the same
+replay, is the collector's own cost a step, what no faster simulator removes
+(``collector_overhead_us_per_step``; ``ratio_bound`` is the raw env's step over the raw
+step plus that overhead, the ratio a collector of that overhead reaches at best). Prints
+one JSON line.
 
     python benchmarks/robot_explore_throughput.py --steps 20000 --repeats 3
     python benchmarks/robot_explore_throughput.py --env PointMaze_Large-v3 --cells maze
@@ -97,14 +104,67 @@ def raw_steps_per_second(env_id: str, steps: int, seed: int, uniform: bool = Tru
     return steps / seconds
 
 
-def collector_steps_per_second(config: dict, steps: int, seed: int) -> tuple[float, int, float]:
+class ReplayedSteps(gym.Wrapper):
+    """Steps that return recorded ``(obs, reward, terminated, truncated, info)`` tuples in
+    turn (copies of the observations, as a simulator returns fresh arrays) instead of
+    simulating; reset and everything else reach the wrapped env."""
+
+    def __init__(self, env: gym.Env, recorded: list[tuple]) -> None:
+        super().__init__(env)
+        self.recorded, self.index = recorded, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.recorded[self.index]
+        self.index = (self.index + 1) % len(self.recorded)
+        fresh = {k: v.copy() for k, v in obs.items()} if isinstance(obs, dict) else obs.copy()
+        return fresh, reward, terminated, truncated, info
+
+
+def record_steps(factory, steps: int, seed: int) -> list[tuple]:
+    """``steps`` steps of the task's env under the exploration policy's actions."""
+    env = factory()
+    env.reset(seed=seed)
+    recorded = []
+    for action in exploration_actions(steps, seed, env.action_space.shape[0]):
+        out = env.step(action)
+        recorded.append(out)
+        if out[2] or out[3]:
+            env.reset()
+    env.close()
+    return recorded
+
+
+def replay_loop_seconds_per_step(factory, recorded: list[tuple], steps: int) -> float:
+    """A plain loop over :class:`ReplayedSteps` (the replay's own cost a step)."""
+    env = ReplayedSteps(factory(), recorded)
+    env.reset(seed=0)
+    action = env.action_space.sample()
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    seconds = time.perf_counter() - start
+    env.close()
+    return seconds / steps
+
+
+def collector_steps_per_second(
+    config: dict, steps: int, seed: int, recorded: list[tuple] | None = None
+) -> tuple[float, int, float]:
     """The collector's env steps a second with the task's settings after its first batch,
     its cells, and the seconds of that first batch (which builds the envs: 80 ms each for
-    a PointMaze_Large, whose model is compiled from XML, against 70 us a step)."""
+    a PointMaze_Large, whose model is compiled from XML, against 70 us a step); with
+    ``recorded``, on envs that replay those steps (:class:`ReplayedSteps`)."""
     task = run_task(config)
     batch = task.cells_per_iteration * task.steps
+    factory = task.explore_env(config)
+    if recorded is not None:
+        base = factory
+
+        def factory():
+            return ReplayedSteps(base(), recorded)
+
     collector = GoExploreCollector(
-        task.explore_env(config),
+        factory,
         cell_repr=task.explore_cells(config),
         frames_per_batch=batch,
         steps=task.steps,
@@ -144,10 +204,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--replayed", action="store_true", help="also the collector on replayed env steps"
+    )
     args = parser.parse_args()
     config = task_config(args.env, args.cells, args.seed)
     sides = {"raw_uniform": [], "raw_exploration_actions": [], "collector": []}
-    cells, first_batch = [], []
+    cells, first_batch, overhead = [], [], []
+    recorded = None
+    if args.replayed:
+        factory = run_task(config).explore_env(config)
+        recorded = record_steps(factory, 10_000, args.seed)
     for _ in range(args.repeats):
         for side, uniform in (("raw_uniform", True), ("raw_exploration_actions", False)):
             with PhysicsClock() as clock:
@@ -158,6 +225,10 @@ def main() -> None:
             first_batch.append(round(first, 2))
         sides["collector"].append(split(rate, clock.seconds, args.steps))
         cells.append(n)
+        if recorded is not None:
+            replayed, _, _ = collector_steps_per_second(config, args.steps, args.seed, recorded)
+            loop = replay_loop_seconds_per_step(factory, recorded, args.steps)
+            overhead.append(1e6 * (1 / replayed - loop))
     result = {"env": args.env, "cells": args.cells, "steps": args.steps, "repeats": args.repeats}
     medians = {}
     for side, runs in sides.items():
@@ -172,6 +243,10 @@ def main() -> None:
     result["ratio_to_raw_exploration_actions"] = round(
         medians["collector"] / medians["raw_exploration_actions"], 3
     )
+    if overhead:
+        result["collector_overhead_us_per_step"] = [round(o, 1) for o in overhead]
+        raw_us = 1e6 / medians["raw_exploration_actions"]
+        result["ratio_bound"] = round(raw_us / (raw_us + float(np.median(overhead))), 3)
     print(json.dumps(result))
 
 
