@@ -369,10 +369,10 @@ class DownscaledAtariTask(AtariTask):
         self, archive: Archive, milestones: list[Any], config: dict[str, Any]
     ) -> dict[str, Any]:
         domain = domain_task(config["env"])
-        if domain is None or len(archive) == 0:
+        valid = archive.cells != DONE_CELL
+        if domain is None or not valid.any():
             return {}
         fields = domain_fields(archive, config["env"], domain.cells_class())
-        valid = archive.cells != DONE_CELL
         rooms = fields["room"][valid]
         out = {"rooms_by": domain.name, "rooms": int(len(np.unique(rooms)))}
         if "level" in fields:
@@ -383,7 +383,7 @@ class DownscaledAtariTask(AtariTask):
 
     def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
         domain = domain_task(config["env"])
-        if domain is None or len(archive) == 0:
+        if domain is None or not (archive.cells != DONE_CELL).any():
             return False
         from torchrl_goexplore.plot import plot_rooms
 
