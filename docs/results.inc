@@ -378,6 +378,31 @@ The history is ``docs/data/pitfall_50m/seed0_defaults.json``.
 .. image:: images/pitfall_50m_s0_rooms.png
    :width: 80%
 
+**Montezuma's Revenge, downscaled cells, 50M frames, the defaults, seed 0, two workers**
+(issue 34; ``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
+50000000 --seed 0 --workers 2 --out runs/ds-s0-50m``, stopped with SIGTERM at 27,218,500
+frames at the end of one session and continued in the next with ``goexplore explore
+--resume runs/ds-s0-50m --frames 50000000``): **21 rooms, 427 cells, best score 6,600** at
+50,009,504 frames, 9,161 s in all (5,459 frames/s, beside the other 50M runs, robustification
+runs and tests throughout; about 11k frames/s alone). The rooms are counted through the
+game's domain cells in each cell's stored state (``goexplore plot runs/ds-s0-50m`` draws
+them; see "Rooms" under the downscaled cells in :doc:`exploration`): level 1's rooms but
+15, 16 and 19, no cell on level 2. The score went 100 at 1.3M frames, 1,400 at 2.8M,
+3,400 at 4.4M, 3,600 at 6.3M, 3,900 at 11.9M, 5,600 at 14.7M and 6,600 from 15.0M, where
+it stayed for the last 35M frames. From 17M frames the searches chose (w, h, d) = (4, 1,
+176-224) most of the time (4 x 1 pixels of grey in about 180 levels: position along the
+screen's width), with excursions to (3-7, 1-6, 30-90), and ended at (4, 1, 177); each made
+170-470 cells on the archive's states, against the 12M run's (7, 2, 27). With domain knowledge the
+same seed number solved level 1 at 28.3M frames (above), so on this game 50M frames of
+generic cells reach about what 4M frames of domain cells do (22 rooms, 5,700). The
+history is ``docs/data/mr_downscaled_50m/seed0_defaults.json``.
+
+.. image:: images/mr_downscaled_50m_s0_progress.png
+   :width: 100%
+
+.. image:: images/mr_downscaled_50m_s0_rooms.png
+   :width: 80%
+
 **Montezuma's Revenge, downscaled cells with the dynamic representation, 12M frames**,
 seed 0 (``goexplore explore --env ALE/MontezumaRevenge-v5 --cells downscaled --frames
 12000000 --seed 0``):
