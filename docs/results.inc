@@ -171,9 +171,13 @@ workers from the start, and stopped at its first level-2 cell):
        12M, then resumed with two, before the resumes were bit-exact) had not solved it by
        50M: 14,500, 2,960 cells, 22 rooms
    * - 1
-     - **35.9M frames** (74 minutes)
+     - **35.9M frames** (74 minutes; run again on 2026-12-25: the first history entry on
+       level 2 at 35,943,164 frames both times, 52 minutes the second)
      - 29,400; 6,236 cells; 46 rooms (24 + 22 of level 2)
-     - 5,274 s (9,484 frames/s; paused and shared, 15-19k alone)
+     - 5,274 s (9,484 frames/s; paused and shared, 15-19k alone); again: 3,128 s to its
+       level-2 stop at 36.4M (11,641 frames/s beside a policy-based run and tests), then
+       resumed to 50M, 4,073 s in all (12,281 frames/s): the same 29,400, 6,236 cells and
+       46 rooms at 50M as the unbroken run of 12-22
    * - 2
      - **40.7M frames** (the cell's ``found_at`` 40,729,428)
      - 26,300 (best cell 28,500); 5,483 cells; 44 rooms (24 + 20 of level 2)
@@ -181,10 +185,12 @@ workers from the start, and stopped at its first level-2 cell):
 
 **Issue 34's target is met: level 1 solved within 50M frames on all three seeds, the
 median frames to level 1 35.9M** (28.3M, 35.9M, 40.7M), below the preprint's 57.6M on
-average; at 50M frames the median score is 28,300 (26,300, 28,300, 29,400), 44-46 rooms. Seeds 0 and 2 of the defaults (``goexplore plot
-docs/data/mr_50m/seed0_defaults.json docs/data/mr_50m/seed2_defaults.json --out
-docs/images/mr_50m_defaults_seeds.png``; seed 0 to 50M, seed 1's history is not
-kept):
+average; at 50M frames the median score is 28,300 (26,300, 28,300, 29,400), 44-46 rooms.
+The three seeds of the defaults, each curve with their median and range (``goexplore plot
+docs/data/mr_50m/seed0_defaults.json docs/data/mr_50m/seed1_defaults.json
+docs/data/mr_50m/seed2_defaults.json --out docs/images/mr_50m_defaults_seeds.png``; seed
+1's history from its run of 2026-12-25, stopped at its level-2 cell and resumed to 50M
+with ``goexplore explore --resume runs/mr-d-s1 --frames 50000000``):
 
 .. image:: images/mr_50m_defaults_seeds.png
    :width: 100%
