@@ -12,7 +12,7 @@ import numpy as np
 
 from torchrl_goexplore.cells.base import DONE_CELL
 
-__all__ = ["CountedArchive", "archive_stats"]
+__all__ = ["CountedArchive", "archive_stats", "room_stats"]
 
 
 class CountedArchive(Protocol):
@@ -53,10 +53,23 @@ def archive_stats(archive: CountedArchive) -> dict[str, Any]:
     }
     fields = archive.fields()
     if "room" in fields:
-        rooms = fields["room"][valid]
-        out["rooms"] = int(len(np.unique(rooms)))
-        if "level" in fields:
-            levels = fields["level"][valid]
-            out["levels"] = int(levels.max()) + 1 if len(levels) else 0
-            out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
+        out.update(room_stats(fields, valid))
+    return out
+
+
+def room_stats(fields: dict[str, np.ndarray], valid: np.ndarray) -> dict[str, int]:
+    """``rooms`` and, with a ``level`` field, ``levels`` and ``level_rooms`` of the rows
+    ``valid`` selects, from each row's decoded ``room`` (and ``level``).
+
+    Examples:
+        >>> fields = {"room": np.array([1, 1, 2, 0]), "level": np.array([0, 1, 0, 0])}
+        >>> room_stats(fields, np.array([True, True, True, False]))
+        {'rooms': 2, 'levels': 2, 'level_rooms': 3}
+    """
+    rooms = fields["room"][valid]
+    out = {"rooms": int(len(np.unique(rooms)))}
+    if "level" in fields:
+        levels = fields["level"][valid]
+        out["levels"] = int(levels.max()) + 1 if len(levels) else 0
+        out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
     return out

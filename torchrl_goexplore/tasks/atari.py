@@ -26,6 +26,7 @@ from torch import nn
 from torchrl.envs import CatFrames, Transform
 
 from torchrl_goexplore.archive import Archive
+from torchrl_goexplore.archive.stats import room_stats
 from torchrl_goexplore.cells import CellRepresentation, DownscaleCells, DynamicRepresentationConfig
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.cells.packed import PackedCells
@@ -373,13 +374,7 @@ class DownscaledAtariTask(AtariTask):
         if domain is None or not valid.any():
             return {}
         fields = domain_fields(archive, config["env"], domain.cells_class())
-        rooms = fields["room"][valid]
-        out = {"rooms_by": domain.name, "rooms": int(len(np.unique(rooms)))}
-        if "level" in fields:
-            levels = fields["level"][valid]
-            out["levels"] = int(levels.max()) + 1
-            out["level_rooms"] = int(len(np.unique(levels * 256 + rooms)))
-        return out
+        return {"rooms_by": domain.name, **room_stats(fields, valid)}
 
     def draw_archive(self, archive: Archive, config: dict[str, Any], path: Any) -> bool:
         domain = domain_task(config["env"])
