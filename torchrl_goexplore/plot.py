@@ -360,11 +360,19 @@ def plot_cell_grids(
     return len(shown)
 
 
-def plot_fetch_cells(archive: Archive, grid: float, path: str | Path | Any) -> bool:
+def plot_fetch_cells(
+    archive: Archive, grid: float, path: str | Path | Any, cells: Any = None
+) -> bool:
     """Draws a Fetch archive: its cells at the object's position (grid centres), top and
-    side views, coloured by their score. ``False`` (nothing drawn) without a cell."""
+    side views, coloured by their score. ``cells`` (the run's
+    :class:`~torchrl_goexplore.tasks.fetch.FetchCells`) decodes the keys of an archive that
+    does not decode its own (a policy-based run's). ``False`` (nothing drawn) without a
+    cell."""
     valid = archive.cells != DONE_CELL
-    f = {k: v[valid] for k, v in archive.fields().items()}
+    if cells is None:
+        f = {k: v[valid] for k, v in archive.fields().items()}
+    else:
+        f = cells.decode(archive.cells[valid])
     if not len(f.get("ox", [])):
         return False
     xyz = [(f[k] - 128 + 0.5) * grid for k in ("ox", "oy", "oz")]

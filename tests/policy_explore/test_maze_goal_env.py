@@ -196,4 +196,4 @@ def test_maze_settings_are_checked_by_name():
     with pytest.raises(ValueError, match="cells 'montezuma' do not fit env_id 'PointMaze"):
         PolicyExploreConfig(cells="montezuma", env_id=UMAZE).validate()
     with pytest.raises(ValueError, match="cells must be one of"):
-        PolicyExploreConfig.for_task("fetch", "FetchPickAndPlace-v4")
+        PolicyExploreConfig.for_task("corridor", "corridor")

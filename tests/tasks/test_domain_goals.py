@@ -209,3 +209,79 @@ def test_pitfall_neighbour_across_an_edge_is_the_next_cell_in_the_game(action, x
     rooms = [_fields(cells, c)["room"] for c in seen]
     last = next(i for i, r in enumerate(rooms) if r != 196) - 1
     assert cells.neighbours(np.array([seen[last]]))[0, side] == seen[last + 1]
+
+
+# -- Fetch goals -------------------------------------------------------------------------
+def _fetch_key(cells, **fields):
+    base = {"ox": 144, "oy": 137, "oz": 133, "goal_bin": 2, "near": 0, "lifted": 0}
+    return int(cells.encode({**base, "at_target": 0, **fields}))
+
+
+def test_fetch_one_hot_has_a_slot_per_workspace_position():
+    cells = FetchCells()
+    assert cells.one_hot_sizes == {
+        "ox": 10, "oy": 9, "oz": 9, "goal_bin": 5, "near": 2, "lifted": 2, "at_target": 2
+    }  # fmt: skip
+    assert cells.one_hot_size == 41
+    # the workspace's low corner is each grid field's first slot, its high corner the last
+    first = cells.one_hot(np.array([_fetch_key(cells, ox=140, oy=133, oz=132)]))[0]
+    last = cells.one_hot(np.array([_fetch_key(cells, ox=149, oy=141, oz=140)]))[0]
+    assert torch.nonzero(first).view(-1).tolist()[:3] == [0, 10, 19]
+    assert torch.nonzero(last).view(-1).tolist()[:3] == [9, 18, 27]
+    # outside the box (the object on the floor): the slot at the box's edge
+    below = cells.one_hot(np.array([_fetch_key(cells, oz=128)]))[0]
+    assert torch.nonzero(below).view(-1).tolist()[2] == 19
+    assert cells.one_hot(np.array([DONE_CELL]))[0].nonzero().view(-1).tolist() == [40]
+
+
+def test_fetch_starts_and_targets_fall_inside_the_workspace():
+    from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory
+
+    cells = FetchCells()
+    low = cells.one_hot_low
+    for seed in range(8):
+        env = FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=seed)()
+        obs, _ = env.reset()
+        env.close()
+        for key in (
+            int(cells.cells_from(torch.as_tensor(obs["observation"])[None],
+                                 torch.as_tensor(obs["desired_goal"])[None])[0]),
+            cells.cell_of_goal(obs["desired_goal"]),
+        ):  # fmt: skip
+            fields = _fields(cells, key)
+            for name in ("ox", "oy", "oz"):
+                assert 0 < fields[name] - low[name] < cells.one_hot_sizes[name] - 1, (seed, name)
+
+
+def test_fetch_cell_of_goal_is_the_object_held_at_the_target():
+    cells = FetchCells()
+    goal = np.array([1.30, 0.70, 0.65])  # in the air: held
+    obs = torch.zeros(1, 25, dtype=torch.float64)
+    obs[0, 3:6] = torch.as_tensor(goal)  # object at the goal, the gripper around it
+    key = int(cells.cells_from(obs, torch.as_tensor(goal)[None])[0])
+    assert cells.cell_of_goal(goal) == key
+    fields = _fields(cells, key)
+    assert (fields["near"], fields["lifted"], fields["at_target"], fields["goal_bin"]) == (
+        1, 1, 1, 0
+    )  # fmt: skip
+    on_table = _fields(cells, cells.cell_of_goal(np.array([1.30, 0.70, 0.4247])))
+    assert (on_table["near"], on_table["lifted"], on_table["at_target"]) == (0, 0, 1)
+
+
+def test_fetch_neighbours_move_the_object_one_grid_step():
+    cells = FetchCells()
+    key = _fetch_key(cells, near=1)
+    around = cells.neighbours(np.array([key, DONE_CELL]))
+    assert around.shape == (2, 4) and (around[1] == NO_NEIGHBOUR).all()
+    moved = [_fields(cells, k) for k in around[0]]
+    assert [(m["ox"], m["oy"]) for m in moved] == [(143, 137), (145, 137), (144, 136), (144, 138)]
+    assert all(m["oz"] == 133 and m["near"] == 1 and m["goal_bin"] == 2 for m in moved)
+    # at the workspace's edge there is no neighbour beyond it
+    edge = cells.neighbours(np.array([_fetch_key(cells, ox=140, oy=141)]))[0]
+    assert edge[0] == NO_NEIGHBOUR and edge[3] == NO_NEIGHBOUR
+    assert edge[1] >= 0 and edge[2] >= 0
+
+
+def test_fetch_workspace_is_checked():
+    with pytest.raises(ValueError, match="workspace must be"):
+        FetchCells(workspace=((1.0, 0.4, 0.4), (0.9, 1.1, 0.96)))

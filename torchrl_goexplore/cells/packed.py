@@ -117,6 +117,12 @@ class PackedCells(CellRepresentation):
         return dict.fromkeys(self.fields, 256)
 
     @property
+    def one_hot_low(self) -> dict[str, int]:
+        """The value of each field's first slot in :meth:`one_hot` (0 each): a field whose
+        values lie in a band (a position on a lattice offset into the byte) starts there."""
+        return dict.fromkeys(self.fields, 0)
+
+    @property
     def one_hot_size(self) -> int:
         """Length of a :meth:`one_hot` encoding: the field slots plus the 2 "done" slots."""
         return sum(self.one_hot_sizes.values()) + 2
@@ -125,7 +131,8 @@ class PackedCells(CellRepresentation):
         """The goal input of a goal-conditioned policy: each field one-hot, concatenated.
 
         The fields come in the order of :attr:`fields` with :attr:`one_hot_sizes` slots
-        each (a value beyond the last slot is written in the last one), then two "done"
+        each from :attr:`one_hot_low` (a value beyond the last slot is written in the last
+        one, below the first in the first), then two "done"
         slots: ``[1, 0]`` for a cell, ``[0, 1]`` for :data:`~torchrl_goexplore.cells.DONE_CELL`,
         whose field slots are all zero.
 
@@ -151,9 +158,9 @@ class PackedCells(CellRepresentation):
         rows = np.flatnonzero(~done)
         values = self.decode(flat)
         out = np.zeros((len(flat), self.one_hot_size), dtype=np.float32)
-        offset = 0
+        offset, low = 0, self.one_hot_low
         for name, size in self.one_hot_sizes.items():
-            out[rows, offset + values[name][rows].clip(0, size - 1)] = 1.0
+            out[rows, offset + (values[name][rows] - low[name]).clip(0, size - 1)] = 1.0
             offset += size
         out[np.arange(len(flat)), offset + done] = 1.0
         return torch.from_numpy(out).reshape(*keys.shape, self.one_hot_size)

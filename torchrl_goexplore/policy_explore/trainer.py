@@ -220,8 +220,9 @@ class PolicyExplorer(LearningLoop):
     def _bookkeep(self, batch: TensorDictBase) -> None:
         """The archive update from every step, return outcomes, the best score."""
         cells = self.cells
-        batch.set("cell", cells.cells(batch.get(cells.in_key)))
-        batch.set(("next", "cell"), cells.cells(batch.get(("next", cells.in_key))))
+        # the representation reads what it needs (Fetch's cells read the target too)
+        batch.set("cell", cells(batch.exclude("next")))
+        batch.set(("next", "cell"), cells(batch.get("next")))
         train = batch[: self.config.num_envs]  # the SIL actors' rows explore nothing
         self.archive.update_from_batch(train)
         nxt = train.get("next")

@@ -6,97 +6,33 @@ import argparse
 from typing import Any, ClassVar
 
 import gymnasium as gym
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.envs import CatTensors, ClipTransform, DoubleToFloat, ObservationNorm, Transform
+from torchrl.envs import Transform
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.cells.packed import PackedCells
+from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.options import positive
 from torchrl_goexplore.tasks.base import Task, TaskError
+from torchrl_goexplore.tasks.goal_envs import (
+    check_vector_goal_settings,
+    gaussian_goal_networks,
+    goal_env_inputs,
+    goal_env_networks,
+    goal_env_states,
+    success_summary,
+    vector_goal_inputs,
+)
 
-__all__ = [
-    "FetchCells",
-    "FetchTask",
-    "goal_env_inputs",
-    "goal_env_networks",
-    "goal_env_states",
-    "success_summary",
-]
+__all__ = ["FETCH_INPUTS", "FetchCells", "FetchTask"]
 
-
-def goal_env_inputs(keys: tuple[str, ...], settings: Any) -> list[Transform]:
-    """The network input of a goal env: the entries ``keys`` concatenated into
-    ``"observation_vector"``, standardised and clipped when ``settings`` (a
-    :class:`~torchrl_goexplore.robustify.RobustifyTask`) holds ``obs_loc`` / ``obs_scale``."""
-    transforms: list[Transform] = [
-        DoubleToFloat(),
-        CatTensors(list(keys), "observation_vector", del_keys=False),
-    ]
-    if settings.obs_loc is not None:
-        key = ["observation_vector"]
-        transforms += [
-            ObservationNorm(
-                loc=torch.tensor(settings.obs_loc),
-                scale=torch.tensor(settings.obs_scale),
-                in_keys=key,
-                standard_normal=True,
-            ),
-            ClipTransform(in_keys=key, low=-settings.obs_clip, high=settings.obs_clip),
-        ]
-    return transforms
-
-
-def goal_env_networks(
-    settings: Any, obs_dim: int, action_dim: int
-) -> tuple[nn.Module, nn.Module, list[Transform]]:
-    """``(actor, critic, primers)`` of a goal env's robustification, reading
-    ``"observation_vector"``: the paper's MLP-GRU towers
-    (:func:`~torchrl_goexplore.modules.make_fetch_actor_critic`), or with
-    ``settings.network == "mlp"`` the feed-forward MLPs of ``settings.hidden`` units (64)
-    of TorchRL's MuJoCo PPO (:func:`~torchrl_goexplore.modules.make_mlp_gaussian_actor_critic`),
-    which need no recurrent state."""
-    from torchrl_goexplore.modules.policies import (
-        make_fetch_actor_critic,
-        make_mlp_gaussian_actor_critic,
-    )
-
-    if settings.network == "mlp":
-        hidden = settings.hidden or 64
-        actor, critic = make_mlp_gaussian_actor_critic(
-            obs_dim, action_dim, hidden, init_scale=settings.init_scale
-        )
-        return actor, critic, []
-    actor, critic, grus = make_fetch_actor_critic(
-        obs_dim, action_dim, init_scale=settings.init_scale
-    )
-    return actor, critic, [g.make_tensordict_primer() for g in grus]
-
-
-def success_summary(archive: Archive, milestones: list[Any]) -> dict[str, Any]:
-    """The summary entries of a task whose success is a score of 1 that ends the episode
-    (Fetch, the mazes): whether an episode succeeded, how many did, the first one's length
-    and the steps at which it was found."""
-    done = archive.cells == DONE_CELL
-    success = bool(done.any() and archive.score[done].max() >= 1)
-    out: dict[str, Any] = {
-        "success": success,
-        "successful_trajectories": int(len(archive.finished["entry"])),
-    }
-    if success:
-        out["success_length"] = int(archive.length[archive.row(DONE_CELL)])
-        out["success_found_at_steps"] = next(frames for frames, score in milestones if score >= 1)
-    return out
-
-
-def goal_env_states(keys: tuple[str, ...], demos: list[TensorDictBase]) -> torch.Tensor:
-    """The concatenated ``keys`` of every demonstration state, ``float64 [N, D]`` (the
-    statistics that standardise :func:`goal_env_inputs`)."""
-    return torch.cat([torch.cat([d[k] for k in keys], -1).double() for d in demos])
+#: The entries of a Fetch observation that the networks read, concatenated.
+FETCH_INPUTS = ("observation", "desired_goal")
 
 
 class FetchCells(PackedCells):
@@ -115,6 +51,12 @@ class FetchCells(PackedCells):
         lift: height above the object's resting height that counts as lifted (metres).
         table_height: the object's resting height (0.42470 in FetchPickAndPlace).
         distance_threshold: the env's success distance (0.05).
+        workspace: ``(low, high)`` corners (metres) of the box whose grid positions have a
+            slot of their own in a goal's one-hot encoding (policy-based Go-Explore) and
+            grid neighbours; positions outside share the slot at the box's edge. The
+            default holds the object's starts and targets (within 0.15 m of the gripper's
+            start, targets up to 0.45 m above the table) and the arm's reach around them;
+            the table is the second height slot, the first holds an object fallen off it.
 
     Examples:
         >>> import torch
@@ -123,6 +65,8 @@ class FetchCells(PackedCells):
         >>> c = FetchCells()
         >>> c.decode(c.cells_from(obs, goal).numpy())["at_target"].tolist()
         [1]
+        >>> c.one_hot_size  # 10 + 9 + 9 grid slots, 5 distance bins, 3 flags, 2 "done"
+        41
     """
 
     fields = ("ox", "oy", "oz", "goal_bin", "near", "lifted", "at_target")
@@ -139,9 +83,19 @@ class FetchCells(PackedCells):
         distance_threshold: float = 0.05,
         in_key: str = "observation",
         goal_key: str = "desired_goal",
+        workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
+            (1.0, 0.4, 0.32),
+            (1.7, 1.1, 0.96),
+        ),
     ) -> None:
         if grid <= 0:
             raise ValueError(f"grid must be > 0 metres, got {grid}")
+        low, high = (np.asarray(corner, dtype=np.float64) for corner in workspace)
+        if low.shape != (3,) or high.shape != (3,) or not (low < high).all():
+            raise ValueError(
+                f"workspace must be ((x, y, z) low, (x, y, z) high) with low < high, "
+                f"got {workspace}"
+            )
         self.grid = grid
         self.goal_bins = torch.tensor(goal_bins, dtype=torch.float64)
         self.near = near
@@ -150,6 +104,61 @@ class FetchCells(PackedCells):
         self.distance_threshold = distance_threshold
         self.in_key = in_key
         self.goal_key = goal_key
+        # the grid fields' values of the box's corners (a field is floor(x / grid) + 128)
+        self._band = np.stack([np.floor(c / grid) + 128 for c in (low, high)]).astype(np.int64)
+
+    @property
+    def one_hot_low(self) -> dict[str, int]:
+        """The object grid's fields start at the workspace's low corner."""
+        low = dict.fromkeys(self.fields, 0)
+        low.update(zip(("ox", "oy", "oz"), self._band[0].tolist()))
+        return low
+
+    @property
+    def one_hot_sizes(self) -> dict[str, int]:
+        """A slot per grid position of the workspace, per distance bin and per flag."""
+        grid = (self._band[1] - self._band[0] + 1).tolist()
+        return {
+            "ox": grid[0], "oy": grid[1], "oz": grid[2],
+            "goal_bin": len(self.goal_bins) + 1, "near": 2, "lifted": 2, "at_target": 2,
+        }  # fmt: skip
+
+    def neighbours(self, keys: np.ndarray) -> np.ndarray:
+        """The object one grid step away along x (back, forward) and y (right, left), its
+        other fields as they are (the key does not say where the goal is, so the distance
+        bin stays that of the cell); :data:`~torchrl_goexplore.cells.packed.NO_NEIGHBOUR`
+        outside the workspace and for every side of ``DONE_CELL``.
+
+        Examples:
+            >>> c = FetchCells()
+            >>> key = c.encode({"ox": 144, "oy": 137, "oz": 133, "goal_bin": 2,
+            ...                 "near": 0, "lifted": 0, "at_target": 0})
+            >>> [c.decode(k)["ox"].item() for k in c.neighbours(np.array([key]))[0, :2]]
+            [143, 145]
+        """
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        fields = self.decode(keys)
+        out = np.full((len(keys), 4), NO_NEIGHBOUR, dtype=np.int64)
+        for side, (name, axis, step) in enumerate(
+            [("ox", 0, -1), ("ox", 0, 1), ("oy", 1, -1), ("oy", 1, 1)]
+        ):
+            moved = dict(fields)
+            moved[name] = fields[name] + step
+            inside = (moved[name] >= self._band[0, axis]) & (moved[name] <= self._band[1, axis])
+            inside &= keys != DONE_CELL
+            if inside.any():
+                out[inside, side] = self.encode({k: v[inside] for k, v in moved.items()})
+        return out
+
+    def cell_of_goal(self, goal: np.ndarray) -> int:
+        """The cell of the object resting at ``goal`` (``[3]``, metres), held by the
+        gripper where the goal is off the table: the cell a success stands for."""
+        goal = torch.as_tensor(np.asarray(goal, dtype=np.float64))
+        lifted = float(goal[2]) > self.table_height + self.lift
+        obs = torch.zeros(1, 25, dtype=torch.float64)
+        obs[0, 3:6] = goal
+        obs[0, 6:9] = 0.0 if lifted else 2 * self.near  # object-to-gripper offset
+        return int(self.cells_from(obs, goal[None])[0])
 
     def __call__(self, tensordict):
         prefix = ("next",) if ("next", self.in_key) in tensordict.keys(True) else ()
@@ -180,7 +189,9 @@ class FetchCells(PackedCells):
 class FetchTask(Task):
     """FetchPickAndPlace (gymnasium-robotics): object-centred cells, the successful
     episodes kept as demonstrations, robustification with the paper's separate MLP-GRU
-    towers and a tanh-Gaussian policy, evaluation with actuator noise and sticky actions.
+    towers and a tanh-Gaussian policy, evaluation with actuator noise and sticky actions;
+    policy-based Go-Explore with exploration's cells as goals and the maze's
+    goal-conditioned MLP-GRU.
 
     Options of ``goexplore explore``: ``--fetch-grid`` (the object grid in metres, 0.08) and
     ``--max-episode-steps`` (the time limit, 300). Frames count env steps.
@@ -188,7 +199,7 @@ class FetchTask(Task):
 
     name: ClassVar[str] = "fetch"
     description: ClassVar[str] = "FetchPickAndPlace-v4, object-centred cells"
-    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify")
+    systems: ClassVar[tuple[str, ...]] = ("explore", "robustify", "policy_explore")
     archive_title: ClassVar[str] = "Archive map"
     cells_per_iteration: ClassVar[int] = 16
     steps: ClassVar[int] = 30
@@ -304,3 +315,71 @@ class FetchTask(Task):
         finally:
             env.close()
         return goal_env_networks(settings, obs_dim, actions)
+
+    # -- policy-based Go-Explore ---------------------------------------------------------
+    # The goal cells are exploration's (8 cm object grid, distance bin, touched, lifted, at
+    # the target), one-hot over the workspace; the network reads the observation and the
+    # target; a success ends the episode in the end-of-episode cell, which stands for the
+    # cell of the object held at the target as a goal (evaluate --goal best returns there).
+    def goal_defaults(self) -> dict[str, Any]:
+        """The maze's settings (a 300-step episode of 0.04 s steps, not an Atari game's
+        thousands of frames): an MLP-GRU of 256, 50 actions past a stored segment's length
+        without a sub-goal and 100 steps without a new cell before an episode ends, a new
+        exploration goal after 30 steps, random actions held a mean of 10 steps."""
+        return {
+            "hidden": 256,
+            "return_patience": 50,
+            "explore_patience": 100,
+            "explore_horizon": 30,
+            "hold_mean": 10.0,
+        }
+
+    def check_goal_settings(self, config: Any) -> None:
+        check_vector_goal_settings(config, self.name)
+
+    def goal_cells(self, env_id: str) -> FetchCells:
+        return FetchCells()
+
+    def goal_env(self, config: Any) -> FetchExploreEnvFactory:
+        """The run's Fetch env: its seed fixes the object's start and the target."""
+        return FetchExploreEnvFactory(config.env_id, seed=config.seed)
+
+    def goal_obs_transforms(self, config: Any) -> list[Transform]:
+        return vector_goal_inputs(FETCH_INPUTS)
+
+    def goal_networks(self, config: Any) -> tuple[nn.Module, nn.Module, nn.Module]:
+        env = self.goal_env(config)()
+        try:
+            goal_size = self.goal_cells(config.env_id).one_hot_size
+            return gaussian_goal_networks(
+                env, FETCH_INPUTS, goal_size, config.hidden, config.env_id
+            )
+        finally:
+            env.close()
+
+    def goal_terminal_cell(self, config: Any) -> int:
+        """The cell of the object at the run's target (the success ends the episode)."""
+        env = self.goal_env(config)()
+        try:
+            obs, _ = env.reset()
+        finally:
+            env.close()
+        return self.goal_cells(config.env_id).cell_of_goal(obs["desired_goal"])
+
+    def goal_success_score(self) -> float:
+        return 1.0  # the success reward, paid once, where the episode ends
+
+    def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
+        """``success``: an episode put the object at the target (the end-of-episode cell
+        scores 1); ``success_found_at``: the frames when the first one was found."""
+        done = archive.cells == DONE_CELL
+        success = bool(done.any() and archive.score[done].max() >= 1)
+        return {
+            "success": success,
+            "success_found_at": int(archive.found_at[done][0]) if success else None,
+        }
+
+    def draw_goal_cells(self, archive: Any, cells: PackedCells, config: Any, path: Any) -> bool:
+        from torchrl_goexplore.plot import plot_fetch_cells
+
+        return plot_fetch_cells(archive, cells.grid, path, cells=cells)

@@ -26,11 +26,14 @@ from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
-from torchrl_goexplore.tasks.fetch import (
+from torchrl_goexplore.tasks.goal_envs import (
+    check_vector_goal_settings,
+    gaussian_goal_networks,
     goal_env_inputs,
     goal_env_networks,
     goal_env_states,
     success_summary,
+    vector_goal_inputs,
 )
 
 __all__ = ["DEFAULT_SPLIT", "MAZE_INPUTS", "MazeCells", "MazeTask", "default_split"]
@@ -338,17 +341,7 @@ class MazeTask(Task):
         }
 
     def check_goal_settings(self, config: Any) -> None:
-        """Refuses the Atari settings (frames, frame skip, conv widths, lives) set away from
-        their defaults: nothing on a maze reads them."""
-        import dataclasses
-
-        defaults = {f.name: f.default for f in dataclasses.fields(config)}
-        for name in ("frame_stack", "grey", "frameskip", "widths", "end_on_death"):
-            if getattr(config, name) != defaults[name]:
-                raise ValueError(
-                    f"{name} applies to Atari tasks only (its default: {defaults[name]!r}), "
-                    f"got {getattr(config, name)!r} for cells {self.name!r}"
-                )
+        check_vector_goal_settings(config, self.name)
 
     def goal_cells(self, env_id: str) -> MazeCells:
         env = MazeEnvFactory(env_id)()
@@ -362,46 +355,15 @@ class MazeTask(Task):
         return MazeEnvFactory(config.env_id, seed=config.seed)
 
     def goal_obs_transforms(self, config: Any) -> list[Transform]:
-        """``observation_vector``: the entries of :data:`MAZE_INPUTS` concatenated, in
-        ``float32``. The entries themselves stay as the env wrote them (``float64``), so
-        the goal transforms and the archive compute the cells from the same positions."""
-        from torchrl.envs import CatTensors, DoubleToFloat
-
-        return [
-            CatTensors(list(MAZE_INPUTS), "observation_vector", del_keys=False),
-            DoubleToFloat(in_keys=["observation_vector"]),
-        ]
+        return vector_goal_inputs(MAZE_INPUTS)
 
     def goal_networks(self, config: Any) -> tuple[nn.Module, nn.Module, nn.Module]:
-        """The goal-conditioned MLP-GRU with a tanh-Gaussian policy on the action bounds
-        (:func:`~torchrl_goexplore.modules.goal_policy.make_goal_conditioned_gaussian_actor_critic`).
-
-        Raises:
-            TaskError: action bounds that differ between dimensions.
-        """
-        from torchrl_goexplore.modules.goal_policy import (
-            make_goal_conditioned_gaussian_actor_critic,
-        )
-
         env = self.goal_env(config)()
         try:
-            space = env.observation_space
-            obs_dim = sum(space[k].shape[0] for k in MAZE_INPUTS)
-            actions = env.action_space
             goal_size = _goal_cells_of(env, config.env_id).one_hot_size
+            return gaussian_goal_networks(env, MAZE_INPUTS, goal_size, config.hidden, config.env_id)
         finally:
             env.close()
-        low, high = np.unique(actions.low), np.unique(actions.high)
-        if len(low) != 1 or len(high) != 1:
-            raise TaskError(f"{config.env_id}: one action bound for every dimension expected")
-        return make_goal_conditioned_gaussian_actor_critic(
-            obs_dim,
-            int(actions.shape[0]),
-            goal_size,
-            hidden=config.hidden,
-            low=float(low[0]),
-            high=float(high[0]),
-        )
 
     def goal_terminal_cell(self, config: Any) -> int:
         """The cell of the run's goal position (the success ends the episode there)."""
