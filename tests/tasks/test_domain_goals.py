@@ -285,3 +285,29 @@ def test_fetch_neighbours_move_the_object_one_grid_step():
 def test_fetch_workspace_is_checked():
     with pytest.raises(ValueError, match="workspace must be"):
         FetchCells(workspace=((1.0, 0.4, 0.4), (0.9, 1.1, 0.96)))
+
+
+def test_fetch_goal_cells_put_an_object_off_the_workspace_at_its_edge():
+    task_cells = make_goal_cells_fetch()
+    obs = torch.zeros(3, 25, dtype=torch.float64)
+    obs[:, 3:6] = torch.tensor([[1.30, 0.70, 0.02], [1.30, 0.70, 0.10], [0.50, -0.4, 0.02]])
+    goal = torch.tensor([[1.30, 0.70, 0.6]] * 3, dtype=torch.float64)
+    keys = task_cells.cells_from(obs, goal).numpy()
+    assert keys[0] == keys[1]  # on the floor and falling: one cell, the lowest slot
+    fields = [_fields(task_cells, k) for k in keys]
+    assert [f["oz"] for f in fields] == [132, 132, 132] and (fields[2]["ox"], fields[2]["oy"]) == (
+        140, 133
+    )  # fmt: skip
+    # exploration's cells keep every position
+    free = FetchCells().cells_from(obs, goal).numpy()
+    assert len(set(free.tolist())) == 3
+    # what the policy sees: one encoding per key
+    np.testing.assert_array_equal(
+        task_cells.one_hot(keys).numpy(), FetchCells().one_hot(free).numpy()
+    )
+
+
+def make_goal_cells_fetch():
+    from torchrl_goexplore.tasks import get_task
+
+    return get_task("fetch").goal_cells("FetchPickAndPlace-v4")

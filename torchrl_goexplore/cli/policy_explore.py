@@ -317,14 +317,15 @@ def add_commands(sub: Any) -> None:
     pe.add_argument(
         "--env",
         default=None,
-        help="ALE game (ALE/MontezumaRevenge-v5, ...) or maze (PointMaze_UMaze-v3, ...)",
+        help="ALE game (ALE/MontezumaRevenge-v5, ...), maze (PointMaze_UMaze-v3, ...) or "
+        "FetchPickAndPlace-v4",
     )
     pe.add_argument("--cells", choices=goal_task_names(), default=None, help="the task's cells")
     pe.add_argument(
         "--frames",
         type=count,
         default=None,
-        help="frames in total (Atari: 4 emulator frames an env step; maze: 1)",
+        help="frames in total (Atari: 4 emulator frames an env step; maze, Fetch: 1)",
     )
     pe.add_argument("--minutes", type=positive, default=None, help="stop after this many minutes")
     pe.add_argument("--seed", type=count_or_zero, default=0)

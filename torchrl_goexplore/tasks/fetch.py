@@ -57,6 +57,10 @@ class FetchCells(PackedCells):
             default holds the object's starts and targets (within 0.15 m of the gripper's
             start, targets up to 0.45 m above the table) and the arm's reach around them;
             the table is the second height slot, the first holds an object fallen off it.
+        clip_to_workspace: put an object outside the workspace in the cell at its edge, as
+            its one-hot encoding does (the goal cells of policy-based Go-Explore, where two
+            keys of one encoding would be two goals the policy cannot tell apart; an object
+            knocked off the table is one cell, not a trail of cells down to the floor).
 
     Examples:
         >>> import torch
@@ -87,6 +91,7 @@ class FetchCells(PackedCells):
             (1.0, 0.4, 0.32),
             (1.7, 1.1, 0.96),
         ),
+        clip_to_workspace: bool = False,
     ) -> None:
         if grid <= 0:
             raise ValueError(f"grid must be > 0 metres, got {grid}")
@@ -106,6 +111,7 @@ class FetchCells(PackedCells):
         self.goal_key = goal_key
         # the grid fields' values of the box's corners (a field is floor(x / grid) + 128)
         self._band = np.stack([np.floor(c / grid) + 128 for c in (low, high)]).astype(np.int64)
+        self.clip_to_workspace = clip_to_workspace
 
     @property
     def one_hot_low(self) -> dict[str, int]:
@@ -176,6 +182,9 @@ class FetchCells(PackedCells):
         obj = obs[..., 3:6]
         rel = obs[..., 6:9]
         grid = torch.floor(obj / self.grid).to(torch.int64) + 128
+        if self.clip_to_workspace:
+            band = torch.as_tensor(self._band, device=grid.device)
+            grid = torch.maximum(torch.minimum(grid, band[1]), band[0])
         dist = (obj - goal).norm(dim=-1)
         goal_bin = torch.bucketize(dist, self.goal_bins)
         near = (rel.norm(dim=-1) < self.near).to(torch.int64)
@@ -318,9 +327,10 @@ class FetchTask(Task):
 
     # -- policy-based Go-Explore ---------------------------------------------------------
     # The goal cells are exploration's (8 cm object grid, distance bin, touched, lifted, at
-    # the target), one-hot over the workspace; the network reads the observation and the
-    # target; a success ends the episode in the end-of-episode cell, which stands for the
-    # cell of the object held at the target as a goal (evaluate --goal best returns there).
+    # the target) clipped to the workspace, one-hot over it; the network reads the
+    # observation and the target; a success ends the episode in the end-of-episode cell,
+    # which stands for the cell of the object held at the target as a goal (evaluate
+    # --goal best returns there).
     def goal_defaults(self) -> dict[str, Any]:
         """The maze's settings (a 300-step episode of 0.04 s steps, not an Atari game's
         thousands of frames): an MLP-GRU of 256, 50 actions past a stored segment's length
@@ -338,7 +348,7 @@ class FetchTask(Task):
         check_vector_goal_settings(config, self.name)
 
     def goal_cells(self, env_id: str) -> FetchCells:
-        return FetchCells()
+        return FetchCells(clip_to_workspace=True)
 
     def goal_env(self, config: Any) -> FetchExploreEnvFactory:
         """The run's Fetch env: its seed fixes the object's start and the target."""
