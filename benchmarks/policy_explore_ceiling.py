@@ -17,9 +17,15 @@ iterations, then measures, in one process, one after the other:
   back after it; the optimisation fraction is the median of the per-batch ratios).
 
 Rates are env steps a second of every env of the batch (exploring envs and SIL actors),
-``1 / (1 / raw + 1 / forward)`` the collection ceiling. Prints one JSON line.
+``1 / (1 / raw + 1 / forward)`` the collection ceiling; ``*_in_situ`` puts the gymnasium
+steps timed inside the measured collection in place of the raw env's (what the simulator
+costs in the states the run visits: on Fetch the object knocked about by the arm). Batches
+in which every step explored (nothing to optimise) are left out of the optimisation
+figures and counted. Prints one JSON line.
 
     python benchmarks/policy_explore_ceiling.py --env PointMaze_Medium-v3 --cells maze
+    python benchmarks/policy_explore_ceiling.py --env FetchPickAndPlace-v4 --cells fetch \
+        --fill 6 --iterations 4
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ import numpy as np
 import torch
 from learning_ceiling import (
     BatchTap,
+    SimulatorClock,
     ceiling_fields,
     forward_steps_per_second,
     weights_put_back,
@@ -41,6 +48,7 @@ from tensordict import TensorDictBase
 from torchrl.modules import set_recurrent_mode
 
 from torchrl_goexplore.learning.trainer import frozen_heap
+from torchrl_goexplore.learning.update import join_row_groups
 from torchrl_goexplore.policy_explore import PolicyExploreConfig, PolicyExplorer
 from torchrl_goexplore.policy_explore.config import PolicyExplorePPOConfig
 
@@ -71,14 +79,16 @@ def pure_update_steps_per_second(
     ppo_rows, sil_rows = trainer.update_batch(trainer.mask_returns(batch))
     actor, critic, optimizer = trainer.actor, trainer.critic, trainer.optimizer
     action = trainer.loss.tensor_keys.action
-    groups = np.array_split(np.arange(ppo_rows.shape[0]), cfg.ppo.minibatches)
+    n = ppo_rows.shape[0]
+    groups = np.array_split(np.arange(n), cfg.ppo.minibatches)
+    if sil_rows is not None:  # the two packed to their own lengths: joined as the update does
+        ppo_rows = join_row_groups(ppo_rows, sil_rows, ("loss_mask", "sil_mask"))
+    sil_index = torch.arange(n, ppo_rows.shape[0])
     start = time.perf_counter()
     with set_recurrent_mode(True):
         for _ in range(cfg.ppo.epochs):
             for rows in groups:
-                td = ppo_rows[torch.as_tensor(rows)].clone()
-                if sil_rows is not None:
-                    td = torch.cat([td, sil_rows.clone()], 0)
+                td = ppo_rows[torch.cat([torch.as_tensor(rows), sil_index])].clone()
                 log_prob = actor.get_dist(td).log_prob(td.get(action))
                 value = critic(td).get("state_value")
                 advantage = td.get("advantage").squeeze(-1)
@@ -126,13 +136,17 @@ def main() -> None:
     step = batch[:, 0].select(*trainer.policy.in_keys, strict=False)
     forward = forward_steps_per_second(trainer.policy, step, args.forward_repeats)
 
+    clock = SimulatorClock(trainer)
     tap = BatchTap(trainer)
     steps0, collect0 = trainer.steps, trainer.collect_seconds
     archive0 = trainer.archive_seconds
-    pure, optim = [], []
+    pure, optim, skipped = [], [], 0
     for _ in range(args.iterations):
         optim0 = trainer.optim_seconds
-        trainer.iteration()
+        stats = trainer.iteration()
+        if not stats["ppo_steps"] and not stats["sil_replayed"]:
+            skipped += 1  # every step explored: the library had nothing to optimise
+            continue
         optim.append(tap.last.numel() / (trainer.optim_seconds - optim0))
         with weights_put_back(trainer):
             pure.append(pure_update_steps_per_second(trainer, tap.last, tap.last.numel()))
@@ -141,6 +155,14 @@ def main() -> None:
     archive = steps / (trainer.archive_seconds - archive0)
     trainer.close()
     heap.close()
+    in_collection = {}
+    if clock.steps:  # the simulator in the states the run visits (the object knocked about)
+        situ = 1.0 / (clock.seconds / clock.steps + 1.0 / forward)
+        in_collection = {
+            "simulator_steps_per_second_in_collection": round(clock.steps / clock.seconds, 1),
+            "collection_ceiling_in_situ": round(situ, 1),
+            "collection_fraction_in_situ": round(collect / situ, 3),
+        }
     result = {
         "env": args.env,
         "cells": args.cells,
@@ -150,7 +172,9 @@ def main() -> None:
         "minibatches": config.ppo.minibatches,
         "threads": args.threads,
         **ceiling_fields(raw, forward, collect, pure, optim, "steps"),
+        **in_collection,
         "archive_update_steps_per_second": round(archive, 1),
+        "batches_without_update": skipped,
         "steps": steps,
     }
     print(json.dumps(result))

@@ -3,6 +3,7 @@ formula."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -85,3 +86,52 @@ def test_maze_cells_match_the_torch_formula(scaling, split, dtype) -> None:
         keys = cells.cells(obs)
         assert keys.dtype == torch.int64 and keys.shape == obs.shape[:-1]
         assert torch.equal(keys, maze_reference(obs, cells))
+
+
+def fetch_reference(obs: torch.Tensor, goal: torch.Tensor, cells) -> torch.Tensor:
+    obs, goal = obs.to(torch.float64), goal.to(torch.float64)
+    obj, rel = obs[..., 3:6], obs[..., 6:9]
+    grid = torch.floor(obj / cells.grid).to(torch.int64) + 128
+    dist = (obj - goal).norm(dim=-1)
+    values = [
+        grid[..., 0],
+        grid[..., 1],
+        grid[..., 2],
+        torch.bucketize(dist, torch.as_tensor(cells.goal_bins)),
+        rel.norm(dim=-1) < cells.near,
+        obj[..., 2] > cells.table_height + cells.lift,
+        dist < cells.distance_threshold,
+    ]
+    return _pack(values)
+
+
+def test_fetch_cells_match_the_torch_formula() -> None:
+    from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory
+    from torchrl_goexplore.tasks.fetch import FetchCells
+
+    cells = FetchCells()
+    gen = torch.Generator().manual_seed(0)
+    # positions around the table, the floor and beyond, distances across every bin's edge
+    obs = torch.rand(20000, 25, generator=gen, dtype=torch.float64) * 2.0 - 0.2
+    goal = obs[:, 3:6] + (torch.rand(20000, 3, generator=gen, dtype=torch.float64) - 0.5) * 0.8
+    # the states of a real episode under held random actions, in float32 as a buffer holds them
+    env = FetchExploreEnvFactory("FetchPickAndPlace-v4", seed=0)()
+    o, _ = env.reset()
+    rng = np.random.default_rng(0)
+    steps, action = [], np.zeros(4)
+    for t in range(300):
+        if t % 10 == 0:
+            action = rng.uniform(-1, 1, 4)
+        o, *_ = env.step(action.astype(np.float32))
+        steps.append(np.concatenate([o["observation"], o["desired_goal"]]))
+    env.close()
+    real = torch.as_tensor(np.stack(steps))
+    for o, g in (
+        (obs, goal),
+        (real[:, :25], real[:, 25:]),
+        (real[:, :25].float(), real[:, 25:].float()),
+    ):
+        keys = cells.cells_from(o, g)
+        assert keys.dtype == torch.int64 and keys.shape == o.shape[:-1]
+        assert torch.equal(keys, fetch_reference(o, g, cells))
+    assert cells.cells_from(obs[0], goal[0]).shape == ()  # one state

@@ -14,7 +14,7 @@ from torchrl.envs import Transform
 
 from torchrl_goexplore.archive import Archive
 from torchrl_goexplore.cells.base import DONE_CELL
-from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells
+from torchrl_goexplore.cells.packed import NO_NEIGHBOUR, PackedCells, pack_ram
 from torchrl_goexplore.data.extract import extract_robotics_demos
 from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.options import positive
@@ -102,7 +102,7 @@ class FetchCells(PackedCells):
                 f"got {workspace}"
             )
         self.grid = grid
-        self.goal_bins = torch.tensor(goal_bins, dtype=torch.float64)
+        self.goal_bins = np.asarray(goal_bins, dtype=np.float64)
         self.near = near
         self.lift = lift
         self.table_height = table_height
@@ -177,22 +177,21 @@ class FetchCells(PackedCells):
 
     def cells_from(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Cell keys from Fetch observations ``[B, 25]`` and goals ``[B, 3]``."""
-        obs = obs.to(torch.float64)
-        goal = goal.to(torch.float64)
-        obj = obs[..., 3:6]
-        rel = obs[..., 6:9]
-        grid = torch.floor(obj / self.grid).to(torch.int64) + 128
+        # numpy: a batch of cells is a few operations on small arrays, where each torch
+        # call's overhead costs more than the arithmetic (every step of every batch)
+        o = np.asarray(obs.detach().cpu().numpy(), dtype=np.float64)
+        target = np.asarray(goal.detach().cpu().numpy(), dtype=np.float64)
+        obj, rel = o[..., 3:6], o[..., 6:9]
+        grid = np.floor(obj / self.grid) + 128
         if self.clip_to_workspace:
-            band = torch.as_tensor(self._band, device=grid.device)
-            grid = torch.maximum(torch.minimum(grid, band[1]), band[0])
-        dist = (obj - goal).norm(dim=-1)
-        goal_bin = torch.bucketize(dist, self.goal_bins)
-        near = (rel.norm(dim=-1) < self.near).to(torch.int64)
-        lifted = (obj[..., 2] > self.table_height + self.lift).to(torch.int64)
-        at_target = (dist < self.distance_threshold).to(torch.int64)
-        return self._pack(
-            [grid[..., 0], grid[..., 1], grid[..., 2], goal_bin, near, lifted, at_target]
-        )
+            grid = np.clip(grid, self._band[0], self._band[1])
+        dist = np.linalg.norm(obj - target, axis=-1)
+        goal_bin = np.searchsorted(self.goal_bins, dist, side="left")  # torch's bucketize
+        near = np.linalg.norm(rel, axis=-1) < self.near
+        lifted = obj[..., 2] > self.table_height + self.lift
+        at_target = dist < self.distance_threshold
+        fields = [grid[..., 0], grid[..., 1], grid[..., 2], goal_bin, near, lifted, at_target]
+        return pack_ram(fields, obs)
 
 
 class FetchTask(Task):
