@@ -1081,6 +1081,64 @@ against 6.1 ms). Keeping the frames channels-last from the emulator to the netwo
 need a frame stack of our own in place of ``CatFrames``; at 2-5% of a batch, inside the
 day's noise, it is not done.
 
+Policy-based Go-Explore on Fetch, 2026-12-25
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+
+Policy-based Go-Explore now runs on FetchPickAndPlace (:doc:`policy_explore`), so its
+collection and optimisation have a ceiling there too. ``policy_explore_ceiling.py`` now
+also times the gymnasium steps inside the measured collection (the simulator in the states
+the run visits, ``*_in_situ``), joins the SIL actors' rows to the others as the update does
+(they are packed to their own lengths on Fetch) and leaves out batches in which every step
+explored (nothing to optimise). Three runs of the same command, beside two policy-based
+PointMaze_Large runs on the two cores (so every rate is about half the machine's)::
+
+    python benchmarks/policy_explore_ceiling.py --env FetchPickAndPlace-v4 --cells fetch --fill 6 --iterations 4
+
+.. list-table::
+   :header-rows: 1
+
+   * - run
+     - raw env
+     - simulator in collection
+     - forward alone
+     - collection
+     - fraction (raw / in situ)
+     - optimisation / pure update
+   * - 1 (torch cells)
+     - 727 steps/s
+     - 505
+     - 3,335
+     - 306
+     - 0.51 / **0.70**
+     - **0.94** (0.75-1.05)
+   * - 2 (numpy cells)
+     - 587
+     - 600
+     - 7,656
+     - 381
+     - 0.70 / **0.68**
+     - **0.89** (0.74-0.99)
+   * - 3 (numpy cells)
+     - 816
+     - 606
+     - 3,567
+     - 385
+     - 0.58 / **0.74**
+     - **0.97** (0.80-1.19)
+
+Optimisation meets 0.9 of the bare update in two of the three runs (0.89 in the third);
+collection does not meet 0.85: 0.68-0.74 of the ceiling that the simulator in the visited
+states and the network set. The simulator steps the arm with the object knocked about at
+505-606 steps/s against 587-816 for random actions from the reset state. A profile of one
+collection (``cProfile``, 9 x 128 steps) puts the simulator at 51% of the batch
+(``mj_step`` 32%), the policy at 14%, and the rest in the goal transforms (7%) and TorchRL's
+per-step ``TensorDict`` work of the transform stack and the collector, spread over many
+small calls; the Fetch cells, computed by 15 torch calls on a few numbers at every step, now
+run on numpy (0.19 to 0.06 ms a batched step in isolation, the same keys:
+``tests/tasks/test_domain_numpy.py``; Fetch exploration seed 0 still first succeeds at
+4,775 steps), inside the runs' noise here. What is left is the one the point maze shows
+(0.37 above): the numpy fast path for the goal env that exploration has.
+
 Side by side with TorchRL's own PPO
 -----------------------------------
 
