@@ -91,6 +91,7 @@ def _cases(root: Path) -> dict[str, tuple[list[str], str]]:
             ],
             "--env.*NoSuchGame",
         ),
+        "explore --minutes 0": ([*explore, "--minutes", "0"], "--minutes"),
         "explore montezuma cells on Pong": (
             ["explore", "--env", "ALE/Pong-v5", "--cells", "montezuma", *FRAMES, "--out", out],
             "--cells montezuma.*Pong",

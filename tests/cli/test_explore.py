@@ -111,6 +111,23 @@ def test_stop_score(tmp_path):
     assert s["score_milestones"] and s["score_milestones"][0][0] <= s["frames"]
 
 
+def test_minutes_stop_the_call_and_resume_goes_on(tmp_path):
+    out = tmp_path / "minutes"
+    argv = ["explore", "--env", MR, "--cells", "montezuma", "--frames", "200000"]
+    # a deadline already passed after the first iteration: one iteration, then a checkpoint
+    assert main(argv + ["--out", str(out), "--minutes", "1e-6", *SMALL]) == 0
+    first = _summary(out)
+    assert first["status"] == "stopped" and not first["interrupted"]
+    # one iteration of 10 cells x 20 steps (4 frames each) at most
+    assert 0 < first["frames"] <= 10 * 20 * 4
+    assert main(["explore", "--resume", str(out), "--minutes", "1e-6"]) == 0
+    second = _summary(out)
+    assert second["status"] == "stopped"
+    assert first["frames"] < second["frames"] <= first["frames"] + 10 * 20 * 4
+    # --minutes belongs to the call, not to the run: the run's settings do not keep it
+    assert "minutes" not in json.loads((out / "run.json").read_text()).get("config", {})
+
+
 def test_plot_redraws(run_dir, tmp_path, capsys):
     run = tmp_path / "plot"
     shutil.copytree(run_dir, run)

@@ -171,7 +171,7 @@ def explore(args: argparse.Namespace) -> dict[str, Any]:
             if args.overwrite:
                 run.clear()
             run.write_config(config)
-            return run_exploration(collector, config, run)
+            return run_exploration(collector, config, run, args.minutes)
     finally:
         collector.close()
 
@@ -209,7 +209,7 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
                 history_file = checkpoint / "history.json"
                 collector.history = read_json(history_file, expect=list)
             trim_csv_logs(run.path / "logs", collector.frames)
-            return run_exploration(collector, config, run)
+            return run_exploration(collector, config, run, args.minutes)
         finally:
             collector.close()
 
@@ -322,6 +322,12 @@ def add_commands(sub: Any) -> None:
     ex.add_argument("--max-cells", type=count, default=None, help="cap on archive cells")
     for name in explore_task_names():
         get_task(name).add_explore_arguments(ex)
+    ex.add_argument(
+        "--minutes",
+        type=positive,
+        default=None,
+        help="stop after this many minutes of this call, with a checkpoint (--resume goes on)",
+    )
     ex.add_argument(
         "--stop-score",
         type=float,

@@ -10,6 +10,7 @@ A configuration is the dict stored in ``run.json``; :func:`build_collector` buil
 from __future__ import annotations
 
 import json
+import math
 import signal
 import time
 from pathlib import Path
@@ -169,7 +170,17 @@ def commit_checkpoint(
     return summary
 
 
-def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: RunFolder) -> dict:
+def run_exploration(
+    collector: GoExploreCollector,
+    config: dict[str, Any],
+    run: RunFolder,
+    minutes: float | None = None,
+) -> dict:
+    """Explores until the run's ``frames`` (or its ``stop_score``), or for ``minutes`` of
+    this call, whichever first, committing checkpoints on the way and at the end; returns
+    the summary, whose ``status`` is ``"finished"``, ``"stopped"`` (``minutes``) or
+    ``"interrupted"`` (SIGTERM, Ctrl-C). A stopped or interrupted run continues with
+    ``--resume``."""
     from torchrl_goexplore.plot import plot_progress
 
     run.own("logs")
@@ -184,8 +195,9 @@ def run_exploration(collector: GoExploreCollector, config: dict[str, Any], run: 
     try:
         if not run.has_checkpoint():
             commit_checkpoint(collector, config, run)
+        deadline = math.inf if minutes is None else time.monotonic() + 60.0 * minutes
         try:
-            _explore_loop(collector, config, run, logger, bar, stop)
+            status = _explore_loop(collector, config, run, logger, bar, stop, deadline)
         except KeyboardInterrupt:
             stop.requested = True
         if stop.requested:
@@ -228,7 +240,11 @@ class StopRequest:
         self.requested = True
 
 
-def _explore_loop(collector, config, run, logger, bar, stop_request: StopRequest) -> None:
+def _explore_loop(
+    collector, config, run, logger, bar, stop_request: StopRequest, deadline: float
+) -> str:
+    """Iterates until the frames or the stop score (``"finished"``), the deadline
+    (``"stopped"``) or a stop request."""
     last_checkpoint = time.monotonic()
     show_success = run_task(config).progress_postfix_success()
     for _ in collector:
@@ -247,6 +263,9 @@ def _explore_loop(collector, config, run, logger, bar, stop_request: StopRequest
         stop = config.get("stop_score")
         if stop is not None and done_score is not None and done_score >= stop:
             break
+        if time.monotonic() >= deadline and collector.frames < config["frames"]:
+            return "stopped"
+    return "finished"
 
 
 def _log(logger: Any, collector: GoExploreCollector, stats: dict[str, Any]) -> None:
