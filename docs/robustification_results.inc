@@ -1136,8 +1136,14 @@ per-step ``TensorDict`` work of the transform stack and the collector, spread ov
 small calls; the Fetch cells, computed by 15 torch calls on a few numbers at every step, now
 run on numpy (0.19 to 0.06 ms a batched step in isolation, the same keys:
 ``tests/tasks/test_domain_numpy.py``; Fetch exploration seed 0 still first succeeds at
-4,775 steps), inside the runs' noise here. What is left is the one the point maze shows
-(0.37 above): the numpy fast path for the goal env that exploration has.
+4,775 steps), inside the runs' noise here. Three inverse transforms of the goal env (sticky actions,
+random exploration, the SIL actors' replay) made a shallow copy of the step's tensordict
+before writing the action, on top of the one TorchRL's ``Transform.inv`` makes for the
+whole chain; without theirs, the chain's inverse takes 120-150 instead of 230-260
+microseconds a batched step (nine envs, 30 entries, measured alone in one process:
+``Compose.inv`` on the reset's tensordict, 2,000 calls, five rounds each), about 2% of a
+PointMaze batch. What is left is the one the point maze shows (0.37 above): the numpy
+fast path for the goal env that exploration has.
 
 Side by side with TorchRL's own PPO
 -----------------------------------

@@ -173,7 +173,7 @@ class StochasticActions(Transform):
         rows = action.detach().reshape(n, *event_shape).cpu().numpy()
         executed = [p(rows[i], bool(acts[i])) for i, p in enumerate(self.perturbations)]
         if acts.any():
-            tensordict = tensordict.clone(False)
+            # the input is already the shallow copy that TorchRL's inv makes
             out = torch.from_numpy(np.stack(executed)).reshape(action.shape)
             tensordict.set("action", out.to(action.device))
         return tensordict

@@ -274,8 +274,7 @@ class ExplorationMode(Transform):
                 self._left[i] = int(self._rngs[i].geometric(1.0 / self.hold_mean))
             self._left[i] -= 1
             flat[i] = torch.as_tensor(self._held[i])
-        tensordict = tensordict.clone(False)
-        tensordict.set(self.action_key, action)
+        tensordict.set(self.action_key, action)  # on the shallow copy TorchRL's inv makes
         return tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:

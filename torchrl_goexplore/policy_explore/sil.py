@@ -239,8 +239,7 @@ class TrajectoryReplay(Transform):
         for i in rows:
             # a copy: the archive's actions are read-only
             flat[i] = torch.tensor(self._actions[i][self._t[i]])
-        tensordict = tensordict.clone(False)
-        tensordict.set("action", action)
+        tensordict.set("action", action)  # on the shallow copy TorchRL's inv makes
         return tensordict
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:

@@ -192,7 +192,7 @@ class BackwardStartTransform(Transform):
         demo_action = self.starts.replay_action()
         if demo_action is not None:
             spec = self.parent.base_env.action_spec
-            tensordict = tensordict.clone(False)
+            # on the shallow copy TorchRL's inv makes: the policy's action stays the caller's
             tensordict.set("action", spec.encode(demo_action))
         return tensordict
 
