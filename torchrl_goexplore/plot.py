@@ -94,9 +94,9 @@ def plot_compared_runs(
     histories: dict[str, list[dict[str, Any]]], path: str | Path, points: int = 400
 ) -> None:
     """Runs of one setting (seeds, say) on one picture: each run's curve, and the median and
-    the range over the runs, of cells, rooms (when known) and the best end-of-episode
-    score against frames. Where a run has ended, the median and range are over the runs
-    still going.
+    the range over the runs, of cells, rooms (when known), the best end-of-episode score
+    and, for policy-based runs, the return success against frames. Where a run has ended,
+    the median and range are over the runs still going.
 
     Raises:
         ValueError: no history, or one without records.
@@ -105,7 +105,12 @@ def plot_compared_runs(
         raise ValueError("plot_compared_runs needs at least one history, none of them empty")
     last = max(h[-1]["frames"] for h in histories.values())
     frames = np.linspace(0.0, float(last), points)
-    panels = [("cells", "cells"), ("rooms", "rooms"), ("max_score", "best end-of-episode score")]
+    panels = [
+        ("cells", "cells"),
+        ("rooms", "rooms"),
+        ("max_score", "best end-of-episode score"),
+        ("return_success", "return success (last attempts)"),
+    ]
     panels = [p for p in panels if any(h[-1].get(p[0]) is not None for h in histories.values())]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels), 3.4))
     for ax, (key, title) in zip(np.atleast_1d(axes), panels):

@@ -66,3 +66,14 @@ def test_atari_settings_are_refused_on_a_maze(tmp_path):
     with pytest.raises(SystemExit, match="--cells 'maze' do not fit env_id 'ALE/Pong-v5'"):
         main(["policy-explore", "--env", "ALE/Pong-v5", "--cells", "maze", "--frames", "128",
               "--out", str(tmp_path / "y")])  # fmt: skip
+
+
+def test_plot_compares_policy_based_runs(run, tmp_path, capsys):
+    import shutil
+
+    other = tmp_path / "copy"
+    shutil.copytree(run, other)
+    out = tmp_path / "seeds.png"
+    main(["plot", str(run), str(other), "--out", str(out)])
+    assert out.is_file() and out.stat().st_size > 0
+    assert "(2 runs)" in capsys.readouterr().out

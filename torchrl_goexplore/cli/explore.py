@@ -215,11 +215,17 @@ def _resume(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _history_of(path: Path) -> tuple[str, list[dict[str, Any]]]:
-    """A run's label and history: a run folder (labelled with its seed) or a saved
-    ``history.json`` (labelled with its file name)."""
+    """A run's label and history: an exploration or policy-based run's folder (labelled
+    with its seed) or a saved ``history.json`` (labelled with its file name)."""
     if path.is_file():
         history = read_json(path, expect=list)
         label = path.stem
+    elif (path / "checkpoint.pt").exists():  # a learning run's: policy-based Go-Explore's
+        from torchrl_goexplore.policy_explore.checkpoint import load_policy_checkpoint
+
+        state = load_policy_checkpoint(path)
+        history = state["history"]
+        label = f"{path.name} (seed {state['config'].get('seed')})"
     else:
         checkpoint, config = exploration_checkpoint(path)
         history = read_json(checkpoint / "history.json", expect=list)
