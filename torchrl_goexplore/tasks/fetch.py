@@ -20,11 +20,13 @@ from torchrl_goexplore.envs.robotics import FetchExploreEnvFactory, is_robotics
 from torchrl_goexplore.options import positive
 from torchrl_goexplore.tasks.base import Task, TaskError
 from torchrl_goexplore.tasks.goal_envs import (
+    VECTOR_GOAL_DEFAULTS,
     check_vector_goal_settings,
     gaussian_goal_networks,
     goal_env_inputs,
     goal_env_networks,
     goal_env_states,
+    goal_success_progress,
     success_summary,
     vector_goal_inputs,
 )
@@ -331,17 +333,8 @@ class FetchTask(Task):
     # which stands for the cell of the object held at the target as a goal (evaluate
     # --goal best returns there).
     def goal_defaults(self) -> dict[str, Any]:
-        """The maze's settings (a 300-step episode of 0.04 s steps, not an Atari game's
-        thousands of frames): an MLP-GRU of 256, 50 actions past a stored segment's length
-        without a sub-goal and 100 steps without a new cell before an episode ends, a new
-        exploration goal after 30 steps, random actions held a mean of 10 steps."""
-        return {
-            "hidden": 256,
-            "return_patience": 50,
-            "explore_patience": 100,
-            "explore_horizon": 30,
-            "hold_mean": 10.0,
-        }
+        """:data:`~torchrl_goexplore.tasks.goal_envs.VECTOR_GOAL_DEFAULTS`."""
+        return dict(VECTOR_GOAL_DEFAULTS)
 
     def check_goal_settings(self, config: Any) -> None:
         check_vector_goal_settings(config, self.name)
@@ -381,12 +374,7 @@ class FetchTask(Task):
     def goal_progress(self, config: Any, cells: PackedCells, archive: Any) -> dict[str, Any]:
         """``success``: an episode put the object at the target (the end-of-episode cell
         scores 1); ``success_found_at``: the frames when the first one was found."""
-        done = archive.cells == DONE_CELL
-        success = bool(done.any() and archive.score[done].max() >= 1)
-        return {
-            "success": success,
-            "success_found_at": int(archive.found_at[done][0]) if success else None,
-        }
+        return goal_success_progress(archive)
 
     def draw_goal_cells(self, archive: Any, cells: PackedCells, config: Any, path: Any) -> bool:
         from torchrl_goexplore.plot import plot_fetch_cells

@@ -19,7 +19,9 @@ from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.tasks.base import TaskError
 
 __all__ = [
+    "VECTOR_GOAL_DEFAULTS",
     "check_vector_goal_settings",
+    "goal_success_progress",
     "gaussian_goal_networks",
     "goal_env_inputs",
     "goal_env_networks",
@@ -155,3 +157,28 @@ def goal_env_states(keys: tuple[str, ...], demos: list[TensorDictBase]) -> torch
     """The concatenated ``keys`` of every demonstration state, ``float64 [N, D]`` (the
     statistics that standardise :func:`goal_env_inputs`)."""
     return torch.cat([torch.cat([d[k] for k in keys], -1).double() for d in demos])
+
+
+#: Policy-based settings for a robot task of a few hundred steps an episode (Fetch's 300
+#: steps of 0.04 s, a maze's 300-800), where the Atari defaults count thousands of frames:
+#: an MLP-GRU of 256, 50 actions past a stored segment's length without a sub-goal and 100
+#: steps without a new cell before an episode ends, a new exploration goal after 30 steps,
+#: random actions held a mean of 10 steps.
+VECTOR_GOAL_DEFAULTS: dict[str, Any] = {
+    "hidden": 256,
+    "return_patience": 50,
+    "explore_patience": 100,
+    "explore_horizon": 30,
+    "hold_mean": 10.0,
+}
+
+
+def goal_success_progress(archive: Any) -> dict[str, Any]:
+    """``success`` (an episode ended with the success reward: the end-of-episode cell of a
+    policy archive scores 1) and ``success_found_at`` (its frames; ``None`` before)."""
+    done = archive.cells == DONE_CELL
+    success = bool(done.any() and archive.score[done].max() >= 1)
+    return {
+        "success": success,
+        "success_found_at": int(archive.found_at[done][0]) if success else None,
+    }

@@ -27,11 +27,13 @@ from torchrl_goexplore.envs.maze import MazeEnvFactory, is_maze
 from torchrl_goexplore.options import count
 from torchrl_goexplore.tasks.base import Task, TaskError
 from torchrl_goexplore.tasks.goal_envs import (
+    VECTOR_GOAL_DEFAULTS,
     check_vector_goal_settings,
     gaussian_goal_networks,
     goal_env_inputs,
     goal_env_networks,
     goal_env_states,
+    goal_success_progress,
     success_summary,
     vector_goal_inputs,
 )
@@ -327,18 +329,8 @@ class MazeTask(Task):
     # episode in the end-of-episode cell, which stands for the cell of the goal position as
     # a goal (evaluate --goal best returns there).
     def goal_defaults(self) -> dict[str, Any]:
-        """Settings scaled to a maze episode (300 steps in UMaze, a maze cell a few steps
-        apart at full thrust) instead of an Atari one (thousands of frames): an MLP-GRU of
-        256, 50 actions past a stored segment's length without a sub-goal and 100 steps
-        without a new cell before an episode ends, a new exploration goal after 30 steps,
-        random actions held a mean of 10 steps (1 s of PointMaze)."""
-        return {
-            "hidden": 256,
-            "return_patience": 50,
-            "explore_patience": 100,
-            "explore_horizon": 30,
-            "hold_mean": 10.0,
-        }
+        """:data:`~torchrl_goexplore.tasks.goal_envs.VECTOR_GOAL_DEFAULTS`."""
+        return dict(VECTOR_GOAL_DEFAULTS)
 
     def check_goal_settings(self, config: Any) -> None:
         check_vector_goal_settings(config, self.name)
@@ -377,14 +369,14 @@ class MazeTask(Task):
         cell scores 1); ``goal_cell_found``: the archive holds a cell of the goal's maze
         cell; ``success_found_at``: the frames when the first success was found (``None``
         before)."""
+        progress = goal_success_progress(archive)
         done = archive.cells == DONE_CELL
-        success = bool(done.any() and archive.score[done].max() >= 1)
         goal = np.array(MazeEnvFactory(config.env_id).route()[1])
         in_goal = (cells.maze_cell(archive.cells[~done]) == goal).all(-1)
         return {
-            "success": success,
+            "success": progress["success"],
             "goal_cell_found": bool(in_goal.any()),
-            "success_found_at": int(archive.found_at[done][0]) if success else None,
+            "success_found_at": progress["success_found_at"],
         }
 
     def draw_goal_cells(self, archive: Any, cells: PackedCells, config: Any, path: Any) -> bool:
