@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from torchrl_goexplore.cli import main
@@ -58,6 +59,45 @@ def test_evaluate_returns_toward_the_goal(run, tmp_path):
     else:
         assert goal["key"] >= 0 and {"row", "col"} <= set(goal)
     assert max(summary["mean_length"], 1) <= 100
+    assert 0.0 <= summary["saturated_actions"] <= 1.0  # continuous actions: reported
+
+
+def test_evaluation_repeats_with_its_seed(run):
+    import torch
+
+    from torchrl_goexplore.policy_explore.evaluate import evaluate_return
+
+    state = torch.get_rng_state()
+    first = evaluate_return(run, episodes=4, num_envs=2, max_steps=60, seed=3)
+    assert torch.equal(torch.get_rng_state(), state)
+    torch.rand(10)  # the global generator moved on
+    again = evaluate_return(run, episodes=4, num_envs=2, max_steps=60, seed=3)
+    for key in ("scores", "reached", "mean_length", "saturated_actions"):
+        assert first[key] == again[key], key
+
+
+def test_saturation_counts_the_policys_actions_at_the_bounds():
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+
+    from torchrl_goexplore.policy_explore.evaluate import _Saturation
+
+    class Env:
+        full_action_spec = {"action": Bounded(-1.0, 1.0, shape=(3, 2))}
+
+    saturation = _Saturation(Env())
+    td = TensorDict(
+        {
+            "action": torch.tensor([[0.995, 0.0], [-1.0, -0.999], [1.0, 1.0]]),
+            "random_explore": torch.tensor([[False], [False], [True]]),
+        },
+        batch_size=[3],
+    )
+    saturation.add(td, np.array([True, True, True]))
+    assert saturation.share == 3 / 4  # the random row is left out; 0.995 is within 0.02
+    saturation.add(td, np.array([False, True, False]))
+    assert saturation.share == 5 / 6
 
 
 def test_atari_settings_are_refused_on_a_maze(tmp_path):

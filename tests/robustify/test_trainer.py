@@ -353,6 +353,20 @@ def test_evaluation_and_close_keep_the_torch_thread_count():
         torch.set_num_threads(before)
 
 
+def test_evaluation_repeats_with_its_seed_and_leaves_the_global_generator():
+    trainer = Robustifier(TASK, [_demo()], _config())
+    try:
+        state = torch.get_rng_state()
+        first = trainer.evaluate(episodes=6, num_envs=3, max_steps=40, seed=5)
+        assert torch.equal(torch.get_rng_state(), state)  # training draws on as before
+        torch.rand(10)  # whatever ran in between
+        again = trainer.evaluate(episodes=6, num_envs=3, max_steps=40, seed=5)
+        for key in ("scores", "mean_length"):
+            assert first[key] == again[key], key
+    finally:
+        trainer.close()
+
+
 def test_collect_copies_unless_reused():
     """``collect()`` gives a batch the next collection leaves alone; ``reuse=True`` gives
     the collector's buffer, which the next collection overwrites (what ``iteration`` takes)."""

@@ -8,7 +8,12 @@ and evaluation statistics (:mod:`~torchrl_goexplore.learning.evaluation`).
 
 from torchrl_goexplore.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from torchrl_goexplore.learning.config import PPOConfig, merge_settings
-from torchrl_goexplore.learning.evaluation import bootstrap_ci, evaluate_policy, summarise_scores
+from torchrl_goexplore.learning.evaluation import (
+    bootstrap_ci,
+    evaluate_policy,
+    seeded_torch,
+    summarise_scores,
+)
 from torchrl_goexplore.learning.update import (
     collection_policy,
     compute_advantages,
@@ -35,6 +40,7 @@ __all__ = [
     "next_state_values",
     "ppo_sil_update",
     "save_checkpoint",
+    "seeded_torch",
     "stale_actor_keys",
     "summarise_scores",
 ]

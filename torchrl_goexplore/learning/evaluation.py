@@ -7,7 +7,8 @@ bootstrap interval of the mean score (1,000 resamples, as in the paper's figures
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -15,7 +16,26 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 
-__all__ = ["bootstrap_ci", "evaluate_policy", "reset_envs", "summarise_scores"]
+__all__ = ["bootstrap_ci", "evaluate_policy", "reset_envs", "seeded_torch", "summarise_scores"]
+
+
+@contextlib.contextmanager
+def seeded_torch(seed: int) -> Iterator[None]:
+    """Torch's global CPU generator seeded with ``seed`` inside the block and put back after
+    it: an evaluation's action samples (drawn from that generator) repeat with its seed,
+    and a training loop that evaluates draws on as if it had not.
+
+    Examples:
+        >>> with seeded_torch(3):
+        ...     a = torch.rand(2)
+        >>> with seeded_torch(3):
+        ...     b = torch.rand(2)
+        >>> torch.equal(a, b)
+        True
+    """
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        yield
 
 
 def bootstrap_ci(

@@ -28,12 +28,18 @@ from typing import Any
 
 import numpy as np
 import torch
+from torchrl.data import Bounded
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.envs.threads import close_batched_env
 from torchrl_goexplore.learning.checkpoint import checkpoint_file
-from torchrl_goexplore.learning.evaluation import bootstrap_ci, reset_envs, summarise_scores
+from torchrl_goexplore.learning.evaluation import (
+    bootstrap_ci,
+    reset_envs,
+    seeded_torch,
+    summarise_scores,
+)
 from torchrl_goexplore.policy_explore.checkpoint import ARCHIVE_FILE, load_policy_checkpoint
 from torchrl_goexplore.policy_explore.config import PolicyExploreConfig
 from torchrl_goexplore.policy_explore.envs import make_goal_env
@@ -114,7 +120,8 @@ def evaluate_actor(
     ``actor`` in ``num_envs`` goal envs of ``config`` (``primers``: the network's recurrent
     state, ``gru.make_tensordict_primer()``). A plain-PPO run (``config.plain_ppo``) plays
     its one policy with its fixed goal, to the env's end: an episode reaches its goal when
-    it scores a success.
+    it scores a success. ``seed`` seeds the envs' draws and the actor's samples: the same
+    seed plays the same episodes.
 
     Returns:
         ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
@@ -122,7 +129,9 @@ def evaluate_actor(
         ``goal_cell`` (its key and decoded fields; the end-of-episode cell: ``terminal``
         and the fields of the cell it stands for) and ``goal_score`` (the archive's score
         there; ``None`` where plain PPO's goal is not in it), ``mean_length``, the settings;
-        for a task with a success, ``success_rate`` and its ``success_ci95``.
+        for continuous actions, ``saturated_actions`` (the share of the policy's own action
+        components within 1% of the range from a bound); for a task with a success,
+        ``success_rate`` and its ``success_ci95``.
 
     Raises:
         ValueError: ``episodes < 1`` or ``num_envs < 1``.
@@ -137,23 +146,26 @@ def evaluate_actor(
     else:
         target = fixed_goal = archive.best_cell(include_done=terminal is not None)
     n = min(num_envs, episodes)
-    env = make_goal_env(
-        config, archive, primers, num_envs=n, seed=seed, fixed_goal=fixed_goal,
-        sticky_prob=sticky_prob,
-    )  # fmt: skip
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=episodes, unit="episode", desc="evaluate")
-    try:
-        # a terminal goal, and plain PPO's, play on to the episode's end (its success)
-        cut_at_goal = target != DONE_CELL
-        scores, reached, lengths = _play(env, actor, episodes, max_steps, bar, cut_at_goal)
-    finally:
-        close_batched_env(env)
-        if bar is not None:
-            bar.close()
+    with seeded_torch(seed):  # the envs' construction draws from it too
+        env = make_goal_env(
+            config, archive, primers, num_envs=n, seed=seed, fixed_goal=fixed_goal,
+            sticky_prob=sticky_prob,
+        )  # fmt: skip
+        try:
+            # a terminal goal, and plain PPO's, play on to the episode's end (its success)
+            cut_at_goal = target != DONE_CELL
+            scores, reached, lengths, saturated = _play(
+                env, actor, episodes, max_steps, bar, cut_at_goal
+            )
+        finally:
+            close_batched_env(env)
+            if bar is not None:
+                bar.close()
     if config.plain_ppo:  # never exploring: its goal is reached by the success
         reached = [success is not None and s >= success for s in scores]
     cells = make_cells(config.cells, config.env_id)
@@ -173,6 +185,8 @@ def evaluate_actor(
         max_steps=max_steps,
         seed=seed,
     )
+    if saturated is not None:
+        summary["saturated_actions"] = saturated
     if success is not None:
         won = np.asarray(scores) >= success
         summary.update(
@@ -187,12 +201,45 @@ def _fields(cells: Any, key: int) -> dict[str, int]:
     return {k: int(v) for k, v in cells.decode(key).items()}
 
 
+class _Saturation:
+    """The share of a continuous policy's own action components (random exploration's
+    left out) within 1% of the action range from a bound: a tanh-Gaussian whose location
+    drifted far past the bounds plays bang-bang."""
+
+    def __init__(self, env) -> None:
+        spec = env.full_action_spec["action"]
+        self.bounded = isinstance(spec, Bounded)
+        if self.bounded:
+            self.low, self.high = spec.space.low, spec.space.high
+            self.tol = 0.01 * (self.high - self.low)
+        self.near = self.total = 0
+
+    def add(self, td, playing: np.ndarray) -> None:
+        if not self.bounded:
+            return
+        own = torch.as_tensor(playing)
+        if "random_explore" in td.keys():  # plain PPO never explores at random
+            own = own & ~td.get("random_explore").reshape(-1)
+        action = td.get("action")[own]
+        near = ((action - self.low[own]) < self.tol[own]) | (
+            (self.high[own] - action) < self.tol[own]
+        )
+        self.near += int(near.sum())
+        self.total += near.numel()
+
+    @property
+    def share(self) -> float | None:
+        return self.near / self.total if self.bounded and self.total else None
+
+
 def _play(
     env, actor, episodes, max_steps, bar, cut_at_goal=True
-) -> tuple[list[float], list[bool], list[int]]:
+) -> tuple[list[float], list[bool], list[int], float | None]:
     """Each env plays its share of the episodes; an episode ends at the goal too
-    (``cut_at_goal``)."""
+    (``cut_at_goal``). Returns the scores, reached flags and lengths of the episodes and
+    the policy's share of saturated actions (``None`` for discrete actions)."""
     batch = env.batch_size[0]
+    saturation = _Saturation(env)
     quota = np.full(batch, episodes // batch)
     quota[: episodes % batch] += 1
     length = np.zeros(batch, dtype=np.int64)
@@ -203,6 +250,7 @@ def _play(
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         while (quota > 0).any():
             td = actor(td)
+            saturation.add(td, quota > 0)
             out, td = env.step_and_maybe_reset(td)
             nxt = out.get("next")
             done = nxt.get("done").reshape(batch).numpy()
@@ -224,4 +272,4 @@ def _play(
             forced = cut & ~done
             if forced.any():
                 td = reset_envs(env, td, forced)
-    return scores, reached, lengths
+    return scores, reached, lengths, saturation.share

@@ -19,7 +19,11 @@ from torchrl_goexplore.envs.threads import close_batched_env
 from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
 )
-from torchrl_goexplore.learning.evaluation import evaluate_policy, summarise_scores
+from torchrl_goexplore.learning.evaluation import (
+    evaluate_policy,
+    seeded_torch,
+    summarise_scores,
+)
 from torchrl_goexplore.robustify.config import RobustifyConfig
 from torchrl_goexplore.robustify.single_env import make_eval_env, shared_transforms
 from torchrl_goexplore.robustify.tasks import RobustifyTask
@@ -44,32 +48,34 @@ def evaluate_actor(
     evaluation envs (:func:`make_eval_env`) and summarises the scores.
 
     With ``deterministic`` the actor plays its distribution's mode; the env's actuator
-    noise (sticky actions, Gaussian noise, no-ops) applies either way.
+    noise (sticky actions, Gaussian noise, no-ops) applies either way. ``seed`` seeds the
+    envs' noise and the actor's samples: the same seed plays the same episodes.
     """
-    if any(p.device.type != "cpu" for p in actor.parameters()):
-        actor = copy.deepcopy(actor).cpu()  # the evaluation envs run on the CPU
-    n = max(1, min(num_envs, episodes))
-    fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
-    env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    with seeded_torch(seed):  # the envs' construction draws from it too
+        if any(p.device.type != "cpu" for p in actor.parameters()):
+            actor = copy.deepcopy(actor).cpu()  # the evaluation envs run on the CPU
+        n = max(1, min(num_envs, episodes))
+        fns = [functools.partial(make_eval_env, task, config, seed + i, False) for i in range(n)]
+        env = TransformedEnv(SerialEnv(n, fns), Compose(*shared_transforms(task, training=False)))
+        bar = None
+        if progress:
+            from tqdm import tqdm
 
-        bar = tqdm(total=episodes, unit="episode", desc="evaluate")
-    try:
-        scores, lengths = evaluate_policy(
-            env,
-            actor,
-            episodes,
-            max_steps=max_steps,
-            stop_score=stop_score,
-            deterministic=deterministic,
-            progress=bar,
-        )
-    finally:
-        close_batched_env(env)
-        if bar is not None:
-            bar.close()
+            bar = tqdm(total=episodes, unit="episode", desc="evaluate")
+        try:
+            scores, lengths = evaluate_policy(
+                env,
+                actor,
+                episodes,
+                max_steps=max_steps,
+                stop_score=stop_score,
+                deterministic=deterministic,
+                progress=bar,
+            )
+        finally:
+            close_batched_env(env)
+            if bar is not None:
+                bar.close()
     return summarise_scores(scores, config.success_score, lengths)
 
 
