@@ -81,7 +81,8 @@ def evaluate_return(
     state = load_policy_checkpoint(file)
     config = PolicyExploreConfig.from_dict(state["config"])
     archive = PolicyArchive.load(file.parent / ARCHIVE_FILE, **archive_settings(config))
-    actor, _, gru = make_policy_networks(config)
+    with seeded_torch(seed):  # initial weights, replaced by the stored ones
+        actor, _, gru = make_policy_networks(config)
     actor.load_state_dict(state["actor"])
     summary = evaluate_actor(
         config,
