@@ -125,6 +125,26 @@ def test_the_trainer_reports_the_maze_progress(explorer):
     assert list(postfix)[:3] == ["cells", "success", "goal_cell_found"]
 
 
+def test_a_success_counts_as_a_return_to_the_end_of_episode_cell(explorer):
+    """A return to the end-of-episode cell that scores the maze's success reached its goal,
+    also where the success radius let it end before the goal's cell was entered."""
+    batch = explorer.collect()
+    nxt = batch["next"]
+    # the first env's last step: a return to that cell ending in the success, not exploring
+    for key, value in (("done", True), ("terminated", True), ("exploring", False),
+                       ("return_attempt", True), ("final_goal", DONE_CELL)):  # fmt: skip
+        nxt[key][0, -1] = value
+    nxt["done"][1:] = nxt["return_attempt"][1:] = False  # the other rows end nothing
+    nxt["done"][0, :-1] = False
+    nxt["episode_score"][0, -1] = 1.0
+    before = explorer.return_attempts
+    explorer._bookkeep(batch)
+    assert explorer.return_attempts == before + 1 and explorer.returns[-1] is True
+    nxt["episode_score"][0, -1] = 0.0  # the same end without the success: not reached
+    explorer._bookkeep(batch)
+    assert explorer.returns[-1] is False
+
+
 def test_the_goal_cell_and_the_terminal_goal():
     task = get_task("maze")
     cells = make_cells("maze", UMAZE)

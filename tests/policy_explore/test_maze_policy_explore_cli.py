@@ -56,6 +56,10 @@ def test_evaluate_returns_toward_the_goal(run, tmp_path):
     if json.loads((run / "summary.json").read_text())["success"]:
         # a success scores best: the goal is the end-of-episode cell, at the goal's maze cell
         assert goal["key"] == -1 and goal["terminal"] and (goal["row"], goal["col"]) == (1, 1)
+        # a success reached the terminal goal, whichever cell it came from
+        won = [s >= summary["success_score"] for s in summary["scores"]]
+        assert all(r for r, w in zip(summary["reached"], won) if w)
+        assert summary["reached_rate"] >= summary["goal_cell_entered_rate"]
     else:
         assert goal["key"] >= 0 and {"row", "col"} <= set(goal)
     assert max(summary["mean_length"], 1) <= 100
@@ -74,6 +78,16 @@ def test_evaluation_repeats_with_its_seed(run):
     again = evaluate_return(run, episodes=4, num_envs=2, max_steps=60, seed=3)
     for key in ("scores", "reached", "mean_length", "saturated_actions"):
         assert first[key] == again[key], key
+
+
+def test_a_success_from_beside_the_goal_cell_reaches_the_terminal_goal():
+    from torchrl_goexplore.policy_explore.evaluate import reached_terminal_goal
+
+    entered = [True, True, False, False]
+    scores = [1.0, 0.0, 1.0, 0.0]  # the third succeeded without entering the goal's cell
+    assert reached_terminal_goal(entered, scores, 1.0) == [True, True, True, False]
+    with pytest.raises(ValueError):
+        reached_terminal_goal(entered, scores[:3], 1.0)
 
 
 def test_saturation_counts_the_policys_actions_at_the_bounds():

@@ -13,7 +13,9 @@ A task whose episodes end in their success (a maze: :meth:`Task.goal_terminal_ce
 an episode succeeded (it then scores best): along the successful trajectory to the goal's
 cell, where the episode goes on until it ends (the success, the no-progress end or
 ``max_steps``), and ``success_rate`` is the share of episodes that scored a success
-(:meth:`Task.goal_success_score <torchrl_goexplore.tasks.Task.goal_success_score>`).
+(:meth:`Task.goal_success_score <torchrl_goexplore.tasks.Task.goal_success_score>`). Such
+a return reached its goal when it entered the goal's cell or scored the success
+(:func:`reached_terminal_goal`).
 
 A plain-PPO run (the control, ``PolicyExploreConfig.plain_ppo``) is one policy with one
 goal: its test plays it from the true start to the env's end, and reaching the goal is the
@@ -23,6 +25,7 @@ checkpoint).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +50,7 @@ from torchrl_goexplore.policy_explore.goals.archive import PolicyArchive
 from torchrl_goexplore.policy_explore.learning import make_policy_networks
 from torchrl_goexplore.policy_explore.tasks import archive_settings, make_cells, run_task
 
-__all__ = ["GOALS", "evaluate_actor", "evaluate_return"]
+__all__ = ["GOALS", "evaluate_actor", "evaluate_return", "reached_terminal_goal"]
 
 #: The goals ``evaluate --goal`` knows.
 GOALS = ("best",)
@@ -126,7 +129,9 @@ def evaluate_actor(
 
     Returns:
         ``mean_score``, ``ci95``, ``scores`` (game score of each episode),
-        ``reached_rate`` (share of episodes that reached the goal) and its ``reached_ci95``,
+        ``reached_rate`` (share of episodes that reached the goal; for the end-of-episode
+        cell, :func:`reached_terminal_goal`, with ``goal_cell_entered_rate`` the share that
+        entered the goal's cell) and its ``reached_ci95``,
         ``goal_cell`` (its key and decoded fields; the end-of-episode cell: ``terminal``
         and the fields of the cell it stands for) and ``goal_score`` (the archive's score
         there; ``None`` where plain PPO's goal is not in it), ``mean_length``, the settings;
@@ -167,8 +172,11 @@ def evaluate_actor(
             close_batched_env(env)
             if bar is not None:
                 bar.close()
+    entered = reached
     if config.plain_ppo:  # never exploring: its goal is reached by the success
         reached = [success is not None and s >= success for s in scores]
+    elif target == DONE_CELL and success is not None:
+        reached = reached_terminal_goal(reached, scores, success)
     cells = make_cells(config.cells, config.env_id)
     summary = summarise_scores(scores, lengths=lengths)
     if target == DONE_CELL:
@@ -186,6 +194,8 @@ def evaluate_actor(
         max_steps=max_steps,
         seed=seed,
     )
+    if target == DONE_CELL and not config.plain_ppo:
+        summary["goal_cell_entered_rate"] = float(np.mean(entered))
     if saturated is not None:
         summary["saturated_actions"] = saturated
     if success is not None:
@@ -196,6 +206,22 @@ def evaluate_actor(
             success_score=success,
         )
     return summary
+
+
+def reached_terminal_goal(
+    entered: Sequence[bool], scores: Sequence[float], success: float
+) -> list[bool]:
+    """Which returns to the end-of-episode cell reached it: those that entered the goal's
+    cell (the last of the trajectory) or scored the success, the terminal state that cell
+    stands for. The two differ where the success comes from a neighbouring cell: a maze's
+    success radius (0.45) reaches across the goal cell's border when the goal point lies
+    off its centre, and the episode then ends before the ball enters the goal's cell.
+
+    Examples:
+        >>> reached_terminal_goal([True, False, False], [0.0, 1.0, 0.0], success=1.0)
+        [True, True, False]
+    """
+    return [bool(e) or s >= success for e, s in zip(entered, scores, strict=True)]
 
 
 def _fields(cells: Any, key: int) -> dict[str, int]:

@@ -8,7 +8,9 @@ make_goal_conditioned_actor_critic`); then
 1. every step updates the :class:`~torchrl_goexplore.policy_explore.goals.archive.PolicyArchive`
    (Algorithm 3, lines 43-46), the score being the episode's game score;
 2. each finished return attempt (an episode whose final goal was not its start) counts as
-   reached or not (``return_success``: the share of the last ``success_window``);
+   reached or not (``return_success``: the share of the last ``success_window``; a return
+   to the end-of-episode cell reached it by scoring the task's success, also from beside
+   the goal's cell);
 3. PPO (:class:`~torchrl_goexplore.objectives.PPOSILLoss`, its SIL term on the SIL actors'
    rows) trains on the returning steps only: exploration steps are masked out
    (``loss_mask``) and left out of the update's network passes (:func:`pack_for_update`),
@@ -37,6 +39,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
+from torchrl_goexplore.cells.base import DONE_CELL
 from torchrl_goexplore.collectors.rollouts import RolloutCollector
 from torchrl_goexplore.learning.checkpoint import (
     CheckpointError,
@@ -113,6 +116,7 @@ class PolicyExplorer(LearningLoop):
         self.out = Path(out) if out is not None else None
         self.task = run_task(cfg)
         self.cells = make_cells(cfg.cells, cfg.env_id)
+        self._success = self.task.goal_success_score()
         self.archive = PolicyArchive(**archive_settings(cfg))
         self._task_keys: tuple[str, ...] = ()  # the task's own statistics (goal_progress)
         self.device = torch.device(cfg.device)
@@ -228,8 +232,11 @@ class PolicyExplorer(LearningLoop):
         nxt = train.get("next")
         done = nxt.get("done").reshape(train.shape)
         attempts = nxt.get("return_attempt")[done].tolist()
-        reached = nxt.get("exploring")[done].tolist()
-        for attempt, ok in zip(attempts, reached):
+        reached = nxt.get("exploring")[done]
+        if self._success is not None:  # the success is the end-of-episode cell, reached
+            scored = nxt.get("episode_score").reshape(train.shape)[done] >= self._success
+            reached = reached | (scored & (nxt.get("final_goal")[done] == DONE_CELL))
+        for attempt, ok in zip(attempts, reached.tolist()):
             if attempt:
                 self.returns.append(bool(ok))
                 self.return_attempts += 1
